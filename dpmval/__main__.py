@@ -1,0 +1,5 @@
+import sys
+
+from dpmval.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``dpmval`` CLI; each module defines ``register(subparsers)``."""

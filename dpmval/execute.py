@@ -1,0 +1,58 @@
+"""Render -> cache lookup -> run -> collect -> store: the one path every scene run takes."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from dpmval.cache import ResultCache, case_key
+from dpmval.foam.env import find_foam
+from dpmval.scenes.base import Scene
+
+log = logging.getLogger(__name__)
+
+
+def execute(
+    scene: Scene,
+    params: dict[str, Any],
+    case_dir: Path | str,
+    *,
+    np: int = 1,
+    force: bool = False,
+    cache: ResultCache | None = None,
+    timeout: float | None = None,
+    progress: bool = True,
+    backend: str = "openfoam",
+) -> dict[str, Any]:
+    """Run one case of ``scene`` (or return its cached result) and return the result dict.
+
+    The result carries ``key`` (the content hash), ``wall_s`` (solver wall time of the
+    run that produced it), ``cached`` and ``stored_at``.
+    """
+    cache = cache or ResultCache()
+    case_dir = Path(case_dir)
+    foam = find_foam() if backend == "openfoam" else None
+    scene.render(params, case_dir)
+    build = foam.build if foam else f"backend={backend}"
+    key = case_key(case_dir, build, extra=f"{scene.name}:{scene.result_version}:np={np}")
+    if not force:
+        hit = cache.get(key)
+        if hit is not None:
+            log.info("%s: cached result %s", scene.name, key[:12])
+            return hit
+    t0 = time.monotonic()
+    scene.run_case(case_dir, params, np=np, timeout=timeout, progress=progress,
+                   backend=backend)
+    wall = time.monotonic() - t0
+    result, arrays = scene.collect(case_dir, params, backend=backend)
+    result = dict(result)
+    result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
+                  openfoam=foam.version if foam else None, parameters=params,
+                  case_dir=str(case_dir.resolve()))
+    cache.put(key, result, arrays)
+    result["cached"] = False
+    if arrays:
+        result["arrays"] = arrays
+    return result

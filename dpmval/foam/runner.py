@@ -1,0 +1,309 @@
+"""One runner for every OpenFOAM application dpmval launches.
+
+Takes argument lists (never shell strings), writes ``log.<app>`` into the case, streams
+``Time =`` progress (a bar on a terminal, periodic log lines otherwise), kills the whole
+process group on timeout, and turns failures - exit code, ``FOAM FATAL ERROR``, floating
+point exceptions, ``nan`` in residuals or cloud info - into :class:`SolverError` carrying
+a log excerpt.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from dpmval.errors import SolverError, SolverTimeout
+from dpmval.foam.env import FoamEnv, find_foam
+
+log = logging.getLogger(__name__)
+
+TIME_RE = re.compile(r"^Time = ([-+0-9.eE]+)\s*$")
+FATAL_RE = re.compile(r"FOAM FATAL (IO )?ERROR|Floating point exception|"
+                      r"\bsigFpe\b|Segmentation fault|MPI_ABORT was invoked")
+NAN_RE = re.compile(r"(?<![A-Za-z])-?nan(?![A-Za-z])", re.IGNORECASE)
+# Lines whose numbers describe the solution: a NaN there means the run is garbage.
+NAN_CONTEXT_RE = re.compile(r"residual|Courant|continuity|momentum|energy|mass|"
+                            r"Linear|Rotational|Time =", re.IGNORECASE)
+
+ProgressCallback = Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a finished application run left behind."""
+
+    app: str
+    case: Path
+    log_path: Path
+    wall_s: float
+    last_time: float | None
+    np: int
+
+
+def read_end_time(case: Path) -> float | None:
+    """endTime from system/controlDict, for progress and ETA (None if unreadable)."""
+    try:
+        text = (case / "system" / "controlDict").read_text()
+    except OSError:
+        return None
+    match = re.search(r"^\s*endTime\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
+    return float(match.group(1)) if match else None
+
+
+def read_start_time(case: Path) -> float:
+    try:
+        text = (case / "system" / "controlDict").read_text()
+    except OSError:
+        return 0.0
+    match = re.search(r"^\s*startTime\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
+    return float(match.group(1)) if match else 0.0
+
+
+class _Progress:
+    """Renders simulated-time progress: a bar on a TTY, a log line every ``every_s`` otherwise."""
+
+    def __init__(self, label: str, start: float, end: float | None, enabled: bool,
+                 every_s: float = 30.0):
+        self.label = label
+        self.start = start
+        self.end = end
+        self.enabled = enabled
+        self.tty = enabled and sys.stderr.isatty()
+        self.every_s = every_s
+        self.t0 = time.monotonic()
+        self.last_emit = self.t0
+
+    def update(self, sim_time: float) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not self.tty and now - self.last_emit < self.every_s:
+            return
+        if self.tty and now - self.last_emit < 0.2:
+            return
+        self.last_emit = now
+        elapsed = now - self.t0
+        frac = None
+        if self.end is not None and self.end > self.start:
+            frac = min(max((sim_time - self.start) / (self.end - self.start), 0.0), 1.0)
+        eta = elapsed * (1 - frac) / frac if frac else None
+        eta_txt = f"ETA {eta:6.0f}s" if eta is not None else "ETA    ?"
+        end_txt = f"{self.end:g}" if self.end is not None else "?"
+        if self.tty:
+            width = 30
+            filled = int(width * (frac or 0))
+            bar = "#" * filled + "-" * (width - filled)
+            sys.stderr.write(f"\r{self.label} [{bar}] t={sim_time:.6g}/{end_txt} "
+                             f"{elapsed:6.0f}s {eta_txt}")
+            sys.stderr.flush()
+        else:
+            pct = f"{100 * frac:5.1f}%" if frac is not None else "  ?"
+            log.info("%s t=%.6g/%s (%s) elapsed %.0fs %s", self.label, sim_time, end_txt,
+                     pct, elapsed, eta_txt)
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _excerpt(log_path: Path, hit_line: int | None, context_after: int = 30,
+             tail: int = 40) -> str:
+    try:
+        lines = log_path.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    if hit_line is not None:
+        lo = max(hit_line - 10, 0)
+        return "\n".join(lines[lo:hit_line + context_after])
+    return "\n".join(lines[-tail:])
+
+
+def _kill_group(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
+    """SIGTERM the whole process group (mpirun and its ranks), then SIGKILL."""
+    try:
+        pgid = os.getpgid(proc.pid)
+    except ProcessLookupError:
+        return
+    for sig, wait in ((signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)):
+        try:
+            os.killpg(pgid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=wait)
+            # the leader is gone; make sure no straggler in its group survives
+            try:
+                os.killpg(pgid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def run_app(
+    case: Path | str,
+    app: str,
+    args: Sequence[str] = (),
+    *,
+    np: int = 1,
+    timeout: float | None = None,
+    progress: bool = True,
+    log_name: str | None = None,
+    foam: FoamEnv | None = None,
+    on_time: ProgressCallback | None = None,
+    check_nan: bool = True,
+) -> RunResult:
+    """Run ``app`` in ``case``; with ``np > 1`` under ``mpirun -np N ... -parallel``.
+
+    Raises :class:`SolverError` (with a log excerpt) on any failure and
+    :class:`SolverTimeout` after killing the process group when ``timeout`` expires.
+    """
+    case = Path(case).resolve()
+    foam = foam or find_foam()
+    log_path = case / (log_name or f"log.{app}")
+    cmd = [foam.app_path(app), "-case", str(case), *args]
+    if np > 1:
+        if foam.mpirun is None:
+            raise SolverError(app, case, f"np={np} requested but mpirun is not installed")
+        cmd = [str(foam.mpirun), "-np", str(np), *cmd, "-parallel"]
+    bar = _Progress(f"{app} {case.name}", read_start_time(case), read_end_time(case),
+                    enabled=progress)
+    t0 = time.monotonic()
+    last_time: float | None = None
+    fatal_line: int | None = None
+    nan_line: int | None = None
+    timed_out = threading.Event()
+    tmp_log = log_path.with_name(log_path.name + ".running")
+    with open(tmp_log, "w") as logf:
+        proc = subprocess.Popen(
+            cmd, cwd=case, env=foam.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, text=True, errors="replace", bufsize=1,
+            start_new_session=True)
+
+        def on_timeout() -> None:
+            timed_out.set()
+            _kill_group(proc)
+
+        timer = threading.Timer(timeout, on_timeout) if timeout else None
+        if timer:
+            timer.daemon = True
+            timer.start()
+        try:
+            assert proc.stdout is not None
+            for lineno, line in enumerate(proc.stdout):
+                logf.write(line)
+                match = TIME_RE.match(line)
+                if match:
+                    last_time = float(match.group(1))
+                    bar.update(last_time)
+                    if on_time:
+                        on_time(last_time)
+                if fatal_line is None and FATAL_RE.search(line):
+                    fatal_line = lineno
+                if (check_nan and nan_line is None and NAN_RE.search(line)
+                        and NAN_CONTEXT_RE.search(line)):
+                    nan_line = lineno
+                    # a NaN never heals: stop burning CPU on it
+                    _kill_group(proc)
+            proc.wait()
+        except BaseException:
+            _kill_group(proc)
+            raise
+        finally:
+            if timer:
+                timer.cancel()
+            bar.close()
+    os.replace(tmp_log, log_path)
+    wall = time.monotonic() - t0
+    if timed_out.is_set():
+        raise SolverTimeout(app, case, f"timed out after {timeout:g} s (process group killed)",
+                            _excerpt(log_path, None), proc.returncode)
+    if nan_line is not None:
+        raise SolverError(app, case, "NaN in the solution (residuals or cloud info)",
+                          _excerpt(log_path, nan_line, context_after=5), proc.returncode)
+    if fatal_line is not None:
+        raise SolverError(app, case, "fatal error in log", _excerpt(log_path, fatal_line),
+                          proc.returncode)
+    if proc.returncode != 0:
+        raise SolverError(app, case, f"exit code {proc.returncode}", _excerpt(log_path, None),
+                          proc.returncode)
+    return RunResult(app=app, case=case, log_path=log_path, wall_s=wall, last_time=last_time,
+                     np=np)
+
+
+def processor_dirs(case: Path) -> list[Path]:
+    return sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
+
+
+def time_dirs(case: Path) -> list[tuple[float, Path]]:
+    """Numeric time folders of a case (or of one processor folder), sorted by time."""
+    out: list[tuple[float, Path]] = []
+    for child in case.iterdir():
+        if not child.is_dir():
+            continue
+        try:
+            out.append((float(child.name), child))
+        except ValueError:
+            continue
+    return sorted(out)
+
+
+def latest_time(case: Path) -> float:
+    """Latest written time, looking into processor folders for a decomposed case."""
+    procs = processor_dirs(case)
+    dirs = time_dirs(procs[0]) if procs else time_dirs(case)
+    return dirs[-1][0] if dirs else 0.0
+
+
+def run_solver(
+    case: Path | str,
+    app: str,
+    *,
+    np: int = 1,
+    timeout: float | None = None,
+    progress: bool = True,
+    reconstruct: bool = False,
+    resume: bool = False,
+    on_time: ProgressCallback | None = None,
+    foam: FoamEnv | None = None,
+) -> RunResult:
+    """Run a solver serially or decomposed over ``np`` MPI ranks.
+
+    With ``resume`` a decomposed case keeps its processor folders (the controlDict's
+    ``startFrom latestTime`` picks up the last written time); otherwise it is decomposed
+    afresh. ``reconstructPar`` runs only when ``reconstruct`` asks for it.
+    """
+    case = Path(case).resolve()
+    foam = foam or find_foam()
+    if np > 1:
+        procs = processor_dirs(case)
+        if not (resume and len(procs) == np):
+            run_app(case, "decomposePar", ["-force"], progress=False, foam=foam,
+                    timeout=timeout)
+    result = run_app(case, app, np=np, timeout=timeout, progress=progress, on_time=on_time,
+                     foam=foam)
+    if np > 1 and reconstruct:
+        run_app(case, "reconstructPar", ["-newTimes"], progress=False, foam=foam,
+                timeout=timeout)
+    return result
+
+
+def tail_log(log_path: Path, lines: int = 40) -> str:
+    """The last lines of a log (for error messages from callers)."""
+    try:
+        with open(log_path, errors="replace") as fh:
+            return "".join(collections.deque(fh, maxlen=lines))
+    except OSError:
+        return ""

@@ -1,0 +1,143 @@
+"""What every scene is: a typed parameter set, profiles, and a case rendered from templates.
+
+A scene turns user input into a checked parameter dict (:meth:`Scene.resolve`), then into
+an OpenFOAM case directory (:meth:`Scene.render`) from ``case_templates/<scene>/``: every
+``*.j2`` file is rendered with Jinja2 ``StrictUndefined`` (a missing variable is an error,
+not an empty string), other files are copied, and ``case.json`` records the parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import stat
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import jinja2
+
+from dpmval.params import ParamSpec
+
+TEMPLATE_ROOT = Path(__file__).resolve().parents[2] / "case_templates"
+PROFILES = ("smoke", "quick", "paper")
+
+
+def _foam_value(value: Any) -> str:
+    """Format a Python value the way an OpenFOAM dictionary expects it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (tuple, list)):
+        return "(" + " ".join(_foam_value(v) for v in value) + ")"
+    if isinstance(value, float):
+        return repr(value) if value != int(value) or abs(value) >= 1e16 else f"{value:.17g}"
+    return str(value)
+
+
+def make_environment(template_dir: Path) -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(template_dir)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,
+    )
+    env.filters["foam"] = _foam_value
+    return env
+
+
+def render_tree(template_dir: Path, case_dir: Path, context: Mapping[str, Any]) -> list[Path]:
+    """Render ``template_dir`` into ``case_dir``; returns the files written."""
+    env = make_environment(template_dir)
+    written: list[Path] = []
+    for src in sorted(template_dir.rglob("*")):
+        if src.is_dir():
+            continue
+        rel = src.relative_to(template_dir)
+        if rel.suffix == ".j2":
+            dest = case_dir / rel.with_suffix("")
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            text = env.get_template(rel.as_posix()).render(**context)
+            dest.write_text(text)
+        else:
+            dest = case_dir / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dest)
+        if dest.name.startswith("All") or os.access(src, os.X_OK):
+            dest.chmod(dest.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        written.append(dest)
+    return written
+
+
+class Scene:
+    """Base class: subclasses set ``name``, ``spec``, ``profiles`` and implement hooks."""
+
+    name: ClassVar[str]
+    spec: ClassVar[ParamSpec]
+    profiles: ClassVar[dict[str, dict[str, Any]]] = {p: {} for p in PROFILES}
+    #: bump when the metrics or the case layout change, so cached results are invalidated
+    result_version: ClassVar[str] = "1"
+
+    @property
+    def template_dir(self) -> Path:
+        return TEMPLATE_ROOT / self.name
+
+    def resolve(self, overrides: Mapping[str, Any] | None = None,
+                profile: str | None = None) -> dict[str, Any]:
+        """Checked parameters: defaults <- profile <- overrides; then cross-checks."""
+        from dpmval.errors import ParameterError
+
+        layers: list[Mapping[str, Any]] = []
+        if profile is not None:
+            if profile not in self.profiles:
+                raise ParameterError("profile", profile,
+                                     "one of " + ", ".join(sorted(self.profiles)))
+            layers.append(self.profiles[profile])
+        layers.append(dict(overrides or {}))
+        params = self.spec.resolve(*layers)
+        self.check(params)
+        return params
+
+    def check(self, params: dict[str, Any]) -> None:
+        """Cross-parameter checks (e.g. particle inside domain); raise ParameterError."""
+
+    def context(self, params: dict[str, Any]) -> dict[str, Any]:
+        """Template variables; by default the parameters themselves."""
+        return dict(params)
+
+    def write_extra(self, params: dict[str, Any], case_dir: Path) -> None:
+        """Write files that are not templates (e.g. particle positions)."""
+
+    def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
+                 timeout: float | None = None, progress: bool = True,
+                 backend: str = "openfoam") -> None:
+        """blockMesh, then DPMFoam (decomposed over ``np`` ranks when ``np > 1``)."""
+        from dpmval.errors import ParameterError
+        from dpmval.foam.runner import run_app, run_solver
+
+        if backend != "openfoam":
+            raise ParameterError("backend", backend, f"'openfoam' for scene {self.name}")
+        run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
+        run_solver(case_dir, "DPMFoam", np=np, timeout=timeout, progress=progress)
+
+    def collect(self, case_dir: Path, params: dict[str, Any], *,
+                backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
+        """Metrics (JSON-able dict) and arrays of a finished run."""
+        raise NotImplementedError(f"scene {self.name} does not define collect()")
+
+    def render(self, params: dict[str, Any], case_dir: Path | str) -> Path:
+        """Write a complete, hand-runnable OpenFOAM case (with ``Allrun`` and ``case.json``)."""
+        case_dir = Path(case_dir)
+        if case_dir.exists():
+            shutil.rmtree(case_dir)
+        case_dir.mkdir(parents=True)
+        render_tree(self.template_dir, case_dir, self.context(params))
+        self.write_extra(params, case_dir)
+        meta = {"scene": self.name, "result_version": self.result_version,
+                "parameters": params}
+        (case_dir / "case.json").write_text(json.dumps(meta, indent=2, sort_keys=True,
+                                                       default=list) + "\n")
+        return case_dir
+

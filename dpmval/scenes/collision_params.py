@@ -1,0 +1,133 @@
+"""Parameters of the generic impact scene, shared by the DPMFoam and reference-DEM backends.
+
+Geometry: particle 1 moves with ``u1`` and particle 2 (``target = "particle"``) with
+``u2``, or particle 1 hits a plane wall (``target = "wall"``) whose outward normal is
+-x. The relative velocity sets the approach direction; ``impact_angle_deg`` is the angle
+between the relative velocity and the line of centres at first contact (0 = head-on), so
+particle 2 is offset sideways by (r1 + r2)·sin(angle). ``gap`` is the surface gap left
+along the approach path at t = 0 (default: a few time steps of approach).
+
+Restitution is given as ``restitution`` (e) or ``alpha`` (OpenFOAM's damping parameter);
+``alpha = -sqrt(5)·ln e / sqrt(ln²e + π²)`` converts between them. At most one may be
+set; with neither, the tutorial's alpha (0.02 pair, 0.01 wall) is used.
+Young's modulus and Poisson ratio are cloud-wide in OpenFOAM (``constantProperties``),
+so both particles share them; the wall has its own.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from dpmval.errors import ParameterError
+from dpmval.params import Param, ParamSpec
+
+DEFAULT_PAIR_ALPHA = 0.02
+DEFAULT_WALL_ALPHA = 0.01
+PAPER_MASS = 2526.0 * math.pi / 6 * 0.0025**3  # 2.0666e-5 kg
+
+
+def alpha_from_restitution(e: float) -> float:
+    """OpenFOAM's Hertzian dashpot ``alpha`` for a coefficient of restitution e."""
+    if e >= 1.0:
+        return 0.0
+    ln_e = math.log(e)
+    return -math.sqrt(5.0) * ln_e / math.sqrt(ln_e**2 + math.pi**2)
+
+
+def restitution_from_alpha(alpha: float) -> float:
+    """Inverse of :func:`alpha_from_restitution` (0 <= alpha < sqrt(5))."""
+    if alpha <= 0.0:
+        return 1.0
+    # alpha^2 (ln²e + π²) = 5 ln²e  ->  ln²e = alpha² π² / (5 - alpha²)
+    ln_e = -math.pi * alpha / math.sqrt(5.0 - alpha**2)
+    return math.exp(ln_e)
+
+
+def _p(name: str, default: Any, unit: str = "", doc: str = "", **kw: Any) -> Param:
+    return Param(name=name, default=default, unit=unit, doc=doc, **kw)
+
+
+COLLISION_SPEC = ParamSpec((
+    _p("target", "particle", doc="what particle 1 hits", kind=str,
+       choices=("particle", "wall")),
+    _p("d1", 0.0025, "m", "diameter of particle 1", low=0, low_open=True, high=1.0),
+    _p("d2", 0.0025, "m", "diameter of particle 2", low=0, low_open=True, high=1.0),
+    _p("rho1", 2526.0, "kg/m^3", "density of particle 1", low=0, low_open=True),
+    _p("rho2", 2526.0, "kg/m^3", "density of particle 2", low=0, low_open=True),
+    _p("youngs_modulus", 1e8, "Pa", "particles' Young's modulus E", low=0, low_open=True),
+    _p("poisson_ratio", 0.35, "", "particles' Poisson ratio nu", low=-1, high=0.5,
+       low_open=True, high_open=True),
+    _p("restitution", None, "", "pair restitution e (or give alpha)", low=0, high=1,
+       low_open=True, optional=True),
+    _p("alpha", None, "", "pair dashpot alpha (OpenFOAM; default 0.02 as in the "
+       "Goldschmidt tutorial); exclusive with restitution",
+       low=0, high=math.sqrt(5), high_open=True, optional=True),
+    _p("b", 1.5, "", "Hertz exponent b of pairSpringSliderDashpot", low=1, high=2),
+    _p("friction", 0.1, "", "pair friction coefficient mu", low=0),
+    _p("cohesion_energy_density", 0.0, "J/m^3", "pair cohesion energy density", low=0),
+    _p("use_equivalent_size", False, "", "OpenFOAM useEquivalentSize", kind=bool),
+    _p("wall_youngs_modulus", 1e8, "Pa", "wall Young's modulus", low=0, low_open=True),
+    _p("wall_poisson_ratio", 0.23, "", "wall Poisson ratio", low=-1, high=0.5,
+       low_open=True, high_open=True),
+    _p("wall_restitution", None, "", "wall restitution e (or give wall_alpha)", low=0,
+       high=1, low_open=True, optional=True),
+    _p("wall_alpha", None, "", "wall dashpot alpha (default 0.01 as in the tutorial); "
+       "exclusive with wall_restitution",
+       low=0, high=math.sqrt(5), high_open=True, optional=True),
+    _p("wall_friction", 0.09, "", "wall friction coefficient", low=0),
+    _p("wall_cohesion_energy_density", 0.0, "J/m^3", "wall cohesion energy density", low=0),
+    _p("u1", (1.0, 0.0, 0.0), "m/s", "initial velocity of particle 1", kind="vector"),
+    _p("u2", (-1.0, 0.0, 0.0), "m/s", "initial velocity of particle 2 (ignored for wall)",
+       kind="vector"),
+    _p("omega1", (0.0, 0.0, 0.0), "rad/s", "initial angular velocity of particle 1",
+       kind="vector"),
+    _p("omega2", (0.0, 0.0, 0.0), "rad/s", "initial angular velocity of particle 2",
+       kind="vector"),
+    _p("impact_angle_deg", 0.0, "deg", "angle between relative velocity and line of "
+       "centres at contact", low=0, high=90, high_open=True),
+    _p("gap", None, "m", "initial surface gap along the approach (default: 3 steps of "
+       "approach)", low=0, optional=True),
+    _p("dt", 1e-5, "s", "time step", low=0, low_open=True, high=1.0),
+    _p("collision_resolution_steps", 12, "", "pair collisionResolutionSteps", kind=int,
+       low=1, high=100000),
+    _p("wall_collision_resolution_steps", None, "", "wall collisionResolutionSteps "
+       "(default: the pair value)", kind=int, low=1, high=100000, optional=True),
+    _p("end_time", None, "s", "simulated time (default: sized from the Hertz contact "
+       "time)", low=0, low_open=True, optional=True),
+))
+
+
+def pair_alpha(params: dict[str, Any]) -> float:
+    """The OpenFOAM alpha of the pair contact, from ``alpha`` or ``restitution``."""
+    if params["restitution"] is not None:
+        return alpha_from_restitution(params["restitution"])
+    return DEFAULT_PAIR_ALPHA if params["alpha"] is None else float(params["alpha"])
+
+
+def wall_alpha(params: dict[str, Any]) -> float:
+    if params["wall_restitution"] is not None:
+        return alpha_from_restitution(params["wall_restitution"])
+    return DEFAULT_WALL_ALPHA if params["wall_alpha"] is None else float(params["wall_alpha"])
+
+
+def check_collision_params(params: dict[str, Any]) -> None:
+    """Cross-parameter rules: exclusive e/alpha, an actual approach, a sane wall impact."""
+    if params["restitution"] is not None and params["alpha"] is not None:
+        raise ParameterError("restitution", params["restitution"],
+                             "either restitution or alpha, not both")
+    if params["wall_restitution"] is not None and params["wall_alpha"] is not None:
+        raise ParameterError("wall_restitution", params["wall_restitution"],
+                             "either wall_restitution or wall_alpha, not both")
+    u1 = params["u1"]
+    u2 = params["u2"] if params["target"] == "particle" else (0.0, 0.0, 0.0)
+    rel = [a - b for a, b in zip(u1, u2)]
+    speed = math.sqrt(sum(c * c for c in rel))
+    if speed == 0.0:
+        raise ParameterError("u1", u1, "a relative velocity (u1 - u2) that is not zero")
+    if params["target"] == "wall" and rel[0] <= 0.0:
+        raise ParameterError("u1", u1, "a positive x component: the wall is at +x and "
+                             "particle 1 must move towards it")
+    if params["target"] == "wall" and params["impact_angle_deg"] != 0.0:
+        raise ParameterError("impact_angle_deg", params["impact_angle_deg"],
+                             "0 for a wall impact (set the obliquity through u1)")
