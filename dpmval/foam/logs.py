@@ -59,7 +59,7 @@ def parse_log_lines(lines):
         for pattern, names in _PATTERNS[1:]:
             m = pattern.match(line)
             if m:
-                for name, value in zip(names, m.groups()):
+                for name, value in zip(names, m.groups(), strict=True):
                     row[name] = float(value)
                 break
         else:

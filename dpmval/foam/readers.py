@@ -353,3 +353,52 @@ def read_dict(path: Path | str) -> dict:
     from PyFoam.RunDictionary.ParsedParameterFile import ParsedParameterFile
 
     return ParsedParameterFile(str(path), noHeader=False).content
+
+
+def _time_names(root: Path) -> dict[float, Path]:
+    out: dict[float, Path] = {}
+    for child in root.iterdir():
+        if child.is_dir():
+            try:
+                out[float(child.name)] = child
+            except ValueError:
+                pass
+    return out
+
+
+def cloud_times(case: Path | str, cloud: str = "kinematicCloud") -> list[float]:
+    """Times that hold a written cloud, serial or decomposed (processor0 decides)."""
+    case = Path(case)
+    root = case / "processor0" if (case / "processor0").is_dir() else case
+    return sorted(t for t, p in _time_names(root).items()
+                  if (p / "lagrangian" / cloud / "positions").is_file())
+
+
+def read_case_cloud(case: Path | str, time: float | None = None,
+                    cloud: str = "kinematicCloud",
+                    fields: tuple[str, ...] = ("U", "d", "angularMomentum")
+                    ) -> dict[str, np.ndarray]:
+    """Read one time's cloud from a serial or decomposed case (processors concatenated).
+
+    ``time=None`` takes the latest written time. Decomposed data is read from the
+    processor folders directly, so no ``reconstructPar`` is needed.
+    """
+    case = Path(case)
+    times = cloud_times(case, cloud)
+    if not times:
+        raise FileNotFoundError(f"{case}: no written cloud '{cloud}'")
+    if time is None:
+        time = times[-1]
+    procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
+    roots = procs if procs else [case]
+    parts: list[dict[str, np.ndarray]] = []
+    for root in roots:
+        match = min(_time_names(root).items(), key=lambda kv: abs(kv[0] - time))
+        if not (match[1] / "lagrangian" / cloud / "positions").is_file():
+            continue  # a processor may hold no particles at all
+        parts.append(read_cloud(match[1], cloud, fields))
+    if not parts:
+        raise FileNotFoundError(f"{case}: no cloud at time {time}")
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    merged["time"] = np.array(time)
+    return merged

@@ -28,8 +28,10 @@ from dpmval.foam.env import FoamEnv, find_foam
 log = logging.getLogger(__name__)
 
 TIME_RE = re.compile(r"^Time = ([-+0-9.eE]+)\s*$")
-FATAL_RE = re.compile(r"FOAM FATAL (IO )?ERROR|Floating point exception|"
-                      r"\bsigFpe\b|Segmentation fault|MPI_ABORT was invoked")
+# "trapFpe: Floating point exception trapping enabled" is a banner, not a crash: match
+# the signal handlers' stack frames and the shell's message at line start instead.
+FATAL_RE = re.compile(r"FOAM FATAL (IO )?ERROR|Foam::sigFpe::sigHandler|Foam::sigSegv::|"
+                      r"^Floating point exception|^Segmentation fault|MPI_ABORT was invoked")
 NAN_RE = re.compile(r"(?<![A-Za-z])-?nan(?![A-Za-z])", re.IGNORECASE)
 # Lines whose numbers describe the solution: a NaN there means the run is garbage.
 NAN_CONTEXT_RE = re.compile(r"residual|Courant|continuity|momentum|energy|mass|"
@@ -187,8 +189,9 @@ def run_app(
     timed_out = threading.Event()
     tmp_log = log_path.with_name(log_path.name + ".running")
     with open(tmp_log, "w") as logf:
+        env = dict(foam.env, PWD=str(case))  # else OpenFOAM warns "PWD is not the cwd()"
         proc = subprocess.Popen(
-            cmd, cwd=case, env=foam.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            cmd, cwd=case, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, text=True, errors="replace", bufsize=1,
             start_new_session=True)
 

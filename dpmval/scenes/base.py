@@ -37,7 +37,8 @@ def _foam_value(value: Any) -> str:
 
 def make_environment(template_dir: Path) -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(template_dir)),
+        # scene templates first, then shared includes ({% include "foam_header.j2" %})
+        loader=jinja2.FileSystemLoader([str(template_dir), str(TEMPLATE_ROOT / "_common")]),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -56,6 +57,8 @@ def render_tree(template_dir: Path, case_dir: Path, context: Mapping[str, Any]) 
         if src.is_dir():
             continue
         rel = src.relative_to(template_dir)
+        if src.name.startswith("_"):  # partials, only included by other templates
+            continue
         if rel.suffix == ".j2":
             dest = case_dir / rel.with_suffix("")
             dest.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,52 @@
+# dpmval: every target sets itself up on a fresh Debian machine (venv, pip, openfoam).
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+RESULTS ?= results
+REPORTS ?= reports
+DPMVAL := $(BIN)/dpmval
+
+# command=package pairs: what each group of targets needs from Debian
+DEBS_SOLVER := DPMFoam=openfoam
+DEBS_TEST   := $(DEBS_SOLVER)
+
+.PHONY: setup venv openfoam test validate validate-full report bench lint clean
+
+setup: venv openfoam
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $@
+
+openfoam:
+	tools/ensure-debian-packages $(DEBS_SOLVER)
+
+## make test: the whole test suite against the real DPMFoam (CI runs this)
+test: venv
+	tools/ensure-debian-packages $(DEBS_TEST)
+	$(BIN)/python -m pytest
+
+## make validate: every validation at its quick profile, then the report (~15 min)
+validate: setup
+	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS)
+
+## make validate-full: the paper's exact set-up (meant for a cluster; hours to days)
+validate-full: setup
+	$(DPMVAL) validate --profile paper --results $(RESULTS) --reports $(REPORTS)
+
+report: venv
+	$(DPMVAL) report --results $(RESULTS) --out $(REPORTS)
+
+bench: setup
+	$(DPMVAL) bench all --out $(RESULTS)/bench
+
+lint: venv
+	$(BIN)/ruff check dpmval tests
+
+clean:
+	rm -rf runs $(RESULTS) .dpmval-cache .pytest_cache

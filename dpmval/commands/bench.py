@@ -1,0 +1,38 @@
+"""``dpmval bench TARGET``: benchmarks that print measured figures and ratios."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+from pathlib import Path
+
+# target -> "module:function(out_dir) -> dict"
+BENCHES = {
+    "readers": "dpmval.bench.readers:bench_readers",
+    "collisions": "dpmval.bench_collisions:bench_collisions",
+}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks (run time, ratios)")
+    p.add_argument("targets", nargs="*", default=["readers"],
+                   help=f"what to benchmark: {', '.join(BENCHES)} or all")
+    p.add_argument("--out", type=Path, default=Path("results/bench"))
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dpmval.errors import ParameterError
+
+    targets = list(BENCHES) if args.targets == ["all"] else args.targets
+    for target in targets:
+        if target not in BENCHES:
+            raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
+    args.out.mkdir(parents=True, exist_ok=True)
+    for target in targets:
+        module, func = BENCHES[target].split(":")
+        result = getattr(importlib.import_module(module), func)(args.out)
+        (args.out / f"{target}.json").write_text(json.dumps(result, indent=2, default=str))
+        print(json.dumps(result, indent=2, default=str))
+    return 0

@@ -1,0 +1,53 @@
+"""``dpmval run SCENE``: render, run and store one case of any scene."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_case_options(p: argparse.ArgumentParser, *, default_np: int | None = None) -> None:
+    """Options every case-running command shares."""
+    p.add_argument("--set", dest="assignments", action="append", default=[],
+                   metavar="NAME=VALUE", help="override a scene parameter (repeatable)")
+    p.add_argument("--np", type=int, default=default_np,
+                   help="MPI ranks (default: the profile's or 1)")
+    p.add_argument("--force", action="store_true", help="rerun even if a cached result exists")
+    p.add_argument("--timeout", type=float, default=None, help="seconds before the run is killed")
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress output")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="render, run and store one case of a scene")
+    p.add_argument("scene", help="scene name (collision, bed, ...)")
+    p.add_argument("--profile", default=None, help="smoke, quick or paper")
+    p.add_argument("--out", type=Path, default=Path("runs"), help="folder for the case")
+    p.add_argument("--render-only", action="store_true",
+                   help="write the case (with its Allrun) and stop")
+    add_case_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dpmval.execute import execute
+    from dpmval.params import parse_assignments
+    from dpmval.scenes import get_scene
+
+    scene = get_scene(args.scene)
+    overrides = parse_assignments(args.assignments)
+    if args.np is not None and "np" in scene.spec:
+        overrides["np"] = args.np
+    params = scene.resolve(overrides, profile=args.profile)
+    np_ranks = int(params.get("np", 1))
+    case_dir = args.out / f"{scene.name}-{args.profile or 'custom'}"
+    if args.render_only:
+        scene.render(params, case_dir)
+        print(f"rendered {case_dir} (run it with {case_dir}/Allrun)")
+        return 0
+    result = execute(scene, params, case_dir, np=np_ranks, force=args.force,
+                     timeout=args.timeout, progress=args.progress)
+    shown = {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
+    print(json.dumps(shown, indent=2, default=str))
+    return 0

@@ -1,0 +1,213 @@
+"""Contact laws of OpenFOAM v1912's pairSpringSliderDashpot and wallSpringSliderDashpot.
+
+Each function is a line-by-line transcription of ``evaluatePair`` / ``evaluateWall``
+(src/lagrangian/intermediate/submodels/Kinematic/CollisionModel/PairCollision/...), with
+the same order of floating-point operations where it is cheap to keep, so that the
+reference DEM reproduces DPMFoam to round-off rather than to "the same physics":
+
+* normal: ``fN = rHat*(kN*delta^b - etaN*(U.rHat))``, ``kN = 4/3 sqrt(R) E*``,
+  ``etaN = alpha sqrt(M kN) delta^(1/4)``; cohesion ``-ced*area*rHat`` added afterwards;
+* tangential: overlap history ``xi += USlip*dt`` (dt = the *sub-cycle* step), then
+  ``kT = 8 sqrt(R delta) G*``; if ``kT|xi| > mu|fN|`` the force is Coulomb
+  ``-mu|fN| USlip/|USlip|`` and ``xi`` is reset to **zero** (not to the Coulomb limit),
+  otherwise ``-kT xi - etaN USlip``; the tangential force is only evaluated when
+  ``|xi| > VSMALL``;
+* torque ``(r * -rHat) ^ fT`` on both bodies.
+
+The functions work on scalars and return tuples so numba keeps everything in registers.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+VSMALL = 1.0e-300  # OpenFOAM's VSMALL for double precision
+
+# indices into the material vectors (pair and wall)
+ESTAR, GSTAR, ALPHA, B, MU, CED, CRS = range(7)
+
+
+def pair_material(E: float, nu: float, alpha: float, b: float, mu: float, ced: float,
+                  crs: float) -> tuple[float, ...]:
+    """E* and G* exactly as PairSpringSliderDashpot's constructor defines them.
+
+    ``E* = E/(2(1-nu^2))``, ``G* = G/(2(2-nu))`` with ``G = E/(2(1+nu))``: two identical
+    bodies, since E and nu are cloud-wide constant properties.
+    """
+    estar = E / (2.0 * (1.0 - nu * nu))
+    g = E / (2.0 * (1.0 + nu))
+    gstar = g / (2.0 * (2.0 - nu))
+    return (estar, gstar, alpha, b, mu, ced, crs)
+
+
+def wall_material(pE: float, pnu: float, E: float, nu: float, alpha: float, b: float,
+                  mu: float, ced: float, crs: float) -> tuple[float, ...]:
+    """E* and G* as WallSpringSliderDashpot's constructor combines particle and wall."""
+    estar = 1.0 / ((1.0 - pnu * pnu) / pE + (1.0 - nu * nu) / E)
+    gstar = 1.0 / (2.0 * ((2.0 + pnu - pnu * pnu) / pE + (2.0 + nu - nu * nu) / E))
+    return (estar, gstar, alpha, b, mu, ced, crs)
+
+
+@njit(cache=True, inline="always")
+def overlap_area(ra: float, rb: float, rab: float) -> float:
+    """PairSpringSliderDashpot::overlapArea (sphere-sphere intersection disc)."""
+    return (math.pi / 4.0 / (rab * rab)
+            * ((-rab + ra - rb) * (-rab - ra + rb) * (-rab + ra + rb) * (rab + ra + rb)))
+
+
+@njit(cache=True)
+def pair_force(rx: float, ry: float, rz: float, rmag: float,
+               ux: float, uy: float, uz: float,
+               wax: float, way: float, waz: float, wbx: float, wby: float, wbz: float,
+               da: float, db: float, ma: float, mb: float,
+               hx: float, hy: float, hz: float, dt: float,
+               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float):
+    """Force on A (on B it is the negative), torques on A and B, new tangential overlap.
+
+    ``r = xA - xB`` with ``|r| = rmag`` and ``delta = (dA+dB)/2 - rmag > 0`` (the caller
+    tests contact); ``u = UA - UB``; ``w*`` are the angular velocities; ``h`` is the
+    stored tangential overlap of A relative to B (zero for a new contact).
+    """
+    delta = 0.5 * (da + db) - rmag
+    inv = rmag + VSMALL
+    nx = rx / inv
+    ny = ry / inv
+    nz = rz / inv
+    R = 0.5 * da * db / (da + db)
+    M = ma * mb / (ma + mb)
+    kn = (4.0 / 3.0) * math.sqrt(R) * estar
+    etan = alpha * math.sqrt(M * kn) * math.sqrt(math.sqrt(delta))
+    un = ux * nx + uy * ny + uz * nz
+    fmag = kn * math.pow(delta, b) - etan * un
+    fnx = nx * fmag
+    fny = ny * fmag
+    fnz = nz * fmag
+    if ced > VSMALL:
+        c = -ced * overlap_area(da / 2.0, db / 2.0, rmag)
+        fnx += c * nx
+        fny += c * ny
+        fnz += c * nz
+    # slip velocity: U_AB - (U_AB.n)n - ((rA wA + rB wB) ^ n)
+    ra = da / 2
+    rb = db / 2
+    sx = ra * wax + rb * wbx
+    sy = ra * way + rb * wby
+    sz = ra * waz + rb * wbz
+    usx = ux - un * nx - (sy * nz - sz * ny)
+    usy = uy - un * ny - (sz * nx - sx * nz)
+    usz = uz - un * nz - (sx * ny - sy * nx)
+    hx += usx * dt
+    hy += usy * dt
+    hz += usz * dt
+    hmag = math.sqrt(hx * hx + hy * hy + hz * hz)
+    ftx = 0.0
+    fty = 0.0
+    ftz = 0.0
+    tax = 0.0
+    tay = 0.0
+    taz = 0.0
+    tbx = 0.0
+    tby = 0.0
+    tbz = 0.0
+    if hmag > VSMALL:
+        kt = 8.0 * math.sqrt(R * delta) * gstar
+        fnmag = math.sqrt(fnx * fnx + fny * fny + fnz * fnz)
+        if kt * hmag > mu * fnmag:
+            usmag = math.sqrt(usx * usx + usy * usy + usz * usz)
+            if usmag > 0.0:  # OpenFOAM would divide by zero here (NaN); we give 0
+                c = -mu * fnmag / usmag
+                ftx = c * usx
+                fty = c * usy
+                ftz = c * usz
+            hx = 0.0
+            hy = 0.0
+            hz = 0.0
+        else:
+            ftx = -kt * hx - etan * usx
+            fty = -kt * hy - etan * usy
+            ftz = -kt * hz - etan * usz
+        # torque on A: (rA * -n) ^ fT ; on B: (rB * n) ^ -fT (the same direction)
+        px = -ra * nx
+        py = -ra * ny
+        pz = -ra * nz
+        tax = py * ftz - pz * fty
+        tay = pz * ftx - px * ftz
+        taz = px * fty - py * ftx
+        qx = rb * nx
+        qy = rb * ny
+        qz = rb * nz
+        tbx = qy * (-ftz) - qz * (-fty)
+        tby = qz * (-ftx) - qx * (-ftz)
+        tbz = qx * (-fty) - qy * (-ftx)
+    return (fnx + ftx, fny + fty, fnz + ftz, tax, tay, taz, tbx, tby, tbz, hx, hy, hz)
+
+
+@njit(cache=True)
+def wall_force(rx: float, ry: float, rz: float, rmag: float,
+               ux: float, uy: float, uz: float, wx: float, wy: float, wz: float,
+               r: float, m: float, hx: float, hy: float, hz: float, dt: float,
+               cohesion: bool,
+               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float):
+    """WallSpringSliderDashpot::evaluateWall for one flat site.
+
+    ``r_PW = x - site`` (from the wall to the particle centre), ``u`` is the particle
+    velocity minus the wall velocity, ``r`` is pREff (d/2), ``m`` the particle mass.
+    Returns force, torque and the new tangential overlap.
+    """
+    delta = max(r - rmag, 0.0)
+    inv = rmag + VSMALL
+    nx = rx / inv
+    ny = ry / inv
+    nz = rz / inv
+    kn = (4.0 / 3.0) * math.sqrt(r) * estar
+    etan = alpha * math.sqrt(m * kn) * math.sqrt(math.sqrt(delta))
+    un = ux * nx + uy * ny + uz * nz
+    fmag = kn * math.pow(delta, b) - etan * un
+    fnx = nx * fmag
+    fny = ny * fmag
+    fnz = nz * fmag
+    if cohesion:
+        c = -ced * math.pi * (r * r - rmag * rmag)
+        fnx += c * nx
+        fny += c * ny
+        fnz += c * nz
+    # slip: U - (U.n)n + (w ^ (r * -n))
+    px = -r * nx
+    py = -r * ny
+    pz = -r * nz
+    usx = ux - un * nx + (wy * pz - wz * py)
+    usy = uy - un * ny + (wz * px - wx * pz)
+    usz = uz - un * nz + (wx * py - wy * px)
+    hx += usx * dt
+    hy += usy * dt
+    hz += usz * dt
+    hmag = math.sqrt(hx * hx + hy * hy + hz * hz)
+    ftx = 0.0
+    fty = 0.0
+    ftz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    if hmag > VSMALL:
+        kt = 8.0 * math.sqrt(r * delta) * gstar
+        fnmag = math.sqrt(fnx * fnx + fny * fny + fnz * fnz)
+        if kt * hmag > mu * fnmag:
+            usmag = math.sqrt(usx * usx + usy * usy + usz * usz)
+            if usmag > 0.0:
+                c = -mu * fnmag / usmag
+                ftx = c * usx
+                fty = c * usy
+                ftz = c * usz
+            hx = 0.0
+            hy = 0.0
+            hz = 0.0
+        else:
+            ftx = -kt * hx - etan * usx
+            fty = -kt * hy - etan * usy
+            ftz = -kt * hz - etan * usz
+        tx = py * ftz - pz * fty
+        ty = pz * ftx - px * ftz
+        tz = px * fty - py * ftx
+    return (fnx + ftx, fny + fty, fnz + ftz, tx, ty, tz, hx, hy, hz)
