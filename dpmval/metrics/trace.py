@@ -39,6 +39,11 @@ class CollisionTrace:
     m2: float
     wall_x: float = float("nan")
 
+    @property
+    def is_wall(self) -> bool:
+        """A particle-wall impact (``wall_x`` set), as opposed to a particle pair."""
+        return bool(np.isfinite(self.wall_x))
+
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """Flatten into a dict of arrays (for the result cache's npz)."""
         return {prefix + f.name: np.asarray(getattr(self, f.name)) for f in fields(self)}

@@ -5,7 +5,9 @@ Geometry: particle 1 moves with ``u1`` and particle 2 (``target = "particle"``) 
 -x. The relative velocity sets the approach direction; ``impact_angle_deg`` is the angle
 between the relative velocity and the line of centres at first contact (0 = head-on), so
 particle 2 is offset sideways by (r1 + r2)·sin(angle). ``gap`` is the surface gap left
-along the approach path at t = 0 (default: a few time steps of approach).
+along the approach path at t = 0 (default: 2.5 time steps of approach, so contact begins
+mid-step rather than exactly on a sample). :func:`initial_geometry` computes the start
+positions; both backends use it.
 
 Restitution is given as ``restitution`` (e) or ``alpha`` (OpenFOAM's damping parameter);
 ``alpha = -sqrt(5)·ln e / sqrt(ln²e + π²)`` converts between them. At most one may be
@@ -86,8 +88,8 @@ COLLISION_SPEC = ParamSpec((
        kind="vector"),
     _p("impact_angle_deg", 0.0, "deg", "angle between relative velocity and line of "
        "centres at contact", low=0, high=90, high_open=True),
-    _p("gap", None, "m", "initial surface gap along the approach (default: 3 steps of "
-       "approach)", low=0, optional=True),
+    _p("gap", None, "m", "initial surface gap along the approach (default: 2.5 steps "
+       "of approach)", low=0, optional=True),
     _p("dt", 1e-5, "s", "time step", low=0, low_open=True, high=1.0),
     _p("collision_resolution_steps", 12, "", "pair collisionResolutionSteps", kind=int,
        low=1, high=100000),
@@ -131,3 +133,86 @@ def check_collision_params(params: dict[str, Any]) -> None:
     if params["target"] == "wall" and params["impact_angle_deg"] != 0.0:
         raise ParameterError("impact_angle_deg", params["impact_angle_deg"],
                              "0 for a wall impact (set the obliquity through u1)")
+
+
+DEFAULT_GAP_STEPS = 2.5  # contact starts mid-step: no sample sits exactly on first contact
+
+
+def _unit(v: tuple[float, ...] | list[float]) -> list[float]:
+    n = math.sqrt(sum(c * c for c in v))
+    return [c / n for c in v]
+
+
+def relative_velocity(params: dict[str, Any]) -> list[float]:
+    """u1 - u2 (u1 alone for a wall impact): the approach direction of the scene."""
+    u2 = params["u2"] if params["target"] == "particle" else (0.0, 0.0, 0.0)
+    return [a - b for a, b in zip(params["u1"], u2)]
+
+
+def initial_geometry(params: dict[str, Any]) -> dict[str, Any]:
+    """Start positions, the contact normal and the time of first contact.
+
+    Particle 2 (or the wall) is placed so that, moving on the initial velocities, the
+    surfaces touch after travelling ``gap`` along the relative velocity, with the line of
+    centres at ``impact_angle_deg`` to it. The pair's midpoint is at the origin; a wall
+    impact puts particle 1 at the origin and the wall plane at ``wall_x``. Returned:
+    ``x1``, ``x2`` (None for a wall), ``wall_x`` (None for a pair), ``normal`` (unit
+    vector 1 -> 2 at contact), ``t_contact`` (s) and ``gap`` (m).
+    """
+    r1 = params["d1"] / 2
+    r2 = params["d2"] / 2
+    w = relative_velocity(params)
+    speed = math.sqrt(sum(c * c for c in w))
+    what = _unit(w)
+    gap = params["gap"]
+    if gap is None:
+        gap = DEFAULT_GAP_STEPS * params["dt"] * speed
+    if params["target"] == "wall":
+        wall_x = r1 + gap * what[0]
+        return {"x1": (0.0, 0.0, 0.0), "x2": None, "wall_x": wall_x, "normal": (1.0, 0.0, 0.0),
+                "t_contact": gap / speed, "gap": gap}
+    # sideways unit vector, perpendicular to the approach; in the x-y plane when possible
+    ref = (0.0, 1.0, 0.0) if abs(what[1]) < 0.9 else (0.0, 0.0, 1.0)
+    dot = sum(a * b for a, b in zip(ref, what))
+    side = _unit([a - dot * b for a, b in zip(ref, what)])
+    theta = math.radians(params["impact_angle_deg"])
+    normal = [math.cos(theta) * a + math.sin(theta) * b for a, b in zip(what, side)]
+    # x2 - x1 moves with u2 - u1 = -w: after gap/|w| it equals (r1 + r2)·normal
+    sep = [(r1 + r2) * n + gap * a for n, a in zip(normal, what)]
+    x1 = tuple(-0.5 * s for s in sep)
+    x2 = tuple(0.5 * s for s in sep)
+    return {"x1": x1, "x2": x2, "wall_x": None, "normal": tuple(normal),
+            "t_contact": gap / speed, "gap": gap}
+
+
+def particle_mass(d: float, rho: float) -> float:
+    return rho * math.pi / 6.0 * d**3
+
+
+def contact_constants(params: dict[str, Any]) -> dict[str, float]:
+    """OpenFOAM's Hertz constants of the scene's contact (E*, R*, m*, normal speed, e).
+
+    Pair (PairSpringSliderDashpot.C): E* = E / (2 (1 - nu^2)) for the cloud-wide E, nu;
+    R* = r1 r2 / (r1 + r2); m* = m1 m2 / (m1 + m2). Wall (WallSpringSliderDashpot.C):
+    1/E* = (1 - nu_p^2)/E_p + (1 - nu_w^2)/E_w; R* = r1; m* = m1.
+    """
+    r1, r2 = params["d1"] / 2, params["d2"] / 2
+    m1 = particle_mass(params["d1"], params["rho1"])
+    E, nu = params["youngs_modulus"], params["poisson_ratio"]
+    w = relative_velocity(params)
+    speed = math.sqrt(sum(c * c for c in w))
+    if params["target"] == "wall":
+        e_star = 1.0 / ((1 - nu**2) / E
+                        + (1 - params["wall_poisson_ratio"]**2) / params["wall_youngs_modulus"])
+        r_star, m_star = r1, m1
+        v_n = w[0]
+        alpha = wall_alpha(params)
+    else:
+        m2 = particle_mass(params["d2"], params["rho2"])
+        e_star = E / (2.0 * (1.0 - nu**2))
+        r_star = r1 * r2 / (r1 + r2)
+        m_star = m1 * m2 / (m1 + m2)
+        v_n = speed * math.cos(math.radians(params["impact_angle_deg"]))
+        alpha = pair_alpha(params)
+    return {"e_star": e_star, "r_star": r_star, "m_star": m_star, "v_n": v_n,
+            "speed": speed, "alpha": alpha, "e": restitution_from_alpha(alpha), "m1": m1}

@@ -1,0 +1,55 @@
+"""``dpmval validate --profile quick|paper``: every validation, then the report.
+
+Each step is the same CLI command a user would type, run in-process; a failing step does
+not stop the others (the report shows what is missing), but the exit code says it failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def steps(profile: str, results: Path, reports: Path) -> list[tuple[str, list[str]]]:
+    """The validation steps of a profile, as CLI argument lists."""
+    out = [
+        ("collisions", ["collisions", "--out", str(results / "collisions")]),
+        ("bed", ["bed", "--profile", profile, "--out", str(results / "bed")]),
+        ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun")]),
+    ]
+    out.append(("report", ["report", "--results", str(results), "--out", str(reports)]))
+    return out
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("validate", help="run every validation at a profile, then the report")
+    p.add_argument("--profile", choices=("smoke", "quick", "paper"), default="quick")
+    p.add_argument("--results", type=Path, default=Path("results"))
+    p.add_argument("--reports", type=Path, default=Path("reports"))
+    p.add_argument("--only", action="append", default=[],
+                   help="run only these steps (collisions, bed, ergun, report)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dpmval.cli import main
+
+    worst = 0
+    summary = []
+    for name, argv in steps(args.profile, args.results, args.reports):
+        if args.only and name not in args.only:
+            continue
+        log.info("validate: %s (%s)", name, " ".join(argv))
+        t0 = time.monotonic()
+        code = main(argv)
+        summary.append((name, code, time.monotonic() - t0))
+        worst = max(worst, code)
+    print("\nvalidation summary")
+    for name, code, wall in summary:
+        status = {0: "ok", 1: "CHECK FAILED", 2: "USAGE ERROR"}.get(code, "HARNESS ERROR")
+        print(f"  {name:<11} {status:<14} {wall:8.1f} s")
+    return worst

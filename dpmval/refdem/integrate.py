@@ -1,0 +1,204 @@
+"""OpenFOAM's move-collide sequence (CollidingCloud::motion / moveCollide) in numba.
+
+Per fluid step ``dt``: ``n = collision().nSubCycles()`` from the state at the start of the
+step (max of the pair and wall rules, each ``ceil(dt / (5.429675 R (rho/(E* sqrt U))^0.4
+/ collisionResolutionSteps))``); then n times, with ``dts = dt/n`` (subCycleTime sets the
+Time's deltaT, which is also the dt the contact models use for the tangential overlap):
+
+1. half kick ``U += dts/2 f/m``, ``angularMomentum += dts/2 torque`` (f from the last
+   collide, initially zero);
+2. linear track: KinematicParcel::move in pieces of at most ``maxCo`` (0.3) of the step;
+   each piece drifts ``x += f dts U`` and then integrates the body forces over its time
+   with OpenFOAM's Euler scheme ``dU = (a - b U) dt/(1 + b dt)`` (gravity; linear drag
+   towards a uniform gas velocity, ``b = 1/tau``);
+3. collide: f = torque = 0, pairs, walls, drop untouched records;
+4. half kick with the new f, torque.
+
+``omega = angularMomentum / (0.1 m d^2)`` as in CollidingParcel. Not modelled (and
+irrelevant without body forces): the extra splitting of a track at cell faces.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from dpmval.refdem.cells import MAX_CONTACTS, collide
+from dpmval.refdem.contact import CRS, ESTAR, VSMALL
+
+MAX_CO = 0.3  # cloudSolution's default maxCo
+
+
+@njit(cache=True)
+def n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt: float) -> int:
+    """PairSpringSliderDashpot::nSubCycles and WallSpringSliderDashpot's, maximised."""
+    n = v.shape[0]
+    if n == 0:
+        return 1
+    dmin = 1e300
+    rhomax = -1e300
+    umax = -1e300
+    for i in range(n):
+        dmin = min(dmin, d[i])
+        rhomax = max(rhomax, rho[i])
+        um = math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2)
+        wx = L[i, 0] / inertia[i]
+        wy = L[i, 1] / inertia[i]
+        wz = L[i, 2] / inertia[i]
+        wm = math.sqrt(wx * wx + wy * wy + wz * wz)
+        umax = max(umax, um + wm * d[i] / 2)
+    rpair = dmin / 4.0
+    upair = 2 * umax
+    tpair = (5.429675 * rpair * math.pow(rhomax / (pp[ESTAR] * math.sqrt(upair) + VSMALL), 0.4)
+             / pp[CRS])
+    rwall = dmin / 2.0
+    twall = (5.429675 * rwall * math.pow(rhomax / (wp[ESTAR] * math.sqrt(umax) + VSMALL), 0.4)
+             / wp[CRS])
+    return max(1, int(math.ceil(dt / tpair)), int(math.ceil(dt / twall)))
+
+
+@njit(cache=True)
+def _half_kick(v, L, f, tq, m, dts):
+    for i in range(v.shape[0]):
+        for k in range(3):
+            v[i, k] += 0.5 * dts * f[i, k] / m[i]
+            L[i, k] += 0.5 * dts * tq[i, k]
+
+
+@njit(cache=True)
+def _track(x, v, g, ug, inv_tau, dts, max_co, body):
+    for i in range(x.shape[0]):
+        sf = 0.0
+        b = inv_tau[i]
+        while sf < 1.0:
+            frac = min(1.0 - sf, max_co)
+            for k in range(3):
+                x[i, k] += frac * (dts * v[i, k])
+            sf0 = sf
+            sf += frac
+            if body:
+                dtp = (sf - sf0) * dts
+                dte = dtp / (1.0 + b * dtp)
+                for k in range(3):
+                    v[i, k] += (g[k] + b * ug[k] - b * v[i, k]) * dte
+
+
+@njit(cache=True)
+def advance(n_steps: int, dt: float, x, v, L, f, tq, d, rho, m, inertia, pp, wp, planes,
+            g, ug, inv_tau, max_co: float, body: bool, hp, hv, cnt, hw, cur: int,
+            ke_out, nsub_out):
+    """Run ``n_steps`` fluid steps; fills per-step KE (trans, rot) and sub-cycle counts.
+
+    ``hp/hv/cnt`` hold two generations of pair records; ``cur`` says which one is
+    current and the new value is returned (generations alternate per collide).
+    """
+    total_sub = 0
+    for step in range(n_steps):
+        nsub = n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt)
+        dts = dt / nsub if nsub > 1 else dt
+        for _ in range(nsub):
+            _half_kick(v, L, f, tq, m, dts)
+            _track(x, v, g, ug, inv_tau, dts, max_co, body)
+            old = cur
+            cur = 1 - cur
+            collide(x, v, L, d, m, inertia, f, tq, dts, pp, wp, planes,
+                    hp[old], hv[old], cnt[old], hp[cur], hv[cur], cnt[cur], hw)
+            _half_kick(v, L, f, tq, m, dts)
+        total_sub += nsub
+        et = 0.0
+        er = 0.0
+        for i in range(x.shape[0]):
+            et += 0.5 * m[i] * (v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2)
+            er += 0.5 * (L[i, 0] ** 2 + L[i, 1] ** 2 + L[i, 2] ** 2) / inertia[i]
+        if step < ke_out.shape[0]:
+            ke_out[step, 0] = et
+            ke_out[step, 1] = er
+            nsub_out[step] = nsub
+    return cur, total_sub
+
+
+@dataclass
+class Material:
+    """Pair and wall contact constants (OpenFOAM's model coefficients)."""
+
+    pair: np.ndarray  # (7,) ESTAR, GSTAR, ALPHA, B, MU, CED, CRS
+    wall: np.ndarray  # (7,)
+
+
+@dataclass
+class DemSystem:
+    """Particles, walls and body forces; ``step`` advances with OpenFOAM's scheme.
+
+    ``planes`` rows are ``(nx, ny, nz, c)`` with the normal pointing into the domain.
+    ``drag_tau`` (s) enables a linear drag ``m (ug - U)/tau`` (Stokes: rho d^2/(18 mu)).
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    d: np.ndarray
+    rho: np.ndarray
+    material: Material
+    planes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gas_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drag_tau: np.ndarray | float | None = None
+    max_co: float = MAX_CO
+    t: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = len(self.d)
+        self.x = np.ascontiguousarray(self.x, dtype=np.float64).reshape(n, 3).copy()
+        self.v = np.ascontiguousarray(self.v, dtype=np.float64).reshape(n, 3).copy()
+        self.d = np.ascontiguousarray(self.d, dtype=np.float64).copy()
+        self.rho = np.ascontiguousarray(self.rho, dtype=np.float64).copy()
+        # KinematicParcel: mass = rho*pi/6 d^3, momentOfInertia = 0.1 m d^2
+        self.m = self.rho * (math.pi / 6.0 * self.d * self.d * self.d)
+        self.inertia = 0.1 * self.m * self.d * self.d
+        omega = np.asarray(self.omega, dtype=np.float64).reshape(n, 3)
+        self.L = np.ascontiguousarray(omega * self.inertia[:, None])
+        self.f = np.zeros((n, 3))
+        self.tq = np.zeros((n, 3))
+        self.planes = np.ascontiguousarray(self.planes, dtype=np.float64).reshape(-1, 4)
+        self.hp = np.full((2, n, MAX_CONTACTS), -1, dtype=np.int64)
+        self.hv = np.zeros((2, n, MAX_CONTACTS, 3))
+        self.cnt = np.zeros((2, n), dtype=np.int64)
+        self.hw = np.zeros((n, max(1, self.planes.shape[0]), 3))
+        self.cur = 0
+        self._g = np.asarray(self.gravity, dtype=np.float64)
+        self._ug = np.asarray(self.gas_velocity, dtype=np.float64)
+        if self.drag_tau is None:
+            self._inv_tau = np.zeros(n)
+        else:
+            self._inv_tau = 1.0 / np.broadcast_to(np.asarray(self.drag_tau, float), (n,)).copy()
+        self._body = bool(np.any(self._g != 0.0) or np.any(self._inv_tau != 0.0))
+        self.substeps = 0
+
+    @property
+    def n(self) -> int:
+        return len(self.d)
+
+    @property
+    def omega_now(self) -> np.ndarray:
+        return self.L / self.inertia[:, None]
+
+    def step(self, dt: float, n_steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Advance ``n_steps`` fluid steps; returns per-step KE (K,2) and sub-cycles (K,)."""
+        ke = np.zeros((n_steps, 2))
+        nsub = np.zeros(n_steps, dtype=np.int64)
+        self.cur, total = advance(
+            n_steps, dt, self.x, self.v, self.L, self.f, self.tq, self.d, self.rho, self.m,
+            self.inertia, self.material.pair, self.material.wall, self.planes, self._g,
+            self._ug, self._inv_tau, self.max_co, self._body, self.hp, self.hv, self.cnt,
+            self.hw, self.cur, ke, nsub)
+        self.substeps += total
+        self.t += n_steps * dt
+        return ke, nsub
+
+    def kinetic_energy(self) -> tuple[float, float]:
+        et = 0.5 * float(np.sum(self.m * np.sum(self.v**2, axis=1)))
+        er = 0.5 * float(np.sum(np.sum(self.L**2, axis=1) / self.inertia))
+        return et, er
