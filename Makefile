@@ -18,6 +18,7 @@ setup: venv openfoam
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
+	PYTHON=$(PYTHON) tools/ensure-debian-packages py:ensurepip=python3-venv
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'

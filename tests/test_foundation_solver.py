@@ -130,3 +130,33 @@ def test_allrun_runs_the_rendered_case_by_hand(tmp_path, foam):
     env = dict(os.environ, WM_PROJECT_DIR=str(foam.project_dir))
     subprocess.run([str(case / "Allrun")], check=True, env=env, timeout=300)
     assert len(read_case_cloud(case)["xyz"]) == 24750
+
+
+def test_restart_continues_from_the_latest_time(tmp_path, foam):
+    scene = get_scene("bed")
+    params = scene.resolve({"end_time": 4e-5, "write_interval": 2e-5})
+    case = scene.render(params, tmp_path / "restart")
+    run_app(case, "blockMesh", progress=False)
+    run_solver(case, "DPMFoam", progress=False)
+    control = case / "system" / "controlDict"
+    control.write_text(control.read_text().replace("endTime         4e-05;",
+                                                   "endTime         8e-05;"))
+    result = run_solver(case, "DPMFoam", progress=False, resume=True)
+    log_text = (case / "log.DPMFoam").read_text()
+    assert "Create mesh for time = 4e-05" in log_text
+    assert log_text.count("\nTime = ") == 2 and result.last_time == pytest.approx(8e-5)
+
+
+def test_restart_of_a_decomposed_case_keeps_processor_folders(tmp_path, foam):
+    scene = get_scene("bed")
+    params = scene.resolve({"end_time": 4e-5, "write_interval": 2e-5, "np": 2})
+    case = scene.render(params, tmp_path / "restart-mpi")
+    run_app(case, "blockMesh", progress=False)
+    run_solver(case, "DPMFoam", np=2, progress=False)
+    control = case / "system" / "controlDict"
+    control.write_text(control.read_text().replace("endTime         4e-05;",
+                                                   "endTime         6e-05;"))
+    result = run_solver(case, "DPMFoam", np=2, progress=False, resume=True)
+    assert result.last_time == pytest.approx(6e-5)
+    assert (case / "processor0" / "2e-05").is_dir()  # not wiped by a fresh decomposePar
+    assert len(read_case_cloud(case, 6e-5)["xyz"]) == 24750

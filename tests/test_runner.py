@@ -1,0 +1,73 @@
+"""Runner behaviour that needs a misbehaving application: scripted stand-ins on PATH.
+
+(The real-solver failures — a broken dictionary, a timeout under mpirun — are in
+test_foundation_solver.py.)"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+
+import pytest
+
+from dpmval.errors import SolverError
+from dpmval.foam.runner import _Progress, run_app
+
+
+def _fake_app(tmp_path, foam, name: str, body: str):
+    bindir = tmp_path / "bin"
+    bindir.mkdir(exist_ok=True)
+    script = bindir / name
+    script.write_text("#!/bin/sh\n" + body)
+    script.chmod(0o755)
+    env = dict(foam.env, PATH=f"{bindir}:{foam.env['PATH']}")
+    case = tmp_path / "case"
+    (case / "system").mkdir(parents=True, exist_ok=True)
+    (case / "system" / "controlDict").write_text("startTime 0;\nendTime 3;\n")
+    return case, dataclasses.replace(foam, env=env)
+
+
+def test_nan_in_cloud_info_fails_fast_with_excerpt(tmp_path, foam):
+    case, fake = _fake_app(tmp_path, foam, "fakeFoam", """
+echo "Time = 1"
+echo "    Linear kinetic energy           = 1e-6"
+echo "Time = 2"
+echo "    Linear kinetic energy           = nan"
+sleep 60
+""")
+    t0 = time.monotonic()
+    with pytest.raises(SolverError) as err:
+        run_app(case, "fakeFoam", foam=fake, progress=False)
+    assert time.monotonic() - t0 < 20  # killed on sight, not after the sleep
+    assert "NaN" in err.value.reason and "= nan" in err.value.log_excerpt
+    assert (case / "log.fakeFoam").read_text().count("Time =") == 2
+
+
+def test_nonzero_exit_without_fatal_message(tmp_path, foam):
+    case, fake = _fake_app(tmp_path, foam, "crashFoam", 'echo "Time = 1"\nexit 7\n')
+    with pytest.raises(SolverError) as err:
+        run_app(case, "crashFoam", foam=fake, progress=False)
+    assert err.value.returncode == 7 and "exit code 7" in str(err.value)
+
+
+def test_fpe_banner_is_not_a_failure(tmp_path, foam):
+    case, fake = _fake_app(tmp_path, foam, "okFoam", """
+echo "trapFpe: Floating point exception trapping enabled (FOAM_SIGFPE)."
+echo "Time = 1"
+echo "End"
+""")
+    result = run_app(case, "okFoam", foam=fake, progress=False)
+    assert result.last_time == 1.0
+
+
+def test_progress_lines_when_not_a_terminal(caplog):
+    bar = _Progress("DPMFoam case", start=0.0, end=2.0, enabled=True, every_s=0.0)
+    bar.tty = False
+    with caplog.at_level(logging.INFO, logger="dpmval.foam.runner"):
+        bar.update(0.5)
+        time.sleep(0.01)
+        bar.update(1.0)
+    messages = [r.getMessage() for r in caplog.records]
+    assert any("t=0.5/2" in m and "25.0%" in m for m in messages)
+    assert any("50.0%" in m and "ETA" in m for m in messages)
