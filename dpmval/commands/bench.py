@@ -11,6 +11,8 @@ from pathlib import Path
 BENCHES = {
     "readers": "dpmval.bench.readers:bench_readers",
     "collisions": "dpmval.bench_collisions:bench_collisions",
+    "collision-grid": "dpmval.bench.collision_grid:bench_collision_grid",
+    "bed-levers": "dpmval.bench.bed_levers:bench_bed_levers",
 }
 
 

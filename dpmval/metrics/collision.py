@@ -9,10 +9,13 @@ record, so every number here is computed one way for both. Definitions (paper Se
   taken at the first and last sample;
 - ``t_collision_s``: time of the first sample with distance > contact distance after the
   first sample with distance < contact distance, minus the time of the latter;
-- ``impulse_Ns``: |integral of particle 1's force over the trace|, at the solver's
-  sampling (the samples are the forces at the end of each step);
-- theoretical impulse m·Δv = m*·(1 + e)·v_n, the momentum change of particle 1 for an
-  impact with restitution e and normal approach speed v_n.
+- ``impulse_Ns``: integral of particle 1's normal contact force (f1 · n, n the current
+  line of centres) over the trace, at the solver's sampling (the samples are the forces
+  at the end of each step). Head-on this is |∫ f1 dt|; for oblique impacts it is the
+  quantity the paper's theory m·Δv = m (1 + e) v cos 30° describes, and the one its
+  Table 2 numbers match (``collision_inferences.md``). ``impulse_total_Ns`` = |∫ f1 dt|;
+- theoretical impulse m·Δv = m*·(1 + e)·v_n, the normal momentum change of particle 1 for
+  an impact with restitution e and normal approach speed v_n.
 """
 
 from __future__ import annotations
@@ -100,7 +103,9 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
     """All Sect. 4.1 metrics of one impact (plus oblique-impact extras).
 
     ``impulse_theory`` (m·Δv from the parameters, :func:`theoretical_impulse`) gives
-    ``impulse_error_pct``; without it the measured momentum change of particle 1 is used.
+    ``impulse_error_pct``; without it the measured normal momentum change of particle 1
+    is used. Incidence/rebound angles are between the relative velocity and the line of
+    centres at the deepest sample.
     """
     t = np.asarray(trace.t, dtype=float)
     dist, contact = distances(trace)
@@ -110,12 +115,12 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
     f_n = np.sum(f1 * nhat, axis=1)
     f_t = f1 - f_n[:, None] * nhat
     j_vec = _integrate(t, f1)
-    impulse = float(np.linalg.norm(j_vec))
-    j_momentum = trace.m1 * float(np.linalg.norm(trace.u1[-1] - trace.u1[0]))
-    theory = j_momentum if impulse_theory is None else float(impulse_theory)
+    impulse = float(_integrate(t, f_n))
     ke = kinetic_energy(trace)
     kmin = int(np.argmin(dist))
     n_c = -nhat[kmin]  # line of centres 1 -> other body, at the deepest sample
+    j_momentum = trace.m1 * float(np.dot(trace.u1[0] - trace.u1[-1], n_c))
+    theory = j_momentum if impulse_theory is None else float(impulse_theory)
     w0 = trace.u1[0] - (0 if trace.is_wall else trace.u2[0])
     w1 = trace.u1[-1] - (0 if trace.is_wall else trace.u2[-1])
     out: dict[str, float | bool | None] = {
@@ -127,7 +132,7 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
         "t_contact_start_s": float(t[start]) if start is not None else float("nan"),
         "contact_samples": int(end - start) if end is not None else 0,
         "impulse_Ns": impulse,
-        "impulse_normal_Ns": float(_integrate(t, f_n)),
+        "impulse_total_Ns": float(np.linalg.norm(j_vec)),
         "impulse_tangential_Ns": float(np.linalg.norm(_integrate(t, f_t))),
         "impulse_momentum_Ns": j_momentum,
         "impulse_theory_Ns": theory,
@@ -136,6 +141,10 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
         "peak_normal_force_N": float(np.max(f_n)),
         "incidence_angle_deg": _angle_deg(w0, n_c),
         "rebound_angle_deg": _angle_deg(-w1, n_c),
+        # normal restitution of the relative velocity (the paper's Table 2 e values
+        # follow this, not its stated kinetic-energy definition)
+        "e_normal": (float(-np.dot(w1, n_c) / np.dot(w0, n_c)) if np.dot(w0, n_c) > 0
+                     else float("nan")),
         "spin1_rad_s": float(np.linalg.norm(trace.omega1[-1])),
         "spin2_rad_s": (float("nan") if trace.is_wall
                         else float(np.linalg.norm(trace.omega2[-1]))),

@@ -12,14 +12,15 @@ from typing import Any
 import numpy as np
 
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.refdem.scene import build_system, resolve
+from dpmval.refdem.scene import build_system, n_steps, resolve
 
 
 def run_collision(params: dict[str, Any]) -> CollisionTrace:
     """Run the two-body impact described by COLLISION_SPEC parameters on refdem."""
     p = resolve(params)
     sysm, geo = build_system(p)
-    k = geo.n_steps + 1
+    dt = p["dt"]
+    k = n_steps(p) + 1
     n = sysm.n
     rec = {name: np.zeros((k, n, 3)) for name in ("x", "u", "omega", "f", "torque")}
 
@@ -32,9 +33,9 @@ def run_collision(params: dict[str, Any]) -> CollisionTrace:
 
     sample(0)
     for i in range(1, k):
-        sysm.step(geo.dt, 1)
+        sysm.step(dt, 1)
         sample(i)
-    t = np.arange(k) * geo.dt
+    t = np.arange(k) * dt
     nan = np.full((k, 3), np.nan)
 
     def second(name: str) -> np.ndarray:
@@ -47,4 +48,4 @@ def run_collision(params: dict[str, Any]) -> CollisionTrace:
         torque2=second("torque"), d1=float(sysm.d[0]),
         d2=float(sysm.d[1]) if n == 2 else float("nan"),
         m1=float(sysm.m[0]), m2=float(sysm.m[1]) if n == 2 else float("nan"),
-        wall_x=geo.wall_x)
+        wall_x=float(geo["wall_x"]) if n == 1 else float("nan"))

@@ -26,10 +26,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from dpmval.refdem.cells import MAX_CONTACTS, collide
+from dpmval.refdem.cells import build_list, collide
 from dpmval.refdem.contact import CRS, ESTAR, VSMALL
 
 MAX_CO = 0.3  # cloudSolution's default maxCo
+SKIN_FRACTION = 0.1  # Verlet skin as a fraction of the largest diameter
 
 
 @njit(cache=True)
@@ -87,13 +88,24 @@ def _track(x, v, g, ug, inv_tau, dts, max_co, body):
 
 
 @njit(cache=True)
+def _moved_too_far(x, x_ref, skin: float) -> bool:
+    lim = (0.5 * skin) ** 2
+    for i in range(x.shape[0]):
+        dx = x[i, 0] - x_ref[i, 0]
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        if dx * dx + dy * dy + dz * dz > lim:
+            return True
+    return False
+
+
+@njit(cache=True)
 def advance(n_steps: int, dt: float, x, v, L, f, tq, d, rho, m, inertia, pp, wp, planes,
-            g, ug, inv_tau, max_co: float, body: bool, hp, hv, cnt, hw, cur: int,
-            ke_out, nsub_out):
+            g, ug, inv_tau, max_co: float, body: bool, nb_start, nb_j, nb_h, nb_act,
+            x_ref, skin: float, hw, ke_out, nsub_out):
     """Run ``n_steps`` fluid steps; fills per-step KE (trans, rot) and sub-cycle counts.
 
-    ``hp/hv/cnt`` hold two generations of pair records; ``cur`` says which one is
-    current and the new value is returned (generations alternate per collide).
+    Returns the (possibly rebuilt) Verlet list and the number of sub-cycles run.
     """
     total_sub = 0
     for step in range(n_steps):
@@ -102,10 +114,12 @@ def advance(n_steps: int, dt: float, x, v, L, f, tq, d, rho, m, inertia, pp, wp,
         for _ in range(nsub):
             _half_kick(v, L, f, tq, m, dts)
             _track(x, v, g, ug, inv_tau, dts, max_co, body)
-            old = cur
-            cur = 1 - cur
+            if nb_start.shape[0] != x.shape[0] + 1 or _moved_too_far(x, x_ref, skin):
+                nb_start, nb_j, nb_h, nb_act = build_list(x, d, skin, nb_start, nb_j,
+                                                          nb_h, nb_act)
+                x_ref[:, :] = x
             collide(x, v, L, d, m, inertia, f, tq, dts, pp, wp, planes,
-                    hp[old], hv[old], cnt[old], hp[cur], hv[cur], cnt[cur], hw)
+                    nb_start, nb_j, nb_h, nb_act, hw)
             _half_kick(v, L, f, tq, m, dts)
         total_sub += nsub
         et = 0.0
@@ -117,7 +131,7 @@ def advance(n_steps: int, dt: float, x, v, L, f, tq, d, rho, m, inertia, pp, wp,
             ke_out[step, 0] = et
             ke_out[step, 1] = er
             nsub_out[step] = nsub
-    return cur, total_sub
+    return nb_start, nb_j, nb_h, nb_act, total_sub
 
 
 @dataclass
@@ -163,11 +177,14 @@ class DemSystem:
         self.f = np.zeros((n, 3))
         self.tq = np.zeros((n, 3))
         self.planes = np.ascontiguousarray(self.planes, dtype=np.float64).reshape(-1, 4)
-        self.hp = np.full((2, n, MAX_CONTACTS), -1, dtype=np.int64)
-        self.hv = np.zeros((2, n, MAX_CONTACTS, 3))
-        self.cnt = np.zeros((2, n), dtype=np.int64)
+        # Verlet list (empty: built on the first collide) and its reference positions
+        self.skin = SKIN_FRACTION * float(self.d.max()) if n else 0.0
+        self.nb_start = np.zeros(1, dtype=np.int64)
+        self.nb_j = np.zeros(0, dtype=np.int64)
+        self.nb_h = np.zeros((0, 3))
+        self.nb_act = np.zeros(0, dtype=np.bool_)
+        self.x_ref = self.x.copy()
         self.hw = np.zeros((n, max(1, self.planes.shape[0]), 3))
-        self.cur = 0
         self._g = np.asarray(self.gravity, dtype=np.float64)
         self._ug = np.asarray(self.gas_velocity, dtype=np.float64)
         if self.drag_tau is None:
@@ -189,11 +206,11 @@ class DemSystem:
         """Advance ``n_steps`` fluid steps; returns per-step KE (K,2) and sub-cycles (K,)."""
         ke = np.zeros((n_steps, 2))
         nsub = np.zeros(n_steps, dtype=np.int64)
-        self.cur, total = advance(
+        self.nb_start, self.nb_j, self.nb_h, self.nb_act, total = advance(
             n_steps, dt, self.x, self.v, self.L, self.f, self.tq, self.d, self.rho, self.m,
             self.inertia, self.material.pair, self.material.wall, self.planes, self._g,
-            self._ug, self._inv_tau, self.max_co, self._body, self.hp, self.hv, self.cnt,
-            self.hw, self.cur, ke, nsub)
+            self._ug, self._inv_tau, self.max_co, self._body, self.nb_start, self.nb_j,
+            self.nb_h, self.nb_act, self.x_ref, self.skin, self.hw, ke, nsub)
         self.substeps += total
         self.t += n_steps * dt
         return ke, nsub

@@ -1,49 +1,26 @@
 """The two-body impact scene (COLLISION_SPEC) on the reference DEM.
 
-:func:`impact_geometry` is the single definition of where the bodies start, how long
-the run is and what OpenFOAM's constants are; the DPMFoam scene should take its initial
-positions from here too, so both backends start from bit-identical states.
-
-Geometry (see collision_params): relative velocity ``w = u1 - u2``; the line of centres
-at contact ``n = cos(a) w^ + sin(a) s^`` with ``s^ = z^ x w^`` (normalised; ``x^ x w^``
-if w is along z). The contact point at first touch is the origin, and both bodies are
-moved back along their own velocities by ``t0 = gap/|w|``. For a wall the plane is
-x = 0 (outward normal -x) and particle 1 starts at ``-(r1, 0, 0) - u1 t0``.
-
-Default ``gap``: three fluid steps of approach plus half a sub-cycle, so first contact
-falls in the middle of a sub-cycle and never on a step boundary (where a round-off sized
-overlap could be seen by one backend and not the other). Default ``end_time``: the
-approach plus three Hertz contact times (elastic, at the impact speed).
+Positions come from :func:`dpmval.scenes.collision_params.initial_geometry` and the run
+length from ``CollisionScene.n_steps``, the same functions the DPMFoam scene renders its
+case from, so both backends start from the same state and sample the same steps.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from dpmval.refdem.contact import pair_material, wall_material
-from dpmval.refdem.integrate import DemSystem, Material, n_sub_cycles
+from dpmval.refdem.integrate import DemSystem, Material
 from dpmval.scenes.collision_params import (
     COLLISION_SPEC,
     check_collision_params,
+    initial_geometry,
     pair_alpha,
     wall_alpha,
 )
-
-
-@dataclass(frozen=True)
-class ImpactGeometry:
-    x1: tuple[float, float, float]
-    x2: tuple[float, float, float] | None  # None for a wall impact
-    wall_x: float  # NaN for a pair impact
-    t_approach: float  # time to first contact
-    n_steps: int  # fluid steps to run
-    dt: float
-    n_sub_initial: int  # nSubCycles at t = 0
-    hertz_time: float  # elastic Hertz contact time (OpenFOAM's E*)
 
 
 def resolve(params: dict[str, Any]) -> dict[str, Any]:
@@ -66,10 +43,6 @@ def materials(p: dict[str, Any]) -> Material:
     return Material(np.array(pair), np.array(wall))
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / math.sqrt(float(v @ v))
-
-
 def hertz_contact(m_eff: float, r_eff: float, estar: float, speed: float
                   ) -> tuple[float, float, float]:
     """Elastic Hertz impact with kN = 4/3 sqrt(R) E*: (max overlap, peak force, duration)."""
@@ -80,79 +53,26 @@ def hertz_contact(m_eff: float, r_eff: float, estar: float, speed: float
     return dmax, fmax, 2.943193 * dmax / speed
 
 
-def impact_geometry(params: dict[str, Any]) -> ImpactGeometry:
-    """Initial positions, run length and sub-cycle count of the impact scene."""
-    p = resolve(params)
-    mat = materials(p)
-    r1 = p["d1"] / 2
-    u1 = np.asarray(p["u1"], float)
-    dt = p["dt"]
-    m1 = p["rho1"] * (math.pi / 6.0 * p["d1"] ** 3)
-    wall = p["target"] == "wall"
-    if wall:
-        u2 = np.zeros(3)
-        d = np.array([p["d1"]])
-        rho = np.array([p["rho1"]])
-        v = u1[None, :]
-        om = np.asarray(p["omega1"], float)[None, :]
-        r_eff, m_eff, estar = r1, m1, mat.wall[0]
-    else:
-        u2 = np.asarray(p["u2"], float)
-        d = np.array([p["d1"], p["d2"]])
-        rho = np.array([p["rho1"], p["rho2"]])
-        v = np.stack([u1, u2])
-        om = np.stack([np.asarray(p["omega1"], float), np.asarray(p["omega2"], float)])
-        r2 = p["d2"] / 2
-        m2 = p["rho2"] * (math.pi / 6.0 * p["d2"] ** 3)
-        r_eff = r1 * r2 / (r1 + r2)
-        m_eff = m1 * m2 / (m1 + m2)
-        estar = mat.pair[0]
-    inertia = 0.1 * rho * (math.pi / 6.0 * d**3) * d**2
-    n0 = int(n_sub_cycles(v, om * inertia[:, None], d, rho, inertia, mat.pair, mat.wall, dt))
-    w = u1 - u2
-    speed = math.sqrt(float(w @ w))
-    gap = p["gap"]
-    if gap is None:
-        gap = (3.0 + 0.5 / n0) * dt * speed
-    t0 = gap / speed
-    if wall:
-        x1 = np.array([-r1, 0.0, 0.0]) - u1 * t0
-        x2 = None
-        wall_x = 0.0
-        normal_speed = u1[0]
-    else:
-        what = _unit(w)
-        side = np.cross([0.0, 0.0, 1.0], what)
-        if float(side @ side) < 1e-20:
-            side = np.cross([1.0, 0.0, 0.0], what)
-        side = _unit(side)
-        a = math.radians(p["impact_angle_deg"])
-        nhat = math.cos(a) * what + math.sin(a) * side
-        x1 = -r1 * nhat - u1 * t0
-        x2 = p["d2"] / 2 * nhat - u2 * t0
-        wall_x = float("nan")
-        normal_speed = speed * math.cos(a)
-    _, _, th = hertz_contact(m_eff, r_eff, estar, max(normal_speed, 1e-12))
-    end = p["end_time"]
-    if end is None:
-        end = t0 + 3.0 * th
-    n_steps = max(1, int(math.ceil(end / dt - 1e-9)))
-    return ImpactGeometry(tuple(map(float, x1)), None if x2 is None else tuple(map(float, x2)),
-                          wall_x, t0, n_steps, dt, n0, th)
+def n_steps(p: dict[str, Any]) -> int:
+    """Fluid steps to run: the DPMFoam scene's rule (end_time, or Hertz-sized)."""
+    from dpmval.scenes.collision import CollisionScene
+
+    return int(CollisionScene().n_steps(p))
 
 
-def build_system(params: dict[str, Any]) -> tuple[DemSystem, ImpactGeometry]:
-    """The DemSystem of the impact scene at t = 0."""
+def build_system(params: dict[str, Any]) -> tuple[DemSystem, dict[str, Any]]:
+    """The DemSystem of the impact scene at t = 0, and the scene geometry."""
     p = resolve(params)
-    geo = impact_geometry(p)
+    geo = initial_geometry(p)
     mat = materials(p)
     if p["target"] == "wall":
-        sysm = DemSystem(x=np.array([geo.x1]), v=np.array([p["u1"]], float),
+        wall_x = float(geo["wall_x"])
+        sysm = DemSystem(x=np.array([geo["x1"]], float), v=np.array([p["u1"]], float),
                          omega=np.array([p["omega1"]], float), d=np.array([p["d1"]]),
                          rho=np.array([p["rho1"]]), material=mat,
-                         planes=np.array([[-1.0, 0.0, 0.0, -geo.wall_x]]))
+                         planes=np.array([[-1.0, 0.0, 0.0, -wall_x]]))
     else:
-        sysm = DemSystem(x=np.array([geo.x1, geo.x2]),
+        sysm = DemSystem(x=np.array([geo["x1"], geo["x2"]], float),
                          v=np.array([p["u1"], p["u2"]], float),
                          omega=np.array([p["omega1"], p["omega2"]], float),
                          d=np.array([p["d1"], p["d2"]]),

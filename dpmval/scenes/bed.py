@@ -65,6 +65,12 @@ BED_SPEC = ParamSpec((
     _p("drag", True, "", "ErgunWenYuDrag on the particles", kind=bool),
     _p("coupled", True, "", "two-way coupling (particle forces act on the gas)", kind=bool),
     _p("collisions", True, "", "pair and wall collisions", kind=bool),
+    # fixed-bed mode (added for dpmval ergun): particles held in place, only gas + drag run
+    _p("fixed_bed", False, "", "hold the particles in place: no collisions, no gravity "
+       "force on them, rho0 = fixed_bed_density (ErgunWenYuDrag and the gas momentum "
+       "source do not depend on the particle mass; the gas keeps g)", kind=bool),
+    _p("fixed_bed_density", 1e12, "kg/m^3", "rho0 used when fixed_bed (a sub-Umf drag then moves a "
+       "particle by ~1e-8 m per simulated second)", low=0, low_open=True),
     _p("interpolation", "cellPoint", "", "gas velocity interpolation to particles",
        kind=str, choices=("cellPoint", "cell")),
     _p("dt", 2e-5, "s", "time step", low=0, low_open=True, high=1.0),
@@ -78,11 +84,21 @@ BED_SPEC = ParamSpec((
        kind=bool),
     _p("pressure_probes", True, "", "inlet/outlet pressure every step (function objects)",
        kind=bool),
-    _p("packing", "lattice", "", "initial particles: a lattice that falls and settles, "
-       "or a positions file", kind=str, choices=("lattice", "file")),
+    _p("packing", "dense", "", "initial particles: 'dense' (a touching body-centred "
+       "lattice filling bed_height, already settled), 'lattice' (the tutorial's loose "
+       "lattice that falls and settles in DPMFoam), 'file' (positions_file) or 'settled' "
+       "(dpmval.refdem.packing.settle_packing, cached)", kind=str,
+       choices=("dense", "lattice", "file", "settled")),
+    _p("bed_height", 0.150, "m", "initial bed height for packing=dense/settled (paper: "
+       "150 mm, solid fraction N*Vp/(W*D*Hb) = 0.6)", low=0, low_open=True),
     _p("positions_file", "", "", "positions file (x y z per line, or an OpenFOAM "
        "vectorField) when packing=file", kind=str),
     _p("lattice_spacing", 1.2, "d", "lattice spacing in particle diameters", low=1.0),
+    _p("particle_store_interval", 0.05, "s", "interval at which float32 particle "
+       "positions/velocities/spins are kept in the reduced store (0: never); 20 s at "
+       "0.05 s is ~360 MB for the paper bed", low=0),
+    _p("keep_raw", False, "", "keep every raw time folder (default: reduce each snapshot "
+       "and delete it, keeping only the newest for restarts)", kind=bool),
     _p("np", 1, "", "MPI ranks", kind=int, low=1, high=4096),
 ))
 
@@ -92,10 +108,18 @@ class BedScene(Scene):
 
     name = "bed"
     spec = BED_SPEC
+    result_version = "2"  # reduced store + Sect. 4.2 metrics
     profiles = {
-        # the paper's bed, a few hundredths of a second: the pipeline end to end
-        "smoke": {"end_time": 0.02, "write_interval": 0.01, "np": 2},
-        "quick": {"end_time": 0.2, "write_interval": 0.01, "np": 2},
+        # the paper's bed and material, 0.01 s (500 steps): the pipeline end to end,
+        # ~2.5 min on 2 free cores (0.28 s/step at E = 1e8: 3 collision sub-cycles)
+        "smoke": {"end_time": 0.01, "write_interval": 0.002,
+                  "particle_store_interval": 0.004, "np": 2},
+        # the paper's bed with E = 1e7 and 10 collision steps: one collision sub-cycle
+        # per 2e-5 s step up to 8.9 m/s particle speed (see bed_README.md); the first
+        # 0.06 s of the long run, ~8 min on 2 free cores
+        "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
+                  "collision_resolution_steps": 10, "end_time": 0.06,
+                  "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
         # the paper's exact set-up: 20 s, statistics over the last 5 s
         "paper": {"end_time": 20.0, "write_interval": 0.01, "average_start": 15.0,
                   "field_average": True},
@@ -113,7 +137,9 @@ class BedScene(Scene):
                 raise ParameterError("positions_file", params["positions_file"],
                                      "an existing file when packing=file")
             check_packing(initial_positions(params), params)
-        else:
+        elif params["packing"] == "dense":
+            dense_packing(params)  # raises if the bed height cannot hold the particles
+        elif params["packing"] == "lattice":
             capacity = len(lattice_points(params, limit=None))
             if capacity < params["n_particles"]:
                 raise ParameterError(
@@ -147,22 +173,39 @@ class BedScene(Scene):
         positions = initial_positions(params)
         write_positions_file(case_dir / "constant" / "kinematicCloudPositions", positions)
 
+    def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
+                 timeout: float | None = None, progress: bool = True,
+                 backend: str = "openfoam", resume: bool = False) -> None:
+        """blockMesh and DPMFoam, reducing each completed snapshot as the solver runs.
+
+        With ``resume`` an interrupted case restarts from its newest reduced snapshot
+        (raw folders after it may be half written and are dropped first).
+        """
+        from dpmval.errors import ParameterError as _PE
+        from dpmval.foam.runner import run_app, run_solver
+        from dpmval.scenes.bed_reduce import BedReducer, ReducerThread
+
+        if backend != "openfoam":
+            raise _PE("backend", backend, f"'openfoam' for scene {self.name}")
+        reducer = BedReducer(case_dir, params, delete_raw=not params["keep_raw"])
+        started = resume and (case_dir / "constant" / "polyMesh" / "faces").is_file()
+        if started:
+            reducer.prepare_resume()
+        else:
+            run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
+        with ReducerThread(reducer) as watcher:
+            run_solver(case_dir, "DPMFoam", np=np, timeout=timeout, progress=progress,
+                       resume=started, on_time=reducer.on_time)
+        reducer.poll(final=True)
+        if watcher.error is not None:
+            raise watcher.error
+
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
-        """Mean particle height per written time and the particle count at the end."""
-        from dpmval.foam.readers import cloud_times, read_case_cloud
+        """Metrics and arrays from the reduced store (see :mod:`dpmval.scenes.bed_reduce`)."""
+        from dpmval.scenes.bed_collect import collect_bed
 
-        times = cloud_times(case_dir)
-        heights = []
-        last = None
-        for t in times:
-            last = read_case_cloud(case_dir, t, fields=())
-            heights.append(float(last["xyz"][:, 2].mean()))
-        n_end = int(len(last["xyz"])) if last is not None else 0
-        result = {"n_particles_end": n_end, "particles_lost": params["n_particles"] - n_end,
-                  "simulated_s": times[-1] if times else 0.0}
-        arrays = {"times": np.array(times), "mean_height": np.array(heights)}
-        return result, arrays
+        return collect_bed(case_dir, params)
 
 
 def check_packing(positions: np.ndarray, params: dict[str, Any],
@@ -232,7 +275,107 @@ def initial_positions(params: dict[str, Any]) -> np.ndarray:
                                  f"a file with n_particles = {params['n_particles']} "
                                  f"positions (it has {len(pts)})")
         return pts
+    if params["packing"] == "dense":
+        return dense_packing(params)
+    if params["packing"] == "settled":
+        return settled_packing(params)
     return lattice_points(params, limit=params["n_particles"])
+
+
+def _bct_shifts(params: dict[str, Any], s: float) -> tuple[float, float]:
+    """Odd-layer shift per axis: s/2 where a shifted row still fits, else 0 (thin boxes)."""
+    d = params["particle_diameter"]
+    return tuple(s / 2 if params[name] - d >= s / 2 - 1e-12 else 0.0  # type: ignore[return-value]
+                 for name in ("depth", "width"))
+
+
+def _bct_layer(params: dict[str, Any], s: float, k: int) -> np.ndarray:
+    """Layer ``k`` of a body-centred square lattice: odd layers shifted into the hollows."""
+    r = params["particle_diameter"] / 2
+    ox, oy = _bct_shifts(params, s) if k % 2 else (0.0, 0.0)
+    xs = np.arange(-params["depth"] / 2 + r + ox, params["depth"] / 2 - r + 1e-12, s)
+    ys = np.arange(-params["width"] / 2 + r + oy, params["width"] / 2 - r + 1e-12, s)
+    y, x = np.meshgrid(ys, xs, indexing="ij")
+    return np.column_stack([x.ravel(), y.ravel()])
+
+
+def dense_packing(params: dict[str, Any]) -> np.ndarray:
+    """Touching layers filling exactly ``bed_height``, so the bed starts settled (paper: 0.6).
+
+    Square layers (in-plane spacing s >= d), every other one shifted into the hollows of
+    the one below, stacked at the height ``h`` that puts ``n_particles`` between the floor
+    and ``bed_height``. Among the spacings s in [d, sqrt(1.5) d] the one whose ``h`` is
+    closest above contact, sqrt(d^2 - s^2/2), is taken: the bed then barely moves when
+    gravity acts. The top layer is thinned evenly when it is partly filled.
+    """
+    d, n, hb = params["particle_diameter"], params["n_particles"], params["bed_height"]
+    best: tuple[float, float, float, int] | None = None
+    for s in np.linspace(d, math.sqrt(1.5) * d, 400):
+        c0, c1 = len(_bct_layer(params, s, 0)), len(_bct_layer(params, s, 1))
+        if c0 == 0 or c1 == 0:
+            continue
+        pairs = n // (c0 + c1)  # even+odd layer pairs, then the remainder
+        rest = n - pairs * (c0 + c1)
+        layers = 2 * pairs + (0 if rest == 0 else 1 if rest <= c0 else 2)
+        h = (hb - d) / (layers - 1) if layers > 1 else d
+        sx, sy = _bct_shifts(params, s)
+        contact = math.sqrt(max(d * d - sx * sx - sy * sy, 0.0))
+        if h < contact or 2 * h < d or (layers > 1 and hb - d / 2 > params["height"]):
+            continue
+        if best is None or h - contact < best[0]:
+            best = (h - contact, float(s), h, layers)
+    if best is None:
+        raise ParameterError("bed_height", hb, f"a height that holds {n} particles of "
+                             f"{d:g} m as a packing of at most 0.74 solids in this box")
+    _, s, h, layers = best
+    pts = []
+    left = n
+    for k in range(layers):
+        xy = _bct_layer(params, s, k)
+        if len(xy) > left:  # partial top layer: spread evenly
+            xy = xy[np.round(np.linspace(0, len(xy) - 1, left)).astype(int)]
+        z = np.full(len(xy), d / 2 + k * h)
+        pts.append(np.column_stack([xy, z]))
+        left -= len(xy)
+    return np.vstack(pts)[:n]
+
+
+def settled_packing(params: dict[str, Any]) -> np.ndarray:
+    """Positions from the reference DEM's ``settle_packing``, cached by its inputs."""
+    import hashlib
+    import json
+
+    try:
+        from dpmval.refdem.packing import settle_packing  # type: ignore[import-not-found]
+    except ImportError:
+        raise ParameterError("packing", "settled", "'dense', 'lattice' or 'file': "
+                             "dpmval.refdem.packing.settle_packing is not available yet"
+                             ) from None
+    from dpmval.cache import default_cache_dir
+
+    keys = ("width", "depth", "height", "n_particles", "particle_diameter",
+            "particle_density", "youngs_modulus", "poisson_ratio", "friction",
+            "wall_friction", "restitution", "wall_restitution", "bed_height", "gravity")
+    inputs = {k: params[k] for k in keys}
+    digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
+    path = default_cache_dir() / "packings" / f"{digest}.npy"
+    if path.is_file():
+        return np.load(path)
+    pts = np.asarray(settle_packing(dense_packing(params), **_settle_kwargs(settle_packing,
+                                                                            params)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, pts)
+    tmp.replace(path)
+    return pts
+
+
+def _settle_kwargs(func: Any, params: dict[str, Any]) -> dict[str, Any]:
+    """Pass ``settle_packing`` the scene parameters it names (its signature may grow)."""
+    import inspect
+
+    names = inspect.signature(func).parameters
+    return {k: v for k, v in params.items() if k in names}
 
 
 def read_positions_text(path: Path) -> np.ndarray:

@@ -123,7 +123,7 @@ def check_collision_params(params: dict[str, Any]) -> None:
                              "either wall_restitution or wall_alpha, not both")
     u1 = params["u1"]
     u2 = params["u2"] if params["target"] == "particle" else (0.0, 0.0, 0.0)
-    rel = [a - b for a, b in zip(u1, u2)]
+    rel = [a - b for a, b in zip(u1, u2, strict=True)]
     speed = math.sqrt(sum(c * c for c in rel))
     if speed == 0.0:
         raise ParameterError("u1", u1, "a relative velocity (u1 - u2) that is not zero")
@@ -146,7 +146,7 @@ def _unit(v: tuple[float, ...] | list[float]) -> list[float]:
 def relative_velocity(params: dict[str, Any]) -> list[float]:
     """u1 - u2 (u1 alone for a wall impact): the approach direction of the scene."""
     u2 = params["u2"] if params["target"] == "particle" else (0.0, 0.0, 0.0)
-    return [a - b for a, b in zip(params["u1"], u2)]
+    return [a - b for a, b in zip(params["u1"], u2, strict=True)]
 
 
 def initial_geometry(params: dict[str, Any]) -> dict[str, Any]:
@@ -173,12 +173,12 @@ def initial_geometry(params: dict[str, Any]) -> dict[str, Any]:
                 "t_contact": gap / speed, "gap": gap}
     # sideways unit vector, perpendicular to the approach; in the x-y plane when possible
     ref = (0.0, 1.0, 0.0) if abs(what[1]) < 0.9 else (0.0, 0.0, 1.0)
-    dot = sum(a * b for a, b in zip(ref, what))
-    side = _unit([a - dot * b for a, b in zip(ref, what)])
+    dot = sum(a * b for a, b in zip(ref, what, strict=True))
+    side = _unit([a - dot * b for a, b in zip(ref, what, strict=True)])
     theta = math.radians(params["impact_angle_deg"])
-    normal = [math.cos(theta) * a + math.sin(theta) * b for a, b in zip(what, side)]
+    normal = [math.cos(theta) * a + math.sin(theta) * b for a, b in zip(what, side, strict=True)]
     # x2 - x1 moves with u2 - u1 = -w: after gap/|w| it equals (r1 + r2)·normal
-    sep = [(r1 + r2) * n + gap * a for n, a in zip(normal, what)]
+    sep = [(r1 + r2) * n + gap * a for n, a in zip(normal, what, strict=True)]
     x1 = tuple(-0.5 * s for s in sep)
     x2 = tuple(0.5 * s for s in sep)
     return {"x1": x1, "x2": x2, "wall_x": None, "normal": tuple(normal),

@@ -1,0 +1,205 @@
+"""Bed cost levers against the quick profile's statistics, all measured in one run.
+
+Every setting is the quick-profile bed (paper Goldschmidt bed, 24 750 particles,
+u = 2 Umf as ``dpmval bed --profile quick``) run for the same short simulated window
+(:data:`WINDOW_S`, from the settled dense packing) - the full 0.2 s quick window costs
+~1 h CPU per setting on this machine. The statistics are averaged over that window:
+<h_p> (mean particle height), Δp (inlet - outlet, every step), E_pot and E_gran (per
+snapshot, every :data:`SAMPLE_S`). So they describe the start-up of fluidization, not the
+bubbling steady state; a lever that survives this window is a candidate, not a proof.
+
+The stock tutorial settings (E = 1e8, CRS = 12, cellPoint, 1 rank) run first and again
+last: the two stock timings bracket the drift of the shared machine's load, and every
+speedup is over their mean. Levers: E (3e7, 1e7), CRS 6, 2 MPI ranks, cell
+interpolation, a sparser write interval, and combinations. Fixed-bed mode does not apply
+(it freezes the particles: no bubbling statistics to keep; it is Ergun's lever).
+
+Outputs in ``OUT/bed_levers/``: ``levers.csv``, ``levers.png``; rows are appended as each
+run finishes, so an interrupted bench keeps what it measured.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+import resource
+import time
+from pathlib import Path
+from typing import Any
+
+from dpmval.metrics.stability import BED_TOL_PCT, bed_deviations, classify_bed
+
+log = logging.getLogger(__name__)
+
+WINDOW_S = 5e-3
+SAMPLE_S = 5e-4
+STATS = ("mean_bed_height_m", "pressure_drop_mean_Pa", "E_pot_J", "E_gran_J")
+BASE = {"u_over_umf": 2.0, "end_time": WINDOW_S, "write_interval": SAMPLE_S,
+        "average_start": 0.0, "np": 1, "particle_store_interval": 0.0}
+STOCK: dict[str, Any] = {"youngs_modulus": 1e8, "collision_resolution_steps": 12,
+                         "interpolation": "cellPoint"}
+SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("stock", {}),
+    ("E=3e7", {"youngs_modulus": 3e7}),
+    ("E=1e7", {"youngs_modulus": 1e7}),
+    ("CRS=6", {"collision_resolution_steps": 6}),
+    ("np=2", {"np": 2}),
+    ("cell", {"interpolation": "cell"}),
+    ("write=2.5ms", {"write_interval": 2.5e-3}),
+    ("E=1e7+CRS=6+cell", {"youngs_modulus": 1e7, "collision_resolution_steps": 6,
+                          "interpolation": "cell"}),
+    ("E=1e7+CRS=6+cell+np=2", {"youngs_modulus": 1e7, "collision_resolution_steps": 6,
+                               "interpolation": "cell", "np": 2}),
+    ("stock (again)", {}),
+)
+FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
+          "cpu_speedup", "steps", "mean_subcycles", "courant_max", "load_avg",
+          *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted")
+
+
+def _cpu_children() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def run_setting(label: str, overrides: dict[str, Any], work: Path,
+                window_s: float = WINDOW_S) -> dict[str, Any]:
+    """One bed run, forced (its timing is this run's), with the log's per-step summary."""
+    from dpmval.cache import ResultCache
+    from dpmval.errors import HarnessError
+    from dpmval.execute import execute
+    from dpmval.foam.logs import read_solver_log
+    from dpmval.scenes import get_scene
+    from dpmval.stability import predict, worst
+
+    scene = get_scene("bed")
+    params = scene.resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
+                           profile="quick")
+    safe = "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
+    case_dir = work / safe
+    row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params)),
+                           "load_avg": os.getloadavg()[0]}
+    w0, c0 = time.monotonic(), _cpu_children()
+    try:
+        result = execute(scene, params, case_dir, np=params["np"], force=True,
+                         progress=False, cache=ResultCache(work / "cache"))
+    except HarnessError as exc:
+        row.update(status="unstable", reasons=str(exc).splitlines()[0],
+                   wall_s=time.monotonic() - w0)
+        return row
+    row.update(wall_s=time.monotonic() - w0, cpu_s=_cpu_children() - c0)
+    row.update({k: result.get(k) for k in STATS})
+    logp = case_dir / "log.DPMFoam"
+    df = read_solver_log(logp) if logp.is_file() else None
+    if df is not None and len(df):
+        row["steps"] = len(df)
+        row["mean_subcycles"] = (float(df["subcycles"].fillna(1).mean())
+                                 if "subcycles" in df else 1.0)
+        row["courant_max"] = float(df["courant_max"].max()) if "courant_max" in df else None
+    row["_log"] = df
+    row["_params"] = params
+    row["_result"] = result
+    return row
+
+
+def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str, Any]:
+    """Deviations vs stock, classes, speedups over the mean stock time."""
+    from dpmval.metrics.bed import sphere_mass
+    from dpmval.stability import bed_particle_speed
+
+    stock = [r for r in rows if r["setting"].startswith("stock") and r.get("cpu_s")]
+    if not stock:
+        return {}
+    ref = {k: stock[0][k] for k in STATS if stock[0].get(k) is not None}
+    wall_ref = sum(r["wall_s"] for r in stock) / len(stock)
+    cpu_ref = sum(r["cpu_s"] for r in stock) / len(stock)
+    for r in rows:
+        if "_params" not in r:
+            continue
+        p = r["_params"]
+        stats = {k: r[k] for k in STATS if r.get(k) is not None}
+        v = classify_bed(r["_log"], n_particles=p["n_particles"],
+                         particle_mass=float(sphere_mass(p["particle_diameter"],
+                                                         p["particle_density"])),
+                         speed_limit=bed_particle_speed(p), stats=stats, reference=ref,
+                         particles_lost=r["_result"].get("particles_lost"),
+                         tol_pct=tol_pct)
+        devs = bed_deviations(stats, ref)
+        r.update({f"{k}_dev_pct": d for k, d in devs.items()})
+        r["max_dev_pct"] = max((abs(d) for d in devs.values()), default=math.nan)
+        r.update(status=v.status, reasons="; ".join(v.reasons),
+                 within_tol=v.status == "stable")
+        r["speedup"] = wall_ref / r["wall_s"]
+        r["cpu_speedup"] = cpu_ref / r["cpu_s"] if r.get("cpu_s") else None
+    ok = [r for r in rows if r.get("within_tol")]
+    best = max(ok, key=lambda r: r["speedup"]) if ok else None
+    return {"stock_wall_s": [r["wall_s"] for r in stock], "tolerance_pct": tol_pct,
+            "best": None if best is None else {
+                "setting": best["setting"], "speedup": best["speedup"],
+                "cpu_speedup": best["cpu_speedup"], "max_dev_pct": best["max_dev_pct"]},
+            "fastest_any": max((r for r in rows if r.get("speedup")),
+                               key=lambda r: r["speedup"])["setting"]}
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k))
+                        for k in FIELDS})
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [r for r in rows if r.get("speedup") is not None]
+    fig, axes = plt.subplots(1, len(STATS), figsize=(16, 4.2), sharex=True)
+    for ax, stat in zip(axes, STATS, strict=True):
+        for r in done:
+            dev = r.get(f"{stat}_dev_pct")
+            if dev is None:
+                continue
+            color = "tab:green" if r.get("within_tol") else "tab:red"
+            ax.scatter(r["speedup"], dev, color=color)
+            ax.annotate(r["setting"], (r["speedup"], dev), fontsize=6,
+                        xytext=(3, 3), textcoords="offset points")
+        ax.axhspan(-BED_TOL_PCT, BED_TOL_PCT, color="0.9")
+        ax.set_xscale("log")
+        ax.set_xlabel("wall-time speedup vs stock (same run)")
+        ax.set_title(f"{stat}: deviation vs stock [%]", fontsize=9)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"bed levers, {WINDOW_S:g} s window (green: all statistics within "
+                 f"{BED_TOL_PCT:g}%)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], ...]
+                     = SETTINGS, window_s: float = WINDOW_S) -> dict[str, Any]:
+    """``dpmval bench bed-levers``: levers.csv, levers.png and the best speedup."""
+    out = Path(out_dir) / "bed_levers"
+    work = out / "cases"
+    rows: list[dict[str, Any]] = []
+    t0 = time.monotonic()
+    for label, overrides in settings:
+        log.info("bed lever %s ...", label)
+        rows.append(run_setting(label, overrides, work, window_s))
+        log.info("bed lever %s: %.1f s wall", label, rows[-1].get("wall_s", math.nan))
+        summary = finish(rows)
+        write_csv(out / "levers.csv", rows)
+    plot(rows, out / "levers.png")
+    summary.update(benchmark="bed-levers", window_s=window_s, sample_s=SAMPLE_S,
+                   elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
+                   plot=str(out / "levers.png"),
+                   rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
+                                                "cpu_speedup", "max_dev_pct")}
+                         for r in rows])
+    return summary

@@ -1,0 +1,311 @@
+"""Collision cost against error: a dt x collisionResolutionSteps x E grid on both backends.
+
+Every grid point is the paper's head-on impact (case 1's set-up) with one (dt, CRS, E);
+the errors are the impulse vs m·Δv, the peak force and the maximum overlap vs the finest
+run of the same E and backend (smallest dt, largest CRS), and e vs its input. The cost
+is measured in this run (``force``: no cached timings): the solver's wall time and its
+CPU time (children's rusage for DPMFoam, process time for refdem) - the CPU time is the
+Pareto axis because this machine is shared and wall time moves with the others' load.
+
+Outputs in ``OUT/collision_grid/``: ``grid.csv`` (every point), ``pareto.csv`` (the
+non-dominated points per backend and E: no other point is both cheaper and more
+accurate), ``pareto.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import logging
+import math
+import resource
+import time
+from pathlib import Path
+from typing import Any
+
+from dpmval.metrics.stability import classify_collision, collision_errors
+
+log = logging.getLogger(__name__)
+
+DTS = (1e-7, 1e-6, 5e-6, 1e-5, 2e-5)
+CRSS = (1, 3, 12, 100, 1000)
+ES = (1e7, 1e8, 1e9, 5e10)
+BACKENDS = ("refdem", "openfoam")
+
+FIELDS = ("backend", "youngs_modulus", "dt", "collision_resolution_steps", "status",
+          "reasons", "predicted", "error_pct", "impulse_error_pct", "peak_force_error_pct",
+          "overlap_error_pct", "e_error_pct", "impulse_Ns", "peak_force_N", "interp_max_m",
+          "e_estimated", "substeps_total", "wall_s", "cpu_s", "pareto_cpu",
+          "pareto_substeps")
+
+
+def base_params() -> dict[str, Any]:
+    """Paper case 1's inferred set-up (head-on, 1 m/s each, alpha 0.02)."""
+    from dpmval.scenes.paper_cases import base_params as paper_base
+
+    p = paper_base()
+    p.update(cohesion_energy_density=0.0)
+    return p
+
+
+def _cpu_children() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def run_point(overrides: dict[str, Any], backend: str, work: Path, *,
+              force: bool = True, cache: Any = None,
+              base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One impact on ``base`` (default: case 1) + ``overrides``; a failure is a row too."""
+    from dpmval.errors import HarnessError
+    from dpmval.execute import execute
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.stability import predict, worst
+
+    scene = CollisionScene()
+    params = scene.resolve({**(base_params() if base is None else base), **overrides})
+    tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
+                   for k, v in sorted(overrides.items()) if not isinstance(v, tuple))
+    case_dir = work / backend / (tag.replace("collision_resolution_steps", "crs")
+                                 .replace("youngs_modulus", "E") or "base")
+    row: dict[str, Any] = {"backend": backend, **{k: params[k] for k in
+                           ("youngs_modulus", "dt", "collision_resolution_steps")}}
+    row["predicted"] = worst(predict("collision", params))
+    w0, c0, p0 = time.monotonic(), _cpu_children(), time.process_time()
+    try:
+        result = execute(scene, params, case_dir, force=force, progress=False,
+                         backend=backend, cache=cache)
+    except HarnessError as exc:
+        row.update(status="unstable", reasons=classify_collision(error=exc).reasons[0],
+                   wall_s=time.monotonic() - w0)
+        return row
+    wall = time.monotonic() - w0
+    cpu = (_cpu_children() - c0) if backend == "openfoam" else (time.process_time() - p0)
+    row.update({k: result.get(k) for k in ("impulse_Ns", "peak_force_N", "interp_max_m",
+                                           "e_estimated", "impulse_error_pct")})
+    row.update(wall_s=wall, cpu_s=cpu, e_input=result.get("e_input"),
+               substeps_total=_substeps(case_dir, params, backend))
+    row["_result"] = result
+    return row
+
+
+def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
+    """Total move-collide sub-steps of the run: the deterministic part of the cost."""
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.stability import openfoam_substeps, pair_e_star
+
+    n = CollisionScene().n_steps(params)
+    log_path = case_dir / "log.DPMFoam"
+    if backend == "openfoam" and log_path.is_file():
+        from dpmval.foam.logs import read_solver_log
+
+        df = read_solver_log(log_path)
+        if "subcycles" in df:
+            return float(df["subcycles"].fillna(1).sum())
+        return float(len(df))
+    es = pair_e_star(params["youngs_modulus"], params["poisson_ratio"])
+    return float(n * openfoam_substeps(params["dt"], params["d1"] / 4, params["rho1"], es,
+                                       2.0, params["collision_resolution_steps"]))
+
+
+def classify_rows(rows: list[dict[str, Any]], tol_pct: float = 2.0) -> None:
+    """Errors vs the finest run of each (backend, E), then the stability class."""
+    from dpmval.metrics.collision import CollisionTrace
+
+    groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["backend"], r["youngs_modulus"]), []).append(r)
+    for group in groups.values():
+        ok = [r for r in group if "_result" in r]
+        finest = min(ok, key=lambda r: (r["dt"], -r["collision_resolution_steps"]),
+                     default=None)
+        for r in group:
+            if "_result" not in r:
+                continue
+            res = r["_result"]
+            ref = finest["_result"] if finest is not None else None
+            errs = collision_errors(res, e_input=res.get("e_input"), reference=ref)
+            r.update(errs)
+            trace = CollisionTrace.from_arrays(res["arrays"]) if "arrays" in res else None
+            v = classify_collision(trace, res, e_input=res.get("e_input"), reference=ref,
+                                   tol_pct=tol_pct)
+            r.update(status=v.status, reasons="; ".join(v.reasons))
+            r["error_pct"] = max(abs(e) if math.isfinite(e) else math.inf
+                                 for e in errs.values())
+
+
+def pareto(rows: list[dict[str, Any]], cost: str = "cpu_s", error: str = "error_pct"
+           ) -> list[dict[str, Any]]:
+    """Points no other point beats on both cost and error (ties kept), cheapest first."""
+    pts = [r for r in rows if r.get(cost) is not None and r.get(error) is not None
+           and math.isfinite(r[error]) and r.get("status") != "unstable"]
+    front = []
+    for r in pts:
+        dominated = any(o is not r and o[cost] <= r[cost] and o[error] <= r[error]
+                        and (o[cost] < r[cost] or o[error] < r[error]) for o in pts)
+        if not dominated:
+            front.append(r)
+    return sorted(front, key=lambda r: r[cost])
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], fields: tuple[str, ...] = FIELDS
+              ) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _fmt(r.get(k)) for k in fields})
+
+
+def _fmt(v: Any) -> Any:
+    return f"{v:.6g}" if isinstance(v, float) else v
+
+
+COSTS = (("cpu_s", "solver CPU time per impact [s]"),
+         ("substeps_total", "move-collide sub-steps per impact (work)"))
+
+
+def plot(rows: list[dict[str, Any]],
+         fronts: dict[tuple[str, str, float], list[dict[str, Any]]], path: Path) -> None:
+    """Error against each cost, one panel per backend and cost, fronts as lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(COSTS), len(BACKENDS), figsize=(12, 9), sharey=True)
+    colors = dict(zip(ES, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=True))
+    for (ci, (cost, label)), (bi, backend) in itertools.product(enumerate(COSTS),
+                                                               enumerate(BACKENDS)):
+        ax = axes[ci][bi]
+        for E in ES:
+            pts = [r for r in rows if r["backend"] == backend and r["youngs_modulus"] == E
+                   and _num(r.get(cost)) and _num(r.get("error_pct"))]
+            if not pts:
+                continue
+            ax.scatter([max(r[cost], 1e-4) for r in pts],
+                       [max(r["error_pct"], 1e-4) for r in pts], s=14, alpha=0.45,
+                       color=colors[E],
+                       marker="o")
+            front = fronts.get((cost, backend, E), [])
+            ax.plot([max(r[cost], 1e-4) for r in front],
+                    [max(r["error_pct"], 1e-4) for r in front], "-", color=colors[E],
+                    label=f"E = {E:g} Pa")
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_title(f"{backend}: error vs cost (Pareto fronts)", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+    for ci in range(len(COSTS)):
+        axes[ci][0].set_ylabel("max |error| (impulse, peak F, overlap, e) [%]")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def summarize(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """Fronts per (cost, backend, E), the CSVs, the plot and the cheapest <= 1% settings."""
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.stability import predict, worst
+
+    scene = CollisionScene()
+    for r in rows:  # the prediction as the current thresholds make it
+        params = scene.resolve({**base_params(), **{k: r[k] for k in (
+            "youngs_modulus", "dt", "collision_resolution_steps")}})
+        r["predicted"] = worst(predict("collision", params))
+    fronts: dict[tuple[str, str, float], list[dict[str, Any]]] = {}
+    for (cost, _), backend, E in itertools.product(COSTS, BACKENDS, ES):
+        sel = [r for r in rows if r["backend"] == backend and r["youngs_modulus"] == E]
+        fronts[(cost, backend, E)] = pareto(sel, cost=cost)
+        for r in fronts[(cost, backend, E)]:
+            r["pareto_" + cost.split("_")[0]] = True
+    write_csv(out / "grid.csv", rows)
+    front_rows = [dict(r, cost_axis=cost) for (cost, _, _), f in fronts.items() for r in f]
+    write_csv(out / "pareto.csv", front_rows, ("cost_axis",) + FIELDS)
+    plot(rows, fronts, out / "pareto.png")
+    summary: dict[str, Any] = {"points": len(rows), "csv": str(out / "grid.csv"),
+                               "pareto_csv": str(out / "pareto.csv"),
+                               "plot": str(out / "pareto.png"),
+                               "cheapest_within_1pct": {}}
+    for backend, E in itertools.product(BACKENDS, ES):
+        front = fronts[("substeps_total", backend, E)]
+        ok = [r for r in front if r["error_pct"] <= 1.0]
+        if not ok:
+            continue
+        best = ok[0]
+        sel = [r for r in rows if r["backend"] == backend and r["youngs_modulus"] == E
+               and _num(r.get("substeps_total"))]
+        finest = min(sel, key=lambda r: (r["dt"], -r["collision_resolution_steps"]))
+        summary["cheapest_within_1pct"][f"{backend}/E={E:g}"] = {
+            "dt": best["dt"], "crs": best["collision_resolution_steps"],
+            "error_pct": best["error_pct"], "substeps": best["substeps_total"],
+            "cpu_s": best.get("cpu_s"),
+            "work_ratio_vs_finest": finest["substeps_total"] / best["substeps_total"],
+            "cpu_ratio_vs_finest": (finest["cpu_s"] / best["cpu_s"]
+                                    if _num(best.get("cpu_s")) and _num(finest.get("cpu_s"))
+                                    else None)}
+    status: dict[str, int] = {}
+    agree: dict[str, int] = {}
+    for r in rows:
+        status[r["status"]] = status.get(r["status"], 0) + 1
+        key = f"predicted {r.get('predicted')} / measured {r['status']}"
+        agree[key] = agree.get(key, 0) + 1
+    summary["status_counts"] = status
+    summary["prediction_vs_measured"] = agree
+    return summary
+
+
+def rows_from_csv(path: Path) -> list[dict[str, Any]]:
+    """Re-read grid.csv (numbers back to floats) to re-summarize without re-running."""
+    out = []
+    with open(path, newline="") as fh:
+        for raw in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if k in ("pareto", "pareto_cpu", "pareto_substeps"):
+                    continue
+                try:
+                    row[k] = float(v) if v not in ("", None) else None
+                except ValueError:
+                    row[k] = v
+            row["collision_resolution_steps"] = int(row["collision_resolution_steps"])
+            out.append(row)
+    return out
+
+
+def run_grid(out: Path, *, dts: tuple[float, ...] = DTS, crss: tuple[int, ...] = CRSS,
+             es: tuple[float, ...] = ES, backends: tuple[str, ...] = BACKENDS
+             ) -> list[dict[str, Any]]:
+    """Run every grid point (sequentially: timings must not compete with each other)."""
+    from dpmval.cache import ResultCache
+
+    work = out / "cases"
+    cache = ResultCache(out / "cache")  # private: timings of this run only
+    if "refdem" in backends:  # pay numba's compilation before timing anything
+        run_point({"dt": 1e-5}, "refdem", work / "warmup", cache=cache)
+    rows = []
+    for backend, E, dt, crs in itertools.product(backends, es, dts, crss):
+        rows.append(run_point({"youngs_modulus": E, "dt": dt,
+                               "collision_resolution_steps": crs}, backend, work,
+                              cache=cache))
+        r = rows[-1]
+        log.info("%s E=%g dt=%g crs=%d: %.3g s", backend, E, dt, crs, r.get("wall_s", 0))
+    classify_rows(rows)
+    return rows
+
+
+def bench_collision_grid(out_dir: Path) -> dict[str, Any]:
+    """``dpmval bench collision-grid``: grid.csv, pareto.csv, pareto.png and a summary."""
+    out = Path(out_dir) / "collision_grid"
+    t0 = time.monotonic()
+    rows = run_grid(out)
+    summary = summarize(rows, out)
+    summary.update(benchmark="collision-grid", elapsed_s=time.monotonic() - t0)
+    return summary

@@ -1,0 +1,72 @@
+"""Cold and warm wall time of the 37-case collision suite (``dpmval bench collisions``).
+
+Cold: an empty result cache and a fresh output folder, so every case renders and runs
+DPMFoam. Warm: the same call again; every case must be a cache hit and the outputs are
+not redrawn. Also reports the disk a case leaves behind and the solver wall time per case.
+Goal on 2 cores: cold <= 20 s, warm <= 1 s. The machine's load average is recorded
+because other work on the same cores slows the cold run.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _du(path: Path) -> int:
+    """Bytes allocated on disk under ``path`` (blocks, as ``du`` counts them)."""
+    total = 0
+    for p in path.rglob("*"):
+        try:
+            total += p.lstat().st_blocks * 512
+        except OSError:
+            pass
+    return total
+
+
+def bench_collisions(out_dir: Path | str, cases: str = "1-37",
+                     jobs: int | None = None) -> dict[str, Any]:
+    """Run the suite cold, then warm; returns timings, disk use and per-case walls."""
+    from dpmval.cache import ResultCache
+    from dpmval.commands.collisions import free_cores, run_suite
+    from dpmval.foam.env import usable_cores
+    from dpmval.scenes.paper_cases import parse_case_list
+
+    out_dir = Path(out_dir) / "collisions-bench"
+    shutil.rmtree(out_dir, ignore_errors=True)
+    cache = ResultCache(out_dir / "cache")
+    numbers = parse_case_list(cases)
+    jobs = jobs or free_cores()
+    load_before = os.getloadavg()[0]
+    t0 = time.monotonic()
+    cold = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
+    cold_s = time.monotonic() - t0
+    # disk as the cold run left it (a warm rerun re-renders the case folders)
+    disk = [_du(d) for d in sorted((out_dir / "cases").iterdir())]
+    t1 = time.monotonic()
+    warm = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
+    warm_s = time.monotonic() - t1
+    walls = [r["wall_s"] for r in cold]
+    errors = [abs(r["impulse_error_pct"]) for r in cold if r["case"] not in (8, 9, 10)]
+    return {
+        "cases": len(numbers), "jobs": jobs, "usable_cores": usable_cores(),
+        "load_average_before": load_before, "load_average_after": os.getloadavg()[0],
+        "cold_s": round(cold_s, 3), "warm_s": round(warm_s, 3),
+        "goal_cold_s": 20.0, "goal_warm_s": 1.0,
+        "warm_all_cached": all(r.get("cached") for r in warm),
+        "solver_wall_s_sum": round(sum(walls), 3),
+        "solver_wall_s_median": round(statistics.median(walls), 3),
+        "solver_wall_s_max": round(max(walls), 3),
+        "slowest_case": max(cold, key=lambda r: r["wall_s"])["case"],
+        "disk_per_case_bytes_median": int(statistics.median(disk)),
+        "disk_per_case_bytes_max": max(disk),
+        "disk_cases_total_bytes": sum(disk),
+        "disk_cache_bytes": _du(out_dir / "cache"),
+        "checks_passed": sum(r["checks_passed"] for r in cold),
+        "max_abs_impulse_error_pct_excl_8_10": round(max(errors), 3) if errors else None,
+        "out_dir": str(out_dir),
+    }

@@ -1,0 +1,36 @@
+"""``dpmval report [--results DIR] [--out reports/]``: HTML + PDF report of whatever exists."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="build reports/index.html and reports/validation.pdf "
+                       "from the results that exist")
+    p.add_argument("--results", type=Path, default=Path("results"),
+                   help="results root (collisions/, bed/, ergun/, bench/ under it)")
+    p.add_argument("--out", type=Path, default=Path("reports"), help="output folder")
+    p.add_argument("--no-pdf", action="store_true", help="write only index.html")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when a check fails (default: 0 whenever the report was built)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dpmval.report.build import build_report
+
+    summary = build_report(args.results, args.out, pdf=not args.no_pdf)
+    for c in summary["checks"]:
+        tag = " (stale?)" if c.stale else ""
+        print(f"  {c.status.upper():<8} {c.name} [{c.tolerance}] {c.measured}{tag}")
+    n = summary["counts"]
+    print(f"report: {summary['overall']} ({n['pass']} pass, {n['fail']} fail, "
+          f"{n['missing']} missing, {n['n/a']} n/a)")
+    print(f"  html: {summary['html']}")
+    if summary["pdf"] is not None:
+        print(f"  pdf : {summary['pdf']} [{summary['pdf_engine']}]")
+    elif not args.no_pdf:
+        print("  pdf : not written (see the warnings above)")
+    return 1 if args.strict and n["fail"] else 0

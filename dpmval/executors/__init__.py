@@ -1,0 +1,81 @@
+"""Where cases run: this machine (default) or a SLURM cluster, behind one interface.
+
+Integrating a command is two lines::
+
+    add_executor_options(parser)            # in register()
+    results = get_executor(args).run(jobs)  # in the command, jobs = [CaseJob(...), ...]
+
+``dpmval <command> --executor slurm --partition P --time-limit 2:00:00`` then sends the same
+cases to SLURM; results come back through the same result cache either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from dpmval.executors.base import CaseJob, Executor, Pending
+
+__all__ = ["CaseJob", "Executor", "Pending", "add_executor_options", "get_executor"]
+
+EXECUTORS = ("local", "slurm")
+
+
+def add_executor_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--executor`` and the SLURM options (as one argument group) to ``parser``."""
+    g = parser.add_argument_group("where cases run")
+    g.add_argument("--executor", choices=EXECUTORS,
+                   default=os.environ.get("DPMVAL_EXECUTOR", "local"),
+                   help="local: concurrently on this machine (default; env DPMVAL_EXECUTOR); "
+                        "slurm: job arrays via sbatch")
+    g.add_argument("--max-cores", type=int, default=None,
+                   help="local: cores shared by concurrent cases (default: all usable)")
+    g.add_argument("--partition", default=None, help="slurm: partition (-p)")
+    g.add_argument("--time-limit", default=None, metavar="TIME",
+                   help="slurm: wall time per job, e.g. 30 or 2:00:00 or 1-00:00:00 "
+                        "(per segment with --segments)")
+    g.add_argument("--account", default=None, help="slurm: account to charge (-A)")
+    g.add_argument("--qos", default=None, help="slurm: quality of service")
+    g.add_argument("--segments", type=int, default=1,
+                   help="slurm: split each case into N chained jobs that resume from the "
+                        "last written time (needs --time-limit)")
+    g.add_argument("--array-throttle", type=int, default=None, metavar="N",
+                   help="slurm: at most N array tasks run at once")
+    g.add_argument("--sbatch-arg", dest="sbatch_args", action="append", default=[],
+                   metavar="ARG", help="slurm: extra sbatch argument (repeatable), "
+                                       "e.g. --sbatch-arg=--mem=4G")
+    g.add_argument("--no-wait", dest="wait", action="store_false",
+                   help="slurm: submit and return; `dpmval collect RECORD` gets the results")
+    g.add_argument("--record-dir", type=Path, default=None,
+                   help="slurm: where job records go (default: runs/slurm)")
+
+
+def get_executor(args: argparse.Namespace, cache=None) -> Executor:
+    """The executor ``args`` ask for (works with namespaces lacking the options: local)."""
+    kind = getattr(args, "executor", None) or "local"
+    progress = bool(getattr(args, "progress", True))
+    if kind == "local":
+        from dpmval.executors.local import LocalExecutor
+
+        return LocalExecutor(cache=cache, progress=progress,
+                             max_cores=getattr(args, "max_cores", None))
+    if kind == "slurm":
+        from dpmval.executors.slurm import SlurmExecutor, SlurmOptions
+
+        opts = SlurmOptions(
+            partition=getattr(args, "partition", None),
+            time_limit=getattr(args, "time_limit", None),
+            account=getattr(args, "account", None),
+            qos=getattr(args, "qos", None),
+            segments=max(int(getattr(args, "segments", 1) or 1), 1),
+            wait=bool(getattr(args, "wait", True)),
+            record_dir=getattr(args, "record_dir", None),
+            array_throttle=getattr(args, "array_throttle", None),
+            sbatch_args=list(getattr(args, "sbatch_args", []) or []),
+            job_name=f"dpmval-{getattr(args, 'command', None) or 'run'}",
+        )
+        return SlurmExecutor(cache=cache, progress=progress, options=opts)
+    from dpmval.errors import ParameterError
+
+    raise ParameterError("executor", kind, "one of " + ", ".join(EXECUTORS))

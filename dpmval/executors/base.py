@@ -1,0 +1,96 @@
+"""The Executor interface: run a list of case jobs, get their result dicts back in order.
+
+Commands (collisions, bed, ergun sweeps) build :class:`CaseJob` s and hand them to
+whatever :func:`dpmval.executors.get_executor` returns, so the same sweep runs on this
+machine or on a SLURM cluster without the command knowing which. Every executor ends in
+the same :class:`~dpmval.cache.ResultCache`, keyed exactly as :func:`dpmval.execute.execute`
+keys a local run, so results are interchangeable.
+"""
+
+from __future__ import annotations
+
+import abc
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dpmval.cache import ResultCache
+from dpmval.errors import HarnessError
+
+
+@dataclass
+class CaseJob:
+    """One case to run: a scene, its resolved parameters, where to render it, MPI ranks."""
+
+    scene: str
+    params: dict[str, Any]
+    case_dir: Path
+    np: int = 1
+    force: bool = False
+    timeout: float | None = None
+    label: str = ""
+    backend: str = "openfoam"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.case_dir = Path(self.case_dir)
+        if not self.label:
+            self.label = self.case_dir.name
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["case_dir"] = str(Path(self.case_dir).resolve())
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> CaseJob:
+        return cls(**d)
+
+
+class Pending(HarnessError):
+    """Results are not there yet (a ``--no-wait`` submission); ``record`` says where to look."""
+
+    def __init__(self, record: Path, message: str = ""):
+        self.record = Path(record)
+        super().__init__(message or f"jobs submitted; collect later with "
+                                    f"`dpmval collect {self.record}`")
+
+
+class Executor(abc.ABC):
+    """Runs case jobs and returns their result dicts (the same dicts ``execute()`` returns)."""
+
+    name: str = "base"
+
+    def __init__(self, cache: ResultCache | None = None, progress: bool = True):
+        self.cache = cache or ResultCache()
+        self.progress = progress
+
+    @abc.abstractmethod
+    def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
+        """Run every job (or take its cached result); results in the order of ``jobs``.
+
+        Raises :class:`Pending` when the executor was told not to wait.
+        """
+
+    def run_one(self, job: CaseJob) -> dict[str, Any]:
+        return self.run([job])[0]
+
+    @staticmethod
+    def check_jobs(jobs: Sequence[CaseJob]) -> None:
+        """Two jobs writing into one case folder would corrupt each other: refuse early."""
+        seen: dict[Path, str] = {}
+        for job in jobs:
+            where = Path(job.case_dir).resolve()
+            if where in seen:
+                raise HarnessError(f"jobs '{seen[where]}' and '{job.label}' share the case "
+                                   f"folder {where}; give each case its own folder")
+            seen[where] = job.label
+
+
+def dump_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (readers on other nodes never see half a file)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
+    tmp.replace(path)

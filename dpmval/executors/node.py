@@ -1,0 +1,121 @@
+"""Run an already-rendered case on a compute node with :func:`dpmval.execute.execute`'s rules.
+
+A batch job cannot call ``execute()`` directly: that re-renders the case, which would wipe
+the processor folders a chained (resumed) bed run continues from. This module keys the
+rendered case exactly as ``execute()`` does (same :func:`~dpmval.cache.case_key` inputs),
+returns a cache hit untouched, otherwise runs/resumes the solver, collects, and stores the
+result under that key - so a SLURM result is indistinguishable from a local one.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from dpmval.cache import ResultCache, case_key
+from dpmval.errors import HarnessError, SolverTimeout
+
+log = logging.getLogger(__name__)
+
+# per-run bookkeeping inside the case; "log." files are not part of the case key
+SEGMENTS_FILE = "log.dpmval-segments.json"
+
+
+def read_case_meta(case_dir: Path) -> dict[str, Any]:
+    meta_path = Path(case_dir) / "case.json"
+    if not meta_path.is_file():
+        raise HarnessError(f"{case_dir}: no case.json; render the case first "
+                           "(exec-case runs an already-rendered case)")
+    return json.loads(meta_path.read_text())
+
+
+def rendered_key(case_dir: Path, scene_name: str, result_version: str, np: int,
+                 backend: str = "openfoam") -> str:
+    """The key ``execute()`` would compute for this case right after rendering it."""
+    from dpmval.foam.env import find_foam
+
+    build = find_foam().build if backend == "openfoam" else f"backend={backend}"
+    return case_key(case_dir, build, extra=f"{scene_name}:{result_version}:np={np}")
+
+
+def _has_output(case_dir: Path) -> bool:
+    """True when a previous segment wrote a time later than the start."""
+    from dpmval.foam.runner import latest_time, read_start_time
+
+    try:
+        return latest_time(case_dir) > read_start_time(case_dir)
+    except OSError:
+        return False
+
+
+def execute_rendered(case_dir: Path | str, *, np: int | None = None,
+                     cache: ResultCache | None = None, force: bool = False,
+                     timeout: float | None = None, segment_s: float | None = None,
+                     backend: str = "openfoam", progress: bool = False) -> dict[str, Any]:
+    """Run (or resume) the rendered case; returns the result, or ``{"state": "segment"}``.
+
+    ``segment_s`` bounds this call's solver time: when it expires the solver is stopped,
+    the case keeps its last written time, and a later call resumes from there (the
+    controlDict starts from ``latestTime``). Only the call that reaches the end collects
+    and stores the result.
+    """
+    from dpmval.foam.env import find_foam
+    from dpmval.foam.runner import latest_time, run_solver
+    from dpmval.scenes import get_scene
+
+    case_dir = Path(case_dir).resolve()
+    cache = cache or ResultCache()
+    meta = read_case_meta(case_dir)
+    scene = get_scene(meta["scene"])
+    params = meta["parameters"]
+    if meta.get("result_version", scene.result_version) != scene.result_version:
+        raise HarnessError(f"{case_dir} was rendered for {scene.name} result_version "
+                           f"{meta.get('result_version')}, this dpmval has "
+                           f"{scene.result_version}; render it again")
+    np = int(np if np is not None else params.get("np", 1))
+    key = rendered_key(case_dir, scene.name, scene.result_version, np, backend)
+    if not force:
+        hit = cache.get(key)
+        if hit is not None:
+            log.info("%s: cached result %s", case_dir.name, key[:12])
+            return hit
+    seg_path = case_dir / SEGMENTS_FILE
+    segments = json.loads(seg_path.read_text()) if seg_path.is_file() else []
+    limit = min(t for t in (timeout, segment_s) if t) if (timeout or segment_s) else None
+    resume = backend == "openfoam" and not force and _has_output(case_dir)
+    t0 = time.monotonic()
+    try:
+        if resume:
+            log.info("%s: resuming from t=%g", case_dir.name, latest_time(case_dir))
+            run_solver(case_dir, "DPMFoam", np=np, resume=True, timeout=limit,
+                       progress=progress)
+        else:
+            segments = []
+            scene.run_case(case_dir, params, np=np, timeout=limit, progress=progress,
+                           backend=backend)
+    except SolverTimeout:
+        if segment_s is None or (timeout is not None and timeout <= segment_s):
+            raise
+        segments.append({"wall_s": time.monotonic() - t0, "reached": latest_time(case_dir)})
+        seg_path.write_text(json.dumps(segments) + "\n")
+        log.info("%s: segment over at t=%g; the next job resumes", case_dir.name,
+                 segments[-1]["reached"])
+        return {"state": "segment", "key": key, "reached": segments[-1]["reached"],
+                "segments": len(segments)}
+    wall = time.monotonic() - t0 + sum(s["wall_s"] for s in segments)
+    result, arrays = scene.collect(case_dir, params, backend=backend)
+    foam = find_foam() if backend == "openfoam" else None
+    result = dict(result)
+    result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
+                  openfoam=foam.version if foam else None, parameters=params,
+                  case_dir=str(case_dir))
+    if segments:
+        result["segments"] = len(segments) + 1
+    cache.put(key, result, arrays)
+    result["cached"] = False
+    if arrays:
+        result["arrays"] = arrays
+    return result

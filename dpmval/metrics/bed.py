@@ -1,0 +1,222 @@
+"""Fluidized-bed metrics of paper Sect. 4.2 as pure functions of arrays (no I/O).
+
+Conventions: z is the height with gravity along -z and the floor at z = 0, so heights
+(Eq. 32) and the potential energy (Eq. 34) are measured from the bottom of the bed:
+E_pot = sum m g z. The paper's E_tot ~ 0.43 J at 1.25 Umf with m_total ~ 0.511 kg and
+<h_p> ~ 0.085 m confirms that reference (0.511 * 9.81 * 0.085 = 0.426 J).
+Cells for Eqs. 36-39 are the bins of a uniform grid (the scene's blockMesh cells).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+ENERGY_TERMS = ("E_pot", "E_conv", "E_gran", "E_rot")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A uniform box grid: ``lo``/``hi`` corners and ``cells`` (nx, ny, nz) per axis."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    cells: tuple[int, int, int]
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.prod(self.cells))
+
+    @property
+    def cell_volume(self) -> float:
+        size = (np.asarray(self.hi) - np.asarray(self.lo)) / np.asarray(self.cells)
+        return float(np.prod(size))
+
+    def index(self, xyz: np.ndarray) -> np.ndarray:
+        """Flat cell index (x fastest, as blockMesh numbers cells); -1 outside the box."""
+        lo, hi = np.asarray(self.lo), np.asarray(self.hi)
+        n = np.asarray(self.cells)
+        ijk = np.floor((np.asarray(xyz, float) - lo) / (hi - lo) * n).astype(np.int64)
+        inside = np.all((ijk >= 0) & (ijk < n), axis=1)
+        ijk = np.clip(ijk, 0, n - 1)
+        flat = ijk[:, 0] + n[0] * (ijk[:, 1] + n[1] * ijk[:, 2])
+        return np.where(inside, flat, -1)
+
+
+def sphere_mass(d: np.ndarray | float, rho: float) -> np.ndarray | float:
+    return rho * math.pi / 6 * np.asarray(d, float) ** 3
+
+
+def sphere_inertia(d: np.ndarray | float, m: np.ndarray | float) -> np.ndarray | float:
+    """Moment of inertia of a solid sphere, 2/5 m r^2 = m d^2 / 10."""
+    return np.asarray(m, float) * np.asarray(d, float) ** 2 / 10
+
+
+def mean_height(z: np.ndarray) -> float:
+    """Eq. 32: the mean particle height (0 for an empty cloud)."""
+    return float(np.mean(z)) if len(z) else 0.0
+
+
+def energies(xyz: np.ndarray, v: np.ndarray, omega: np.ndarray, m: np.ndarray | float,
+             inertia: np.ndarray | float, g: float, grid: Grid) -> dict[str, float]:
+    """Eqs. 33-39 for one snapshot: E_pot, E_kin, E_conv, E_gran, E_rot, E_tot in J.
+
+    ``<v_p>_k`` is the mass-weighted mean velocity of the particles in cell k (the plain
+    mean of Eq. 36 for equal masses), so E_kin = E_conv + E_gran exactly; E_gran is
+    sum_k N_k 3/2 m theta_k with theta_k of Eq. 39. Particles outside the grid count
+    in E_pot, E_kin and E_rot but not in the cell split.
+    """
+    n = len(xyz)
+    m = np.broadcast_to(np.asarray(m, float), (n,))
+    inertia = np.broadcast_to(np.asarray(inertia, float), (n,))
+    v = np.asarray(v, float)
+    omega = np.asarray(omega, float)
+    e_pot = float(np.sum(m * g * np.asarray(xyz, float)[:, 2]))
+    e_kin = float(0.5 * np.sum(m * np.einsum("ij,ij->i", v, v)))
+    e_rot = float(0.5 * np.sum(inertia * np.einsum("ij,ij->i", omega, omega)))
+    cell = grid.index(xyz)
+    ok = cell >= 0
+    c, mm, vv = cell[ok], m[ok], v[ok]
+    mass_k = np.bincount(c, weights=mm, minlength=grid.n_cells)
+    mom_k = np.stack([np.bincount(c, weights=mm * vv[:, j], minlength=grid.n_cells)
+                      for j in range(3)], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vmean_k = np.where(mass_k[:, None] > 0, mom_k / mass_k[:, None], 0.0)
+    e_conv = float(0.5 * np.sum(mass_k * np.einsum("ij,ij->i", vmean_k, vmean_k)))
+    dv = vv - vmean_k[c]
+    e_gran = float(0.5 * np.sum(mm * np.einsum("ij,ij->i", dv, dv)))
+    return {"E_pot": e_pot, "E_kin": e_kin, "E_conv": e_conv, "E_gran": e_gran,
+            "E_rot": e_rot, "E_tot": e_pot + e_conv + e_gran + e_rot}
+
+
+def energy_percentages(mean_energies: dict[str, float]) -> dict[str, float]:
+    """Table 5's split: each of E_pot, E_gran, E_conv, E_rot as % of E_tot."""
+    tot = mean_energies["E_tot"]
+    return {f"{k}_pct": (100.0 * mean_energies[k] / tot if tot else math.nan)
+            for k in ENERGY_TERMS}
+
+
+def window(t: np.ndarray, t_start: float, t_end: float | None = None) -> np.ndarray:
+    """Boolean mask of the samples in [t_start, t_end] (the averaging window)."""
+    t = np.asarray(t, float)
+    hi = np.inf if t_end is None else t_end
+    return (t >= t_start - 1e-12) & (t <= hi + 1e-12)
+
+
+def time_average(t: np.ndarray, x: np.ndarray, t_start: float,
+                 t_end: float | None = None) -> float:
+    """Mean of the samples in the window (samples are evenly spaced snapshots)."""
+    sel = window(t, t_start, t_end)
+    return float(np.mean(np.asarray(x, float)[sel])) if sel.any() else math.nan
+
+
+def dominant_frequency(t: np.ndarray, x: np.ndarray, pad: int = 16) -> float:
+    """Frequency of the highest spectral peak of ``x(t)`` (mean removed), in Hz.
+
+    A Hann-windowed periodogram, zero-padded ``pad`` times, with a parabolic fit through
+    the peak bin: over a 5 s window the raw resolution is 0.2 Hz, too coarse for
+    Table 4's 2.1 vs 2.6 Hz. Uneven samples are first interpolated onto an even grid.
+    The zero bin is excluded; NaN when fewer than 4 samples or a constant signal.
+    """
+    t = np.asarray(t, float)
+    x = np.asarray(x, float)
+    if len(t) < 4:
+        return math.nan
+    dt = float(np.median(np.diff(t)))
+    if dt <= 0:
+        return math.nan
+    if np.ptp(np.diff(t)) > 1e-6 * dt:
+        even = np.arange(t[0], t[-1] + dt / 2, dt)
+        x = np.interp(even, t, x)
+    y = x - x.mean()
+    if not np.any(np.abs(y) > 1e-15 * max(1.0, float(np.abs(x).max()))):
+        return math.nan
+    y = y * np.hanning(len(y))
+    nfft = int(2 ** math.ceil(math.log2(len(y) * pad)))
+    power = np.abs(np.fft.rfft(y, nfft)) ** 2
+    freqs = np.fft.rfftfreq(nfft, dt)
+    # skip the main lobe around f = 0 left by the mean removal and the window
+    lobe = int(math.ceil(2 * nfft / len(y)))
+    k = lobe + int(np.argmax(power[lobe:]))
+    if 0 < k < len(power) - 1:
+        a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
+        denom = a - 2 * b + c
+        shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
+        return float((k + shift) * (freqs[1] - freqs[0]))
+    return float(freqs[k])
+
+
+def height_statistics(t: np.ndarray, h: np.ndarray, t_start: float,
+                      t_end: float | None = None) -> dict[str, float]:
+    """Table 4 over the window: <h_p>_t, RMS of <h_p> about its mean, dominant frequency."""
+    sel = window(t, t_start, t_end)
+    tt, hh = np.asarray(t, float)[sel], np.asarray(h, float)[sel]
+    if not len(hh):
+        return {"mean_bed_height_m": math.nan, "rms_bed_height_m": math.nan,
+                "expansion_frequency_Hz": math.nan}
+    return {"mean_bed_height_m": float(hh.mean()),
+            "rms_bed_height_m": float(np.sqrt(np.mean((hh - hh.mean()) ** 2))),
+            "expansion_frequency_Hz": dominant_frequency(tt, hh)}
+
+
+def cell_sums(xyz: np.ndarray, v: np.ndarray, d: np.ndarray | float,
+              grid: Grid) -> dict[str, np.ndarray]:
+    """Per-cell particle volume, count and velocity sum (flat, grid order) of one snapshot.
+
+    Summed over snapshots they give the time-averaged solid fraction (volume sum /
+    (n_snapshots * cell volume)) and Fig. 9's particle velocity per cell (velocity
+    sum / count: each particle in the cell weighs equally, i.e. volume-fraction weighted).
+    """
+    n = len(xyz)
+    vol = np.broadcast_to(math.pi / 6 * np.asarray(d, float) ** 3, (n,))
+    cell = grid.index(xyz)
+    ok = cell >= 0
+    c = cell[ok]
+    out = {"volume": np.bincount(c, weights=vol[ok], minlength=grid.n_cells),
+           "count": np.bincount(c, minlength=grid.n_cells).astype(float)}
+    vv = np.asarray(v, float)[ok]
+    out["velocity"] = np.stack([np.bincount(c, weights=vv[:, j], minlength=grid.n_cells)
+                                for j in range(3)], axis=1)
+    return out
+
+
+def to_plane(flat: np.ndarray, grid: Grid) -> np.ndarray:
+    """Sum a flat per-cell array over the depth (x): shape (nz, ny[, comps]) for maps."""
+    nx, ny, nz = grid.cells
+    arr = np.asarray(flat).reshape((nz, ny, nx) + np.shape(flat)[1:])
+    return arr.sum(axis=2)
+
+
+def solid_fraction_plane(volume_flat: np.ndarray, grid: Grid,
+                         n_snapshots: int = 1) -> np.ndarray:
+    """Depth-averaged solid fraction map (nz, ny) from summed particle volumes per cell."""
+    nx = grid.cells[0]
+    return to_plane(volume_flat, grid) / (n_snapshots * nx * grid.cell_volume)
+
+
+def velocity_plane(velocity_flat: np.ndarray, count_flat: np.ndarray,
+                   grid: Grid) -> np.ndarray:
+    """Mean particle velocity per depth column (nz, ny, 3); NaN where no particle passed."""
+    vel = to_plane(velocity_flat, grid)
+    cnt = to_plane(count_flat, grid)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt[..., None] > 0, vel / cnt[..., None], np.nan)
+
+
+def pressure_drop(p_bottom: np.ndarray, p_top: np.ndarray, gas_density: float) -> np.ndarray:
+    """Bed pressure drop in Pa from DPMFoam's kinematic pressure (p / rho) at the patches."""
+    return (np.asarray(p_bottom, float) - np.asarray(p_top, float)) * gas_density
+
+
+def mass_balance(n_initial: int, n: np.ndarray, mass: np.ndarray,
+                 mass_initial: float) -> dict[str, float]:
+    """Particles lost (escaped or deleted) and the relative mass error at the last sample."""
+    n = np.asarray(n)
+    mass = np.asarray(mass, float)
+    last_n = int(n[-1]) if len(n) else 0
+    last_m = float(mass[-1]) if len(mass) else 0.0
+    return {"particles_lost": int(n_initial - last_n),
+            "max_particles_lost": int(n_initial - int(n.min())) if len(n) else n_initial,
+            "mass_error_rel": (last_m - mass_initial) / mass_initial if mass_initial else 0.0}

@@ -1,0 +1,245 @@
+"""Pressure drop through a bed: Ergun's equation (paper Eq. 41), the bed weight (Eq. 40),
+the steady mean of a pressure-drop trace, the measured voidage of a packing and the
+minimum fluidization velocity where the curves meet. Pure functions, SI units.
+
+Voidage naming. The paper calls ε_i = 0.31331 the "particle volume fraction", yet uses
+(1 - ε_i) as the solids fraction in Eq. 40 and ε_i³ as the voidage in Eq. 41. Here
+``voidage`` is always the GAS volume fraction ε (DPMFoam's ``alpha.air``), so
+
+- Eq. 40: Δp_max = h (1 - ε) (ρ_p - ρ_f) g      (1 - ε: solids fraction)
+- Eq. 41: Δp / h = 150 (1-ε)²/ε³ μU/d² + 1.75 (1-ε)/ε³ ρ_f U²/d   (ε³: voidage cubed)
+
+with U the superficial gas velocity and h the bed height. For a packed bed h(1 - ε) is the
+solids volume per bed area, N V_p / A, so Eq. 40 is the buoyant weight of the particles per
+area and does not depend on how the voidage and the height are split.
+
+DPMFoam specifics (OpenFOAM v1912 ``DPMFoam``, checked in its source):
+
+- ``p`` is kinematic (p/ρ_f) and includes the gas hydrostatic head: ``phicForces`` carries
+  ``rAUcf*(g & Sf)``, so the steady bottom-minus-top Δp is ρ_f g H_column plus the drag.
+  :func:`gas_head` is subtracted from the measured Δp (about 1.8 Pa for a 0.15 m column,
+  5.3 Pa for the paper's 0.45 m one, against a bed weight of about 2.2 kPa there: ≤ 0.25 %,
+  but not zero, so it is removed rather than ignored).
+- The particles feel no pressure-gradient (buoyancy) force unless one is configured, so a
+  fluidized DPMFoam bed carries N m_p g, not N m_p g (1 - ρ_f/ρ_p); the difference is
+  ρ_f/ρ_p = 0.05 % for glass in air. :func:`bed_weight_dp` takes ``buoyancy`` to choose.
+- ``ErgunWenYuDrag`` below α = 0.8 is Ergun's correlation per particle (with the
+  interstitial slip velocity and the cell's α); summed over a uniform bed it is exactly
+  Eq. 41 with ε = α.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+G = 9.81
+
+
+# --------------------------------------------------------------------------- formulas
+
+
+def ergun_dp_per_height(u: float | np.ndarray, voidage: float, d: float, mu: float,
+                        rho_f: float) -> float | np.ndarray:
+    """Eq. 41: Δp/h [Pa/m] at superficial velocity ``u`` through a bed of gas fraction
+    ``voidage`` (ε, NOT the solids fraction) of spheres of diameter ``d``."""
+    if not 0 < voidage < 1:
+        raise ValueError(f"voidage (gas volume fraction) must be in (0, 1), got {voidage}")
+    eps = voidage
+    u = np.asarray(u, dtype=float)
+    out = (150.0 * (1 - eps) ** 2 / eps**3 * mu * u / d**2
+           + 1.75 * (1 - eps) / eps**3 * rho_f * u * np.abs(u) / d)
+    return float(out) if out.ndim == 0 else out
+
+
+def ergun_dp(u: float | np.ndarray, voidage: float, height: float, d: float, mu: float,
+             rho_f: float) -> float | np.ndarray:
+    """Eq. 41 times the bed height: the Ergun pressure drop [Pa]."""
+    return ergun_dp_per_height(u, voidage, d, mu, rho_f) * height
+
+
+def bed_weight_dp(height: float, voidage: float, rho_p: float, rho_f: float,
+                  g: float = G, buoyancy: bool = True) -> float:
+    """Eq. 40: Δp_max = h (1 - ε)(ρ_p - ρ_f) g, ``voidage`` = ε the gas fraction, so
+    (1 - ε) is the solids fraction. ``buoyancy=False`` drops ρ_f (DPMFoam's balance)."""
+    if not 0 <= voidage < 1:
+        raise ValueError(f"voidage (gas volume fraction) must be in [0, 1), got {voidage}")
+    return height * (1 - voidage) * (rho_p - (rho_f if buoyancy else 0.0)) * g
+
+
+def bed_weight_dp_from_particles(n_particles: int, d: float, area: float, rho_p: float,
+                                 rho_f: float, g: float = G, buoyancy: bool = True) -> float:
+    """Eq. 40 written with the solids inventory: N (π d³/6) (ρ_p - ρ_f) g / A [Pa]."""
+    return bed_weight_dp(n_particles * sphere_volume(d) / area, 0.0, rho_p, rho_f, g,
+                         buoyancy)
+
+
+def gas_head(rho_f: float, column_height: float, g: float = G) -> float:
+    """ρ_f g H [Pa]: the gas hydrostatic head included in DPMFoam's p between inlet and top."""
+    return rho_f * g * column_height
+
+
+def umf_ergun(voidage: float, d: float, mu: float, rho_f: float, rho_p: float,
+              g: float = G, buoyancy: bool = True) -> float:
+    """The superficial velocity where Eq. 41 meets Eq. 40 (both per bed height):
+    1.75 (1-ε)/ε³ ρ_f/d U² + 150 (1-ε)²/ε³ μ/d² U = (1-ε)(ρ_p - ρ_f) g."""
+    eps = voidage
+    a = 1.75 * (1 - eps) / eps**3 * rho_f / d
+    b = 150.0 * (1 - eps) ** 2 / eps**3 * mu / d**2
+    c = bed_weight_dp(1.0, eps, rho_p, rho_f, g, buoyancy)
+    return (-b + math.sqrt(b * b + 4 * a * c)) / (2 * a)
+
+
+def sphere_volume(d: float) -> float:
+    return math.pi * d**3 / 6.0
+
+
+# --------------------------------------------------------------------------- packing
+
+
+def _sphere_volume_below(z_centre: np.ndarray, r: float, z: float) -> np.ndarray:
+    """Volume of each sphere (centre height z_centre, radius r) below the plane z."""
+    h = np.clip(z - (z_centre - r), 0.0, 2 * r)  # height of the cap below the plane
+    return math.pi * h * h * (3 * r - h) / 3.0
+
+
+def solids_profile(z_centres: np.ndarray, d: float, area: float, edges: np.ndarray
+                   ) -> np.ndarray:
+    """Exact solids volume fraction of horizontal slabs between ``edges`` (sphere caps)."""
+    r = d / 2
+    below = np.array([_sphere_volume_below(z_centres, r, z).sum() for z in edges])
+    return np.diff(below) / (area * np.diff(edges))
+
+
+@dataclass(frozen=True)
+class PackedBed:
+    """What Eq. 40/41 need from a packing: voidage, bed height, solids per area."""
+
+    voidage: float          # gas fraction of the bulk slab
+    height: float           # equivalent bed height N V_p / (A (1 - voidage)) [m]
+    solids_per_area: float  # N V_p / A [m]
+    slab_low: float         # the slab the voidage was measured in [m]
+    slab_high: float
+    top: float              # 99th percentile of the centre heights plus a radius [m]
+    n_particles: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def packed_bed(positions: np.ndarray, d: float, area: float, margin: float = 3.0
+               ) -> PackedBed:
+    """Measure the voidage of a settled packing: the exact solids fraction (sphere caps) of
+    the slab from ``margin`` d above the floor to ``margin`` d below the top surface (the
+    99th-percentile centre height plus a radius), away from the floor's ordered layer and
+    the loose surface. The bed height is then the one that holds all N particles at that
+    voidage, h = N V_p / (A (1 - ε)), so Eq. 40 with (h, ε) is exactly the bed weight."""
+    z = np.asarray(positions, dtype=float)[:, 2]
+    n = len(z)
+    top = float(np.percentile(z, 99)) + d / 2
+    low, high = margin * d, top - margin * d
+    if high - low < 2 * d:  # a very shallow bed: use the middle half
+        low, high = 0.25 * top, 0.75 * top
+    solids = float(solids_profile(z, d, area, np.array([low, high]))[0])
+    per_area = n * sphere_volume(d) / area
+    voidage = 1.0 - solids
+    return PackedBed(voidage=voidage, height=per_area / solids, solids_per_area=per_area,
+                     slab_low=low, slab_high=high, top=top, n_particles=n)
+
+
+# --------------------------------------------------------------------------- steady mean
+
+
+@dataclass(frozen=True)
+class SteadyMean:
+    mean: float
+    std: float        # standard deviation of the samples in the window
+    sem: float        # standard error of the mean from batch means (autocorrelation-aware)
+    start: float      # window [start, end] in the trace's time
+    end: float
+    n: int
+    method: str
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def mser_truncation(x: np.ndarray, batch: int = 5, max_fraction: float = 0.5) -> int:
+    """MSER-m (White 1997): the number of leading samples to drop as the initial transient,
+    the d (a multiple of ``batch``, at most ``max_fraction`` of the record) that minimises
+    the marginal standard error Σ_{i>d} (x_i - mean_d)² / (n - d)² of batch means."""
+    x = np.asarray(x, dtype=float)
+    nb = len(x) // batch
+    if nb < 4:
+        return 0
+    means = x[len(x) - nb * batch:].reshape(nb, batch).mean(axis=1)
+    offset = len(x) - nb * batch
+    best, best_k = math.inf, 0
+    for k in range(int(nb * max_fraction) + 1):
+        tail = means[k:]
+        score = float(((tail - tail.mean()) ** 2).sum()) / len(tail) ** 2
+        if score < best:
+            best, best_k = score, k
+    return offset + best_k * batch
+
+
+def batch_sem(x: np.ndarray, n_batches: int = 10) -> float:
+    """Standard error of the mean from ``n_batches`` non-overlapping batch means."""
+    x = np.asarray(x, dtype=float)
+    m = len(x) // n_batches
+    if m < 1 or n_batches < 2:
+        return float("nan")
+    means = x[len(x) - m * n_batches:].reshape(n_batches, m).mean(axis=1)
+    return float(means.std(ddof=1) / math.sqrt(n_batches))
+
+
+def steady_mean(t: Sequence[float], x: Sequence[float], *, min_start: float = 0.0,
+                batch: int = 5, max_fraction: float = 0.5) -> SteadyMean:
+    """Window mean of a trace after its transient. Samples before ``min_start`` (a known
+    start-up, e.g. the bed lifting off) are dropped first; then MSER-``batch`` picks the
+    truncation within the first ``max_fraction`` of what remains; the window runs from
+    there to the end. Reports mean, std of the samples, batch-means SEM and the window."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    keep = t >= min_start
+    if keep.sum() < 2:
+        raise ValueError(f"fewer than 2 samples after min_start = {min_start} s "
+                         f"(trace ends at {t[-1] if len(t) else 'n/a'} s)")
+    t, x = t[keep], x[keep]
+    d = mser_truncation(x, batch=batch, max_fraction=max_fraction)
+    tw, xw = t[d:], x[d:]
+    method = (f"drop t < {min_start:g} s, then MSER-{batch} truncation "
+              f"(<= {max_fraction:.0%} of the rest) -> window to the end")
+    return SteadyMean(mean=float(xw.mean()), std=float(xw.std(ddof=1)) if len(xw) > 1 else 0.0,
+                      sem=batch_sem(xw), start=float(tw[0]), end=float(tw[-1]), n=len(xw),
+                      method=method)
+
+
+# --------------------------------------------------------------------------- Umf
+
+
+def umf_from_points(u: Sequence[float], dp: Sequence[float], packed: Sequence[bool],
+                    plateau: float) -> float:
+    """Where the simulated packed-bed curve meets the plateau: fit Δp = a U + b U² (through
+    the origin, least squares) to the packed points and solve a U + b U² = ``plateau``
+    (the mean fluidized Δp, or the bed weight). NaN with fewer than two packed points."""
+    u = np.asarray(u, dtype=float)
+    dp = np.asarray(dp, dtype=float)
+    mask = np.asarray(packed, dtype=bool)
+    if mask.sum() < 2 or not np.isfinite(plateau):
+        return float("nan")
+    A = np.column_stack([u[mask], u[mask] ** 2])
+    (a, b), *_ = np.linalg.lstsq(A, dp[mask], rcond=None)
+    if abs(b) < 1e-12:
+        return float(plateau / a)
+    disc = a * a + 4 * b * plateau
+    if disc < 0:
+        return float("nan")
+    return float((-a + math.sqrt(disc)) / (2 * b))
+
+
+def relative_error(value: float, reference: float) -> float:
+    return (value - reference) / reference

@@ -1,0 +1,57 @@
+"""A pour of ~1000 particles into a closed box with the tutorial's materials, no fluid.
+
+Unlike :func:`settle_packing` this uses the real OpenFOAM physics from start to end
+(tutorial contact coefficients, dt = 2e-5 s, collisionResolutionSteps = 12), so the same
+initial lattice run in DPMFoam with ``coupled false`` should give the same settled bed
+height and packing fraction (within 1 %) and an overlaid KE decay curve.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+
+from dpmval.refdem.contact import pair_material, wall_material
+from dpmval.refdem.integrate import DemSystem, Material
+from dpmval.refdem.packing import bed_height, box_planes, lattice, packing_fraction
+
+POUR_BOX_MIN = (-0.01, -0.01, 0.0)
+POUR_BOX_MAX = (0.01, 0.01, 0.08)
+D, RHO = 0.0025, 2526.0
+
+
+def tutorial_material(crs: float = 12.0) -> Material:
+    """The Goldschmidt tutorial's pair and wall coefficients."""
+    return Material(np.array(pair_material(1e8, 0.35, 0.02, 1.5, 0.1, 0.0, crs)),
+                    np.array(wall_material(1e8, 0.35, 1e8, 0.23, 0.01, 1.5, 0.09, 0.0, crs)))
+
+
+def pour_initial(n: int = 1000, seed: int = 0) -> np.ndarray:
+    """The pour's initial lattice (pitch 1.2 d, jittered), from 5 mm above the floor."""
+    x = lattice(n, D, POUR_BOX_MIN, POUR_BOX_MAX, spacing=1.2, jitter=0.05,
+                rng=np.random.default_rng(seed))
+    x[:, 2] += 0.005
+    if x[:, 2].max() > POUR_BOX_MAX[2] - D:
+        raise ValueError("pour: too many particles for the box")
+    return x
+
+
+def pour(n: int = 1000, end_time: float = 0.4, dt: float = 2e-5, seed: int = 0) -> dict:
+    """Run the pour; returns height, solid fraction, KE curve (DataFrame) and timing."""
+    x0 = pour_initial(n, seed)
+    sysm = DemSystem(x=x0, v=np.zeros((n, 3)), omega=np.zeros((n, 3)), d=np.full(n, D),
+                     rho=np.full(n, RHO), material=tutorial_material(),
+                     planes=box_planes(POUR_BOX_MIN, POUR_BOX_MAX), gravity=(0.0, 0.0, -9.81))
+    steps = int(round(end_time / dt))
+    t0 = time.perf_counter()
+    ke, nsub = sysm.step(dt, steps)
+    sec = time.perf_counter() - t0
+    t = (np.arange(steps) + 1) * dt
+    curve = pd.DataFrame({"t_s": t, "ke_trans_J": ke[:, 0], "ke_rot_J": ke[:, 1],
+                          "subcycles": nsub})
+    return {"height": bed_height(sysm.x, D),
+            "phi": packing_fraction(sysm.x, D, POUR_BOX_MIN, POUR_BOX_MAX),
+            "curve": curve, "x": sysm.x.copy(), "seconds": sec,
+            "substeps": sysm.substeps}

@@ -1,0 +1,357 @@
+"""Report figures: matplotlib (Agg) rendered to PNG and embedded as base64 data URIs.
+
+Every function returns ``None`` when it has nothing to draw, never raises for bad data
+(the caller wraps it), and labels axes with units.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from dpmval.report.fmt import sig  # noqa: E402
+
+DPI = 110
+STYLE = {
+    "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
+    "axes.spines.right": False, "font.size": 9.5, "legend.fontsize": 8,
+    "legend.framealpha": 0.85, "figure.dpi": DPI, "savefig.dpi": DPI,
+}
+C_RUN, C_PAPER, C_REF, C_BAND = "#1f5fa8", "#d0672a", "#2a9d4b", "#b9d3ee"
+SOURCE_COLOURS = {"Experiment": "#444444", "DPM": "#2a9d4b", "DPMFoam": C_PAPER,
+                  "TFM": "#8a5bb5", "this run": C_RUN}
+
+
+def to_uri(fig: plt.Figure) -> str:
+    buf = io.BytesIO()
+    # constrained_layout already fits the labels; bbox_inches="tight" would draw twice
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def file_uri(path: Path) -> str | None:
+    mime = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg",
+            ".jpeg": "image/jpeg"}.get(path.suffix.lower())
+    if mime is None:
+        return None
+    try:
+        return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode()
+    except OSError:
+        return None
+
+
+def _fig(w: float = 7.6, h: float = 3.8, **kw: Any) -> tuple[plt.Figure, Any]:
+    with plt.rc_context(STYLE):
+        return plt.subplots(figsize=(w, h), constrained_layout=True, **kw)
+
+
+# ---------------------------------------------------------------------------- collisions
+
+def impulse_errors(df: pd.DataFrame, tol: float, exempt: tuple[int, ...]) -> str | None:
+    """Impulse error vs m·Δv per case, this run vs the paper, with the tolerance band."""
+    if df is None or df.empty or "impulse_error_pct" not in df:
+        return None
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(7.6, 3.4)
+        cases = df["case"].to_numpy()
+        ax.axhspan(-tol, tol, color=C_BAND, alpha=0.5, lw=0, label=f"±{tol:g} % tolerance")
+        colours = [("#bbbbbb" if c in exempt else C_RUN) for c in cases]
+        err = df["impulse_error_pct"].to_numpy(float)
+        perr = (df["paper_impulse_error_pct"].to_numpy(float)
+                if "paper_impulse_error_pct" in df else np.full(len(df), np.nan))
+        # scale to the checked cases; the exempt ones (−34 % in the paper) are clipped
+        checked = np.concatenate([err[~np.isin(cases, exempt)], perr[~np.isin(cases, exempt)]])
+        checked = checked[np.isfinite(checked)]
+        lim = max(2.5 * tol, 1.25 * np.max(np.abs(checked)) if checked.size else 0)
+        ax.bar(cases, np.clip(err, -lim, lim), width=0.7, color=colours,
+               label="this run (grey: cases 8–10, exempt)")
+        if np.isfinite(perr).any():
+            ax.plot(cases, np.clip(perr, -lim, lim), "D", ms=4, color=C_PAPER,
+                    label="paper (Tables 1–2)")
+        for c, v in zip(cases, err, strict=True):
+            if np.isfinite(v) and abs(v) > lim:
+                ax.annotate(f"{v:.1f} %", (c, np.sign(v) * lim), xytext=(0, -10 if v < 0 else 4),
+                            textcoords="offset points", ha="center", fontsize=7,
+                            color="#555555")
+        ax.set_ylim(-lim * 1.1, lim * 1.1)
+        ax.axhline(0, color="k", lw=0.6)
+        if (df["case"] >= 26).any() and (df["case"] <= 25).any():
+            ax.axvline(25.5, color="k", lw=0.6, ls=":")
+            ax.text(25.7, lim * 1.02, "tangential →", va="bottom", fontsize=8)
+        ax.set_xlabel("case (Table 1: 1–25 normal, Table 2: 26–37 tangential)")
+        ax.set_ylabel("impulse error vs m·Δv (%)")
+        ax.set_xticks(cases)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.legend(loc="upper left", fontsize=7.5)
+        return to_uri(fig)
+
+
+def _case_label(case: int | None, params: dict[int, dict[str, Any]]) -> str:
+    p = params.get(case or -1, {})
+    bits = [f"case {case}"]
+    if "dt_s" in p:
+        bits.append(f"Δt={sig(p['dt_s'], 2)} s")
+    if "youngs_modulus_Pa" in p:
+        bits.append(f"E={sig(p['youngs_modulus_Pa'], 2)} Pa")
+    if p.get("ced_J_m3"):
+        bits.append(f"CED={sig(p['ced_J_m3'], 2)}")
+    if "collision_resolution_steps" in p:
+        bits.append(f"CRS={int(p['collision_resolution_steps'])}")
+    return ", ".join(bits)
+
+
+def force_curves(curves: list[Any], params: dict[int, dict[str, Any]],
+                 main: str = "openfoam", max_per_panel: int = 8) -> str | None:
+    """Fig. 5 analogue: contact force against time, (a) no cohesion, (b) with, (c) tangential."""
+    mine = [c for c in curves if c.backend != "refdem" or main == "refdem"]
+    if not mine:
+        return None
+    groups: dict[str, list[Any]] = {"a  normal, no cohesion": [], "b  normal, with cohesion": [],
+                                    "c  tangential": []}
+    for c in mine:
+        p = params.get(c.case or -1, {})
+        if (c.case or 0) >= 26:
+            groups["c  tangential"].append(c)
+        elif p.get("ced_J_m3", 0) and float(p.get("ced_J_m3", 0)) > 0:
+            groups["b  normal, with cohesion"].append(c)
+        else:
+            groups["a  normal, no cohesion"].append(c)
+    groups = {k: v for k, v in groups.items() if v}
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(groups), 1, figsize=(7.6, 3.0 * len(groups)),
+                                 constrained_layout=True, squeeze=False)
+        for ax, (title, cs) in zip(axes[:, 0], groups.items(), strict=True):
+            cs = sorted(cs, key=lambda c: (c.case or 0))
+            for c in cs[:max_per_panel]:
+                t0 = c.t[0]
+                ax.plot((c.t - t0) * 1e6, c.f, lw=1.2, marker="." if len(c.t) < 40 else None,
+                        ms=3, label=_case_label(c.case, params))
+            ax.set_title(title, loc="left", fontsize=9.5)
+            ax.set_xlabel("time since first sample (µs)")
+            ax.set_ylabel("contact force (N)")
+            ax.legend(loc="best", ncol=1 if len(cs) <= 4 else 2)
+            if len(cs) > max_per_panel:
+                ax.text(0.99, 0.02, f"{len(cs) - max_per_panel} more case(s) not drawn",
+                        transform=ax.transAxes, ha="right", fontsize=7)
+        return to_uri(fig)
+
+
+def refdem_overlay(curves: list[Any], main: str = "openfoam", max_cases: int = 4) -> str | None:
+    """DPMFoam vs reference DEM force curves and their relative difference."""
+    by_case: dict[int | None, dict[str, Any]] = {}
+    for c in curves:
+        by_case.setdefault(c.case, {})[c.backend] = c
+    pairs = [(k, v[main], v["refdem"]) for k, v in sorted(by_case.items(),
+             key=lambda kv: kv[0] or 0) if main in v and "refdem" in v]
+    if not pairs:
+        return None
+    pairs = pairs[:max_cases]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, len(pairs), figsize=(3.9 * len(pairs), 5.0),
+                                 constrained_layout=True, squeeze=False,
+                                 gridspec_kw={"height_ratios": [2.2, 1]})
+        for j, (case, foam, ref) in enumerate(pairs):
+            t0 = min(foam.t[0], ref.t[0])
+            ax = axes[0, j]
+            ax.plot((foam.t - t0) * 1e6, foam.f, "-", color=C_RUN, lw=2.2, label="DPMFoam")
+            ax.plot((ref.t - t0) * 1e6, ref.f, "--", color=C_REF, lw=1.3,
+                    label="reference DEM")
+            ax.set_title(f"case {case}", fontsize=9.5)
+            ax.set_ylabel("contact force (N)")
+            ax.legend(loc="best")
+            f_ref = np.interp(foam.t, ref.t, ref.f)
+            scale = max(np.max(np.abs(foam.f)), 1e-300)
+            rel = np.abs(foam.f - f_ref) / scale
+            ax2 = axes[1, j]
+            ax2.semilogy((foam.t - t0) * 1e6, np.maximum(rel, 1e-17), color="k", lw=1)
+            ax2.set_xlabel("time (µs)")
+            ax2.set_ylabel("|ΔF| / max|F|")
+        return to_uri(fig)
+
+
+# ---------------------------------------------------------------------------- bed
+
+def bed_heights(series: list[dict[str, Any]]) -> str | None:
+    """Fig. 10 analogue: mean particle height against time, one line per velocity."""
+    series = [s for s in series if np.isfinite(s["h"]).any()]
+    if not series:
+        return None
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(7.6, 3.4)
+        for s in sorted(series, key=lambda s: s["u"] or 0):
+            lab = f"{sig(s['u'], 3)} Umf" if s["u"] is not None else s["path"].stem
+            ax.plot(s["t"], s["h"] * 1e3, lw=1.2, label=lab)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("mean particle height ⟨h_p⟩ (mm)")
+        ax.legend(title="inlet velocity", loc="best")
+        return to_uri(fig)
+
+
+ENERGY_LABELS = {"E_pot": "potential", "E_conv": "convective", "E_gran": "granular",
+                 "E_rot": "rotational", "E_tot": "total", "E_kin": "kinetic"}
+
+
+def bed_energies(series: list[dict[str, Any]], max_panels: int = 3) -> str | None:
+    """Fig. 11 analogue: particle-phase energies against time (log scale shows E_gran, E_rot)."""
+    series = sorted(series, key=lambda s: s["u"] or 0)[:max_panels]
+    if not series:
+        return None
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(series), figsize=(3.9 * len(series) + 0.4, 3.4),
+                                 constrained_layout=True, squeeze=False, sharey=True)
+        for ax, s in zip(axes[0], series, strict=True):
+            for name, e in s["E"].items():
+                base = name.rsplit("_", 1)[0] if name.endswith("_J") else name
+                good = np.isfinite(e) & (e > 0)
+                if good.any():
+                    ax.semilogy(s["t"][good], e[good], lw=1.1,
+                                label=ENERGY_LABELS.get(base, base))
+            ax.set_title(f"{sig(s['u'], 3)} Umf" if s["u"] is not None else s["path"].stem,
+                         fontsize=9.5)
+            ax.set_xlabel("time (s)")
+        axes[0, 0].set_ylabel("energy (J)")
+        axes[0, -1].legend(loc="best")
+        return to_uri(fig)
+
+
+def bed_bars(rows: list[dict[str, Any]], metric: str, ylabel: str, scale: float = 1.0
+             ) -> str | None:
+    """Grouped bars: one group per velocity, one bar per source (experiment, models, run)."""
+    rows = [r for r in rows if r.get(metric) is not None and not pd.isna(r.get(metric))]
+    if not any(r["kind"] == "run" for r in rows):
+        return None
+    us = sorted({r["u"] for r in rows})
+    sources = list(dict.fromkeys(r["source"] for r in rows))
+    width = 0.8 / max(len(sources), 1)
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(4.2, 3.0)
+        for k, src in enumerate(sources):
+            xs, ys = [], []
+            for i, u in enumerate(us):
+                for r in rows:
+                    if r["u"] == u and r["source"] == src:
+                        xs.append(i + (k - (len(sources) - 1) / 2) * width)
+                        ys.append(float(r[metric]) * scale)
+            ax.bar(xs, ys, width=width, label=src if src != "DPMFoam" else "DPMFoam (paper)",
+                   color=SOURCE_COLOURS.get(src, None))
+        ax.set_xticks(range(len(us)), [f"{sig(u, 3)} Umf" for u in us])
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=7)
+        return to_uri(fig)
+
+
+# ---------------------------------------------------------------------------- ergun
+
+def ergun(df: pd.DataFrame, below: float, above: float) -> str | None:
+    """Fig. 12 analogue: Δp against U with Ergun's curve and the bed weight."""
+    if df is None or df.empty or "dp_Pa" not in df:
+        return None
+    xcol = "u_m_s" if "u_m_s" in df and df["u_m_s"].notna().any() else "u_over_umf"
+    x = df[xcol].to_numpy(float)
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(7.6, 3.8)
+        if "dp_ergun_Pa" in df and df["dp_ergun_Pa"].notna().any():
+            ax.plot(x, df["dp_ergun_Pa"], "-", color=C_PAPER, lw=1.4,
+                    label="Ergun (Eq. 41)")
+        if "dp_bed_weight_Pa" in df and df["dp_bed_weight_Pa"].notna().any():
+            ax.plot(x, df["dp_bed_weight_Pa"], "--", color="#444444", lw=1.2,
+                    label="bed weight (Eq. 40)")
+        yerr = df["dp_std_Pa"] if "dp_std_Pa" in df else None
+        ax.errorbar(x, df["dp_Pa"], yerr=yerr, fmt="o", color=C_RUN, ms=5, capsize=3,
+                    label="DPMFoam (this run, ±1 std)")
+        ymax = np.nanmax(df[[c for c in ("dp_Pa", "dp_bed_weight_Pa") if c in df]]
+                         .to_numpy(float))
+        if math.isfinite(ymax):
+            ax.set_ylim(0, ymax * 1.35)
+        if "u_over_umf" in df and df["u_over_umf"].notna().all() and xcol == "u_m_s":
+            ratio = np.nanmedian(df["u_m_s"] / df["u_over_umf"])
+            if np.isfinite(ratio) and ratio > 0:
+                sec = ax.secondary_xaxis("top", functions=(lambda u: u / ratio,
+                                                           lambda r: r * ratio))
+                sec.set_xlabel("U / Umf")
+                ax.axvspan(0, below * ratio, color=C_BAND, alpha=0.35, lw=0,
+                           label=f"Ergun check (< {below:g} Umf)")
+                ax.axvspan(above * ratio, np.nanmax(x) * 1.05, color="#e8e8e8", alpha=0.6,
+                           lw=0, label=f"bed-weight check (> {above:g} Umf)")
+        ax.set_xlim(0, np.nanmax(x) * 1.05)
+        ax.set_xlabel("superficial gas velocity U (m/s)" if xcol == "u_m_s" else "U / Umf")
+        ax.set_ylabel("bed pressure drop Δp (Pa)")
+        ax.legend(loc="upper left", ncol=2)
+        return to_uri(fig)
+
+
+# ---------------------------------------------------------------------------- bench
+
+def _find(df: pd.DataFrame, *needles: str) -> str | None:
+    for n in needles:
+        for c in df.columns:
+            if n in c.lower() and pd.api.types.is_numeric_dtype(df[c]):
+                return c
+    return None
+
+
+def runtime_vs_error(df: pd.DataFrame, title: str) -> str | None:
+    """Run time against error, log-log, one series per method/backend if given."""
+    ecol = _find(df, "error", "err")
+    tcol = _find(df, "wall", "runtime", "run_time", "time_s", "seconds")
+    if ecol is None or tcol is None or ecol == tcol:
+        return None
+    group = next((c for c in ("method", "backend", "scene", "case", "solver", "dt_s", "dt")
+                  if c in df.columns and c not in (ecol, tcol)), None)
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(6.0, 3.6)
+        groups = df.groupby(group) if group else [(title, df)]
+        for name, g in groups:
+            e = np.abs(g[ecol].to_numpy(float))
+            t = g[tcol].to_numpy(float)
+            order = np.argsort(t)
+            ax.plot(t[order], e[order], "o-", ms=4, lw=1, label=f"{group} = {name}"
+                    if group else str(name))
+        ax.set_xscale("log")
+        if (np.abs(df[ecol]) > 0).all():
+            ax.set_yscale("log")
+        ax.set_xlabel(f"run time ({tcol})")
+        ax.set_ylabel(f"error ({ecol})")
+        ax.set_title(title, fontsize=9.5)
+        ax.legend(fontsize=7)
+        return to_uri(fig)
+
+
+def stability_map(df: pd.DataFrame, title: str) -> str | None:
+    """Scatter of two parameters coloured by whether the run was stable."""
+    scol = next((c for c in df.columns if c.lower() in ("stable", "ok", "converged",
+                                                        "passed")), None)
+    if scol is None:
+        return None
+    nums = [c for c in df.columns if c != scol and pd.api.types.is_numeric_dtype(df[c])]
+    if len(nums) < 2:
+        return None
+    xcol, ycol = nums[0], nums[1]
+    ok = df[scol].astype(str).str.lower().isin(("true", "1", "yes", "ok", "pass"))
+    with plt.rc_context(STYLE):
+        fig, ax = _fig(5.4, 3.8)
+        ax.scatter(df.loc[ok, xcol], df.loc[ok, ycol], marker="o", color=C_REF, s=40,
+                   label="stable")
+        ax.scatter(df.loc[~ok, xcol], df.loc[~ok, ycol], marker="x", color="#c0392b", s=40,
+                   label="unstable")
+        for axis, c, setter in ((ax.xaxis, xcol, ax.set_xscale), (ax.yaxis, ycol,
+                                                                  ax.set_yscale)):
+            v = df[c].to_numpy(float)
+            if (v > 0).all() and v.max() / v.min() > 50:
+                setter("log")
+        ax.set_xlabel(xcol)
+        ax.set_ylabel(ycol)
+        ax.set_title(title, fontsize=9.5)
+        ax.legend()
+        return to_uri(fig)

@@ -1,0 +1,139 @@
+"""Turn a bed case's reduced store into the Sect. 4.2 metrics (Tables 4-5, Figs. 7-9)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.metrics import bed as bm
+from dpmval.scenes.bed_reduce import (
+    SERIES_COLUMNS,
+    grid_of,
+    read_pressure,
+    read_series,
+    snapshot_files,
+)
+
+MAX_PRESSURE_SAMPLES = 200_000  # every step of 20 s is 1e6 rows: thin for the cache
+
+
+def averaging_window(params: dict[str, Any], t_last: float) -> tuple[float, float]:
+    """[average_start, end]; a run that ended before average_start averages all of it."""
+    start = params["average_start"]
+    if start >= t_last:
+        start = 0.0
+    return start, t_last
+
+
+def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
+    """Internal field of ``field`` at the newest time, serial or reassembled from ranks."""
+    from dpmval.foam.readers import read_cloud_field, read_vol_field
+
+    def newest(root: Path) -> Path | None:
+        times = sorted((float(p.name), p) for p in root.iterdir()
+                       if p.is_dir() and _numeric(p.name) and (p / field).is_file())
+        return times[-1][1] if times else None
+
+    procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
+    if not procs:
+        folder = newest(case)
+        if folder is None:
+            return None
+        return np.asarray(read_vol_field(folder / field).internal, float)
+    parts = []
+    for proc in procs:
+        folder = newest(proc)
+        addr = proc / "constant" / "polyMesh" / "cellProcAddressing"
+        if folder is None or not addr.is_file():
+            return None
+        values = np.asarray(read_vol_field(folder / field).internal, float)
+        parts.append((read_cloud_field(addr).astype(np.int64), values))
+    n = sum(len(a) for a, _ in parts)
+    first = parts[0][1]
+    out = np.zeros((n,) + np.shape(first)[1:]) if np.ndim(first) else np.zeros(n)
+    for addr, values in parts:
+        out[addr] = values
+    return out
+
+
+def _numeric(name: str) -> bool:
+    try:
+        float(name)
+        return True
+    except ValueError:
+        return False
+
+
+def collect_bed(case_dir: Path | str, params: dict[str, Any]
+                ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Result dict (JSON-able) and arrays (series, pressure, maps) of one bed run."""
+    case = Path(case_dir)
+    grid = grid_of(params)
+    series = read_series(case)
+    t = series["time"]
+    t_last = float(t[-1]) if len(t) else 0.0
+    w0, w1 = averaging_window(params, t_last)
+    m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
+    n0 = params["n_particles"]
+    result: dict[str, Any] = {
+        "simulated_s": t_last, "n_snapshots": int(len(t)), "n_particles": n0,
+        "window_start_s": w0, "window_end_s": w1,
+        "n_particles_end": int(series["n_particles"][-1]) if len(t) else 0,
+    }
+    result.update(bm.mass_balance(n0, series["n_particles"], series["mass_kg"], n0 * m_p))
+    result.update(bm.height_statistics(t, series["mean_height_m"], w0, w1))
+    means = {k: bm.time_average(t, series[f"{k}_J"], w0, w1)
+             for k in ("E_pot", "E_kin", "E_conv", "E_gran", "E_rot", "E_tot")}
+    result.update({f"{k}_J": v for k, v in means.items()})
+    result.update(bm.energy_percentages(means))
+
+    arrays: dict[str, np.ndarray] = {f"series_{c}": series[c] for c in SERIES_COLUMNS}
+    arrays["times"], arrays["mean_height"] = t, series["mean_height_m"]  # short names
+    pressure = read_pressure(case)
+    if pressure:
+        dp = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], params["gas_density"])
+        stride = max(1, math.ceil(len(dp) / MAX_PRESSURE_SAMPLES))
+        arrays["pressure_time"] = pressure["time"][::stride]
+        arrays["pressure_drop_Pa"] = dp[::stride]
+        psel = bm.window(pressure["time"], w0, w1)
+        result["pressure_drop_mean_Pa"] = float(dp[psel].mean()) if psel.any() else math.nan
+    # the bed's weight less buoyancy per unit area: what a fluidized bed must carry
+    area = params["width"] * params["depth"]
+    result["bed_weight_pressure_Pa"] = (n0 * m_p * (1 - params["gas_density"]
+                                                    / params["particle_density"])
+                                        * params["gravity"] / area)
+
+    snaps = snapshot_files(case)
+    snap_t = np.array([s for s, _ in snaps])
+    planes = []
+    vol_sum = np.zeros(grid.n_cells)
+    cnt_sum = np.zeros(grid.n_cells)
+    vel_sum = np.zeros((grid.n_cells, 3))
+    n_win = 0
+    particle_times = []
+    for ts, path in snaps:
+        with np.load(path) as z:
+            planes.append(bm.solid_fraction_plane(z["volume"], grid).astype(np.float32))
+            if w0 - 1e-12 <= ts <= w1 + 1e-12:
+                vol_sum += z["volume"]
+                cnt_sum += z["count"]
+                vel_sum += z["velocity"]
+                n_win += 1
+            if "xyz" in z.files:
+                particle_times.append(ts)
+    arrays["snapshot_time"] = snap_t
+    if planes:
+        arrays["solid_fraction_snapshots"] = np.stack(planes)
+    if n_win:
+        arrays["solid_fraction_mean"] = bm.solid_fraction_plane(vol_sum, grid, n_win)
+        arrays["particle_velocity_mean"] = bm.velocity_plane(vel_sum, cnt_sum, grid)
+    result["n_window_snapshots"] = n_win
+    result["particle_store_times"] = len(particle_times)
+    gas = _read_decomposed_mean(case, "alpha.airMean")
+    if gas is not None and gas.size == grid.n_cells:
+        nx = grid.cells[0]
+        arrays["solid_fraction_mean_solver"] = 1.0 - bm.to_plane(gas, grid) / nx
+    return result, arrays

@@ -1,0 +1,125 @@
+"""Files a bed run leaves for the report: summary row, time-series CSVs, maps, figures."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SUMMARY_COLUMNS = (
+    "u_over_umf", "mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",
+    "E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct", "wall_s",
+    "simulated_s", "n_particles", "np",
+    "label", "profile", "paper_setup", "youngs_modulus", "dt", "window_start_s",
+    "window_end_s", "particles_lost", "mass_error_rel", "pressure_drop_mean_Pa",
+    "bed_weight_pressure_Pa", "wall_s_per_simulated_s",
+)
+TABLE4 = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz")
+TABLE5 = ("E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")
+PAPER_COLUMNS = tuple(f"paper_DPMFoam_{c}" for c in TABLE4 + TABLE5) + tuple(
+    f"paper_Experiment_{c}" for c in TABLE4)
+# Fig. 7: the paper's bubble-eruption snapshot time for each velocity
+FIG7_TIMES = {1.25: 2.76, 1.5: 4.61, 2.0: 0.59}
+# what makes a run "the paper's bed": geometry, particles, gas, Umf
+PAPER_GEOMETRY = ("width", "depth", "height", "cells_depth", "cells_width", "cells_height",
+                  "n_particles", "particle_diameter", "particle_density", "gas_density",
+                  "gas_viscosity", "umf", "inlet_velocity")
+PAPER_MATERIAL = ("youngs_modulus", "wall_youngs_modulus", "poisson_ratio", "restitution",
+                  "wall_restitution", "friction", "wall_friction", "dt", "drag")
+
+
+def paper_setup(params: dict[str, Any]) -> str:
+    """'exact', 'material-differs' (same bed, e.g. softer E) or 'no'."""
+    from dpmval.scenes.bed import BED_SPEC
+
+    defaults = BED_SPEC.defaults()
+    if any(params[k] != defaults[k] for k in PAPER_GEOMETRY):
+        return "no"
+    if not any(math.isclose(params["u_over_umf"], u) for u in FIG7_TIMES):
+        return "no"
+    if any(params[k] != defaults[k] for k in PAPER_MATERIAL):
+        return "material-differs"
+    return "exact"
+
+
+def paper_values(u_over_umf: float) -> dict[str, float]:
+    """Tables 4-5 rows (DPMFoam, and the experiment for Table 4) at this velocity."""
+    from dpmval.report.paths import paper_dir
+
+    out: dict[str, float] = {}
+    for name, cols in (("table4_bed_expansion.csv", TABLE4), ("table5_bed_energy.csv", TABLE5)):
+        path = paper_dir() / name
+        if not path.is_file():
+            continue
+        with open(path) as fh:
+            for row in csv.DictReader(fh):
+                if not math.isclose(float(row["u_over_umf"]), u_over_umf):
+                    continue
+                if row["source"] in ("DPMFoam", "Experiment"):
+                    for c in cols:
+                        if row.get(c):
+                            out[f"paper_{row['source']}_{c}"] = float(row[c])
+    return out
+
+
+def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
+    names = list(columns)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in zip(*(columns[n] for n in names), strict=True):
+            w.writerow([f"{v:.9g}" for v in row])
+    return path
+
+
+def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
+                      profile: str) -> dict[str, Any]:
+    """series.csv, pressure.csv, maps.npz, result.json and PNGs; returns the summary row."""
+    out.mkdir(parents=True, exist_ok=True)
+    params = result["parameters"]
+    arrays = result.get("arrays", {})
+    series = {k[len("series_"):]: v for k, v in arrays.items() if k.startswith("series_")}
+    if series:
+        _write_csv(out / "series.csv", series)
+    if "pressure_time" in arrays:
+        _write_csv(out / "pressure.csv", {"time": arrays["pressure_time"],
+                                          "pressure_drop_Pa": arrays["pressure_drop_Pa"]})
+    maps = {k: arrays[k] for k in ("snapshot_time", "solid_fraction_snapshots",
+                                   "solid_fraction_mean", "particle_velocity_mean",
+                                   "solid_fraction_mean_solver") if k in arrays}
+    if maps:
+        np.savez_compressed(out / "maps.npz", **maps)
+    row: dict[str, Any] = {c: result.get(c) for c in SUMMARY_COLUMNS}
+    row.update(u_over_umf=params["u_over_umf"], label=label, profile=profile,
+               paper_setup=paper_setup(params), youngs_modulus=params["youngs_modulus"],
+               dt=params["dt"], np=result.get("np", params["np"]),
+               n_particles=params["n_particles"])
+    sim = result.get("simulated_s") or 0.0
+    row["wall_s_per_simulated_s"] = (result.get("wall_s") or math.nan) / sim if sim else math.nan
+    if row["paper_setup"] != "no":
+        row.update(paper_values(params["u_over_umf"]))
+    shown = {k: v for k, v in result.items() if k != "arrays"}
+    (out / "result.json").write_text(json.dumps(shown, indent=2, default=str) + "\n")
+    try:
+        from dpmval.scenes.bed_figures import write_figures
+
+        write_figures(result, out, paper=row)
+    except ImportError:  # matplotlib missing: the CSVs are still complete
+        pass
+    return row
+
+
+def write_summary(rows: list[dict[str, Any]], path: Path) -> Path:
+    """bed_summary.csv: one row per run, this run's metrics then the paper's."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    columns = list(SUMMARY_COLUMNS) + list(PAPER_COLUMNS)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({c: ("" if row.get(c) is None else row.get(c)) for c in columns})
+    return path

@@ -1,0 +1,284 @@
+"""Reduce a bed run as it goes: each completed snapshot becomes a few compact arrays.
+
+A 20 s run at 0.01 s writes 2000 snapshots of ~6 MB each (collision records, turbulence
+and tracking fields the metrics never read). The reducer reads each snapshot once it is
+complete (a later one was started, or the run ended), appends one row of scalars to
+``reduced/series.csv``, writes ``reduced/snap/<time>.npz`` with the per-cell sums the maps
+need (particle volume, count, velocity: a few tens of kB) and, every
+``particle_store_interval``, float32 positions, velocities and angular velocities; then
+it deletes the raw time folder, keeping only the newest complete one so the run can be
+restarted (``startFrom latestTime``) with its fieldAverage state.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import shutil
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.metrics import bed as bm
+
+log = logging.getLogger(__name__)
+
+SERIES_COLUMNS = ("time", "n_particles", "mass_kg", "mean_height_m", "max_height_m",
+                  "E_pot_J", "E_kin_J", "E_conv_J", "E_gran_J", "E_rot_J", "E_tot_J")
+REDUCED = "reduced"
+
+
+def grid_of(params: dict[str, Any]) -> bm.Grid:
+    """The blockMesh grid of the bed scene (x depth, y width, z height)."""
+    return bm.Grid(lo=(-params["depth"] / 2, -params["width"] / 2, 0.0),
+                   hi=(params["depth"] / 2, params["width"] / 2, params["height"]),
+                   cells=(params["cells_depth"], params["cells_width"],
+                          params["cells_height"]))
+
+
+def time_name(t: float) -> str:
+    return f"{t:.8g}"
+
+
+def _raw_roots(case: Path) -> list[Path]:
+    procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
+    return procs or [case]
+
+
+def written_times(case: Path) -> list[float]:
+    """Times > 0 with a cloud written (in processor0 for a decomposed case)."""
+    from dpmval.foam.readers import cloud_times
+
+    return [t for t in cloud_times(case) if t > 0]
+
+
+def reduce_snapshot(cloud: dict[str, np.ndarray], params: dict[str, Any],
+                    grid: bm.Grid) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Scalars (a series row) and per-cell sums of one snapshot's cloud."""
+    xyz, v, d = cloud["xyz"], cloud["U"], cloud["d"]
+    m = bm.sphere_mass(d, params["particle_density"])
+    inertia = bm.sphere_inertia(d, m)
+    lmom = cloud.get("angularMomentum")
+    omega = (lmom / np.asarray(inertia)[:, None] if lmom is not None and len(lmom)
+             else np.zeros_like(v))
+    e = bm.energies(xyz, v, omega, m, inertia, params["gravity"], grid)
+    row = {"n_particles": float(len(xyz)), "mass_kg": float(np.sum(m)),
+           "mean_height_m": bm.mean_height(xyz[:, 2]),
+           "max_height_m": float(xyz[:, 2].max()) if len(xyz) else 0.0}
+    row.update({f"{k}_J": e[k] for k in ("E_pot", "E_kin", "E_conv", "E_gran", "E_rot",
+                                          "E_tot")})
+    sums = bm.cell_sums(xyz, v, d, grid)
+    arrays = {"volume": sums["volume"].astype(np.float32),
+              "count": sums["count"].astype(np.float32),
+              "velocity": sums["velocity"].astype(np.float32)}
+    return row, {**arrays, "omega": omega}
+
+
+class BedReducer:
+    """Turns the raw snapshots of one case into ``<case>/reduced`` and deletes them."""
+
+    def __init__(self, case: Path | str, params: dict[str, Any], *,
+                 delete_raw: bool = True):
+        self.case = Path(case)
+        self.params = params
+        self.grid = grid_of(params)
+        self.out = self.case / REDUCED
+        self.snap_dir = self.out / "snap"
+        self.snap_dir.mkdir(parents=True, exist_ok=True)
+        self.series_path = self.out / "series.csv"
+        self.delete_raw = delete_raw
+        self.done: set[str] = set()
+        if self.series_path.is_file():
+            with open(self.series_path) as fh:
+                self.done = {time_name(float(r["time"])) for r in csv.DictReader(fh)}
+        self.solver_time = -math.inf
+        self._lock = threading.Lock()
+
+    # -- progress from the solver ------------------------------------------------------
+    def on_time(self, t: float) -> None:
+        """Runner callback: the solver started step ``t`` (so earlier writes are complete)."""
+        self.solver_time = t
+
+    def _store_particles(self, t: float) -> bool:
+        every = self.params["particle_store_interval"]
+        if every <= 0:
+            return False
+        k = round(t / every)
+        return abs(t - k * every) < 0.5 * self.params["dt"]
+
+    def reduce_time(self, t: float) -> None:
+        from dpmval.foam.readers import read_case_cloud
+
+        name = time_name(t)
+        if name in self.done:
+            return
+        cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum"))
+        row, arrays = reduce_snapshot(cloud, self.params, self.grid)
+        payload: dict[str, np.ndarray] = {
+            "time": np.array(t), "volume": arrays["volume"], "count": arrays["count"],
+            "velocity": arrays["velocity"]}
+        if self._store_particles(t):
+            payload.update(xyz=cloud["xyz"].astype(np.float32),
+                           U=cloud["U"].astype(np.float32),
+                           omega=arrays["omega"].astype(np.float32))
+        tmp = self.snap_dir / f".{name}.tmp.npz"
+        np.savez_compressed(tmp, **payload)
+        tmp.replace(self.snap_dir / f"{name}.npz")
+        new = not self.series_path.is_file()
+        with open(self.series_path, "a", newline="") as fh:
+            w = csv.writer(fh)
+            if new:
+                w.writerow(SERIES_COLUMNS)
+            w.writerow([name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
+        self.done.add(name)
+
+    def _delete(self, t: float) -> None:
+        for root in _raw_roots(self.case):
+            folder = root / time_name(t)
+            if not folder.is_dir():
+                matches = [p for p in root.iterdir() if p.is_dir() and _is_time(p.name, t)]
+                folder = matches[0] if matches else folder
+            if folder.is_dir():
+                shutil.rmtree(folder, ignore_errors=True)
+
+    def poll(self, final: bool = False) -> int:
+        """Reduce every complete, unreduced snapshot; returns how many were reduced."""
+        with self._lock:
+            times = written_times(self.case)
+            dt = self.params["dt"]
+            complete = [t for t in times if final or t + 1.5 * dt <= self.solver_time]
+            count = 0
+            for t in complete:
+                if time_name(t) not in self.done:
+                    self.reduce_time(t)
+                    count += 1
+            if self.delete_raw and complete:
+                keep = complete[-1]  # the restart point
+                for t in complete[:-1]:
+                    self._delete(t)
+                if final:
+                    for t in times:
+                        if t != keep:
+                            self._delete(t)
+            return count
+
+    def prepare_resume(self) -> float:
+        """Before a restart: drop raw folders newer than the newest reduced one.
+
+        A folder newer than the last reduced snapshot may have been cut off mid-write
+        by the interruption; restarting from the reduced one is always safe. Returns
+        the restart time (0 when nothing was reduced).
+        """
+        done = sorted(float(n) for n in self.done)
+        restart = 0.0
+        for t in sorted(written_times(self.case)):
+            if done and t <= done[-1] + 1e-12 and time_name(t) in self.done:
+                restart = t
+        for t in written_times(self.case):
+            if t > restart + 1e-12:
+                self._delete(t)
+        return restart
+
+
+def _is_time(name: str, t: float) -> bool:
+    try:
+        return abs(float(name) - t) < 1e-9
+    except ValueError:
+        return False
+
+
+class ReducerThread:
+    """Polls a :class:`BedReducer` every ``every_s`` seconds while the solver runs."""
+
+    def __init__(self, reducer: BedReducer, every_s: float = 5.0):
+        self.reducer = reducer
+        self.every_s = every_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="bed-reducer", daemon=True)
+        self.error: BaseException | None = None
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.every_s):
+            try:
+                self.reducer.poll()
+            except Exception as exc:  # keep the solver going; reported at the end
+                log.warning("bed reducer: %s", exc)
+                self.error = exc
+
+    def __enter__(self) -> ReducerThread:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+# -- reading the reduced store back -------------------------------------------------------
+
+def read_series(case: Path | str) -> dict[str, np.ndarray]:
+    """``reduced/series.csv`` as sorted, de-duplicated column arrays."""
+    path = Path(case) / REDUCED / "series.csv"
+    if not path.is_file():
+        return {c: np.zeros(0) for c in SERIES_COLUMNS}
+    data = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
+    t = np.asarray(data["time"], float)
+    _, first = np.unique(np.round(t, 9), return_index=True)
+    return {c: np.asarray(data[c], float)[first] for c in SERIES_COLUMNS}
+
+
+def snapshot_files(case: Path | str) -> list[tuple[float, Path]]:
+    snap = Path(case) / REDUCED / "snap"
+    out = []
+    for p in snap.glob("*.npz"):
+        if not p.name.startswith("."):
+            out.append((float(p.stem), p))
+    return sorted(out)
+
+
+def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
+    """Inlet/outlet areaAverage(p) every step, stitched across restarts (kinematic p)."""
+    from dpmval.foam.readers import read_postprocessing
+
+    case = Path(case)
+    cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, key in (("pressureDrop", "p_bottom"), ("pressureTop", "p_top")):
+        root = case / "postProcessing" / name
+        starts = (sorted((float(p.name), p) for p in root.glob("*") if _numeric(p.name))
+                  if root.is_dir() else [])
+        ts, ps = [], []
+        for i, (_, folder) in enumerate(starts):
+            files = sorted(folder.glob("*.dat"))
+            if not files:
+                continue
+            frame = read_postprocessing(files[0])
+            if frame.shape[1] < 2 or not len(frame):
+                continue
+            t = frame.iloc[:, 0].to_numpy(float)
+            p = frame.iloc[:, 1].to_numpy(float)
+            if i + 1 < len(starts):  # a restart rewrote everything after its start
+                keep = t <= starts[i + 1][0] + 1e-12
+                t, p = t[keep], p[keep]
+            ts.append(t)
+            ps.append(p)
+        if ts:
+            t = np.concatenate(ts)
+            p = np.concatenate(ps)
+            _, idx = np.unique(np.round(t, 9), return_index=True)
+            cols[key] = (np.round(t[idx], 9), p[idx])
+    if len(cols) < 2:
+        return {}
+    (tb, pb), (tt, pt) = cols["p_bottom"], cols["p_top"]
+    common, ib, it = np.intersect1d(tb, tt, return_indices=True)
+    return {"time": common, "p_bottom": pb[ib], "p_top": pt[it]}
+
+
+def _numeric(name: str) -> bool:
+    try:
+        float(name)
+        return True
+    except ValueError:
+        return False

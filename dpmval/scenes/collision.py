@@ -1,0 +1,306 @@
+"""The generic impact scene: two spheres, or a sphere and a plane wall, in DPMFoam.
+
+What the scene leaves out, and why: the fluid is uncoupled (``coupled false``), there
+is no drag and no gravity, so only the contact forces act; the mesh is one cell a few
+diameters wide (the +x face is the wall of a wall impact); the particles start 2.5 steps
+of approach apart and the run stops ~1.3 Hertz contact times later (2x with cohesion).
+
+Particles are not injected: ``0/lagrangian/kinematicCloud`` holds every field
+``KinematicParcel``/``CollidingParcel::readFields`` reads with MUST_READ, which gives
+each particle its own d, rho, U and angularMomentum. E and nu are cloud-wide in OpenFOAM
+(``constantProperties``): both particles share them; the wall model has its own.
+
+No time folders are written. ``dataCloud`` function objects write one small text file
+per field and step (``postProcessing/trace/<field>/``, full double precision);
+:meth:`CollisionScene.collect` turns them into a :class:`CollisionTrace`, stores it as
+``trace.npz`` in the case and deletes the text files. (``particleTracks`` does not work
+here: in v1912 it samples on face hits, ``postFace``, not per step; ``vtkCloud`` writes
+float32 and rewrites its ``.series`` index every step, 2.5x slower.)
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.errors import HarnessError, ParameterError
+from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
+from dpmval.metrics.trace import CollisionTrace
+from dpmval.scenes.base import Scene
+from dpmval.scenes.collision_params import (
+    COLLISION_SPEC,
+    check_collision_params,
+    contact_constants,
+    initial_geometry,
+    pair_alpha,
+    restitution_from_alpha,
+    wall_alpha,
+)
+
+TRACE_DIR = "postProcessing/trace"
+TC_FACTOR = 1.3            # run this many Hertz contact times after first contact
+TC_FACTOR_COHESION = 2.0   # cohesion lengthens the contact (paper case 23: 1.3x Hertz)
+TRACE_FIELDS = ("U", "f", "angularMomentum", "torque")
+TAIL_STEPS = 3             # samples after the expected separation
+MAX_STEPS = 200_000        # a typo in dt should not start a day-long run
+
+
+def _hdr(obj: str, cls: str) -> str:
+    return ("FoamFile\n{\n    version     2.0;\n    format      ascii;\n"
+            f"    class       {cls};\n    location    \"0/lagrangian/kinematicCloud\";\n"
+            f"    object      {obj};\n}}\n\n")
+
+
+def _vec(v: Any) -> str:
+    return "(" + " ".join(repr(float(c)) for c in v) + ")"
+
+
+class CollisionScene(Scene):
+    """Two-body impact; parameters in :data:`COLLISION_SPEC`."""
+
+    name = "collision"
+    spec = COLLISION_SPEC
+    profiles = {"smoke": {}, "quick": {}, "paper": {}}
+    result_version = "1"
+
+    # -- parameters ----------------------------------------------------------------
+    def check(self, params: dict[str, Any]) -> None:
+        check_collision_params(params)
+        n = self.n_steps(params)
+        if n > MAX_STEPS:
+            raise ParameterError("dt", params["dt"],
+                                 f"a step giving at most {MAX_STEPS} steps (this gives {n}; "
+                                 "raise dt or set end_time)")
+
+    def timing(self, params: dict[str, Any]) -> dict[str, float]:
+        """Hertz contact time and the first-contact time that size the run."""
+        cc = contact_constants(params)
+        tc = hertz(cc["e_star"], cc["r_star"], cc["m_star"], max(cc["v_n"], 1e-12))
+        geo = initial_geometry(params)
+        return {"tc_hertz": tc["t_contact_s"], "t_contact": geo["t_contact"]}
+
+    def n_steps(self, params: dict[str, Any]) -> int:
+        dt = params["dt"]
+        if params["end_time"] is not None:
+            return max(1, math.ceil(params["end_time"] / dt - 1e-9))
+        tim = self.timing(params)
+        cohesive = (params["cohesion_energy_density"] > 0
+                    if params["target"] == "particle"
+                    else params["wall_cohesion_energy_density"] > 0)
+        factor = TC_FACTOR_COHESION if cohesive else TC_FACTOR
+        return math.ceil((tim["t_contact"] + factor * tim["tc_hertz"]) / dt) + TAIL_STEPS
+
+    # -- rendering -------------------------------------------------------------------
+    def context(self, params: dict[str, Any]) -> dict[str, Any]:
+        ctx = dict(params)
+        geo = initial_geometry(params)
+        n = self.n_steps(params)
+        end_time = n * params["dt"]
+        wall = params["target"] == "wall"
+        centres = [np.array(geo["x1"])] + ([] if wall else [np.array(geo["x2"])])
+        radii = [params["d1"] / 2] + ([] if wall else [params["d2"] / 2])
+        speeds = [np.linalg.norm(params["u1"])] + ([] if wall
+                                                    else [np.linalg.norm(params["u2"])])
+        margin = max(speeds) * end_time + max(radii)
+        lo = np.min([c - r for c, r in zip(centres, radii, strict=True)], axis=0) - margin
+        hi = np.max([c + r for c, r in zip(centres, radii, strict=True)], axis=0) + margin
+        if wall:
+            hi[0] = geo["wall_x"]
+        pa, wa = pair_alpha(params), wall_alpha(params)
+        ctx.update(
+            n_steps=n, end_time=end_time, box_min=[float(v) for v in lo],
+            box_max=[float(v) for v in hi],
+            max_interaction_distance=max(params["d1"], params["d2"]),
+            pair_alpha=pa, pair_e=restitution_from_alpha(pa),
+            wall_alpha_value=wa, wall_e=restitution_from_alpha(wa),
+            wall_crs=(params["wall_collision_resolution_steps"]
+                      or params["collision_resolution_steps"]),
+            trace_fields=TRACE_FIELDS,
+        )
+        return ctx
+
+    def write_extra(self, params: dict[str, Any], case_dir: Path) -> None:
+        """Initial parcels as 0/lagrangian fields: every field readFields MUST_READ."""
+        geo = initial_geometry(params)
+        wall = params["target"] == "wall"
+        idx = ["1"] if wall else ["1", "2"]
+        xs = [geo["x1"]] + ([] if wall else [geo["x2"]])
+        n = len(idx)
+        d = [params["d" + i] for i in idx]
+        rho = [params["rho" + i] for i in idx]
+        u = [params["u" + i] for i in idx]
+        # CollidingParcel stores angular momentum I·omega with I = 0.1 m d^2
+        ang = []
+        for di, ri, i in zip(d, rho, idx, strict=True):
+            inertia = 0.1 * (ri * math.pi / 6 * di**3) * di**2
+            ang.append([inertia * w for w in params["omega" + i]])
+        out = case_dir / "0" / "lagrangian" / "kinematicCloud"
+        out.mkdir(parents=True, exist_ok=True)
+
+        def field(name: str, cls: str, values: list[str]) -> None:
+            body = f"{n}\n(\n" + "\n".join(values) + "\n)\n"
+            (out / name).write_text(_hdr(name, cls) + body)
+
+        cloud_cls = "Cloud<basicKinematicCollidingParcel>"
+        # v1912 "positions": (x y z) celli; the mesh has one cell
+        field("positions", cloud_cls, [f"{_vec(x)} 0" for x in xs])
+        field("origProcId", "labelField", ["0"] * n)
+        field("origId", "labelField", [str(k) for k in range(n)])
+        field("active", "labelField", ["1"] * n)
+        field("typeId", "labelField", ["1"] * n)
+        field("nParticle", "scalarField", ["1"] * n)
+        field("d", "scalarField", [repr(float(v)) for v in d])
+        field("dTarget", "scalarField", ["0"] * n)
+        field("U", "vectorField", [_vec(v) for v in u])
+        field("rho", "scalarField", [repr(float(v)) for v in rho])
+        field("age", "scalarField", ["0"] * n)
+        field("tTurb", "scalarField", ["0"] * n)
+        field("UTurb", "vectorField", ["(0 0 0)"] * n)
+        field("f", "vectorField", ["(0 0 0)"] * n)
+        field("angularMomentum", "vectorField", [_vec(a) for a in ang])
+        field("torque", "vectorField", ["(0 0 0)"] * n)
+        for name in ("collisionRecordsPairAccessed", "collisionRecordsPairOrigProcOfOther",
+                     "collisionRecordsPairOrigIdOfOther", "collisionRecordsWallAccessed"):
+            field(name, "labelFieldField", ["0()"] * n)
+        for name in ("collisionRecordsPairData", "collisionRecordsWallPRel",
+                     "collisionRecordsWallData"):
+            field(name, "vectorFieldField", ["0()"] * n)
+        # without this file v1912 expects barycentric "coordinates" and reads 0 parcels
+        uniform = case_dir / "0" / "uniform" / "lagrangian" / "kinematicCloud"
+        uniform.mkdir(parents=True, exist_ok=True)
+        (uniform / "cloudProperties").write_text(
+            _hdr("cloudProperties", "dictionary").replace(
+                "0/lagrangian/kinematicCloud", "0/uniform/lagrangian/kinematicCloud")
+            + f"geometry positions;\n\nprocessor0\n{{\n    particleCount {n};\n}}\n")
+
+    # -- running ---------------------------------------------------------------------
+    def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
+                 timeout: float | None = None, progress: bool = True,
+                 backend: str = "openfoam") -> None:
+        if backend == "refdem":
+            trace = _refdem_trace(params)
+            np_save_trace(case_dir / "trace.npz", trace)
+            return
+        if np != 1:
+            raise ParameterError("np", np, "1: a two-particle impact on one cell is serial")
+        super().run_case(case_dir, params, np=1, timeout=timeout, progress=progress,
+                         backend=backend)
+
+    def collect(self, case_dir: Path, params: dict[str, Any], *,
+                backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
+        case_dir = Path(case_dir)
+        if backend == "openfoam":
+            trace = read_trace(case_dir, params)
+            np_save_trace(case_dir / "trace.npz", trace)
+            shutil.rmtree(case_dir / TRACE_DIR, ignore_errors=True)
+        else:
+            trace = load_trace(case_dir / "trace.npz")
+        cc = contact_constants(params)
+        theory = theoretical_impulse(cc["m_star"], cc["v_n"], cc["e"])
+        metrics = collision_metrics(trace, impulse_theory=theory)
+        if metrics["contact"] and not metrics["separated"]:
+            raise HarnessError(f"{case_dir}: the bodies had not separated by end_time="
+                               f"{trace.t[-1]:.6g} s; set a larger end_time")
+        if not metrics["contact"]:
+            # a contact shorter than a step can fall entirely between two samples: fine,
+            # as long as the bodies did rebound (that is what cases 8-10 are about)
+            w0 = trace.u1[0] - (0 if trace.is_wall else trace.u2[0])
+            w1 = trace.u1[-1] - (0 if trace.is_wall else trace.u2[-1])
+            if float(np.dot(w0, w1)) > 0.999 * float(np.dot(w0, w0)):
+                raise HarnessError(f"{case_dir}: no contact by end_time={trace.t[-1]:.6g} s; "
+                                   "set a larger end_time or a smaller gap")
+        h = hertz(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
+        metrics.update(hertz_delta_max_m=h["delta_max_m"], hertz_f_max_N=h["f_max_N"],
+                       hertz_t_contact_s=h["t_contact_s"], e_input=cc["e"],
+                       alpha_input=cc["alpha"], samples=len(trace.t))
+        return metrics, trace.to_arrays()
+
+
+# -- trace I/O ------------------------------------------------------------------------
+
+def _read_dat(path: Path) -> np.ndarray:
+    """One dataCloud file: rows of ``x y z value...`` (one row per parcel)."""
+    rows = [line.split() for line in path.read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+    return np.array(rows, dtype=float).reshape(len(rows), -1)
+
+
+def _step_files(folder: Path) -> dict[int, Path]:
+    return {int(p.stem.rsplit("_", 1)[1]): p for p in folder.glob("kinematicCloud_*.dat")}
+
+
+def read_trace(case_dir: Path, params: dict[str, Any]) -> CollisionTrace:
+    """Assemble the per-step trace from the dataCloud files, plus the t = 0 state.
+
+    The time of sample k is k·dt (fixed step from t = 0). Parcels are matched from step
+    to step by position, so the result does not depend on the cloud's internal order.
+    """
+    root = case_dir / TRACE_DIR
+    files = {f: _step_files(root / f) for f in TRACE_FIELDS}
+    steps = sorted(set.intersection(*(set(v) for v in files.values())))
+    if not steps:
+        raise HarnessError(f"no dataCloud output in {root}")
+    wall = params["target"] == "wall"
+    n = 1 if wall else 2
+    geo = initial_geometry(params)
+    idx = ["1"] if wall else ["1", "2"]
+    d = [params["d" + i] for i in idx]
+    mass = [params["rho" + i] * math.pi / 6 * params["d" + i]**3 for i in idx]
+    inertia = np.array([0.1 * m * di**2 for m, di in zip(mass, d, strict=True)])
+    K = len(steps) + 1
+    x = np.empty((K, n, 3))
+    u, f, w, tq = (np.zeros((K, n, 3)) for _ in range(4))
+    x[0] = [geo["x1"]] + ([] if wall else [geo["x2"]])
+    u[0] = [params["u" + i] for i in idx]
+    w[0] = [params["omega" + i] for i in idx]
+    for k, step in enumerate(steps, start=1):
+        data = {fld: _read_dat(files[fld][step]) for fld in TRACE_FIELDS}
+        pos = data["U"][:, :3]
+        if len(pos) != n:
+            raise HarnessError(f"{case_dir}: step {step} has {len(pos)} parcels, "
+                               f"expected {n} (one was lost?)")
+        # match to the previous sample's positions (order-independent)
+        order = (np.argsort(np.linalg.norm(pos[:, None] - x[k - 1][None], axis=2), axis=0)
+                 [0] if n > 1 else np.array([0]))
+        if n > 1 and order[0] == order[1]:
+            order = np.array([0, 1])
+        x[k] = pos[order]
+        u[k] = data["U"][order, 3:6]
+        f[k] = data["f"][order, 3:6]
+        w[k] = data["angularMomentum"][order, 3:6] / inertia[:, None]
+        tq[k] = data["torque"][order, 3:6]
+    times = np.array([0.0] + [s * params["dt"] for s in steps])
+    nan = np.full((K, 3), np.nan)
+
+    def second(a: np.ndarray) -> np.ndarray:
+        return nan.copy() if wall else a[:, 1]
+
+    return CollisionTrace(
+        t=times, x1=x[:, 0], x2=second(x), u1=u[:, 0], u2=second(u), omega1=w[:, 0],
+        omega2=second(w), f1=f[:, 0], f2=second(f), torque1=tq[:, 0], torque2=second(tq),
+        d1=params["d1"], d2=params["d2"] if not wall else float("nan"), m1=mass[0],
+        m2=mass[1] if not wall else float("nan"),
+        wall_x=geo["wall_x"] if wall else float("nan"))
+
+
+def np_save_trace(path: Path, trace: CollisionTrace) -> None:
+    np.savez_compressed(path, **trace.to_arrays())
+
+
+def load_trace(path: Path) -> CollisionTrace:
+    with np.load(path) as npz:
+        return CollisionTrace.from_arrays({k: npz[k] for k in npz.files})
+
+
+def _refdem_trace(params: dict[str, Any]) -> CollisionTrace:
+    """The reference DEM's trace (its engineer provides ``simulate_collision``)."""
+    try:
+        from dpmval.refdem.collision import simulate_collision  # type: ignore[import-not-found]
+    except ImportError as exc:
+        raise HarnessError("the refdem backend needs dpmval.refdem.collision."
+                           f"simulate_collision(params) -> CollisionTrace ({exc})") from None
+    return simulate_collision(params)

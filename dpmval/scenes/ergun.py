@@ -1,0 +1,290 @@
+"""The Ergun sweep (paper Sect. 4.2.5, Fig. 12): steady pressure drop of a bed against the
+superficial gas velocity, from a packed bed to a fluidized one.
+
+Each point is one DPMFoam run of the bed scene (``case_templates/bed``) from the same
+settled packing, in one of two modes:
+
+- ``fixed``: particles held in place (``fixed_bed=true``: no collisions, no gravity force
+  on the particles, rho0 = 1e12 kg/m^3). Only the gas solve and the drag run. This is
+  exact for a packed bed because, in OpenFOAM v1912, ``ErgunWenYuDragForce::calcCoupled``
+  returns Sp = (mass/rho) * f(alpha, Re) = V_p f(alpha, Re): the particle volume, not its
+  mass; and ``KinematicParcel::calcVelocity`` sets the gas source dUTrans = -m dU_cp with
+  dU_cp = (Sp (Uc - U)/m) dt / (1 + Sp dt/m), i.e. -Sp (Uc - U) dt / (1 + dt/tau_p): mass
+  only enters through dt/tau_p (3e-5 for glass here, 3e-14 at 1e12 kg/m^3).
+- ``full``: the complete model (gravity, pair and wall collisions, drag), for points at
+  or above fluidization and for the fixed-vs-full proof at one sub-Umf velocity.
+
+``auto`` picks ``fixed`` when Ergun's Δp at the measured voidage is below ``fixed_below``
+(0.9) of the bed weight, ``full`` otherwise.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.metrics import ergun as em
+from dpmval.scenes.base import TEMPLATE_ROOT, Scene
+from dpmval.scenes.bed import UMF_PAPER, BedScene
+
+log = logging.getLogger(__name__)
+
+
+class ErgunPointScene(BedScene):
+    """One point of the sweep: the bed scene, plain DPMFoam run, pressure trace collected."""
+
+    name = "ergun"
+    result_version = "1"
+    profiles = {p: {} for p in ("smoke", "quick", "paper")}
+
+    @property
+    def template_dir(self) -> Path:
+        return TEMPLATE_ROOT / "bed"
+
+    def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
+                 timeout: float | None = None, progress: bool = True,
+                 backend: str = "openfoam", **_: Any) -> None:
+        Scene.run_case(self, case_dir, params, np=np, timeout=timeout, progress=progress,
+                       backend=backend)
+
+    def collect(self, case_dir: Path, params: dict[str, Any], *,
+                backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
+        """Δp(t) [Pa] = ρ_f (p_bottom - p_top) - ρ_f g H (gas head removed), end positions."""
+        t, dp = pressure_trace(case_dir, params)
+        arrays: dict[str, Any] = {"t": t, "dp": dp}
+        result: dict[str, Any] = {"simulated_s": float(t[-1]) if len(t) else 0.0}
+        try:
+            from dpmval.foam.readers import read_case_cloud
+
+            xyz = read_case_cloud(case_dir, fields=())["xyz"]
+            arrays["xyz_end"] = xyz
+            result["n_particles_end"] = int(len(xyz))
+        except Exception as exc:  # noqa: BLE001 - the trace is what matters
+            log.warning("ergun: no end cloud in %s (%s)", case_dir, exc)
+        return result, arrays
+
+
+def pressure_trace(case_dir: Path, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    from dpmval.foam.readers import read_postprocessing
+
+    def table(name: str):
+        files = sorted((case_dir / "postProcessing" / name).glob("*/surfaceFieldValue.dat"),
+                       key=lambda p: float(p.parent.name))
+        frames = [read_postprocessing(f) for f in files]
+        import pandas as pd
+
+        frame = pd.concat(frames).drop_duplicates(subset=frames[0].columns[0], keep="last")
+        return frame.iloc[:, 0].to_numpy(float), frame.iloc[:, 1].to_numpy(float)
+
+    tb, pb = table("pressureDrop")
+    tt, pt = table("pressureTop")
+    n = min(len(tb), len(tt))
+    rho = params["gas_density"]
+    dp = rho * (pb[:n] - pt[:n]) - em.gas_head(rho, params["height"], params["gravity"])
+    return tb[:n], dp
+
+
+# --------------------------------------------------------------------------- profiles
+
+
+@dataclass(frozen=True)
+class ErgunProfile:
+    bed: dict[str, Any]                 # bed-scene overrides shared by every point
+    u_over_umf: tuple[float, ...]       # the sweep, in multiples of umf
+    fixed_end_time: float               # simulated time of a fixed-bed point [s]
+    full_end_time: float                # ... of a full-model point [s]
+    full_min_start: float               # start-up dropped before the window (full) [s]
+    proof_u_over_umf: float             # the fixed-vs-full comparison point
+    proof_end_time: float
+    proof_min_start: float
+    umf: float = UMF_PAPER
+    fixed_below: float = 0.9            # auto: fixed if Ergun Δp < this x bed weight
+    settle: dict[str, Any] = field(default_factory=dict)
+    np: int = 1
+    note: str = ""
+
+
+_NARROW = dict(width=0.02, depth=0.015, height=0.12, cells_width=4, cells_depth=2,
+               cells_height=24, n_particles=600, interpolation="cell",
+               write_interval=1.0, pressure_probes=True, field_average=False)
+
+PROFILES: dict[str, ErgunProfile] = {
+    # what the test suite runs (<~3 min): 2 fixed points, the proof, 1 fluidized point
+    "test": ErgunProfile(
+        bed=_NARROW, u_over_umf=(0.2, 0.5, 2.0), fixed_end_time=0.01,
+        full_end_time=0.1, full_min_start=0.04, proof_u_over_umf=0.4,
+        proof_end_time=0.03, proof_min_start=0.01,
+        note="narrow shallow bed (W = 20 mm = 8 d, 4 cells, 600 particles); "
+             "interpolation=cell (see README of the sweep)"),
+    # make validate (~5 min on 2 shared cores)
+    "quick": ErgunProfile(
+        bed=_NARROW, u_over_umf=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5, 2.0),
+        fixed_end_time=0.01, full_end_time=0.15, full_min_start=0.05,
+        proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01,
+        note="narrow shallow bed (W = 20 mm = 8 d, 4 cells, 600 particles); "
+             "interpolation=cell"),
+    # the paper's bed and sweep (0.125 .. 2.5 m/s); hours: meant for a cluster
+    "paper": ErgunProfile(
+        bed=dict(write_interval=1.0, pressure_probes=True, field_average=False),
+        u_over_umf=tuple(round(0.1 * k, 2) for k in range(1, 21)),
+        fixed_end_time=0.05, full_end_time=5.0, full_min_start=1.0,
+        proof_u_over_umf=0.4, proof_end_time=0.5, proof_min_start=0.1, np=2,
+        note="the paper's bed: 24750 particles, 150 mm x 15 mm x 450 mm, cellPoint"),
+}
+
+
+# --------------------------------------------------------------------------- packing
+
+
+def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
+                cache_root: Path | None = None) -> Path:
+    """A settled packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
+    its inputs; returns a positions text file. Centres are clipped into the box by at most
+    the settle's wall overlap (~1e-6 m) so the bed scene's inside-the-box check passes."""
+    from dpmval.cache import default_cache_dir
+    from dpmval.refdem.packing import settle_packing
+
+    scene = BedScene()
+    p = scene.spec.resolve(bed)
+    keys = ("width", "depth", "height", "n_particles", "particle_diameter",
+            "particle_density", "youngs_modulus", "poisson_ratio", "friction",
+            "wall_friction", "gravity")
+    inputs = {k: p[k] for k in keys} | {"settle": settle or {}, "v": 2}
+    digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()[:20]
+    root = (cache_root or default_cache_dir()) / "packings"
+    path = root / f"ergun-{digest}.txt"
+    if path.is_file():
+        return path
+    d = p["particle_diameter"]
+    lo = (-p["depth"] / 2, -p["width"] / 2, 0.0)
+    hi = (p["depth"] / 2, p["width"] / 2, p["height"])
+    log.info("ergun: settling %d particles with refdem (cached afterwards)", p["n_particles"])
+    x = np.asarray(settle_packing(p["n_particles"], d, p["particle_density"], lo, hi,
+                                  E=p["youngs_modulus"], nu=p["poisson_ratio"],
+                                  mu=p["friction"], wall_mu=p["wall_friction"],
+                                  g=p["gravity"], **(settle or {})))
+    eps = 1e-9  # inward, so the text round trip stays inside
+    x = np.clip(x, np.array(lo) + d / 2 + eps, np.array(hi) - d / 2 - eps)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    np.savetxt(tmp, x, fmt="%.9e")
+    tmp.replace(path)
+    return path
+
+
+# --------------------------------------------------------------------------- the sweep
+
+
+@dataclass
+class PointResult:
+    u: float
+    u_over_umf: float
+    mode: str
+    dp: float
+    dp_std: float
+    dp_sem: float
+    window: em.SteadyMean
+    wall_s: float
+    simulated_s: float
+    cached: bool
+    case_dir: str
+
+
+@dataclass
+class SweepSetup:
+    profile: ErgunProfile
+    bed: dict[str, Any]            # resolved common bed parameters (packing=file)
+    packed: em.PackedBed
+    area: float
+    dp_weight: float               # Eq. 40 for this bed, no buoyancy (DPMFoam)
+    dp_weight_buoyant: float       # Eq. 40 with (rho_p - rho_f)
+    umf_ergun: float               # Eq. 41 = Eq. 40 at the measured voidage
+
+    def ergun(self, u: float | np.ndarray) -> float | np.ndarray:
+        b = self.bed
+        return em.ergun_dp(u, self.packed.voidage, self.packed.height,
+                           b["particle_diameter"], b["gas_viscosity"], b["gas_density"])
+
+
+def setup_sweep(profile: ErgunProfile, cache_root: Path | None = None) -> SweepSetup:
+    pos = packing_for(profile.bed, profile.settle, cache_root)
+    bed = dict(profile.bed, packing="file", positions_file=str(pos), np=profile.np)
+    bed = BedScene().spec.resolve(bed)
+    area = bed["width"] * bed["depth"]
+    packed = em.packed_bed(np.loadtxt(pos), bed["particle_diameter"], area)
+    args = (bed["particle_density"], bed["gas_density"], bed["gravity"])
+    w = em.bed_weight_dp(packed.height, packed.voidage, *args, buoyancy=False)
+    wb = em.bed_weight_dp(packed.height, packed.voidage, *args, buoyancy=True)
+    umf = em.umf_ergun(packed.voidage, bed["particle_diameter"], bed["gas_viscosity"],
+                       bed["gas_density"], bed["particle_density"], bed["gravity"],
+                       buoyancy=False)
+    return SweepSetup(profile, bed, packed, area, w, wb, umf)
+
+
+def choose_mode(setup: SweepSetup, u: float, mode: str = "auto") -> str:
+    if mode != "auto":
+        return mode
+    return "fixed" if setup.ergun(u) < setup.profile.fixed_below * setup.dp_weight else "full"
+
+
+def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
+              end_time: float | None = None, min_start: float | None = None,
+              force: bool = False, progress: bool = False, timeout: float | None = None
+              ) -> PointResult:
+    from dpmval.execute import execute
+
+    prof = setup.profile
+    fixed = mode == "fixed"
+    end = end_time if end_time is not None else (
+        prof.fixed_end_time if fixed else prof.full_end_time)
+    start = min_start if min_start is not None else (0.0 if fixed else prof.full_min_start)
+    scene = ErgunPointScene()
+    params = scene.resolve(dict(setup.bed, inlet_velocity=u, fixed_bed=fixed,
+                                end_time=end, write_interval=end))
+    case = runs / f"{mode}-u{u:.4f}-t{end:g}"
+    res = execute(scene, params, case, np=params["np"], force=force, progress=progress,
+                  timeout=timeout)
+    arr = res["arrays"]
+    sm = em.steady_mean(arr["t"], arr["dp"], min_start=start)
+    return PointResult(u=u, u_over_umf=u / prof.umf, mode=mode, dp=sm.mean, dp_std=sm.std,
+                       dp_sem=sm.sem, window=sm, wall_s=float(res["wall_s"]),
+                       simulated_s=float(res.get("simulated_s", end)),
+                       cached=bool(res.get("cached")), case_dir=str(case))
+
+
+def regime(setup: SweepSetup, p: PointResult) -> str:
+    """``packed`` (held or below 90 % of the bed weight) or ``fluidized``."""
+    if p.mode == "fixed" or p.dp < 0.9 * setup.dp_weight:
+        return "packed"
+    return "fluidized"
+
+
+def estimate_umf(setup: SweepSetup, points: list[PointResult]) -> dict[str, float]:
+    """Umf where the simulated packed curve (fit a U + b U^2) meets the plateau: the mean
+    Δp of the fluidized points if any, else the bed weight."""
+    fl = [p.dp for p in points if regime(setup, p) == "fluidized"]
+    plateau = float(np.mean(fl)) if fl else setup.dp_weight
+    packed = [regime(setup, p) == "packed" for p in points]
+    umf_sim = em.umf_from_points([p.u for p in points], [p.dp for p in points], packed,
+                                 plateau)
+    return {"umf_simulated": umf_sim, "plateau_Pa": plateau,
+            "plateau_source": "mean of fluidized points" if fl else "bed weight (Eq. 40)",
+            "umf_ergun": setup.umf_ergun, "umf_paper": UMF_PAPER}
+
+
+def with_overrides(profile: ErgunProfile, **kw: Any) -> ErgunProfile:
+    return replace(profile, **{k: v for k, v in kw.items() if v is not None})
+
+
+def isfinite(x: float) -> bool:
+    return x is not None and math.isfinite(x)
+
+
+PROFILES["smoke"] = PROFILES["test"]

@@ -1,0 +1,316 @@
+"""Pre-run stability and accuracy predictions: warn before a run that cannot be trusted.
+
+:func:`predict` looks only at the resolved parameters (nothing is rendered or run) and
+returns :class:`StabilityWarning` records. The estimates follow what DPMFoam itself does:
+
+- **contact resolution**: OpenFOAM sub-cycles the particle step with
+  ``nSubCycles = ceil(dt / (5.429675 R_min (rho_max / (E* sqrt(U_max)))^0.4 / CRS))``
+  (``PairSpringSliderDashpot::nSubCycles``; the wall model uses r_min = d/2 and U_max
+  not doubled). That estimate is ~0.61x the true Hertz contact time, so the sub-step
+  count per real contact is ``tc_hertz / (dt / nSubCycles)``; below
+  :data:`SUBSTEPS_UNSTABLE` the explicit spring gains energy, below
+  :data:`SUBSTEPS_INACCURATE` the force history is coarse.
+- **sampling** (collision scene): the trace and its metrics are sampled once per fluid
+  step, so a contact shorter than :data:`SAMPLES_INACCURATE` fluid steps gives a wrong
+  impulse and peak force (paper cases 8-10: E = 5e10, dt = 1e-5, tc = 7 us < dt).
+- **overlap**: the Hertz maximum overlap at the fastest expected contact (and the static
+  overlap under the bed's weight) against :data:`OVERLAP_INACCURATE` /
+  :data:`OVERLAP_UNSTABLE` of the diameter.
+- **gas Courant** (bed): interstitial inlet velocity in the packed bed, times a jet
+  factor, times dt over the smallest cell size; > 0.5 inaccurate, > 1 unstable.
+- **elutriation** (bed): inlet velocity above the single-particle terminal velocity
+  blows particles out of the column.
+- **initial overlap** (bed): the start positions' deepest pair overlap.
+
+How commands call it: ``warnings = predict(scene.name, params)`` after
+``scene.resolve(...)`` and before rendering; print each with :func:`format_warning`, and
+with ``--strict`` raise :class:`PredictedUnstable` (a :class:`ParameterError`, exit 2)
+through :func:`enforce`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from dpmval.errors import ParameterError
+
+log = logging.getLogger(__name__)
+
+OF_TC_COEFF = 5.429675          # pi^(7/5) (5/4)^(2/5), PairSpringSliderDashpot.C
+HERTZ_TC = 2.9431256            # tc = HERTZ_TC * delta_max / v
+SUBSTEPS_UNSTABLE = 2.5         # sub-steps per real contact (calibrated on the grid bench)
+SUBSTEPS_INACCURATE = 6.0
+SAMPLES_INACCURATE = 6.0        # fluid steps (trace samples) per contact, collision scene
+SAMPLES_UNSTABLE = 0.5          # the run may end before the sampled contact does
+OVERLAP_INACCURATE = 0.10       # max overlap / diameter
+OVERLAP_UNSTABLE = 0.25
+COURANT_INACCURATE = 0.5
+COURANT_UNSTABLE = 1.0
+JET_FACTOR = 2.0                # local gas speed over the mean interstitial one (bubbles)
+PACKED_VOIDAGE = 0.4            # gas fraction of the packed bed
+INITIAL_OVERLAP_UNSTABLE = 0.05  # initial overlap / diameter released as a spring kick
+
+SEVERITIES = ("inaccurate", "unstable")
+
+
+@dataclass(frozen=True)
+class StabilityWarning:
+    """One predicted problem: what, how bad, the value against its limit, what to change."""
+
+    code: str
+    severity: str  # "inaccurate" | "unstable"
+    message: str
+    value: float
+    limit: float
+    param: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class PredictedUnstable(ParameterError):
+    """``--strict``: the settings are predicted unstable or inaccurate; nothing was run."""
+
+    def __init__(self, warnings: list[StabilityWarning]):
+        self.warnings = warnings
+        first = warnings[0]
+        text = "; ".join(f"{w.severity}: {w.message}" for w in warnings)
+        super().__init__(first.param or first.code, first.value,
+                         f"settings predicted stable (--strict): {text}")
+
+
+# -- physics helpers -------------------------------------------------------------------
+
+def hertz_contact(e_star: float, r_star: float, m_star: float, v: float
+                  ) -> dict[str, float]:
+    """Elastic Hertz impact at normal speed v: max overlap, peak force and duration."""
+    v = max(v, 1e-12)
+    k = 4.0 / 3.0 * e_star * math.sqrt(r_star)
+    delta = (15.0 * m_star * v**2 / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
+    return {"delta_max_m": delta, "f_max_N": k * delta**1.5,
+            "t_contact_s": HERTZ_TC * delta / v, "k": k}
+
+
+def openfoam_substeps(dt: float, r_min: float, rho_max: float, e_star: float,
+                      u_max: float, crs: float) -> int:
+    """DPMFoam's move-collide sub-cycle count (PairSpringSliderDashpot::nSubCycles)."""
+    t_min = OF_TC_COEFF * r_min * (rho_max / (e_star * math.sqrt(u_max) + 1e-300)) ** 0.4
+    return max(1, math.ceil(dt / (t_min / crs) - 1e-12))
+
+
+def pair_e_star(e: float, nu: float) -> float:
+    return e / (2.0 * (1.0 - nu**2))
+
+
+def wall_e_star(e: float, nu: float, e_w: float, nu_w: float) -> float:
+    return 1.0 / ((1.0 - nu**2) / e + (1.0 - nu_w**2) / e_w)
+
+
+def terminal_velocity(d: float, rho_p: float, rho_g: float, mu_g: float, g: float
+                      ) -> float:
+    """Single-sphere terminal velocity (Schiller-Naumann drag; 0.44 above Re = 1000)."""
+    if g <= 0:
+        return math.inf
+    u = 1.0
+    for _ in range(200):
+        re = max(rho_g * u * d / mu_g, 1e-12)
+        cd = 24.0 / re * (1 + 0.15 * re**0.687) if re < 1000 else 0.44
+        u_new = math.sqrt(4.0 * (rho_p - rho_g) * g * d / (3.0 * cd * rho_g))
+        if abs(u_new - u) < 1e-9 * u_new:
+            break
+        u = 0.5 * (u + u_new)
+    return u
+
+
+# -- per-scene predictions -----------------------------------------------------------
+
+def _contact_warnings(dt: float, crs: float, n_sub: int, tc: float, delta: float,
+                      d_min: float, what: str) -> list[StabilityWarning]:
+    out: list[StabilityWarning] = []
+    substeps = tc / (dt / n_sub)
+    if substeps < SUBSTEPS_INACCURATE:
+        sev = "unstable" if substeps < SUBSTEPS_UNSTABLE else "inaccurate"
+        out.append(StabilityWarning(
+            f"{what}-contact-substeps", sev,
+            f"{what} contact (Hertz tc = {tc:.3g} s) resolved by only {substeps:.2g} "
+            f"sub-steps (dt = {dt:.3g} s / {n_sub} sub-cycles); raise "
+            f"collision_resolution_steps (now {crs:g}) or lower youngs_modulus",
+            substeps, SUBSTEPS_UNSTABLE if sev == "unstable" else SUBSTEPS_INACCURATE,
+            "collision_resolution_steps"))
+    frac = delta / d_min
+    if frac > OVERLAP_INACCURATE:
+        sev = "unstable" if frac > OVERLAP_UNSTABLE else "inaccurate"
+        out.append(StabilityWarning(
+            f"{what}-overlap", sev,
+            f"{what} contact overlaps {100 * frac:.3g}% of the diameter (Hertz at the "
+            "fastest expected impact); raise youngs_modulus or lower the velocity",
+            frac, OVERLAP_UNSTABLE if sev == "unstable" else OVERLAP_INACCURATE,
+            "youngs_modulus"))
+    return out
+
+
+def predict_collision(params: dict[str, Any]) -> list[StabilityWarning]:
+    """The impact scene: contact sub-steps, trace samples per contact, overlap."""
+    from dpmval.scenes.collision_params import contact_constants
+
+    cc = contact_constants(params)
+    h = hertz_contact(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
+    tc = h["t_contact_s"]
+    dt = params["dt"]
+    wall = params["target"] == "wall"
+    d_min = params["d1"] if wall else min(params["d1"], params["d2"])
+    rho_max = params["rho1"] if wall else max(params["rho1"], params["rho2"])
+
+    def umag(i: str) -> float:
+        u = math.sqrt(sum(c * c for c in params["u" + i]))
+        w = math.sqrt(sum(c * c for c in params["omega" + i]))
+        return u + w * params["d" + i] / 2
+
+    if wall:
+        crs = params["wall_collision_resolution_steps"] or params["collision_resolution_steps"]
+        n_sub = openfoam_substeps(dt, params["d1"] / 2, rho_max, cc["e_star"], umag("1"),
+                                  crs)
+    else:
+        crs = params["collision_resolution_steps"]
+        n_sub = openfoam_substeps(dt, d_min / 4, rho_max, cc["e_star"],
+                                  2 * max(umag("1"), umag("2")), crs)
+    what = "wall" if wall else "pair"
+    out = _contact_warnings(dt, crs, n_sub, tc, h["delta_max_m"], d_min, what)
+    samples = tc / dt
+    if samples < SAMPLES_INACCURATE:
+        sev = "unstable" if samples < SAMPLES_UNSTABLE else "inaccurate"
+        out.append(StabilityWarning(
+            "contact-undersampled", sev,
+            f"the contact lasts {samples:.2g} fluid steps (tc = {tc:.3g} s, dt = {dt:.3g} s): "
+            "the per-step trace cannot resolve the impulse and peak force; lower dt "
+            f"below {tc / SAMPLES_INACCURATE:.2g} s",
+            samples, SAMPLES_UNSTABLE if sev == "unstable" else SAMPLES_INACCURATE, "dt"))
+    return out
+
+
+def bed_particle_speed(params: dict[str, Any]) -> float:
+    """Fastest particle speed expected in the bed: the gas speed or a free fall of the bed."""
+    from dpmval.scenes.bed import inlet_velocity
+
+    u_in = inlet_velocity(params)
+    fall = math.sqrt(2.0 * params["gravity"] * max(params["bed_height"], 0.0))
+    return max(u_in, fall, 0.1)
+
+
+def predict_bed(params: dict[str, Any], check_initial: bool = True
+                ) -> list[StabilityWarning]:
+    """The fluidized bed: contacts (pair and wall), gas Courant, elutriation, start overlap."""
+    from dpmval.scenes.bed import inlet_velocity
+
+    out: list[StabilityWarning] = []
+    d, rho, dt = params["particle_diameter"], params["particle_density"], params["dt"]
+    m = rho * math.pi / 6 * d**3
+    v = bed_particle_speed(params)
+    if params["collisions"]:
+        crs = params["collision_resolution_steps"]
+        es_p = pair_e_star(params["youngs_modulus"], params["poisson_ratio"])
+        es_w = wall_e_star(params["youngs_modulus"], params["poisson_ratio"],
+                           params["wall_youngs_modulus"], params["wall_poisson_ratio"])
+        # static load on the bottom layer: the bed's weight over one particle's footprint
+        f_static = (rho * (1 - PACKED_VOIDAGE) * params["gravity"] * params["bed_height"]
+                    * d * d)
+        for what, es, r_star, m_star, v_rel, n_sub in (
+                ("pair", es_p, d / 4, m / 2, 2 * v,
+                 openfoam_substeps(dt, d / 4, rho, es_p, 2 * v, crs)),
+                ("wall", es_w, d / 2, m, v, openfoam_substeps(dt, d / 2, rho, es_w, v, crs))):
+            h = hertz_contact(es, r_star, m_star, v_rel)
+            delta_static = (f_static / h["k"]) ** (2.0 / 3.0) if f_static > 0 else 0.0
+            out += _contact_warnings(dt, crs, n_sub, h["t_contact_s"],
+                                     max(h["delta_max_m"], delta_static), d, what)
+    u_in = inlet_velocity(params)
+    dx = min(params["depth"] / params["cells_depth"], params["width"] / params["cells_width"],
+             params["height"] / params["cells_height"])
+    co = JET_FACTOR * u_in / PACKED_VOIDAGE * dt / dx
+    if co > COURANT_INACCURATE:
+        sev = "unstable" if co > COURANT_UNSTABLE else "inaccurate"
+        out.append(StabilityWarning(
+            "gas-courant", sev,
+            f"predicted gas Courant number {co:.3g} (inlet {u_in:.3g} m/s through a packed "
+            f"bed, dt = {dt:.3g} s, cell {dx:.3g} m); lower dt",
+            co, COURANT_UNSTABLE if sev == "unstable" else COURANT_INACCURATE, "dt"))
+    if params["drag"]:
+        ut = terminal_velocity(d, rho, params["gas_density"], params["gas_viscosity"],
+                               params["gravity"])
+        if u_in > ut:
+            out.append(StabilityWarning(
+                "elutriation", "unstable",
+                f"inlet velocity {u_in:.3g} m/s exceeds the particles' terminal velocity "
+                f"{ut:.3g} m/s: the bed is blown out of the column",
+                u_in, ut, "inlet_velocity"))
+    if check_initial:
+        frac = initial_overlap_fraction(params)
+        if frac is not None and frac > INITIAL_OVERLAP_UNSTABLE:
+            out.append(StabilityWarning(
+                "initial-overlap", "unstable",
+                f"start positions overlap by up to {100 * frac:.3g}% of the diameter: the "
+                "springs release that energy in the first steps",
+                frac, INITIAL_OVERLAP_UNSTABLE, "positions_file"))
+    return out
+
+
+def initial_overlap_fraction(params: dict[str, Any]) -> float | None:
+    """Deepest pair overlap of the bed's start positions / d (None if not computable)."""
+    try:
+        import numpy as np
+
+        from dpmval.scenes.bed import initial_positions
+
+        if params.get("packing") == "settled":
+            return None
+        pts = np.asarray(initial_positions(params))
+    except Exception as exc:  # noqa: BLE001 - a prediction must not break a run
+        log.debug("initial overlap not computed: %s", exc)
+        return None
+    return positions_overlap_fraction(pts, params["particle_diameter"])
+
+
+def positions_overlap_fraction(pts: Any, d: float) -> float:
+    """Deepest overlap of equal spheres of diameter d at ``pts`` (N x 3), as a fraction of d."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(pts, dtype=float)
+    if len(pts) < 2:
+        return 0.0
+    dist, _ = cKDTree(pts).query(pts, k=2)
+    return float(max(0.0, (d - float(np.min(dist[:, 1]))) / d))
+
+
+PREDICTORS = {"collision": predict_collision, "bed": predict_bed}
+
+
+def predict(scene_name: str, params: dict[str, Any]) -> list[StabilityWarning]:
+    """Predicted problems of running ``scene_name`` with resolved ``params`` (may be [])."""
+    func = PREDICTORS.get(scene_name)
+    return [] if func is None else func(params)
+
+
+def format_warning(w: StabilityWarning) -> str:
+    return f"predicted {w.severity} [{w.code}]: {w.message}"
+
+
+def enforce(warnings: Iterable[StabilityWarning], strict: bool = False,
+            logger: logging.Logger | None = None) -> list[StabilityWarning]:
+    """Log every warning; with ``strict`` raise :class:`PredictedUnstable` if there are any."""
+    warnings = list(warnings)
+    logger = logger or log
+    for w in warnings:
+        logger.warning(format_warning(w))
+    if strict and warnings:
+        raise PredictedUnstable(warnings)
+    return warnings
+
+
+def worst(warnings: Iterable[StabilityWarning]) -> str:
+    """The predicted class: "unstable", "inaccurate" or "stable"."""
+    sev = {w.severity for w in warnings}
+    return "unstable" if "unstable" in sev else "inaccurate" if sev else "stable"

@@ -1,0 +1,180 @@
+"""Error-budget tuner: the cheapest numerical settings whose error stays within a budget.
+
+Collision (:func:`tune_collision`): the physics (E, velocities, e, ...) is fixed by the
+user's parameters; the tuner searches the numerical knobs, dt and
+collisionResolutionSteps, on the reference DEM (milliseconds a run), costs each candidate
+by its move-collide sub-steps (the work that scales with the particle count in a real
+bed; measured on the run, not estimated), measures its error against the finest refdem
+run (impulse vs m·Δv, e vs input, peak force and overlap vs finest), takes the cheapest
+within the budget, then confirms it on DPMFoam and reports both errors and costs.
+
+Bed (:func:`tune_bed`): there is no reference DEM for a fluidized bed, so the search
+space is the lever table measured by ``dpmval bench bed-levers`` (statistics vs the
+stock settings in the same run); with ``confirm`` the winner and the stock settings are
+rerun side by side on DPMFoam.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+DT_FRACTIONS = (1.5, 1, 1 / 2, 1 / 3, 1 / 4, 1 / 6, 1 / 8, 1 / 12, 1 / 16, 1 / 24, 1 / 32,
+                1 / 50, 1 / 100)       # dt as a fraction of the Hertz contact time
+CRS_CHOICES = (1, 2, 3, 6, 12, 25, 50, 100)
+FINEST_DT_FRACTION = 1 / 500
+FINEST_CRS = 1000
+
+
+def parse_budget(text: str | float) -> float:
+    """"1%" or "1" -> 1.0 (percent)."""
+    from dpmval.errors import ParameterError
+
+    try:
+        value = float(str(text).strip().rstrip("%"))
+    except ValueError:
+        raise ParameterError("max-error", text, "a percentage, e.g. 1% or 0.5") from None
+    if not value > 0:
+        raise ParameterError("max-error", text, "a percentage > 0")
+    return value
+
+
+def _nice(x: float) -> float:
+    """Round dt to 2 significant digits: readable settings, same cost class."""
+    return float(f"{x:.2g}")
+
+
+def _evaluate(params: dict[str, Any], backend: str, work: Path,
+              reference: dict[str, Any] | None) -> dict[str, Any]:
+    """Run one candidate; its errors against ``reference`` (the finest refdem run)."""
+    from dpmval.bench.collision_grid import classify_rows, run_point
+
+    over = {k: params[k] for k in ("dt", "collision_resolution_steps")}
+    row = run_point(over, backend, work, force=backend == "openfoam", base=params)
+    if "_result" in row and reference is not None:
+        from dpmval.metrics.stability import classify_collision, collision_errors
+
+        res = row["_result"]
+        errs = collision_errors(res, e_input=res.get("e_input"), reference=reference)
+        row.update(errs)
+        row["error_pct"] = max((abs(e) if math.isfinite(e) else math.inf)
+                               for e in errs.values())
+        v = classify_collision(None, res, e_input=res.get("e_input"), reference=reference)
+        row["status"] = v.status
+    elif "_result" in row:
+        classify_rows([row])
+    return row
+
+
+def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, *,
+                   confirm: bool = True) -> dict[str, Any]:
+    """Cheapest (dt, CRS) within ``max_error_pct`` on refdem, confirmed on DPMFoam."""
+    import dpmval.bench.collision_grid as cg
+    from dpmval.errors import CheckFailed
+    from dpmval.scenes.collision import CollisionScene
+
+    scene = CollisionScene()
+    base = {**cg.base_params(), **overrides}
+    params0 = scene.resolve(base)
+    tc = scene.timing(params0)["tc_hertz"]
+    physics = {k: v for k, v in base.items()
+               if k not in ("dt", "collision_resolution_steps")}
+    t0 = time.monotonic()
+    finest = _evaluate(scene.resolve({**physics, "dt": _nice(tc * FINEST_DT_FRACTION),
+                                      "collision_resolution_steps": FINEST_CRS}),
+                       "refdem", work / "search", None)
+    reference = finest["_result"]
+    rows = []
+    for frac in DT_FRACTIONS:
+        for crs in CRS_CHOICES:
+            cand = {**physics, "dt": _nice(tc * frac), "collision_resolution_steps": crs}
+            try:
+                p = scene.resolve(cand)
+            except Exception:  # noqa: BLE001 - e.g. too many steps: not a candidate
+                continue
+            rows.append(_evaluate(p, "refdem", work / "search", reference))
+    search_s = time.monotonic() - t0
+    ok = [r for r in rows if r.get("status") != "unstable"
+          and r.get("error_pct", math.inf) <= max_error_pct]
+    if not ok:
+        raise CheckFailed(f"no (dt, CRS) in the search meets {max_error_pct:g}% "
+                          f"(best {min(r.get('error_pct', math.inf) for r in rows):.3g}%)")
+    best = min(ok, key=lambda r: (r["substeps_total"], r["error_pct"]))
+    out: dict[str, Any] = {
+        "scene": "collision", "max_error_pct": max_error_pct, "hertz_tc_s": tc,
+        "candidates": len(rows), "search_s": search_s,
+        "settings": {"dt": best["dt"],
+                     "collision_resolution_steps": best["collision_resolution_steps"]},
+        "refdem": _summary(best),
+        "finest": {"dt": finest["dt"],
+                   "collision_resolution_steps": finest["collision_resolution_steps"],
+                   "substeps_total": finest["substeps_total"],
+                   "cpu_s": finest.get("cpu_s")},
+        "work_ratio_vs_finest": finest["substeps_total"] / best["substeps_total"],
+    }
+    if confirm:
+        p = scene.resolve({**physics, **out["settings"]})
+        of = _evaluate(p, "openfoam", work / "confirm", reference)
+        of_fine = _evaluate(scene.resolve({**physics, "dt": finest["dt"],
+                                           "collision_resolution_steps": FINEST_CRS}),
+                            "openfoam", work / "confirm", reference)
+        out["openfoam"] = _summary(of)
+        out["openfoam_finest"] = _summary(of_fine)
+        if of.get("cpu_s") and of_fine.get("cpu_s"):
+            out["openfoam_cpu_ratio_vs_finest"] = of_fine["cpu_s"] / of["cpu_s"]
+        out["confirmed"] = (of.get("status") != "unstable"
+                            and of.get("error_pct", math.inf) <= max_error_pct)
+    return out
+
+
+def _summary(row: dict[str, Any]) -> dict[str, Any]:
+    keys = ("status", "error_pct", "impulse_error_pct", "e_error_pct",
+            "peak_force_error_pct", "overlap_error_pct", "substeps_total", "cpu_s",
+            "wall_s")
+    return {k: row.get(k) for k in keys}
+
+
+def tune_bed(max_error_pct: float, levers_csv: Path, *, confirm: bool = False,
+             work: Path | None = None) -> dict[str, Any]:
+    """Fastest measured lever setting whose statistics stay within the budget of stock."""
+    from dpmval.errors import CheckFailed, HarnessError
+
+    if not levers_csv.is_file():
+        raise HarnessError(f"{levers_csv} not found: run `dpmval bench bed-levers` first")
+    with open(levers_csv, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+
+    def num(v: str | None) -> float:
+        try:
+            return float(v) if v not in (None, "") else math.nan
+        except ValueError:
+            return math.nan
+
+    ok = [r for r in rows if not str(r.get("status")).startswith("unstable")
+          and num(r.get("max_dev_pct")) <= max_error_pct and math.isfinite(num(r["speedup"]))]
+    if not ok:
+        raise CheckFailed(f"no measured bed setting stays within {max_error_pct:g}% of stock")
+    best = max(ok, key=lambda r: num(r["speedup"]))
+    out: dict[str, Any] = {"scene": "bed", "max_error_pct": max_error_pct,
+                           "source": str(levers_csv), "setting": best["setting"],
+                           "speedup": num(best["speedup"]),
+                           "cpu_speedup": num(best.get("cpu_speedup")),
+                           "max_dev_pct": num(best["max_dev_pct"]),
+                           "deviations_pct": {k: num(v) for k, v in best.items()
+                                              if k.endswith("_dev_pct")}}
+    if confirm:
+        from dpmval.bench import bed_levers as bl
+
+        overrides = dict(bl.SETTINGS)[best["setting"]]
+        work = work or Path("results/tune/bed")
+        rows2 = [bl.run_setting("stock", {}, work), bl.run_setting(best["setting"],
+                                                                   overrides, work)]
+        bl.finish(rows2, tol_pct=max_error_pct)
+        out["confirm"] = {k: rows2[1].get(k) for k in ("status", "speedup", "max_dev_pct")}
+    return out

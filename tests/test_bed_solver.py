@@ -1,0 +1,100 @@
+"""The bed scene on the real DPMFoam: smoke profile end to end, resume, raw-output pruning."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dpmval.cli import main
+from dpmval.scenes.bed_reduce import read_series
+
+pytestmark = pytest.mark.solver
+
+# a small bed (200 particles) that runs in seconds: for the mechanics, not the physics
+SMALL = ["--set", "width=0.03", "--set", "depth=0.005", "--set", "height=0.1",
+         "--set", "cells_width=6", "--set", "cells_depth=1", "--set", "cells_height=20",
+         "--set", "n_particles=200", "--set", "bed_height=0.05", "--set", "dt=5e-5",
+         "--set", "write_interval=0.001", "--set", "particle_store_interval=0.002",
+         "--set", "youngs_modulus=1e7", "--set", "wall_youngs_modulus=1e7",
+         "--np", "1", "--no-progress"]
+
+
+def _summary(path) -> list[dict[str, str]]:
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def _raw_times(case) -> list[str]:
+    root = case / "processor0" if (case / "processor0").is_dir() else case
+    names = []
+    for p in root.iterdir():
+        try:
+            if float(p.name) > 0:
+                names.append(p.name)
+        except ValueError:
+            pass
+    return names
+
+
+def test_resume_continues_from_the_last_reduced_time(tmp_path):
+    out = tmp_path / "small"
+    assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
+                 "--set", "end_time=0.004"]) == 0
+    case = out / "u2umf" / "case"
+    assert _raw_times(case) == ["0.004"]  # everything else reduced and deleted
+    first = read_series(case)
+    np.testing.assert_allclose(first["time"], [0.001, 0.002, 0.003, 0.004])
+    assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
+                 "--set", "end_time=0.007", "--resume"]) == 0
+    log = (case / "log.DPMFoam").read_text()
+    assert "Time = 0.00405" in log and "Time = 0.001\n" not in log
+    series = read_series(case)
+    np.testing.assert_allclose(series["time"], np.arange(1, 8) * 0.001)
+    np.testing.assert_array_equal(series["mean_height_m"][:4], first["mean_height_m"])
+    assert _raw_times(case) == ["0.007"]
+    p = np.genfromtxt(out / "u2umf" / "pressure.csv", delimiter=",", names=True)
+    assert np.all(np.diff(p["time"]) > 0) and p["time"][-1] == pytest.approx(0.007)
+    snaps = sorted(x.name for x in (case / "reduced" / "snap").glob("*.npz"))
+    assert len(snaps) == 7
+    with np.load(case / "reduced" / "snap" / "0.002.npz") as z:
+        assert z["xyz"].dtype == np.float32 and z["xyz"].shape == (200, 3)
+    with np.load(case / "reduced" / "snap" / "0.003.npz") as z:
+        assert "xyz" not in z.files  # particles only every particle_store_interval
+
+
+def test_smoke_profile_end_to_end(tmp_path):
+    out = tmp_path / "smoke"
+    assert main(["bed", "--profile", "smoke", "--out", str(out), "--no-progress"]) == 0
+    rows = _summary(out / "bed_summary.csv")
+    assert len(rows) == 1
+    row = rows[0]
+    assert row["paper_setup"] == "exact" and float(row["u_over_umf"]) == 2.0
+    assert float(row["paper_DPMFoam_mean_bed_height_m"]) == 0.116
+    for col in ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz", "E_tot_J",
+                "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct", "wall_s",
+                "simulated_s", "pressure_drop_mean_Pa"):
+        assert math.isfinite(float(row[col])), col
+    assert int(row["particles_lost"]) == 0 and int(row["n_particles"]) == 24750
+    assert abs(float(row["mass_error_rel"])) < 1e-9
+    assert float(row["simulated_s"]) == pytest.approx(0.01)
+    assert 0.07 < float(row["mean_bed_height_m"]) < 0.08  # the bed barely moved in 0.01 s
+    assert float(row["E_pot_pct"]) > 95
+    run = out / "u2umf"
+    for name in ("series.csv", "pressure.csv", "maps.npz", "result.json", "bed_height.png",
+                 "energies.png", "solid_fraction_snapshots.png", "solid_fraction_mean.png",
+                 "particle_velocity_mean.png", "pressure_drop.png"):
+        assert (run / name).is_file(), name
+    series = np.genfromtxt(run / "series.csv", delimiter=",", names=True)
+    assert len(series) == 5 and np.all(series["n_particles"] == 24750)
+    assert _raw_times(run / "case") == ["0.01"]
+    result = json.loads((run / "result.json").read_text())
+    # a second call is a cache hit and rewrites the same summary
+    assert main(["bed", "--profile", "smoke", "--out", str(out), "--no-progress"]) == 0
+    again = _summary(out / "bed_summary.csv")[0]
+    assert again["mean_bed_height_m"] == row["mean_bed_height_m"]
+    assert json.loads((run / "result.json").read_text())["cached"] is True
+    assert result["cached"] is False

@@ -1,0 +1,233 @@
+"""The impact scene against closed-form Hertz, its restitution, paper cases and the cache.
+
+Every solver test runs the real DPMFoam (one cell, a few hundred steps: < 2 s each).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+
+import numpy as np
+import pytest
+
+from dpmval.errors import ParameterError
+from dpmval.execute import execute
+from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
+from dpmval.metrics.trace import CollisionTrace
+from dpmval.scenes.collision import CollisionScene
+from dpmval.scenes.collision_params import (
+    PAPER_MASS,
+    alpha_from_restitution,
+    contact_constants,
+    initial_geometry,
+    restitution_from_alpha,
+)
+
+pytestmark = pytest.mark.solver
+
+
+@pytest.fixture()
+def scene() -> CollisionScene:
+    return CollisionScene()
+
+
+def _run(scene, tmp_path, cache, name="case", **overrides):
+    params = scene.resolve(overrides)
+    return execute(scene, params, tmp_path / name, cache=cache, progress=False)
+
+
+# -- pure: formulas and geometry ----------------------------------------------------------
+
+def test_hertz_closed_form_by_hand():
+    """E*, R*, m* as OpenFOAM defines them, and the textbook Hertz numbers."""
+    p = CollisionScene().resolve({"alpha": 0.0})
+    cc = contact_constants(p)
+    assert cc["e_star"] == pytest.approx(1e8 / (2 * (1 - 0.35**2)))  # PairSpringSliderDashpot
+    assert cc["r_star"] == pytest.approx(0.00125 / 2)
+    assert cc["m_star"] == pytest.approx(PAPER_MASS / 2)
+    h = hertz(cc["e_star"], cc["r_star"], cc["m_star"], 2.0)
+    k = 4 / 3 * cc["e_star"] * math.sqrt(cc["r_star"])
+    # energy: 1/2 m* v^2 = 2/5 k delta^(5/2)
+    assert 0.4 * k * h["delta_max_m"] ** 2.5 == pytest.approx(0.5 * cc["m_star"] * 4.0)
+    tc_formula = 2.868 * (cc["m_star"] ** 2 / (cc["r_star"] * cc["e_star"] ** 2 * 2.0)) ** 0.2
+    assert h["t_contact_s"] == pytest.approx(tc_formula, rel=1e-3)
+    # tc by direct integration of delta'' = -k/m* delta^1.5
+    m, d, v, t, dt = cc["m_star"], 0.0, 2.0, 0.0, 1e-9
+    while d >= 0:
+        v -= k / m * max(d, 0) ** 1.5 * dt
+        d += v * dt
+        t += dt
+    assert t == pytest.approx(h["t_contact_s"], rel=1e-3)
+    assert h["delta_max_m"] == pytest.approx(5.94e-5, rel=1e-3)  # README: "≈ 5.9e-5 m"
+
+
+def test_alpha_restitution_roundtrip():
+    for e in (0.3, 0.7, 0.9, 0.97229):
+        assert restitution_from_alpha(alpha_from_restitution(e)) == pytest.approx(e)
+    assert restitution_from_alpha(0.02) == pytest.approx(0.97229, abs=1e-5)
+
+
+def test_oblique_geometry_meets_at_the_angle():
+    p = CollisionScene().resolve({"impact_angle_deg": 30.0})
+    g = initial_geometry(p)
+    x1, x2 = np.array(g["x1"]), np.array(g["x2"])
+    w = np.array(p["u1"]) - np.array(p["u2"])
+    sep = x2 - x1 - w / np.linalg.norm(w) * g["gap"] * 1.0  # relative motion to contact
+    assert np.linalg.norm(sep) == pytest.approx(0.0025)
+    cosang = np.dot(sep, w) / (np.linalg.norm(sep) * np.linalg.norm(w))
+    assert math.degrees(math.acos(cosang)) == pytest.approx(30.0)
+
+
+def test_metrics_on_a_synthetic_trace():
+    """Definitions on a hand-made head-on trace: half-sine force, exact kinematics."""
+    m, d, v, tc = 1e-3, 0.01, 1.0, 1e-3
+    t = np.linspace(0, 3e-3, 3001)
+    on = (t > 1e-3) & (t < 2e-3)
+    e = 0.8
+    j = m * (1 + e) * v
+    fmag = np.where(on, j * math.pi / (2 * tc) * np.sin(math.pi * (t - 1e-3) / tc), 0.0)
+    u = -v + np.concatenate([[0], np.cumsum(0.5 * (fmag[1:] + fmag[:-1]) * np.diff(t))]) / m
+    x1 = np.zeros((len(t), 3))
+    x1[:, 0] = np.where(on, -d / 2 + 0.5e-6 * np.sin(math.pi * (t - 1e-3) / tc), -d / 2 - 1e-7)
+    zeros = np.zeros((len(t), 3))
+    u1 = zeros.copy()
+    u1[:, 0] = -u
+    f1 = zeros.copy()
+    f1[:, 0] = -fmag
+    x2 = -x1
+    tr = CollisionTrace(t=t, x1=x1, x2=x2, u1=u1, u2=-u1, omega1=zeros, omega2=zeros, f1=f1,
+                        f2=-f1, torque1=zeros, torque2=zeros, d1=d, d2=d, m1=m, m2=m)
+    out = collision_metrics(tr, impulse_theory=theoretical_impulse(m / 2, 2 * v, e))
+    assert out["impulse_Ns"] == pytest.approx(j, rel=1e-5)
+    assert out["impulse_error_pct"] == pytest.approx(0.0, abs=1e-3)
+    assert out["e_estimated"] == pytest.approx(e, rel=1e-5)
+    assert out["interp_max_m"] == pytest.approx(1e-6, rel=1e-5)
+    assert out["t_collision_s"] == pytest.approx(0.999e-3)  # first inside -> first outside
+    assert out["peak_force_N"] == pytest.approx(j * math.pi / (2 * tc), rel=1e-5)
+
+
+# -- bad input ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("overrides, name", [
+    ({"d1": -1}, "d1"),
+    ({"dd1": 1}, "dd1"),
+    ({"restitution": 0.9, "alpha": 0.1}, "restitution"),
+    ({"u1": (0, 0, 0), "u2": (0, 0, 0)}, "u1"),
+    ({"target": "wall", "u1": (-1, 0, 0)}, "u1"),
+    ({"target": "wall", "impact_angle_deg": 10}, "impact_angle_deg"),
+    ({"impact_angle_deg": 90}, "impact_angle_deg"),
+    ({"dt": 1e-12}, "dt"),
+    ({"collision_resolution_steps": 0}, "collision_resolution_steps"),
+])
+def test_bad_parameters_rejected_before_anything_runs(tmp_path, overrides, name):
+    from dpmval.cli import main
+
+    with pytest.raises(ParameterError) as err:
+        CollisionScene().resolve(overrides)
+    assert err.value.name == name
+    out = tmp_path / "never"
+    argv = ["collision", "--out", str(out)]
+    for k, v in overrides.items():
+        v = "(" + " ".join(map(str, v)) + ")" if isinstance(v, tuple) else v
+        argv += ["--set", f"{k}={v}"]
+    assert main(argv) == 2
+    assert not out.exists()
+
+
+# -- DPMFoam against closed form --------------------------------------------------------------
+
+def test_elastic_impact_matches_hertz(scene, tmp_path, cache):
+    """alpha = 0 at dt = tc/175: peak force, max overlap and contact time within 1%."""
+    r = _run(scene, tmp_path, cache, alpha=0.0, dt=5e-7)
+    assert r["interp_max_m"] == pytest.approx(r["hertz_delta_max_m"], rel=0.01)
+    assert r["peak_force_N"] == pytest.approx(r["hertz_f_max_N"], rel=0.01)
+    assert r["t_collision_s"] == pytest.approx(r["hertz_t_contact_s"], rel=0.01)
+    assert r["e_estimated"] == pytest.approx(1.0, abs=1e-4)
+    # and against the hand-computed numbers, not only the scene's own
+    assert r["interp_max_m"] == pytest.approx(5.9407e-5, rel=0.01)
+    assert r["peak_force_N"] == pytest.approx(0.86967, rel=0.01)
+    assert r["t_collision_s"] == pytest.approx(8.742e-5, rel=0.01)
+
+
+def test_head_on_restitution_is_returned(scene, tmp_path, cache):
+    r = _run(scene, tmp_path, cache, restitution=0.9, dt=5e-7)
+    assert r["e_estimated"] == pytest.approx(0.9, rel=0.005)
+    assert r["impulse_error_pct"] == pytest.approx(0.0, abs=0.5)
+
+
+def test_wall_impact_runs(scene, tmp_path, cache):
+    r = _run(scene, tmp_path, cache, target="wall", u1=(1.0, 0.0, 0.0), dt=1e-6,
+             wall_restitution=0.8)
+    assert r["separated"]
+    assert r["e_estimated"] == pytest.approx(0.8, rel=0.01)
+    assert r["impulse_Ns"] == pytest.approx(r["impulse_theory_Ns"], rel=0.01)
+    assert r["interp_max_m"] < r["hertz_delta_max_m"]  # damped: below the elastic overlap
+
+
+def test_oblique_friction_spins_the_particles(scene, tmp_path, cache):
+    r = _run(scene, tmp_path, cache, impact_angle_deg=30.0, youngs_modulus=5e10, dt=1e-7,
+             friction=0.1)
+    assert r["impulse_tangential_Ns"] > 0.02 * r["impulse_Ns"]
+    assert r["spin1_rad_s"] > 100 and r["spin2_rad_s"] > 100
+    assert r["impulse_Ns"] == pytest.approx(r["impulse_theory_Ns"], rel=0.02)
+
+
+def test_warm_rerun_is_a_cache_hit(scene, tmp_path, cache):
+    first = _run(scene, tmp_path, cache)
+    t0 = time.monotonic()
+    second = _run(scene, tmp_path, cache)
+    assert second["cached"] and not first["cached"]
+    assert second["key"] == first["key"]
+    assert second["impulse_Ns"] == first["impulse_Ns"]
+    assert time.monotonic() - t0 < 1.0
+    trace = CollisionTrace.from_arrays(second["arrays"])
+    assert len(trace.t) == first["samples"]
+
+
+# -- paper cases ------------------------------------------------------------------------------
+
+def test_paper_cases_within_bounds(tmp_path):
+    """Cases 1, 14, 26 meet every bound; case 8 shows the paper's large error."""
+    from dpmval.commands.collisions import run_suite
+
+    results = {r["case"]: r for r in run_suite([1, 8, 14, 26], tmp_path, jobs=2)}
+    for n in (1, 14, 26):
+        r = results[n]
+        assert r["checks_passed"], (n, r["check_results"])
+        assert abs(r["impulse_error_pct"]) < 2
+        assert abs(r["impulse_vs_paper_pct"]) < 1 and abs(r["interp_vs_paper_pct"]) < 2
+    assert abs(results[8]["impulse_error_pct"]) > 10 and results[8]["checks_passed"]
+    assert results[8]["contact_samples"] <= 1
+    with open(tmp_path / "collisions.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    need = {"case", "impulse_Ns", "impulse_theory_Ns", "impulse_error_pct",
+            "paper_impulse_Ns", "interp_max_m", "paper_interp_max_m", "e_estimated",
+            "paper_e_estimated", "t_collision_s", "paper_t_collision_s", "peak_force_N",
+            "wall_s", "backend", "key"}
+    assert need <= set(rows[0]) and len(rows) == 4
+    assert (tmp_path / "fig5a_no_cohesion.png").stat().st_size > 10_000
+    assert (tmp_path / "force_time.csv").stat().st_size > 1000
+    # the case folders keep only the compact trace, not thousands of text files
+    assert not (tmp_path / "cases" / "case14-openfoam" / "postProcessing" / "trace").exists()
+
+
+def test_collisions_cli_rejects_bad_case_list(tmp_path):
+    from dpmval.cli import main
+
+    assert main(["collisions", "--cases", "0-3", "--out", str(tmp_path / "x")]) == 2
+    assert main(["collisions", "--cases", "a", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_paper_cases_carry_references():
+    from dpmval.scenes.paper_cases import load_cases, parse_case_list
+
+    cases = load_cases()
+    assert sorted(cases) == list(range(1, 38))
+    assert cases[26].params["impact_angle_deg"] == 30.0 and cases[36].params["friction"] == 0
+    assert cases[8].checks[0].kind == "beyond"
+    assert {c.name for c in cases[1].checks} == {"impulse_vs_theory", "impulse_vs_paper",
+                                                 "interp_vs_paper"}
+    assert parse_case_list("1-3,26") == [1, 2, 3, 26]

@@ -1,0 +1,393 @@
+"""The report from committed fixtures, from nothing, from partial and broken results."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from dpmval.report import data as D
+from dpmval.report import paths
+from dpmval.report.build import build_report, collect
+from dpmval.report.fmt import pct, seconds, sig
+from tests.report_helpers import FIXTURES, as_float, copy_fixtures, parse
+
+EXPECTED_TABLES = ("table-checks", "table-collisions-1", "table-collisions-2", "table-refdem",
+                   "table-collisions-runs", "table-bed-4", "table-bed-5", "table-bed-runs",
+                   "table-ergun", "table-bench-0", "table-provenance-env", "table-provenance")
+EXPECTED_FIGURES = ("fig-impulse", "fig-force", "fig-overlay", "fig-bed-height",
+                    "fig-bed-energy", "fig-ergun")
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("report")
+    results = copy_fixtures(tmp / "results")
+    summary = build_report(results, tmp / "reports", pdf=False)
+    html = (tmp / "reports" / "index.html").read_text()
+    return {"summary": summary, "html": html, "doc": parse(html), "results": results}
+
+
+def _rel_close(a: float, b: float, rel: float) -> bool:
+    return math.isclose(a, b, rel_tol=rel, abs_tol=1e-300)
+
+
+# ---------------------------------------------------------------------------- formatting
+
+def test_formatting():
+    assert sig(4.04859e-05, 5) == "4.0486e-5"
+    assert sig(0.97102, 5) == "0.97102"
+    assert sig(float("nan")) == "–" and sig(None) == "–"
+    assert pct(0.6937) == "+0.69 %" and pct(-34.41, 1) == "-34.4 %"
+    assert seconds(0.421) == "0.42 s" and seconds(245) == "4 min 05 s"
+
+
+# ---------------------------------------------------------------------------- paths
+
+def test_paper_dir_default_and_override(monkeypatch, tmp_path):
+    monkeypatch.delenv("DPMVAL_PAPER_DIR", raising=False)
+    assert paths.paper_dir() == paths.REPO_ROOT.parent / "shared" / "paper"
+    monkeypatch.setenv("DPMVAL_PAPER_DIR", str(tmp_path))
+    assert paths.paper_dir() == tmp_path
+
+
+def test_layout_finds_fixtures_and_skips_case_folders(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    # a solver case beside the outputs, as `dpmval bed` leaves it
+    junk = results / "bed" / "u2umf" / "case"
+    (junk / "processor0" / "0.1").mkdir(parents=True)
+    (junk / "reduced").mkdir()
+    (junk / "reduced" / "series.csv").write_text("time,mean_height_m\n0,1\n")
+    (junk / "snap.png").write_bytes(b"x")
+    layout = paths.Layout(results)
+    assert layout.table("collisions").name == "collisions.csv"
+    assert layout.table("bed").name == "bed_summary.csv"
+    assert layout.table("ergun").name == "ergun.csv"
+    series = layout.series("bed")
+    assert sorted(p.parent.name for p in series) == ["u1.25umf", "u1.5umf", "u2umf"]
+    assert all("case" not in p.parts for p in series + layout.images("bed"))
+    assert [p.name for p in layout.series("collisions")] == ["force_time.csv"]
+    assert paths.Layout(tmp_path / "nowhere").table("bed") is None
+
+
+# ---------------------------------------------------------------------------- full build
+
+def test_every_table_and_figure_present(built):
+    doc = built["doc"]
+    for tid in EXPECTED_TABLES:
+        assert tid in doc.tables, f"table {tid} missing"
+        assert doc.tables[tid]["body"], f"table {tid} empty"
+    for fid in EXPECTED_FIGURES:
+        assert fid in doc.ids, f"figure {fid} missing"
+
+
+def test_self_contained(built):
+    html = built["html"]
+    assert "<script src" not in html and "<link" not in html
+    assert "http://" not in html.replace("http://www.w3.org", "")
+    assert built["doc"].images and all(s.startswith("data:image/") for s in built["doc"].images)
+
+
+def test_collision_values_match_csv(built):
+    csv = pd.read_csv(FIXTURES / "collisions" / "collisions.csv")
+    mine = csv[csv["backend"] == "openfoam"].set_index("case")
+    doc = built["doc"]
+    seen = set()
+    for tid, cols in (("table-collisions-1", 5), ("table-collisions-2", 6)):
+        t = doc.tables[tid]
+        header = t["head"][-1]
+        assert header[:5] == ["#", "Δt (s)", "CED (J/m³)", "E (Pa)", "CRS"]
+        for row in t["body"]:
+            case = int(row[0])
+            seen.add(case)
+            r = mine.loc[case]
+            interp, p_interp = as_float(row[cols]), as_float(row[cols + 1])
+            e_run = as_float(row[cols + 3])
+            imp, p_imp = as_float(row[cols + 9]), as_float(row[cols + 10])
+            err = as_float(row[cols + 12])
+            assert _rel_close(interp, r["interp_max_m"], 1e-3)
+            assert _rel_close(p_interp, r["paper_interp_max_m"], 1e-3)
+            assert _rel_close(e_run, r["e_estimated"], 1e-5)
+            assert _rel_close(imp, r["impulse_Ns"], 1e-4)
+            assert _rel_close(p_imp, r["paper_impulse_Ns"], 1e-4)
+            assert abs(err - r["impulse_error_pct"]) < 0.006
+    assert seen == set(mine.index)
+
+
+def test_paper_parameters_joined(built):
+    """Δt, E, CRS come from the paper's Table 1 for each case."""
+    t1 = pd.read_csv(paths.paper_dir() / "table1_normal_collision.csv").set_index("case")
+    for row in built["doc"].tables["table-collisions-1"]["body"]:
+        case = int(row[0])
+        assert _rel_close(as_float(row[1]), t1.at[case, "dt_s"], 1e-9)
+        assert _rel_close(as_float(row[3]), t1.at[case, "youngs_modulus_Pa"], 1e-9)
+        assert int(row[4]) == t1.at[case, "collision_resolution_steps"]
+
+
+def test_bed_tables(built):
+    summary = pd.read_csv(FIXTURES / "bed" / "bed_summary.csv")
+    t4 = built["doc"].tables["table-bed-4"]["body"]
+    paper4 = pd.read_csv(paths.paper_dir() / "table4_bed_expansion.csv")
+    sources = [r[0] for r in t4]
+    assert sources.count("this run (DPMFoam)") == len(summary)
+    for src in ("Experiment", "DPM", "DPMFoam (paper)", "TFM"):
+        assert sources.count(src) == 3
+    runs = [r for r in t4 if r[0] == "this run (DPMFoam)"]
+    for row, (_, s) in zip(runs, summary.sort_values("u_over_umf").iterrows(), strict=True):
+        assert _rel_close(as_float(row[1]), s["u_over_umf"], 1e-3)
+        assert _rel_close(as_float(row[2]), s["mean_bed_height_m"], 5e-3)
+        assert _rel_close(as_float(row[4]), s["rms_bed_height_m"], 5e-2)
+        p = paper4[(paper4.source == "DPMFoam") & (abs(paper4.u_over_umf - s.u_over_umf) < .01)]
+        dev = (s["mean_bed_height_m"] / p["mean_bed_height_m"].iloc[0] - 1) * 100
+        assert abs(as_float(row[3]) - dev) < 0.06
+    exp = [r for r in t4 if r[0] == "Experiment"]
+    assert [as_float(r[2]) for r in exp] == [0.092, 0.114, 0.135]
+    t5 = built["doc"].tables["table-bed-5"]["body"]
+    tfm = [r for r in t5 if r[0] == "TFM"]
+    assert all(r[-1] == "–" for r in tfm)  # TFM has no rotational energy
+    runs5 = [r for r in t5 if r[0] == "this run (DPMFoam)"]
+    for row, (_, s) in zip(runs5, summary.sort_values("u_over_umf").iterrows(), strict=True):
+        assert _rel_close(as_float(row[2]), s["E_tot_J"], 5e-3)
+
+
+def test_ergun_table(built):
+    csv = pd.read_csv(FIXTURES / "ergun" / "ergun.csv").sort_values("u_over_umf")
+    body = built["doc"].tables["table-ergun"]["body"]
+    assert len(body) == len(csv)
+    for row, (_, r) in zip(body, csv.iterrows(), strict=True):
+        assert _rel_close(as_float(row[0]), r["u_m_s"], 1e-3)
+        assert _rel_close(as_float(row[2]), r["dp_Pa"], 1e-3)
+        assert _rel_close(as_float(row[4]), r["dp_ergun_Pa"], 1e-3)
+        assert row[9] == r["regime"]
+        if r["u_over_umf"] < 0.6:
+            assert row[10].startswith("Ergun")
+        elif r["u_over_umf"] > 1.2:
+            assert row[10].startswith("bed weight")
+
+
+def test_summary_lines_with_tolerances(built):
+    rows = built["doc"].tables["table-checks"]["body"]
+    assert len(rows) == 8
+    assert all(r[0].startswith("PASS") for r in rows), rows
+    tolerances = " ".join(r[2] for r in rows)
+    for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
+        assert tol in tolerances
+    assert any("8–10" in r[1] for r in rows)
+    assert built["summary"]["counts"]["pass"] == 8
+
+
+def test_refdem_agreement_from_backend_rows(built):
+    body = built["doc"].tables["table-refdem"]["body"]
+    assert [int(r[0]) for r in body] == [1, 26]
+    assert all(as_float(r[1]) < 1e-6 and r[3] == "yes" for r in body)
+
+
+def test_provenance_lists_every_case_key(built):
+    csv = pd.read_csv(FIXTURES / "collisions" / "collisions.csv")
+    prov = built["doc"].tables["table-provenance"]["body"]
+    keys = {r[4] for r in prov}
+    assert {k[:12] for k in csv["key"]} <= keys
+    sections = [r[0] for r in prov]
+    assert sections.count("collisions") == len(csv)
+    assert sections.count("ergun") == len(pd.read_csv(FIXTURES / "ergun" / "ergun.csv"))
+    env = {r[0]: r[1] for r in built["doc"].tables["table-provenance-env"]["body"]}
+    assert env["dpmval"] and env["git commit"] and env["OpenFOAM"] and env["usable cores"]
+    assert "written" in built["html"]  # computed-at shown per section
+
+
+# ---------------------------------------------------------------------------- degraded
+
+def test_no_results_at_all(tmp_path):
+    summary = build_report(tmp_path / "empty", tmp_path / "out", pdf=False)
+    html = (tmp_path / "out" / "index.html").read_text()
+    assert summary["overall"] == "incomplete"
+    assert all(c.status == "missing" for c in summary["checks"])
+    for cmd in ("dpmval collisions", "dpmval bed --profile quick",
+                "dpmval ergun --profile quick", "dpmval bench"):
+        assert cmd in html
+    doc = parse(html)
+    assert "table-checks" in doc.tables and "table-ergun" not in doc.tables
+    # the paper's Table 4/5 values are still shown so a reader sees the targets
+    assert "table-bed-4" in doc.tables
+
+
+def test_partial_results_only_ergun(tmp_path):
+    results = tmp_path / "results"
+    (results / "ergun").mkdir(parents=True)
+    (results / "ergun" / "ergun.csv").write_text(
+        (FIXTURES / "ergun" / "ergun.csv").read_text())
+    summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
+    by = {c.name: c.status for c in summary["checks"]}
+    assert by["Δp vs Ergun below 0.6 Umf"] == "pass"
+    assert by["Impulse vs paper's DPMFoam"] == "missing"
+    html = (tmp_path / "out" / "index.html").read_text()
+    assert "dpmval collisions" in html and "table-ergun" in parse(html).tables
+
+
+def test_broken_files_do_not_crash(tmp_path):
+    results = tmp_path / "results"
+    for sub in ("collisions", "bed", "ergun", "bench"):
+        (results / sub).mkdir(parents=True)
+    (results / "collisions" / "collisions.csv").write_text("not,a\n\"broken")
+    (results / "bed" / "bed_summary.csv").write_text("")
+    (results / "ergun" / "ergun.csv").write_text("u_m_s,dp_Pa\nabc,def\n")
+    (results / "bench" / "x.json").write_text("{not json")
+    (results / "collisions" / "force_time.csv").write_text("case,t_s\n1,2\n")
+    summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
+    assert summary["html"].is_file()
+    assert all(c.status in ("missing", "n/a", "fail") for c in summary["checks"])
+
+
+def test_real_result_columns(tmp_path):
+    """Extra columns the producers write (table, particles_lost, ...) are fine."""
+    results = copy_fixtures(tmp_path / "results")
+    bed = pd.read_csv(results / "bed" / "bed_summary.csv")
+    bed["particles_lost"] = [0, 0, 3]
+    bed["profile"] = "quick"
+    bed.to_csv(results / "bed" / "bed_summary.csv", index=False)
+    col = pd.read_csv(results / "collisions" / "collisions.csv")
+    col["table"] = [1 if c <= 25 else 2 for c in col["case"]]
+    col["checks_passed"] = True
+    col.to_csv(results / "collisions" / "collisions.csv", index=False)
+    ctx = collect(results, figures=False)
+    lost = next(c for c in ctx["checks"] if c.name == "No particle lost")
+    assert lost.status == "fail" and lost.measured == "3 lost"
+
+
+# ---------------------------------------------------------------------------- checks
+
+def _checks(results: Path) -> dict[str, D.Check]:
+    return {c.name: c for c in collect(results, figures=False)["checks"]}
+
+
+def test_collision_checks_fail_outside_tolerance(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    path = results / "collisions" / "collisions.csv"
+    df = pd.read_csv(path)
+    sel = (df["case"] == 7) & (df["backend"] == "openfoam")
+    df.loc[sel, "impulse_Ns"] *= 1.03
+    df.loc[sel, "impulse_error_pct"] = (df.loc[sel, "impulse_Ns"] / 4.0758e-5 - 1) * 100
+    df.loc[sel, "interp_max_m"] *= 1.025
+    df.loc[(df["case"] == 26) & (df["backend"] == "refdem"), "peak_force_N"] *= 1 + 1e-4
+    df.to_csv(path, index=False)
+    c = _checks(results)
+    assert c["Impulse vs paper's DPMFoam"].status == "fail"
+    assert "7" in c["Impulse vs paper's DPMFoam"].detail
+    assert c["Max interpenetration vs paper"].status == "fail"
+    assert c["Reference DEM vs DPMFoam"].status == "fail"
+    # case 8 (−34 %) is exempt from the theory check; case 7 now +2.3 % is not
+    theory = c["Impulse vs theory m·Δv (all cases except 8–10)"]
+    assert theory.status == "pass" or "7" in theory.detail
+
+
+def test_exempt_cases_do_not_fail_theory_check(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    c = _checks(results)["Impulse vs theory m·Δv (all cases except 8–10)"]
+    df = pd.read_csv(results / "collisions" / "collisions.csv")
+    assert df.loc[df.case == 8, "impulse_error_pct"].abs().max() > 30
+    assert c.status == "pass"
+
+
+def test_ergun_checks(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    path = results / "ergun" / "ergun.csv"
+    df = pd.read_csv(path)
+    df.loc[df.u_over_umf == 0.3, "dp_Pa"] *= 1.06
+    df.loc[df.u_over_umf == 1.0, "dp_Pa"] *= 0.5  # between the ranges: not checked
+    df.to_csv(path, index=False)
+    c = _checks(results)
+    assert c["Δp vs Ergun below 0.6 Umf"].status == "fail"
+    assert "0.3" in c["Δp vs Ergun below 0.6 Umf"].detail
+    assert c["Δp vs bed weight above 1.2 Umf"].status == "pass"
+    df.loc[df.u_over_umf == 2.0, "dp_Pa"] = df.loc[df.u_over_umf == 2.0,
+                                                   "dp_bed_weight_Pa"] * 0.96
+    df.to_csv(path, index=False)
+    assert _checks(results)["Δp vs bed weight above 1.2 Umf"].status == "fail"
+
+
+def test_bed_non_finite_metric_fails(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    path = results / "bed" / "bed_summary.csv"
+    df = pd.read_csv(path)
+    df.loc[1, "expansion_frequency_Hz"] = float("nan")
+    df.to_csv(path, index=False)
+    c = _checks(results)["Bed metrics finite"]
+    assert c.status == "fail" and "expansion_frequency_Hz" in c.detail
+
+
+# ---------------------------------------------------------------------------- staleness
+
+def test_stale_results_are_flagged(tmp_path):
+    repo = tmp_path / "repo"
+    (repo / "dpmval" / "commands").mkdir(parents=True)
+    code = repo / "dpmval" / "commands" / "ergun.py"
+    code.write_text("# producer\n")
+    table = tmp_path / "ergun.csv"
+    table.write_text("u_m_s\n1\n")
+    old = time.time() - 3600
+    os.utime(table, (old, old))
+    fr = D.freshness("ergun", table, None, repo_root=repo)
+    assert fr.stale and fr.code_file == "dpmval/commands/ergun.py"
+    os.utime(code, (old - 60, old - 60))
+    assert not D.freshness("ergun", table, None, repo_root=repo).stale
+
+
+def test_stale_banner_in_html(tmp_path, monkeypatch):
+    results = copy_fixtures(tmp_path / "results")
+    old = time.time() - 10 * 365 * 86400
+    os.utime(results / "ergun" / "ergun.csv", (old, old))
+    monkeypatch.setattr(D.paths, "producer_files", lambda s, r=None: [Path(D.__file__)])
+    summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
+    html = (tmp_path / "out" / "index.html").read_text()
+    assert "Possibly stale" in html
+    erg = [c for c in summary["checks"] if c.section == "ergun"]
+    assert all(c.stale for c in erg)
+    assert summary["overall"] != "pass"
+
+
+def test_computed_at_from_cache(tmp_path, monkeypatch):
+    """A case key found in the result cache shows when its solver run was stored."""
+    from dpmval.cache import ResultCache
+
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache"))
+    results = copy_fixtures(tmp_path / "results")
+    key = pd.read_csv(results / "collisions" / "collisions.csv")["key"].iloc[0]
+    ResultCache(tmp_path / "cache").put(key, {"stored_at": "2024-01-02T03:04:05+0000"})
+    rows = D.provenance_rows({"collisions": D.load_collisions(paths.Layout(results),
+                                                              D.load_paper([]))})
+    hit = [r for r in rows if r["key"] == key]
+    assert hit and hit[0]["in_cache"] and hit[0]["run_at"] is not None
+
+
+# ---------------------------------------------------------------------------- CLI
+
+def test_cli_report(tmp_path, capsys):
+    from dpmval.cli import main
+
+    results = copy_fixtures(tmp_path / "results")
+    code = main(["report", "--results", str(results), "--out", str(tmp_path / "r"),
+                 "--no-pdf"])
+    out = capsys.readouterr().out
+    assert code == 0 and (tmp_path / "r" / "index.html").is_file()
+    assert "PASS" in out and "html:" in out
+
+
+def test_real_results_if_present(tmp_path):
+    """Build from a real run's results (``$DPMVAL_REPORT_RESULTS`` or <repo>/results)."""
+    root = Path(os.environ.get("DPMVAL_REPORT_RESULTS", paths.REPO_ROOT / "results"))
+    layout = paths.Layout(root)
+    present = [s for s in ("collisions", "bed", "ergun") if layout.table(s)]
+    if not present:
+        pytest.skip(f"no real results under {root} (run `make validate` first)")
+    summary = build_report(root, tmp_path / "out", pdf=False)
+    doc = parse(summary["html"].read_text())
+    want = {"collisions": "table-collisions-runs", "bed": "table-bed-runs",
+            "ergun": "table-ergun"}
+    for s in present:
+        df = pd.read_csv(layout.table(s))
+        if len(df):
+            assert want[s] in doc.tables, s

@@ -1,0 +1,200 @@
+"""The executors on a real single-node SLURM and the real DPMFoam (never skipped).
+
+The ``slurm`` fixture starts SLURM with tools/slurm-single-node (idempotent). Results
+that come back through SLURM must be the ones a local run stores: same keys, same
+metrics, same arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dpmval.cache import ResultCache
+from dpmval.cli import main
+from dpmval.executors import CaseJob, Pending, get_executor
+from dpmval.executors.local import LocalExecutor
+from dpmval.executors.slurm import (
+    SlurmError,
+    SlurmExecutor,
+    SlurmOptions,
+    cancel,
+    case_states,
+    collect,
+    load_record,
+    time_to_seconds,
+)
+from dpmval.scenes import get_scene
+
+pytestmark = [pytest.mark.solver, pytest.mark.slurm]
+
+ROOT = Path(__file__).resolve().parents[1]
+# run-specific fields; everything else must match between local and SLURM
+VOLATILE = {"wall_s", "cached", "stored_at", "case_dir", "arrays", "segments"}
+SMALL_BED = {"n_particles": 200, "end_time": 1e-4, "write_interval": 5e-5}
+
+
+@pytest.fixture(scope="session")
+def slurm():
+    """A running single-node SLURM (installed and started on first use)."""
+    subprocess.run([str(ROOT / "tools" / "slurm-single-node")], check=True, timeout=900)
+    out = subprocess.run(["sinfo", "-h", "-o", "%t"], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip(), "sinfo shows no node"
+    return out.strip()
+
+
+def _plain(result: dict) -> str:
+    """The result as the cache stores it (tuples -> lists, NaN -> NaN), minus run fields."""
+    from dpmval.cache import _jsonable
+
+    kept = {k: v for k, v in result.items() if k not in VOLATILE}
+    return json.dumps(kept, sort_keys=True, default=_jsonable)
+
+
+def _same(a: dict, b: dict) -> None:
+    assert a["key"] == b["key"]
+    assert _plain(a) == _plain(b)
+    assert set(a.get("arrays", {})) == set(b.get("arrays", {}))
+    for k, arr in a.get("arrays", {}).items():
+        np.testing.assert_array_equal(arr, b["arrays"][k], err_msg=k)
+
+
+def _dpmfoam_in(case: Path) -> list[str]:
+    out = subprocess.run(["ps", "-ww", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines()
+            if str(case) in line and ("DPMFoam" in line or "mpirun" in line)]
+
+
+def test_time_formats():
+    assert time_to_seconds("30") == 1800
+    assert time_to_seconds("1:30") == 90
+    assert time_to_seconds("2:00:00") == 7200
+    assert time_to_seconds("1-00:00:00") == 86400
+    assert time_to_seconds("1-2") == 93600
+
+
+def test_collision_sweep_as_one_array_no_wait_then_collect(tmp_path, slurm, capsys,
+                                                           monkeypatch):
+    cache_dir = tmp_path / "slurm-cache"
+    monkeypatch.setenv("DPMVAL_CACHE", str(cache_dir))
+    t0 = time.monotonic()
+    assert main(["slurm", "submit", "collision", "--sweep", "impact_angle_deg=0,20,40",
+                 "--out", str(tmp_path / "cases"), "--record-dir", str(tmp_path / "rec"),
+                 "--no-wait", "--time-limit", "10"]) == 0
+    record = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    _, data = load_record(record)
+    assert len(data["arrays"]) == 1 and len(data["cases"]) == 3  # one array, 3 tasks
+    assert main(["collect", str(record), "--json", str(tmp_path / "r.json"),
+                 "--no-progress"]) == 0
+    latency = time.monotonic() - t0
+    capsys.readouterr()
+    from_slurm = collect(record, progress=False)
+    assert [r["parameters"]["impact_angle_deg"] for r in from_slurm] == [0.0, 20.0, 40.0]
+    assert len(json.loads((tmp_path / "r.json").read_text())) == 3
+
+    scene = get_scene("collision")
+    jobs = [CaseJob("collision", scene.resolve({"impact_angle_deg": a}),
+                    tmp_path / "local" / f"a{a}") for a in (0, 20, 40)]
+    t1 = time.monotonic()
+    local = LocalExecutor(cache=ResultCache(tmp_path / "local-cache"), progress=False,
+                          max_cores=2).run(jobs)
+    local_s = time.monotonic() - t1
+    for a, b in zip(from_slurm, local):
+        _same(a, b)
+    print(f"\nslurm array of 3 collision cases, submit->results {latency:.1f} s; "
+          f"local (2 cores) {local_s:.1f} s")
+    # resubmitting the same sweep submits nothing: every case is a cache hit
+    ex = SlurmExecutor(cache=ResultCache(cache_dir), progress=False,
+                       options=SlurmOptions(record_dir=tmp_path / "rec"))
+    again = ex.run([CaseJob(j.scene, j.params, tmp_path / "again" / j.label) for j in jobs])
+    _, data = load_record(ex.last_record)
+    assert data["arrays"] == [] and all(r["cached"] for r in again)
+
+
+def test_bed_on_two_ranks_matches_local(tmp_path, slurm):
+    scene = get_scene("bed")
+    params = scene.resolve({**SMALL_BED, "np": 2})
+    slurm_ex = SlurmExecutor(cache=ResultCache(tmp_path / "sc"), progress=False,
+                             options=SlurmOptions(record_dir=tmp_path / "rec", poll_s=1))
+    t0 = time.monotonic()
+    [remote] = slurm_ex.run([CaseJob("bed", params, tmp_path / "s" / "bed", np=2)])
+    latency = time.monotonic() - t0
+    [local] = LocalExecutor(cache=ResultCache(tmp_path / "lc"), progress=False).run(
+        [CaseJob("bed", params, tmp_path / "l" / "bed", np=2)])
+    _same(remote, local)
+    assert remote["np"] == 2 and remote["n_particles_end"] == 200
+    assert (tmp_path / "s" / "bed" / "processor1").is_dir()
+    print(f"\nslurm 2-rank bed: submit->result {latency:.1f} s "
+          f"(solver {remote['wall_s']:.1f} s)")
+
+
+def test_cancel_leaves_no_solver_and_no_result(tmp_path, slurm):
+    scene = get_scene("bed")
+    params = scene.resolve({"n_particles": 200, "end_time": 10.0, "write_interval": 1.0,
+                            "np": 2})
+    cache = ResultCache(tmp_path / "cache")
+    ex = SlurmExecutor(cache=cache, progress=False,
+                       options=SlurmOptions(record_dir=tmp_path / "rec", wait=False))
+    case = tmp_path / "long"
+    with pytest.raises(Pending) as pending:
+        ex.run([CaseJob("bed", params, case, np=2)])
+    record = pending.value.record
+    try:
+        deadline = time.monotonic() + 180
+        while not _dpmfoam_in(case):
+            assert time.monotonic() < deadline, "DPMFoam never started under SLURM"
+            time.sleep(0.5)
+    finally:
+        cancel(record)
+    deadline = time.monotonic() + 30
+    while _dpmfoam_in(case):
+        assert time.monotonic() < deadline, f"left running: {_dpmfoam_in(case)}"
+        time.sleep(0.5)
+    _, data = load_record(record)
+    [state] = case_states(record, data, cache)
+    assert state["state"] == "failed"
+    assert not any(cache.root.rglob("result.json"))
+    with pytest.raises(SlurmError, match="no result"):
+        collect(record, progress=False)
+
+
+def test_long_run_splits_into_chained_jobs_that_resume(tmp_path, slurm):
+    scene = get_scene("bed")
+    # 200 steps written every 10: longer than one 6 s segment on a busy 2-core machine
+    params = scene.resolve({"n_particles": 200, "end_time": 0.004, "write_interval": 2e-4})
+    cache = ResultCache(tmp_path / "cache")
+    ex = SlurmExecutor(cache=cache, progress=False, options=SlurmOptions(
+        record_dir=tmp_path / "rec", segments=8, time_limit="1", segment_margin_s=54,
+        poll_s=1))
+    [result] = ex.run([CaseJob("bed", params, tmp_path / "chain")])
+    assert result["segments"] >= 2, result
+    assert result["simulated_s"] == pytest.approx(0.004)
+    assert result["n_particles_end"] == 200
+    _, data = load_record(ex.last_record)
+    assert len(data["arrays"][0]["job_ids"]) == 8
+    # a later segment that finds the result cached exits at once: the whole chain is done
+    assert all(s["state"] == "done" for s in case_states(ex.last_record, data, cache))
+
+
+def test_get_executor_defaults_to_local_and_reads_options(tmp_path):
+    import argparse
+
+    from dpmval.executors import add_executor_options
+
+    p = argparse.ArgumentParser()
+    add_executor_options(p)
+    assert isinstance(get_executor(p.parse_args([])), LocalExecutor)
+    args = p.parse_args(["--executor", "slurm", "--partition", "debug", "--time-limit",
+                         "2:00:00", "--account", "proj", "--segments", "3", "--no-wait"])
+    ex = get_executor(args)
+    assert isinstance(ex, SlurmExecutor)
+    o = ex.options
+    assert (o.partition, o.time_limit, o.account, o.segments, o.wait) == (
+        "debug", "2:00:00", "proj", 3, False)
+    assert isinstance(get_executor(argparse.Namespace()), LocalExecutor)
