@@ -4,12 +4,14 @@ Cold: an empty result cache and a fresh output folder, so every case renders and
 DPMFoam. Warm: the same call again; every case must be a cache hit and the outputs are
 not redrawn. Also reports the disk a case leaves behind and the solver wall time per case.
 Goal on 2 cores: cold <= 20 s, warm <= 1 s. The machine's load average is recorded
-because other work on the same cores slows the cold run.
+because other work on the same cores slows the cold run, and so is the CPU time (load
+independent: divide by the cores for an idle machine's cold wall time).
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import statistics
 import time
@@ -28,6 +30,13 @@ def _du(path: Path) -> int:
     return total
 
 
+def _cpu_s() -> float:
+    """CPU seconds used so far by this process and its finished children (DPMFoam)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def bench_collisions(out_dir: Path | str, cases: str = "1-37",
                      jobs: int | None = None) -> dict[str, Any]:
     """Run the suite cold, then warm; returns timings, disk use and per-case walls."""
@@ -42,20 +51,23 @@ def bench_collisions(out_dir: Path | str, cases: str = "1-37",
     numbers = parse_case_list(cases)
     jobs = jobs or free_cores()
     load_before = os.getloadavg()[0]
-    t0 = time.monotonic()
+    c0, t0 = _cpu_s(), time.monotonic()
     cold = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
-    cold_s = time.monotonic() - t0
+    cold_s, cold_cpu = time.monotonic() - t0, _cpu_s() - c0
     # disk as the cold run left it (a warm rerun re-renders the case folders)
     disk = [_du(d) for d in sorted((out_dir / "cases").iterdir())]
-    t1 = time.monotonic()
+    c1, t1 = _cpu_s(), time.monotonic()
     warm = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
-    warm_s = time.monotonic() - t1
+    warm_s, warm_cpu = time.monotonic() - t1, _cpu_s() - c1
     walls = [r["wall_s"] for r in cold]
     errors = [abs(r["impulse_error_pct"]) for r in cold if r["case"] not in (8, 9, 10)]
     return {
         "cases": len(numbers), "jobs": jobs, "usable_cores": usable_cores(),
         "load_average_before": load_before, "load_average_after": os.getloadavg()[0],
         "cold_s": round(cold_s, 3), "warm_s": round(warm_s, 3),
+        # CPU seconds do not depend on what else runs on the machine: cold_cpu_s / cores
+        # is the wall time an idle machine needs (the suite parallelises over cases)
+        "cold_cpu_s": round(cold_cpu, 3), "warm_cpu_s": round(warm_cpu, 3),
         "goal_cold_s": 20.0, "goal_warm_s": 1.0,
         "warm_all_cached": all(r.get("cached") for r in warm),
         "solver_wall_s_sum": round(sum(walls), 3),

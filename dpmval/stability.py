@@ -258,14 +258,14 @@ def predict_bed(params: dict[str, Any], check_initial: bool = True
 
 
 def initial_overlap_fraction(params: dict[str, Any]) -> float | None:
-    """Deepest pair overlap of the bed's start positions / d (None if not computable)."""
+    """Deepest pair overlap of a positions file's spheres / d (None if not applicable)."""
     try:
         import numpy as np
 
         from dpmval.scenes.bed import initial_positions
 
-        if params.get("packing") == "settled":
-            return None
+        if params.get("packing") != "file":
+            return None  # dense and lattice packings do not overlap by construction
         pts = np.asarray(initial_positions(params))
     except Exception as exc:  # noqa: BLE001 - a prediction must not break a run
         log.debug("initial overlap not computed: %s", exc)

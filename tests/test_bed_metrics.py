@@ -177,3 +177,46 @@ def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
                            "E_conv_pct", "E_rot_pct", "wall_s", "simulated_s",
                            "n_particles", "np"]
     assert (tmp_path / "u1.5umf" / "series.csv").is_file()
+
+
+def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
+    from dpmval.scenes.bed import segment_end, set_end_time
+
+    scene = get_scene("bed")
+    params = scene.resolve({"end_time": 20.0, "write_interval": 0.01}, profile="paper")
+    assert segment_end(params, 0.0) == pytest.approx(0.5)
+    assert segment_end(params, 0.37) == pytest.approx(0.87)
+    assert segment_end(params, 19.8) == 20.0
+    case = scene.render(params, tmp_path / "c")
+    before = (case / "system" / "controlDict").read_text()
+    set_end_time(case, 0.5)
+    assert "endTime         0.5;" in (case / "system" / "controlDict").read_text()
+    set_end_time(case, 20.0)
+    assert (case / "system" / "controlDict").read_text() == before
+
+
+def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
+    import sys
+    import types
+
+    from dpmval.errors import ParameterError
+    from dpmval.scenes.bed import settled_packing
+
+    params = get_scene("bed").resolve({"n_particles": 500, "bed_height": 0.01,
+                                       "packing": "dense"})
+    calls = []
+
+    def settle_packing(positions, particle_diameter, gravity):
+        calls.append((len(positions), particle_diameter, gravity))
+        return positions * [1, 1, 0.99]
+
+    fake = types.ModuleType("dpmval.refdem.packing")
+    fake.settle_packing = settle_packing
+    monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", fake)
+    first = settled_packing({**params, "packing": "settled"})
+    again = settled_packing({**params, "packing": "settled"})
+    assert calls == [(500, 0.0025, 9.81)]
+    np.testing.assert_array_equal(first, again)
+    monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", None)
+    with pytest.raises(ParameterError, match="settle_packing"):
+        settled_packing({**params, "packing": "settled", "bed_height": 0.011})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import math
 
@@ -43,15 +44,21 @@ def _raw_times(case) -> list[str]:
 def test_resume_continues_from_the_last_reduced_time(tmp_path):
     out = tmp_path / "small"
     assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
-                 "--set", "end_time=0.004"]) == 0
+                 "--set", "end_time=0.004", "--set", "segment_time=0.002"]) == 0
     case = out / "u2umf" / "case"
     assert _raw_times(case) == ["0.004"]  # everything else reduced and deleted
     first = read_series(case)
     np.testing.assert_allclose(first["time"], [0.001, 0.002, 0.003, 0.004])
     assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
-                 "--set", "end_time=0.007", "--resume"]) == 0
+                 "--set", "end_time=0.007", "--set", "segment_time=0.002", "--resume"]) == 0
+    # segments 0-2-4 ms, then resumed 4-6-7 ms; finished segments' logs are gzipped
+    logs = sorted((case / "reduced" / "logs").glob("*.gz"))
+    assert len(logs) == 3
+    resumed = gzip.decompress(logs[2].read_bytes()).decode()
+    assert "Time = 0.00405" in resumed and "Time = 0.001\n" not in resumed
     log = (case / "log.DPMFoam").read_text()
-    assert "Time = 0.00405" in log and "Time = 0.001\n" not in log
+    assert "Time = 0.00605" in log and "Time = 0.007" in log
+    assert "endTime         0.007;" in (case / "system" / "controlDict").read_text()
     series = read_series(case)
     np.testing.assert_allclose(series["time"], np.arange(1, 8) * 0.001)
     np.testing.assert_array_equal(series["mean_height_m"][:4], first["mean_height_m"])
@@ -98,3 +105,22 @@ def test_smoke_profile_end_to_end(tmp_path):
     assert again["mean_bed_height_m"] == row["mean_bed_height_m"]
     assert json.loads((run / "result.json").read_text())["cached"] is True
     assert result["cached"] is False
+
+
+def test_two_ranks_with_field_average_conserve_the_solid_volume(tmp_path):
+    out = tmp_path / "fa"
+    args = [a if a != "1" else "2" for a in SMALL]  # --np 2
+    assert main(["bed", "--profile", "smoke", "--out", str(out), *args,
+                 "--set", "end_time=0.003", "--set", "field_average=true",
+                 "--set", "average_start=0"]) == 0
+    with np.load(out / "u2umf" / "maps.npz") as z:
+        solver, particles = z["solid_fraction_mean_solver"], z["solid_fraction_mean"]
+    assert solver.shape == particles.shape == (20, 6)
+    # depth-averaged maps: sum * (column volume) is the particle volume, both ways
+    column = 0.005 * 0.03 / 6 * 0.1 / 20
+    vp = 200 * math.pi / 6 * 0.0025 ** 3
+    assert particles.sum() * column == pytest.approx(vp, rel=1e-6)
+    assert solver.sum() * column == pytest.approx(vp, rel=1e-3)
+    case = out / "u2umf" / "case"
+    assert sorted(p.name for p in case.glob("processor*")) == ["processor0", "processor1"]
+    assert _raw_times(case) == ["0.003"]

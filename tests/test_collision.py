@@ -231,3 +231,12 @@ def test_paper_cases_carry_references():
     assert {c.name for c in cases[1].checks} == {"impulse_vs_theory", "impulse_vs_paper",
                                                  "interp_vs_paper"}
     assert parse_case_list("1-3,26") == [1, 2, 3, 26]
+
+
+def test_initial_spin_is_read_and_kept_without_friction(scene, tmp_path, cache):
+    """Per-particle angular velocity goes in through 0/lagrangian angularMomentum."""
+    r = _run(scene, tmp_path, cache, omega1=(0.0, 0.0, 500.0), friction=0.0)
+    assert r["spin1_rad_s"] == pytest.approx(500.0, rel=1e-9)
+    assert r["spin2_rad_s"] == pytest.approx(0.0, abs=1e-9)
+    inertia = 0.1 * PAPER_MASS * 0.0025**2
+    assert r["ke_before_J"] == pytest.approx(PAPER_MASS + 0.5 * inertia * 500.0**2)

@@ -176,7 +176,7 @@ def test_summary_lines_with_tolerances(built):
     tolerances = " ".join(r[2] for r in rows)
     for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
         assert tol in tolerances
-    assert any("8–10" in r[1] for r in rows)
+    assert any("8–10" in r[2] for r in rows)
     assert built["summary"]["counts"]["pass"] == 8
 
 
@@ -280,16 +280,24 @@ def test_collision_checks_fail_outside_tolerance(tmp_path):
     assert c["Max interpenetration vs paper"].status == "fail"
     assert c["Reference DEM vs DPMFoam"].status == "fail"
     # case 8 (−34 %) is exempt from the theory check; case 7 now +2.3 % is not
-    theory = c["Impulse vs theory m·Δv (all cases except 8–10)"]
+    theory = c["Impulse vs theory m·Δv"]
     assert theory.status == "pass" or "7" in theory.detail
 
 
 def test_exempt_cases_do_not_fail_theory_check(tmp_path):
     results = copy_fixtures(tmp_path / "results")
-    c = _checks(results)["Impulse vs theory m·Δv (all cases except 8–10)"]
-    df = pd.read_csv(results / "collisions" / "collisions.csv")
+    path = results / "collisions" / "collisions.csv"
+    df = pd.read_csv(path)
     assert df.loc[df.case == 8, "impulse_error_pct"].abs().max() > 30
-    assert c.status == "pass"
+    # as DPMFoam v1912 really does: case 8 far from theory and from the paper
+    df.loc[df.case == 8, "impulse_Ns"] *= 2.77
+    df.loc[df.case == 8, "interp_max_m"] *= 1.9
+    df.to_csv(path, index=False)
+    c = _checks(results)
+    for name in ("Impulse vs theory m·Δv", "Impulse vs paper's DPMFoam",
+                 "Max interpenetration vs paper"):
+        assert c[name].status == "pass", name
+        assert "8–10 exempt" in c[name].tolerance
 
 
 def test_ergun_checks(tmp_path):

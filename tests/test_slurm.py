@@ -31,7 +31,7 @@ from dpmval.executors.slurm import (
 )
 from dpmval.scenes import get_scene
 
-pytestmark = [pytest.mark.solver, pytest.mark.slurm]
+pytestmark = pytest.mark.solver
 
 ROOT = Path(__file__).resolve().parents[1]
 # run-specific fields; everything else must match between local and SLURM
@@ -105,7 +105,7 @@ def test_collision_sweep_as_one_array_no_wait_then_collect(tmp_path, slurm, caps
     local = LocalExecutor(cache=ResultCache(tmp_path / "local-cache"), progress=False,
                           max_cores=2).run(jobs)
     local_s = time.monotonic() - t1
-    for a, b in zip(from_slurm, local):
+    for a, b in zip(from_slurm, local, strict=True):
         _same(a, b)
     print(f"\nslurm array of 3 collision cases, submit->results {latency:.1f} s; "
           f"local (2 cores) {local_s:.1f} s")

@@ -8,7 +8,8 @@ u = 2 Umf as ``dpmval bed --profile quick``) run for the same short simulated wi
 snapshot, every :data:`SAMPLE_S`). So they describe the start-up of fluidization, not the
 bubbling steady state; a lever that survives this window is a candidate, not a proof.
 
-The stock tutorial settings (E = 1e8, CRS = 12, cellPoint, 1 rank) run first and again
+The stock tutorial settings (E = 1e8 particles and walls, CRS = 12, cellPoint, 1 rank,
+whatever the quick profile sets) run first and again
 last: the two stock timings bracket the drift of the shared machine's load, and every
 speedup is over their mean. Levers: E (3e7, 1e7), CRS 6, 2 MPI ranks, cell
 interpolation, a sparser write interval, and combinations. Fixed-bed mode does not apply
@@ -38,19 +39,27 @@ SAMPLE_S = 5e-4
 STATS = ("mean_bed_height_m", "pressure_drop_mean_Pa", "E_pot_J", "E_gran_J")
 BASE = {"u_over_umf": 2.0, "end_time": WINDOW_S, "write_interval": SAMPLE_S,
         "average_start": 0.0, "np": 1, "particle_store_interval": 0.0}
-STOCK: dict[str, Any] = {"youngs_modulus": 1e8, "collision_resolution_steps": 12,
-                         "interpolation": "cellPoint"}
+# the tutorial's settings (the quick profile itself now runs E = 1e7, CRS 10, 2 ranks)
+STOCK: dict[str, Any] = {"youngs_modulus": 1e8, "wall_youngs_modulus": 1e8,
+                         "collision_resolution_steps": 12, "interpolation": "cellPoint"}
+
+
+def _E(e: float) -> dict[str, float]:
+    """The E lever softens particles and walls together, as the quick profile does."""
+    return {"youngs_modulus": e, "wall_youngs_modulus": e}
+
+
 SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("stock", {}),
-    ("E=3e7", {"youngs_modulus": 3e7}),
-    ("E=1e7", {"youngs_modulus": 1e7}),
+    ("E=3e7", _E(3e7)),
+    ("E=1e7", _E(1e7)),
     ("CRS=6", {"collision_resolution_steps": 6}),
     ("np=2", {"np": 2}),
     ("cell", {"interpolation": "cell"}),
     ("write=2.5ms", {"write_interval": 2.5e-3}),
-    ("E=1e7+CRS=6+cell", {"youngs_modulus": 1e7, "collision_resolution_steps": 6,
+    ("E=1e7+CRS=6+cell", {**_E(1e7), "collision_resolution_steps": 6,
                           "interpolation": "cell"}),
-    ("E=1e7+CRS=6+cell+np=2", {"youngs_modulus": 1e7, "collision_resolution_steps": 6,
+    ("E=1e7+CRS=6+cell+np=2", {**_E(1e7), "collision_resolution_steps": 6,
                                "interpolation": "cell", "np": 2}),
     ("stock (again)", {}),
 )

@@ -32,6 +32,8 @@ log = logging.getLogger(__name__)
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 # bed images that are solid-fraction / velocity maps (Figs. 7-9); the rest are plots
+# bench CSVs that are derived views of another CSV (their producer draws them as PNGs)
+BENCH_SKIP = re.compile(r"pareto", re.I)
 MAP_WORDS = re.compile(r"solid|fraction|alpha|velocity|map|snapshot", re.I)
 
 
@@ -131,26 +133,28 @@ def collision_tables(sec: D.SectionData) -> list[Table]:
                          r.get("p_collision_resolution_steps")) else "–", "num")]
             if tangential:
                 cells.append(num(r.get("p_friction_mu"), 2))
-            err_tol = None if exempt else D.TOL_IMPULSE_THEORY_PCT
-            err = dev_cell(r.get("impulse_error_pct"), err_tol)
-            if exempt:
-                err["title"] = "cases 8–10 are exempt: the paper reports an inaccurate impulse"
-                err["cls"] += " exempt"
+            def checked(value: Any, tol: float, decimals: int = 2) -> dict[str, Any]:
+                c = dev_cell(value, None if exempt else tol, decimals)
+                if exempt:
+                    c["title"] = "cases 8–10 are exempt: the paper reports an inaccurate impulse"
+                    c["cls"] += " exempt"
+                return c
             cells += [num(r.get("interp_max_m"), 4), num(r.get("paper_interp_max_m"), 4),
-                      dev_cell(r.get("dev_interp_pct"), D.TOL_INTERP_PAPER_PCT),
+                      checked(r.get("dev_interp_pct"), D.TOL_INTERP_PAPER_PCT),
                       num(r.get("e_estimated"), 5), num(r.get("paper_e_estimated"), 5),
                       cell(f"{float(r['dev_e']):+.4f}" if is_num(r.get("dev_e")) else "–",
                            "num"),
                       num(r.get("t_collision_s"), 3), num(r.get("paper_t_collision_s"), 3),
                       dev_cell(r.get("dev_t_pct"), None, 1),
                       num(r.get("impulse_Ns"), 5), num(r.get("paper_impulse_Ns"), 5),
-                      dev_cell(r.get("dev_impulse_pct"), D.TOL_IMPULSE_PAPER_PCT),
-                      err, dev_cell(r.get("paper_impulse_error_pct"), None)]
+                      checked(r.get("dev_impulse_pct"), D.TOL_IMPULSE_PAPER_PCT),
+                      checked(r.get("impulse_error_pct"), D.TOL_IMPULSE_THEORY_PCT),
+                      dev_cell(r.get("paper_own_error_pct"), None)]
             t.add(cells)
         t.note = ("run = this DPMFoam run; paper = the paper's table; dev. = (run − paper) / "
                   "paper; Δe = run − paper. Red: outside the check's tolerance "
-                  "(interpenetration ±2 %, impulse vs paper ±1 %, impulse vs m·Δv ±2 %; "
-                  "cases 8–10 are exempt from the last and shown grey).")
+                  "(interpenetration ±2 %, impulse vs paper ±1 %, impulse vs m·Δv ±2 %); "
+                  "cases 8–10 are exempt from these checks and shown grey.")
         tables.append(t)
     return tables
 
@@ -163,6 +167,19 @@ def collision_run_table(sec: D.SectionData) -> Table:
         t.add([cell(int(r["case"]), "num"), num(r.get("peak_force_N"), 4),
                cell(r.get("backend", "–")), cell(seconds(r.get("wall_s")), "num"),
                cell(short_key(key), "key", key or "")])
+    return t
+
+
+def scene_check_table(failed: pd.DataFrame, limit: int = 40) -> Table:
+    cols = [c for c in ("case", "backend", "check", "metric", "value", "reference",
+                        "diff_pct", "tol_pct", "kind") if c in failed.columns]
+    t = Table("table-collisions-scene-checks", "Failing checks of the collision scene "
+              "(checks.csv)", cols)
+    for _, r in failed.head(limit).iterrows():
+        t.add([num(r[c], 5) if is_num(r[c]) and c not in ("case",) else cell(r[c])
+               for c in cols], cls="")
+    if len(failed) > limit:
+        t.note = f"{len(failed) - limit} more not shown; see checks.csv."
     return t
 
 
@@ -280,46 +297,65 @@ def bench_tables(sec: D.SectionData) -> list[Table]:
 
 
 def markdown_lite(text: str) -> str:
-    """Headings, bullet lists, paragraphs, `code`, **bold**: enough for a notes file."""
-    out, para, in_list = [], [], False
+    """Headings, lists, pipe tables, paragraphs, `code`, **bold**, *em*: enough for notes."""
+    out: list[str] = []
+    para: list[str] = []
+    table: list[str] = []
+    in_list = False
 
     def inline(s: str) -> str:
         s = html.escape(s)
         s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
-        return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", s)
+        s = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", s)
+        return re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])", r"<em>\1</em>", s)
 
     def flush() -> None:
-        nonlocal para
+        nonlocal para, table, in_list
         if para:
             out.append("<p>" + inline(" ".join(para)) + "</p>")
             para = []
+        if table:
+            rows = [[c.strip() for c in r.strip().strip("|").split("|")] for r in table
+                    if not re.fullmatch(r"\|?[\s:|-]+\|?", r.strip())]
+            if rows:
+                out.append('<table class="md"><thead><tr>' + "".join(
+                    f"<th>{inline(c)}</th>" for c in rows[0]) + "</tr></thead><tbody>")
+                for r in rows[1:]:
+                    out.append("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>")
+                out.append("</tbody></table>")
+            table = []
+        if in_list:
+            out.append("</ul>")
+            in_list = False
 
     for line in text.splitlines():
         s = line.strip()
         if not s:
             flush()
-            if in_list:
-                out.append("</ul>")
-                in_list = False
             continue
         m = re.match(r"(#+)\s+(.*)", s)
-        if m:
+        if s.startswith("|"):
+            if para or in_list:
+                flush()
+            table.append(s)
+        elif m:
             flush()
             level = min(len(m.group(1)) + 3, 6)
             out.append(f"<h{level}>{inline(m.group(2))}</h{level}>")
-        elif re.match(r"[-*]\s+", s):
-            flush()
+        elif re.match(r"([-*]|\d+\.)\s+", s):
+            if para or table:
+                flush()
             if not in_list:
                 out.append("<ul>")
                 in_list = True
-            out.append("<li>" + inline(re.sub(r"^[-*]\s+", "", s)) + "</li>")
+            out.append("<li>" + inline(re.sub(r"^([-*]|\d+\.)\s+", "", s)) + "</li>")
         elif in_list and line.startswith("  "):
             out[-1] = out[-1][:-5] + " " + inline(s) + "</li>"
         else:
+            if table:
+                flush()
             para.append(s)
     flush()
-    if in_list:
-        out.append("</ul>")
     return "\n".join(out)
 
 
@@ -389,7 +425,8 @@ def _collect(results: Path) -> dict[str, Any]:
     c = secs["collisions"]
     cv: dict[str, Any] = {"data": c, "fresh": freshness_view(c, results), "tables": [],
                           "figures": [], "images": _embedded(c.images, results, "col"),
-                          "overlay": None, "agreement": None,
+                          "overlay": None, "agreement": None, "theory": "",
+                          "scene_checks": None,
                           "notes": markdown_lite(c.extra["inferences"])
                           if c.extra.get("inferences") else None}
     if c.present:
@@ -417,6 +454,18 @@ def _collect(results: Path) -> dict[str, Any]:
         agree = c.extra.get("agreement")
         if agree is not None and not agree.empty:
             cv["agreement"] = agreement_table(agree)
+        theory = []
+        for tab in (1, 2):
+            vals = D.col(c.df[c.df["table"] == tab], "impulse_theory_Ns").dropna().unique()
+            if len(vals):
+                theory.append(f"{' / '.join(sig(v, 5) for v in sorted(vals)[:3])} N·s "
+                              f"(Table {tab})")
+        cv["theory"] = "; ".join(theory)
+        sc = c.extra.get("scene_checks")
+        if sc is not None and len(sc):
+            failed = sc[~sc["passed"]]
+            cv["scene_checks"] = {"n": len(sc), "passed": int(sc["passed"].sum()),
+                                  "table": scene_check_table(failed) if len(failed) else None}
     elif c.extra.get("curves"):
         cv["figures"] = [f for f in (_safe_fig("fig-force", "Force–time curves.",
                                                F.force_curves, c.extra["curves"], {}),) if f]
@@ -469,10 +518,14 @@ def _collect(results: Path) -> dict[str, Any]:
                           "tables": bench_tables(bn) if bn.present else [], "figures": [],
                           "images": _embedded(bn.images, results, "bench")}
     for i, t in enumerate(bn.extra.get("tables", [])):
+        if BENCH_SKIP.search(t["path"].name):
+            continue
+        rel = t["path"].relative_to(results / "bench") if t["path"].is_relative_to(
+            results / "bench") else Path(t["path"].name)
         for fn, what in ((F.runtime_vs_error, "run time against error"),
                          (F.stability_map, "stability map")):
-            f = _safe_fig(f"fig-bench-{i}-{what[:4]}", f"{t['name']}: {what} "
-                          f"({t['path'].name}).", fn, t["df"], t["name"])
+            f = _safe_fig(f"fig-bench-{i}-{what[:4]}", f"{what.capitalize()} from "
+                          f"bench/{rel}.", fn, t["df"], str(rel.with_suffix("")))
             if f:
                 nv["figures"].append(f)
     ctx["sections"]["bench"] = nv

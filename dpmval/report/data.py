@@ -303,6 +303,12 @@ def load_collisions(layout: paths.Layout, paper: dict[str, pd.DataFrame]) -> Sec
     data.df = _join_paper_collisions(mine, paper)
     data.extra["agreement"] = refdem_agreement(df, main, data.extra["agreement_files"],
                                                data.problems)
+    scene_checks = data.table_path.parent / "checks.csv"  # the scene's own per-case checks
+    if scene_checks.is_file():
+        sc = read_csv(scene_checks, data.problems)
+        if sc is not None and "passed" in sc.columns:
+            sc["passed"] = sc["passed"].astype(str).str.lower().isin(("true", "1", "yes"))
+            data.extra["scene_checks"] = sc
     return data
 
 
@@ -331,8 +337,13 @@ def _join_paper_collisions(df: pd.DataFrame, paper: dict[str, pd.DataFrame]) -> 
     err = col(out, "impulse_error_pct")
     calc = (col(out, "impulse_Ns") - out["impulse_theory_Ns"]) / out["impulse_theory_Ns"] * 100
     out["impulse_error_pct"] = err.fillna(calc)
-    out["paper_impulse_error_pct"] = ((out["paper_impulse_Ns"] - out["impulse_theory_Ns"])
-                                      / out["impulse_theory_Ns"] * 100)
+    # the paper's own error, against the paper's theory (4.0758e-5 / 3.5298e-5 N·s); the
+    # producer's `paper_impulse_error_pct` (this run against the paper's theory) is kept
+    ptheory = col(out, "paper_impulse_theory_Ns").fillna(
+        pd.Series(np.where(out["table"] == 2, THEORY_IMPULSE_TANGENTIAL,
+                           THEORY_IMPULSE_NORMAL), index=out.index))
+    out["paper_theory_Ns"] = ptheory
+    out["paper_own_error_pct"] = (out["paper_impulse_Ns"] - ptheory) / ptheory * 100
     out["dev_impulse_pct"] = _rel_pct(col(out, "impulse_Ns"), out["paper_impulse_Ns"])
     out["dev_interp_pct"] = _rel_pct(col(out, "interp_max_m"), out["paper_interp_max_m"])
     out["dev_e"] = col(out, "e_estimated") - out["paper_e_estimated"]
@@ -396,11 +407,14 @@ def refdem_agreement(df: pd.DataFrame, main: str, files: list[Path],
 
 
 def collision_checks(data: SectionData) -> list[Check]:
+    # Cases 8-10 (E = 5e10 at dt = 1e-5: ~1 step per contact) are exempt from all three
+    # per-case checks: the paper itself calls their impulse inaccurate, and an unresolved
+    # contact's numbers depend on where the few samples fall, so they need not match it.
+    ex = "; cases 8–10 exempt"
     names = [
-        ("Impulse vs theory m·Δv (all cases except 8–10)",
-         f"|error| ≤ {TOL_IMPULSE_THEORY_PCT:g} %"),
-        ("Impulse vs paper's DPMFoam", f"|deviation| ≤ {TOL_IMPULSE_PAPER_PCT:g} %"),
-        ("Max interpenetration vs paper", f"|deviation| ≤ {TOL_INTERP_PAPER_PCT:g} %"),
+        ("Impulse vs theory m·Δv", f"|error| ≤ {TOL_IMPULSE_THEORY_PCT:g} %{ex}"),
+        ("Impulse vs paper's DPMFoam", f"|deviation| ≤ {TOL_IMPULSE_PAPER_PCT:g} %{ex}"),
+        ("Max interpenetration vs paper", f"|deviation| ≤ {TOL_INTERP_PAPER_PCT:g} %{ex}"),
         ("Reference DEM vs DPMFoam", f"relative difference ≤ {TOL_REFDEM_REL:g}"),
     ]
     if not data.present:
@@ -411,9 +425,9 @@ def collision_checks(data: SectionData) -> list[Check]:
     sel = df[~df["case"].isin(IMPULSE_EXEMPT)]
     out.append(_worst_check("collisions", *names[0], sel, "impulse_error_pct",
                             TOL_IMPULSE_THEORY_PCT, "impulse error"))
-    out.append(_worst_check("collisions", *names[1], df, "dev_impulse_pct",
+    out.append(_worst_check("collisions", *names[1], sel, "dev_impulse_pct",
                             TOL_IMPULSE_PAPER_PCT, "impulse deviation"))
-    out.append(_worst_check("collisions", *names[2], df, "dev_interp_pct",
+    out.append(_worst_check("collisions", *names[2], sel, "dev_interp_pct",
                             TOL_INTERP_PAPER_PCT, "interpenetration deviation"))
     agree = data.extra.get("agreement")
     if agree is None or agree.empty:

@@ -68,8 +68,8 @@ def impulse_errors(df: pd.DataFrame, tol: float, exempt: tuple[int, ...]) -> str
         ax.axhspan(-tol, tol, color=C_BAND, alpha=0.5, lw=0, label=f"±{tol:g} % tolerance")
         colours = [("#bbbbbb" if c in exempt else C_RUN) for c in cases]
         err = df["impulse_error_pct"].to_numpy(float)
-        perr = (df["paper_impulse_error_pct"].to_numpy(float)
-                if "paper_impulse_error_pct" in df else np.full(len(df), np.nan))
+        perr = (df["paper_own_error_pct"].to_numpy(float)
+                if "paper_own_error_pct" in df else np.full(len(df), np.nan))
         # scale to the checked cases; the exempt ones (−34 % in the paper) are clipped
         checked = np.concatenate([err[~np.isin(cases, exempt)], perr[~np.isin(cases, exempt)]])
         checked = checked[np.isfinite(checked)]
@@ -81,19 +81,21 @@ def impulse_errors(df: pd.DataFrame, tol: float, exempt: tuple[int, ...]) -> str
                     label="paper (Tables 1–2)")
         for c, v in zip(cases, err, strict=True):
             if np.isfinite(v) and abs(v) > lim:
-                ax.annotate(f"{v:.1f} %", (c, np.sign(v) * lim), xytext=(0, -10 if v < 0 else 4),
-                            textcoords="offset points", ha="center", fontsize=7,
-                            color="#555555")
+                ax.annotate(f"{v:.1f} %\n(clipped)", (c, np.sign(v) * lim * 0.97),
+                            xytext=(4, 8 if v < 0 else -8), textcoords="offset points",
+                            ha="left", va="bottom" if v < 0 else "top", fontsize=7,
+                            color="#444444")
         ax.set_ylim(-lim * 1.1, lim * 1.1)
         ax.axhline(0, color="k", lw=0.6)
         if (df["case"] >= 26).any() and (df["case"] <= 25).any():
             ax.axvline(25.5, color="k", lw=0.6, ls=":")
-            ax.text(25.7, lim * 1.02, "tangential →", va="bottom", fontsize=8)
+            ax.text(25.7, -lim * 1.05, "tangential →", va="bottom", fontsize=8)
         ax.set_xlabel("case (Table 1: 1–25 normal, Table 2: 26–37 tangential)")
         ax.set_ylabel("impulse error vs m·Δv (%)")
         ax.set_xticks(cases)
         ax.tick_params(axis="x", labelsize=7)
-        ax.legend(loc="upper left", fontsize=7.5)
+        ax.legend(loc="lower left", bbox_to_anchor=(0, 1.01), ncol=3, fontsize=7.5,
+                  frameon=False)
         return to_uri(fig)
 
 
@@ -109,6 +111,14 @@ def _case_label(case: int | None, params: dict[int, dict[str, Any]]) -> str:
     if "collision_resolution_steps" in p:
         bits.append(f"CRS={int(p['collision_resolution_steps'])}")
     return ", ".join(bits)
+
+
+def contact_onset(t: np.ndarray, f: np.ndarray) -> float:
+    """Time of the last sample before the force first becomes non-zero (curves align)."""
+    nz = np.flatnonzero(np.abs(f) > 1e-9 * max(np.max(np.abs(f)), 1e-300))
+    if nz.size == 0:
+        return float(t[0])
+    return float(t[max(nz[0] - 1, 0)])
 
 
 def force_curves(curves: list[Any], params: dict[int, dict[str, Any]],
@@ -134,11 +144,11 @@ def force_curves(curves: list[Any], params: dict[int, dict[str, Any]],
         for ax, (title, cs) in zip(axes[:, 0], groups.items(), strict=True):
             cs = sorted(cs, key=lambda c: (c.case or 0))
             for c in cs[:max_per_panel]:
-                t0 = c.t[0]
+                t0 = contact_onset(c.t, c.f)
                 ax.plot((c.t - t0) * 1e6, c.f, lw=1.2, marker="." if len(c.t) < 40 else None,
                         ms=3, label=_case_label(c.case, params))
             ax.set_title(title, loc="left", fontsize=9.5)
-            ax.set_xlabel("time since first sample (µs)")
+            ax.set_xlabel("time from the last sample before contact (µs)")
             ax.set_ylabel("contact force (N)")
             ax.legend(loc="best", ncol=1 if len(cs) <= 4 else 2)
             if len(cs) > max_per_panel:
@@ -162,7 +172,7 @@ def refdem_overlay(curves: list[Any], main: str = "openfoam", max_cases: int = 4
                                  constrained_layout=True, squeeze=False,
                                  gridspec_kw={"height_ratios": [2.2, 1]})
         for j, (case, foam, ref) in enumerate(pairs):
-            t0 = min(foam.t[0], ref.t[0])
+            t0 = contact_onset(foam.t, foam.f)
             ax = axes[0, j]
             ax.plot((foam.t - t0) * 1e6, foam.f, "-", color=C_RUN, lw=2.2, label="DPMFoam")
             ax.plot((ref.t - t0) * 1e6, ref.f, "--", color=C_REF, lw=1.3,
@@ -175,7 +185,7 @@ def refdem_overlay(curves: list[Any], main: str = "openfoam", max_cases: int = 4
             rel = np.abs(foam.f - f_ref) / scale
             ax2 = axes[1, j]
             ax2.semilogy((foam.t - t0) * 1e6, np.maximum(rel, 1e-17), color="k", lw=1)
-            ax2.set_xlabel("time (µs)")
+            ax2.set_xlabel("time from contact onset (µs)")
             ax2.set_ylabel("|ΔF| / max|F|")
         return to_uri(fig)
 
@@ -302,56 +312,80 @@ def _find(df: pd.DataFrame, *needles: str) -> str | None:
 
 
 def runtime_vs_error(df: pd.DataFrame, title: str) -> str | None:
-    """Run time against error, log-log, one series per method/backend if given."""
-    ecol = _find(df, "error", "err")
-    tcol = _find(df, "wall", "runtime", "run_time", "time_s", "seconds")
+    """Run time against error, log-log, one series per backend/method if given."""
+    ecol = _find(df, "error_pct", "error", "err")
+    tcol = _find(df, "cpu_s", "wall", "runtime", "run_time", "time_s", "seconds")
     if ecol is None or tcol is None or ecol == tcol:
         return None
-    group = next((c for c in ("method", "backend", "scene", "case", "solver", "dt_s", "dt")
-                  if c in df.columns and c not in (ecol, tcol)), None)
+    group = next((c for c in ("backend", "method", "scene", "solver") if c in df.columns), None)
     with plt.rc_context(STYLE):
-        fig, ax = _fig(6.0, 3.6)
+        fig, ax = _fig(6.4, 3.8)
         groups = df.groupby(group) if group else [(title, df)]
         for name, g in groups:
             e = np.abs(g[ecol].to_numpy(float))
             t = g[tcol].to_numpy(float)
+            ok = np.isfinite(e) & np.isfinite(t) & (t > 0)
+            e, t = e[ok], t[ok]
+            floor = 1e-6
             order = np.argsort(t)
-            ax.plot(t[order], e[order], "o-", ms=4, lw=1, label=f"{group} = {name}"
-                    if group else str(name))
+            style = "o" if len(t) > 12 else "o-"
+            ax.plot(t[order], np.maximum(e[order], floor), style, ms=3.5, lw=1, alpha=0.8,
+                    label=f"{name}" if group else str(name))
         ax.set_xscale("log")
-        if (np.abs(df[ecol]) > 0).all():
-            ax.set_yscale("log")
-        ax.set_xlabel(f"run time ({tcol})")
-        ax.set_ylabel(f"error ({ecol})")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"run time: {tcol} (s)" if tcol.endswith("_s") else f"run time: {tcol}")
+        ax.set_ylabel(f"|{ecol}|" + (" (%)" if ecol.endswith("pct") else ""))
         ax.set_title(title, fontsize=9.5)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, title=group)
         return to_uri(fig)
 
 
+STABLE_WORDS = ("true", "1", "yes", "ok", "pass", "passed", "stable")
+
+
 def stability_map(df: pd.DataFrame, title: str) -> str | None:
-    """Scatter of two parameters coloured by whether the run was stable."""
-    scol = next((c for c in df.columns if c.lower() in ("stable", "ok", "converged",
+    """Where runs were stable: time step against stiffness, one panel per backend."""
+    scol = next((c for c in df.columns if c.lower() in ("stable", "status", "ok", "converged",
                                                         "passed")), None)
     if scol is None:
         return None
+    xcol = next((c for c in df.columns if c.lower() in ("dt", "dt_s", "time_step")), None)
+    ycol = next((c for c in df.columns if c.lower() in ("youngs_modulus", "youngs_modulus_pa",
+                                                        "e_pa", "stiffness")), None)
     nums = [c for c in df.columns if c != scol and pd.api.types.is_numeric_dtype(df[c])]
-    if len(nums) < 2:
+    xcol = xcol or (nums[0] if nums else None)
+    ycol = ycol or next((c for c in nums if c != xcol), None)
+    if xcol is None or ycol is None:
         return None
-    xcol, ycol = nums[0], nums[1]
-    ok = df[scol].astype(str).str.lower().isin(("true", "1", "yes", "ok", "pass"))
+    d = df.copy()
+    d["_ok"] = d[scol].astype(str).str.strip().str.lower().isin(STABLE_WORDS)
+    group = "backend" if "backend" in d.columns else None
+    panels = list(d.groupby(group)) if group else [(None, d)]
     with plt.rc_context(STYLE):
-        fig, ax = _fig(5.4, 3.8)
-        ax.scatter(df.loc[ok, xcol], df.loc[ok, ycol], marker="o", color=C_REF, s=40,
-                   label="stable")
-        ax.scatter(df.loc[~ok, xcol], df.loc[~ok, ycol], marker="x", color="#c0392b", s=40,
-                   label="unstable")
-        for axis, c, setter in ((ax.xaxis, xcol, ax.set_xscale), (ax.yaxis, ycol,
-                                                                  ax.set_yscale)):
-            v = df[c].to_numpy(float)
-            if (v > 0).all() and v.max() / v.min() > 50:
-                setter("log")
-        ax.set_xlabel(xcol)
-        ax.set_ylabel(ycol)
-        ax.set_title(title, fontsize=9.5)
-        ax.legend()
+        fig, axes = plt.subplots(1, len(panels), figsize=(3.9 * len(panels) + 0.6, 3.6),
+                                 constrained_layout=True, squeeze=False, sharey=True)
+        for ax, (name, g) in zip(axes[0], panels, strict=True):
+            agg = g.groupby([xcol, ycol])["_ok"].agg(["sum", "count"]).reset_index()
+            frac = agg["sum"] / agg["count"]
+            for sel, marker, colour, label in ((frac == 1, "o", C_REF, "stable"),
+                                               ((frac > 0) & (frac < 1), "s", "#e0a030",
+                                                "partly stable"),
+                                               (frac == 0, "x", "#c0392b", "unstable")):
+                if sel.any():
+                    ax.scatter(agg.loc[sel, xcol], agg.loc[sel, ycol], marker=marker, s=46,
+                               color=colour, label=label)
+            if agg["count"].max() > 1:
+                for _, r in agg.iterrows():
+                    ax.annotate(f"{int(r['sum'])}/{int(r['count'])}", (r[xcol], r[ycol]),
+                                xytext=(4, 3), textcoords="offset points", fontsize=6.5)
+            for c, setter in ((xcol, ax.set_xscale), (ycol, ax.set_yscale)):
+                v = g[c].to_numpy(float)
+                if (v > 0).all() and v.max() / v.min() > 50:
+                    setter("log")
+            ax.set_xlabel(xcol + (" (s)" if xcol.lower().startswith("dt") else ""))
+            if name is not None:
+                ax.set_title(f"{group} = {name}", fontsize=9.5)
+            ax.legend(fontsize=7, loc="best")
+        axes[0, 0].set_ylabel(ycol + (" (Pa)" if "modulus" in ycol.lower() else ""))
+        fig.suptitle(title, fontsize=9.5)
         return to_uri(fig)

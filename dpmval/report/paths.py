@@ -10,7 +10,8 @@ Every producer writes under a results root (``results/`` by default, ``--results
     results/bed/<label>/*.png                height/energy plots, solid-fraction maps
     results/ergun/ergun.csv                  dpmval ergun --profile quick
     results/ergun/*.png                      Fig. 12
-    results/bench/*.json, *.csv, *.png       dpmval bench
+    results/bench/<name>.json                dpmval bench (one summary per benchmark)
+    results/bench/<name>/*.csv, *.png        run time vs error grids, Pareto fronts
 
 Solver case folders live in the same trees (``<label>/case``, ``cases/``); globs are at most
 one folder deep and never descend into them (see ``EXCLUDED_DIRS``).
@@ -89,7 +90,7 @@ SECTIONS: dict[str, Section] = {
     ),
     "bench": Section(
         name="bench", subdir="bench", command="dpmval bench all",
-        table=("*.json",), series=("*.csv",), images=("*.png", "*.svg"),
+        table=("*.json", "*/*.json"), series=("*.csv", "*/*.csv"),
         producers=("dpmval/bench/**/*.py", "dpmval/bench*.py", "dpmval/commands/bench.py"),
     ),
 }
@@ -101,7 +102,7 @@ NOTES = {
 
 
 # Folders the report never looks into: solver cases and their output.
-EXCLUDED_DIRS = {"case", "cases", "constant", "system", "postProcessing", "reduced",
+EXCLUDED_DIRS = {"case", "cases", "cache", "constant", "system", "postProcessing", "reduced",
                  "dynamicCode", "0"}
 
 

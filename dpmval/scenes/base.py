@@ -8,6 +8,7 @@ not an empty string), other files are copied, and ``case.json`` records the para
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -35,7 +36,11 @@ def _foam_value(value: Any) -> str:
     return str(value)
 
 
+@functools.cache
 def make_environment(template_dir: Path) -> jinja2.Environment:
+    """One Jinja environment per template folder: compiled templates are reused across
+    cases (a 37-case suite otherwise spends most of a warm run recompiling them); Jinja
+    still checks modification times, so edited templates are picked up."""
     env = jinja2.Environment(
         # scene templates first, then shared includes ({% include "foam_header.j2" %})
         loader=jinja2.FileSystemLoader([str(template_dir), str(TEMPLATE_ROOT / "_common")]),

@@ -97,6 +97,8 @@ BED_SPEC = ParamSpec((
     _p("particle_store_interval", 0.05, "s", "interval at which float32 particle "
        "positions/velocities/spins are kept in the reduced store (0: never); 20 s at "
        "0.05 s is ~360 MB for the paper bed", low=0),
+    _p("segment_time", 0.5, "s", "run the solver in segments of this length (rounded "
+       "to write times); each segment's log is gzipped when it ends", low=0, low_open=True),
     _p("keep_raw", False, "", "keep every raw time folder (default: reduce each snapshot "
        "and delete it, keeping only the newest for restarts)", kind=bool),
     _p("np", 1, "", "MPI ranks", kind=int, low=1, high=4096),
@@ -138,7 +140,17 @@ class BedScene(Scene):
                                      "an existing file when packing=file")
             check_packing(initial_positions(params), params)
         elif params["packing"] == "dense":
-            dense_packing(params)  # raises if the bed height cannot hold the particles
+            try:
+                dense_packing(params)  # raises if the bed height cannot hold them
+            except ParameterError:
+                try:
+                    dense_packing({**params, "bed_height": params["height"]})
+                except ParameterError:
+                    raise ParameterError(
+                        "n_particles", params["n_particles"],
+                        "fewer particles: they do not fit the box even packed to its "
+                        "full height") from None
+                raise
         elif params["packing"] == "lattice":
             capacity = len(lattice_points(params, limit=None))
             if capacity < params["n_particles"]:
@@ -193,12 +205,26 @@ class BedScene(Scene):
             reducer.prepare_resume()
         else:
             run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
-        with ReducerThread(reducer) as watcher:
-            run_solver(case_dir, "DPMFoam", np=np, timeout=timeout, progress=progress,
-                       resume=started, on_time=reducer.on_time)
-        reducer.poll(final=True)
-        if watcher.error is not None:
-            raise watcher.error
+        end = params["end_time"]
+        restart = latest_reduced_time(reducer) if started else 0.0
+        try:
+            while True:
+                stash_logs(case_dir)
+                seg_end = segment_end(params, restart)
+                set_end_time(case_dir, seg_end)
+                with ReducerThread(reducer) as watcher:
+                    run_solver(case_dir, "DPMFoam", np=np, timeout=timeout,
+                               progress=progress, resume=started, on_time=reducer.on_time)
+                reducer.poll(final=True)
+                if watcher.error is not None:
+                    raise watcher.error
+                started = True
+                restart = seg_end
+                if seg_end >= end - 0.5 * params["dt"]:
+                    break
+        finally:
+            set_end_time(case_dir, end)  # the rendered controlDict again (the cache key)
+        stash_logs(case_dir, keep_last=True)
 
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
@@ -206,6 +232,52 @@ class BedScene(Scene):
         from dpmval.scenes.bed_collect import collect_bed
 
         return collect_bed(case_dir, params)
+
+
+def segment_end(params: dict[str, Any], restart: float) -> float:
+    """End of the next solver segment: ``segment_time`` on, on a write time, <= end_time.
+
+    Long runs go in segments so each solver log (~2 kB per step, 2 GB for the paper's
+    10^6 steps) is compressed when its segment ends instead of filling the disk.
+    """
+    wi = params["write_interval"]
+    n = max(1, round(params["segment_time"] / wi))
+    k = math.floor(restart / wi + 0.5) + n
+    return min(k * wi, params["end_time"])
+
+
+def set_end_time(case_dir: Path, end: float) -> None:
+    import re
+
+    from dpmval.scenes.base import _foam_value
+
+    path = case_dir / "system" / "controlDict"
+    text = path.read_text()
+    new = re.sub(r"^(endTime\s+)[^;]+;", lambda m: f"{m.group(1)}{_foam_value(end)};", text,
+                 count=1, flags=re.MULTILINE)
+    if new != text:
+        path.write_text(new)
+
+
+def stash_logs(case_dir: Path, keep_last: bool = False) -> None:
+    """gzip the solver log(s) of finished or interrupted segments into reduced/logs/."""
+    import gzip
+    import shutil
+
+    logs = case_dir / "reduced" / "logs"
+    for name in ("log.DPMFoam.running", "log.DPMFoam"):
+        src = case_dir / name
+        if not src.is_file() or (keep_last and name == "log.DPMFoam"):
+            continue
+        logs.mkdir(parents=True, exist_ok=True)
+        k = len(list(logs.glob("*.gz")))
+        with open(src, "rb") as fin, gzip.open(logs / f"{k:04d}-{name}.gz", "wb") as fout:
+            shutil.copyfileobj(fin, fout)
+        src.unlink()
+
+
+def latest_reduced_time(reducer: Any) -> float:
+    return max((float(n) for n in reducer.done), default=0.0)
 
 
 def check_packing(positions: np.ndarray, params: dict[str, Any],

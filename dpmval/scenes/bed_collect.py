@@ -30,7 +30,7 @@ def averaging_window(params: dict[str, Any], t_last: float) -> tuple[float, floa
 
 def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
     """Internal field of ``field`` at the newest time, serial or reassembled from ranks."""
-    from dpmval.foam.readers import read_cloud_field, read_vol_field
+    from dpmval.foam.readers import read_vol_field
 
     def newest(root: Path) -> Path | None:
         times = sorted((float(p.name), p) for p in root.iterdir()
@@ -50,13 +50,23 @@ def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
         if folder is None or not addr.is_file():
             return None
         values = np.asarray(read_vol_field(folder / field).internal, float)
-        parts.append((read_cloud_field(addr).astype(np.int64), values))
+        parts.append((_read_labels(addr), values))
     n = sum(len(a) for a, _ in parts)
     first = parts[0][1]
     out = np.zeros((n,) + np.shape(first)[1:]) if np.ndim(first) else np.zeros(n)
     for addr, values in parts:
         out[addr] = values
     return out
+
+
+def _read_labels(path: Path) -> np.ndarray:
+    """A ``labelList`` file (e.g. cellProcAddressing), ascii or binary."""
+    from dpmval.foam.readers import _parse_header, _read_list
+
+    data = path.read_bytes()
+    header, pos = _parse_header(data)
+    arr, _ = _read_list(data, pos, header, "label")
+    return np.asarray(arr, np.int64)
 
 
 def _numeric(name: str) -> bool:
@@ -132,6 +142,10 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
         arrays["particle_velocity_mean"] = bm.velocity_plane(vel_sum, cnt_sum, grid)
     result["n_window_snapshots"] = n_win
     result["particle_store_times"] = len(particle_times)
+    result["case_disk_MB"] = sum(f.stat().st_size for f in case.rglob("*")
+                                 if f.is_file()) / 1e6
+    result["reduced_disk_MB"] = sum(f.stat().st_size for f in (case / "reduced").rglob("*")
+                                    if f.is_file()) / 1e6
     gas = _read_decomposed_mean(case, "alpha.airMean")
     if gas is not None and gas.size == grid.n_cells:
         nx = grid.cells[0]

@@ -16,7 +16,7 @@ SUMMARY_COLUMNS = (
     "simulated_s", "n_particles", "np",
     "label", "profile", "paper_setup", "youngs_modulus", "dt", "window_start_s",
     "window_end_s", "particles_lost", "mass_error_rel", "pressure_drop_mean_Pa",
-    "bed_weight_pressure_Pa", "wall_s_per_simulated_s",
+    "bed_weight_pressure_Pa", "wall_s_per_simulated_s", "case_disk_MB",
 )
 TABLE4 = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz")
 TABLE5 = ("E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")

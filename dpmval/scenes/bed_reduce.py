@@ -49,10 +49,18 @@ def _raw_roots(case: Path) -> list[Path]:
 
 
 def written_times(case: Path) -> list[float]:
-    """Times > 0 with a cloud written (in processor0 for a decomposed case)."""
-    from dpmval.foam.readers import cloud_times
-
-    return [t for t in cloud_times(case) if t > 0]
+    """Written times > 0 (of processor0 for a decomposed case, which may hold no particle)."""
+    root = _raw_roots(case)[0]
+    out = []
+    for child in root.iterdir():
+        if child.is_dir() and not child.name.startswith("."):
+            try:
+                t = float(child.name)
+            except ValueError:
+                continue
+            if t > 0:
+                out.append(t)
+    return sorted(out)
 
 
 def reduce_snapshot(cloud: dict[str, np.ndarray], params: dict[str, Any],
@@ -115,7 +123,11 @@ class BedReducer:
         name = time_name(t)
         if name in self.done:
             return
-        cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum"))
+        try:
+            cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum"))
+        except FileNotFoundError:  # no particle left anywhere: an empty snapshot
+            cloud = {k: np.zeros((0, 3)) for k in ("xyz", "U", "angularMomentum")}
+            cloud["d"] = np.zeros(0)
         row, arrays = reduce_snapshot(cloud, self.params, self.grid)
         payload: dict[str, np.ndarray] = {
             "time": np.array(t), "volume": arrays["volume"], "count": arrays["count"],

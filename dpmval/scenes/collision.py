@@ -11,16 +11,20 @@ each particle its own d, rho, U and angularMomentum. E and nu are cloud-wide in 
 (``constantProperties``): both particles share them; the wall model has its own.
 
 No time folders are written. ``dataCloud`` function objects write one small text file
-per field and step (``postProcessing/trace/<field>/``, full double precision);
-:meth:`CollisionScene.collect` turns them into a :class:`CollisionTrace`, stores it as
-``trace.npz`` in the case and deletes the text files. (``particleTracks`` does not work
-here: in v1912 it samples on face hits, ``postFace``, not per step; ``vtkCloud`` writes
-float32 and rewrites its ``.series`` index every step, 2.5x slower.)
+per field and step (``postProcessing/trace/<field>/``, full double precision); while
+DPMFoam runs, :class:`TraceCollector` reads and deletes every completed step's files
+(on the runner's ``Time =`` callback), so a case never holds more than a step or two of
+them; the result is one ``trace.npz`` (a :class:`CollisionTrace`) in the case. A case run
+by hand with ``./Allrun`` keeps its files until :meth:`CollisionScene.collect` reads it.
+(``particleTracks`` does not work here: in v1912 it samples on face hits, ``postFace``,
+not per step; ``vtkCloud`` writes float32 and rewrites its ``.series`` index every step,
+2.5x slower.)
 """
 
 from __future__ import annotations
 
 import math
+import os
 import shutil
 from pathlib import Path
 from typing import Any
@@ -40,6 +44,7 @@ from dpmval.scenes.collision_params import (
     restitution_from_alpha,
     wall_alpha,
 )
+from dpmval.scenes.paper_cases import base_params
 
 TRACE_DIR = "postProcessing/trace"
 TC_FACTOR = 1.3            # run this many Hertz contact times after first contact
@@ -64,7 +69,8 @@ class CollisionScene(Scene):
 
     name = "collision"
     spec = COLLISION_SPEC
-    profiles = {"smoke": {}, "quick": {}, "paper": {}}
+    #: "paper": Table 1 case 1's inferred set-up (see collision_inferences.md)
+    profiles = {"smoke": {}, "quick": {"dt": 1e-6}, "paper": base_params()}
     result_version = "1"
 
     # -- parameters ----------------------------------------------------------------
@@ -187,18 +193,27 @@ class CollisionScene(Scene):
             return
         if np != 1:
             raise ParameterError("np", np, "1: a two-particle impact on one cell is serial")
-        super().run_case(case_dir, params, np=1, timeout=timeout, progress=progress,
-                         backend=backend)
+        from dpmval.foam.runner import run_app, run_solver
+
+        run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
+        # read and delete each step's trace files while DPMFoam runs: a fine-dt case
+        # never holds more than a step or two of them on disk
+        collector = TraceCollector(Path(case_dir) / TRACE_DIR, params["dt"])
+        run_solver(case_dir, "DPMFoam", np=1, timeout=timeout, progress=progress,
+                   on_time=collector.on_time)
+        collector.ingest()
+        np_save_trace(Path(case_dir) / "trace.npz", assemble_trace(collector.rows, params))
+        shutil.rmtree(Path(case_dir) / TRACE_DIR, ignore_errors=True)
 
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
         case_dir = Path(case_dir)
-        if backend == "openfoam":
+        if (case_dir / "trace.npz").is_file():
+            trace = load_trace(case_dir / "trace.npz")
+        else:  # a case run by hand (./Allrun): the step files are still there
             trace = read_trace(case_dir, params)
             np_save_trace(case_dir / "trace.npz", trace)
             shutil.rmtree(case_dir / TRACE_DIR, ignore_errors=True)
-        else:
-            trace = load_trace(case_dir / "trace.npz")
         cc = contact_constants(params)
         theory = theoretical_impulse(cc["m_star"], cc["v_n"], cc["e"])
         metrics = collision_metrics(trace, impulse_theory=theory)
@@ -229,21 +244,57 @@ def _read_dat(path: Path) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(len(rows), -1)
 
 
-def _step_files(folder: Path) -> dict[int, Path]:
-    return {int(p.stem.rsplit("_", 1)[1]): p for p in folder.glob("kinematicCloud_*.dat")}
+class TraceCollector:
+    """Reads (and deletes) the per-step dataCloud files of a running or finished case."""
+
+    def __init__(self, root: Path, dt: float):
+        self.root = root
+        self.dt = dt
+        self.rows: dict[int, dict[str, np.ndarray]] = {}
+        self._partial: dict[int, dict[str, np.ndarray]] = {}
+
+    def on_time(self, sim_time: float) -> None:
+        """Runner callback at "Time = t": every step before t is completely written."""
+        self.ingest(below=int(round(sim_time / self.dt)))
+
+    def ingest(self, below: int | None = None) -> None:
+        for fld in TRACE_FIELDS:
+            folder = self.root / fld
+            if not folder.is_dir():
+                continue
+            for entry in os.scandir(folder):
+                stem = entry.name.rsplit(".", 1)[0]
+                try:
+                    step = int(stem.rsplit("_", 1)[1])
+                except (IndexError, ValueError):
+                    continue
+                if below is not None and step >= below:
+                    continue
+                self._partial.setdefault(step, {})[fld] = _read_dat(Path(entry.path))
+                os.unlink(entry.path)
+        for step in [k for k, v in self._partial.items() if len(v) == len(TRACE_FIELDS)]:
+            self.rows[step] = self._partial.pop(step)
 
 
 def read_trace(case_dir: Path, params: dict[str, Any]) -> CollisionTrace:
-    """Assemble the per-step trace from the dataCloud files, plus the t = 0 state.
+    """The trace of a finished case from its dataCloud files (deleting them)."""
+    collector = TraceCollector(Path(case_dir) / TRACE_DIR, params["dt"])
+    collector.ingest()
+    if not collector.rows:
+        raise HarnessError(f"no dataCloud output in {Path(case_dir) / TRACE_DIR}")
+    return assemble_trace(collector.rows, params)
+
+
+def assemble_trace(rows: dict[int, dict[str, np.ndarray]], params: dict[str, Any]
+                   ) -> CollisionTrace:
+    """Per-step dataCloud rows (step -> field -> ``x y z value...``) plus the t = 0 state.
 
     The time of sample k is k·dt (fixed step from t = 0). Parcels are matched from step
     to step by position, so the result does not depend on the cloud's internal order.
     """
-    root = case_dir / TRACE_DIR
-    files = {f: _step_files(root / f) for f in TRACE_FIELDS}
-    steps = sorted(set.intersection(*(set(v) for v in files.values())))
+    steps = sorted(rows)
     if not steps:
-        raise HarnessError(f"no dataCloud output in {root}")
+        raise HarnessError("DPMFoam wrote no trace samples")
     wall = params["target"] == "wall"
     n = 1 if wall else 2
     geo = initial_geometry(params)
@@ -258,11 +309,11 @@ def read_trace(case_dir: Path, params: dict[str, Any]) -> CollisionTrace:
     u[0] = [params["u" + i] for i in idx]
     w[0] = [params["omega" + i] for i in idx]
     for k, step in enumerate(steps, start=1):
-        data = {fld: _read_dat(files[fld][step]) for fld in TRACE_FIELDS}
+        data = rows[step]
         pos = data["U"][:, :3]
         if len(pos) != n:
-            raise HarnessError(f"{case_dir}: step {step} has {len(pos)} parcels, "
-                               f"expected {n} (one was lost?)")
+            raise HarnessError(f"step {step} has {len(pos)} parcels, expected {n} "
+                               "(one was lost?)")
         # match to the previous sample's positions (order-independent)
         order = (np.argsort(np.linalg.norm(pos[:, None] - x[k - 1][None], axis=2), axis=0)
                  [0] if n > 1 else np.array([0]))

@@ -16,6 +16,22 @@ settled packing, in one of two modes:
 
 ``auto`` picks ``fixed`` when Ergun's Δp at the measured voidage is below ``fixed_below``
 (0.9) of the bed weight, ``full`` otherwise.
+
+Findings that shape the profiles (measured, see the report to the lead):
+
+- DPMFoam's drag in a fixed bed equals Ergun's equation applied cell by cell with the
+  cell's alpha and the solved local superficial velocity (to 0.3 %). The difference from
+  Eq. 41 at the bulk voidage comes from the voidage DPMFoam sees: ``theta`` puts a
+  particle's whole volume in the cell holding its centre; with cells of 2-3 d (5 mm x
+  7.5 mm, ~14 particles per cell, as in the paper's mesh) alpha scatters from cell to
+  cell by +-0.1 and the gas channels through the looser cells (local superficial
+  velocity 0.2 .. 0.9 m/s at a mean 0.625 m/s), so the bed's Δp is 20-26 % below Eq. 41
+  at the bulk voidage in both a 4-column and a 30-column bed. No centre lies within d/2
+  of a wall either, so the wall columns read looser (alpha ~0.5 vs ~0.3).
+- ``interpolation=cellPoint`` (the tutorial's) takes the noSlip walls' zero point values
+  into the gas velocity seen by the wall-column particles; in a 6-cell-wide bed that cut
+  the fixed-bed Δp by a further ~15 % against ``cell``. The narrow profiles use ``cell``;
+  the paper profile keeps ``cellPoint``.
 """
 
 from __future__ import annotations

@@ -1,0 +1,162 @@
+"""Reference DEM: contact laws, sub-cycling rule, DPMFoam agreement, analytic checks."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dpmval.metrics.collision import collision_metrics
+from dpmval.metrics.trace import CollisionTrace
+from dpmval.refdem import verify
+from dpmval.refdem.backend import run_collision
+from dpmval.refdem.cases import paper_cases
+from dpmval.refdem.contact import pair_force, pair_material, wall_force, wall_material
+from dpmval.refdem.integrate import DemSystem, n_sub_cycles
+from dpmval.refdem.packing import bed_height, lattice, packing_fraction
+from dpmval.refdem.scene import build_system, resolve
+
+DATA = Path(__file__).parent / "data" / "refdem_dpmfoam_traces.npz"
+METRICS = ("impulse_Ns", "peak_force_N", "interp_max_m", "e_estimated", "t_collision_s")
+
+
+def test_pair_force_is_openfoams_hertz_dashpot() -> None:
+    """Normal force kN delta^1.5 - etaN u_n with OpenFOAM's E*, R, M; no tangential."""
+    E, nu, alpha, d, m = 1e8, 0.35, 0.02, 0.0025, 2e-5
+    estar, gstar, *_ = pair_material(E, nu, alpha, 1.5, 0.1, 0.0, 12)
+    assert estar == pytest.approx(E / (2 * (1 - nu**2)), rel=1e-15)
+    assert gstar == pytest.approx(E / (2 * (1 + nu)) / (2 * (2 - nu)), rel=1e-15)
+    delta, un = 1e-5, -0.5  # approaching: U_AB . rHat < 0
+    res = pair_force(d - delta, 0.0, 0.0, d - delta, un, 0.0, 0.0, 0, 0, 0, 0, 0, 0,
+                     d, d, m, m, 0.0, 0.0, 0.0, 1e-7, estar, gstar, alpha, 1.5, 0.1, 0.0)
+    kn = 4 / 3 * math.sqrt(d / 4) * estar
+    eta = alpha * math.sqrt(m / 2 * kn) * delta**0.25
+    assert res[0] == pytest.approx(kn * delta**1.5 - eta * un, rel=1e-14)
+    assert res[1:9] == (0.0,) * 8
+
+
+def test_sliding_resets_tangential_overlap_to_zero() -> None:
+    """Coulomb branch: |fT| = mu |fN| against the slip, and the history becomes 0."""
+    estar, gstar, *_ = pair_material(1e8, 0.35, 0.0, 1.5, 0.1, 0.0, 12)
+    d, m, delta = 0.0025, 2e-5, 1e-5
+    res = pair_force(d - delta, 0, 0, d - delta, 0.0, 1.0, 0.0, 0, 0, 0, 0, 0, 0,
+                     d, d, m, m, 0.0, 1e-3, 0.0, 1e-6, estar, gstar, 0.0, 1.5, 0.1, 0.0)
+    fn = 4 / 3 * math.sqrt(d / 4) * estar * delta**1.5
+    assert res[1] == pytest.approx(-0.1 * fn, rel=1e-13)
+    assert res[9:12] == (0.0, 0.0, 0.0)
+    # torque on A: (rA * -x) ^ (fT y) with fT < 0: +z
+    assert res[5] == pytest.approx((d / 2) * 0.1 * fn, rel=1e-13)
+    assert res[8] == pytest.approx(res[5], rel=1e-13)  # same sense on B (equal radii)
+    # sticking: small history, spring + dashpot, history kept
+    res = pair_force(d - delta, 0, 0, d - delta, 0.0, 1e-4, 0.0, 0, 0, 0, 0, 0, 0,
+                     d, d, m, m, 0.0, 0.0, 0.0, 1e-8, estar, gstar, 0.0, 1.5, 0.1, 0.0)
+    kt = 8 * math.sqrt(d / 4 * delta) * gstar
+    assert res[10] == pytest.approx(1e-12, rel=1e-12)
+    assert res[1] == pytest.approx(-kt * 1e-12, rel=1e-12)
+
+
+def test_wall_force_and_cohesion() -> None:
+    pe, wall = 1e8, 2e8
+    estar, gstar, *_ = wall_material(pe, 0.35, wall, 0.23, 0.0, 1.5, 0.1, 1e5, 12)
+    assert estar == pytest.approx(1 / ((1 - 0.35**2) / pe + (1 - 0.23**2) / wall), rel=1e-15)
+    r, m, dist = 0.00125, 2e-5, 0.00124
+    res = wall_force(0.0, 0.0, dist, dist, 0, 0, 0, 0, 0, 0, r, m, 0, 0, 0, 1e-6, True,
+                     estar, gstar, 0.0, 1.5, 0.1, 1e5)
+    kn = 4 / 3 * math.sqrt(r) * estar
+    expect = kn * (r - dist) ** 1.5 - 1e5 * math.pi * (r * r - dist * dist)
+    assert res[2] == pytest.approx(expect, rel=1e-13)
+
+
+@pytest.mark.parametrize("case, expected", [(1, 3), (3, 187), (5, 2), (8, 27), (16, 23),
+                                            (26, 3), (37, 2)])
+def test_sub_cycles_as_dpmfoam_logged(case: int, expected: int) -> None:
+    """First-step nSubCycles; the expected values are DPMFoam v1912's log lines."""
+    sysm, _ = build_system(paper_cases()[case]["params"])
+    p = resolve(paper_cases()[case]["params"])
+    assert n_sub_cycles(sysm.v, sysm.L, sysm.d, sysm.rho, sysm.inertia, sysm.material.pair,
+                        sysm.material.wall, p["dt"]) == expected
+
+
+def _load_reference() -> dict[int, CollisionTrace]:
+    out = {}
+    with np.load(DATA) as npz:
+        cases = sorted({int(k.split("_")[0][1:]) for k in npz.files})
+        for c in cases:
+            out[c] = CollisionTrace.from_arrays(
+                {k.split("_", 1)[1]: npz[k] for k in npz.files if k.startswith(f"c{c}_")})
+    return out
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="no stored DPMFoam traces")
+def test_37_paper_cases_agree_with_dpmfoam() -> None:
+    """refdem vs DPMFoam v1912 (17-digit per-step output, same initial state) <= 1e-6.
+
+    Reference traces were written by DPMFoam runs of each case (see the module
+    docstring of dpmval.refdem.scene for the geometry). Metrics are the collision
+    scene's own :func:`collision_metrics`, applied to both traces.
+    """
+    ref = _load_reference()
+    cases = paper_cases()
+    assert len(ref) == 37
+    worst = 0.0
+    for c, foam in ref.items():
+        mine = run_collision(cases[c]["params"])
+        assert len(mine.t) == len(foam.t), c
+        mf, mr = collision_metrics(foam), collision_metrics(mine)
+        for k in METRICS:
+            rel = abs(mr[k] - mf[k]) / abs(mf[k])
+            worst = max(worst, rel)
+            assert rel <= 1e-6, (c, k, mr[k], mf[k])
+    assert worst < 1e-6
+
+
+def test_paper_table_values_reproduced() -> None:
+    """Converged cases reproduce the paper's e and contact time (Tables 1-2)."""
+    cases = paper_cases()
+    for c in (15, 16):  # oblique e: see the report (KE-based e includes sliding loss)
+        m = collision_metrics(run_collision(cases[c]["params"]))
+        assert m["e_estimated"] == pytest.approx(cases[c]["paper"]["e_estimated"], abs=2e-4)
+        assert m["t_collision_s"] == pytest.approx(cases[c]["paper"]["t_collision_s"],
+                                                   rel=0.02)
+
+
+def test_analytic_checks() -> None:
+    rows = verify.run_all()
+    bad = [r.row() for r in rows if not r.ok]
+    assert not bad, bad
+    assert len(rows) >= 11
+
+
+def test_cell_list_finds_every_contact() -> None:
+    """Verlet/cell list vs brute force on a random dense cloud: same forces."""
+    rng = np.random.default_rng(1)
+    n, d = 400, 0.001
+    x = rng.uniform(0, 0.01, (n, 3))
+    mat = verify._mat(alpha=0.1, mu=0.3)
+    sysm = DemSystem(x=x, v=rng.normal(0, 0.1, (n, 3)), omega=np.zeros((n, 3)),
+                     d=np.full(n, d), rho=np.full(n, 2500.0), material=mat)
+    sysm.step(1e-7, 1)
+    f = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(i + 1, n):
+            r = x[i] - x[j]
+            delta = d - np.linalg.norm(r)
+            if delta > 0:
+                # sign only: the force along r is repulsive for approaching or static pairs
+                f[i] += r
+                f[j] -= r
+    touched = np.linalg.norm(f, axis=1) > 0
+    assert np.array_equal(touched, np.linalg.norm(sysm.f, axis=1) > 0)
+
+
+def test_lattice_and_packing_measures() -> None:
+    bmin, bmax = (-0.0075, -0.0075, 0.0), (0.0075, 0.0075, 0.3)
+    x = lattice(500, 0.0025, bmin, bmax)
+    gaps = np.linalg.norm(x[:, None] - x[None], axis=2) + np.eye(500)
+    assert gaps.min() > 0.0025
+    assert x[:, 0].min() > bmin[0] + 0.00125 and x[:, 0].max() < bmax[0] - 0.00125
+    h = bed_height(x, 0.0025)
+    phi = packing_fraction(x, 0.0025, bmin, bmax)
+    assert 0.45 < phi < 0.55 and 0.03 < h < 0.04

@@ -1,0 +1,105 @@
+"""Render the report for real: headless Chromium screenshot and PDF pages via pdftoppm.
+
+Needs Debian's ``chromium`` and ``poppler-utils`` (``make test`` installs them). Like the
+solver tests these are never skipped: a missing browser is an error that says what to
+install.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from dpmval.report.build import build_report, chromium, find_chromium, pdf_matplotlib
+from tests.report_helpers import copy_fixtures
+
+
+def _need(cmd: str, package: str) -> None:
+    if cmd == "chromium" and find_chromium():
+        return
+    if shutil.which(cmd) is None:
+        pytest.fail(f"{cmd} not found: as root run `apt-get install -y {package}` "
+                    "(or `make test`, which installs it)")
+
+
+def assert_not_blank(png: Path, min_ink: float = 0.01) -> None:
+    img = mpimg.imread(png)
+    grey = img[..., :3].mean(axis=2) if img.ndim == 3 else img
+    ink = float((grey < 0.9).mean())
+    assert grey.std() > 0.03, f"{png.name}: blank (pixel std {grey.std():.4f})"
+    assert ink > min_ink, f"{png.name}: almost nothing drawn ({ink:.2%} non-white)"
+
+
+def pdf_pages(pdf: Path, out_dir: Path, dpi: int = 50) -> list[Path]:
+    _need("pdftoppm", "poppler-utils")
+    subprocess.run(["pdftoppm", "-r", str(dpi), "-png", str(pdf), str(out_dir / "page")],
+                   check=True, capture_output=True, timeout=120)
+    return sorted(out_dir.glob("page-*.png"))
+
+
+def screenshot(html: Path, png: Path, width: int = 1280, height: int = 3000) -> None:
+    proc = chromium([f"--window-size={width},{height}", f"--screenshot={png}",
+                     html.resolve().as_uri()], timeout=180)
+    assert png.is_file(), f"chromium wrote no screenshot: {proc.stderr[-500:]}"
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    _need("chromium", "chromium")
+    tmp = tmp_path_factory.mktemp("render")
+    results = copy_fixtures(tmp / "results")
+    summary = build_report(results, tmp / "reports", pdf=True)
+    return tmp, summary
+
+
+def test_screenshot_not_blank(rendered):
+    tmp, summary = rendered
+    png = tmp / "screen.png"
+    screenshot(summary["html"], png)
+    assert_not_blank(png, min_ink=0.05)
+
+
+def test_pdf_by_chromium_has_readable_pages(rendered):
+    tmp, summary = rendered
+    assert summary["pdf_engine"] == "chromium"
+    pdf = summary["pdf"]
+    assert pdf.read_bytes()[:4] == b"%PDF"
+    pages = pdf_pages(pdf, tmp)
+    assert len(pages) >= 5  # summary + one page (or more) per section
+    for page in pages:
+        assert_not_blank(page)
+
+
+def test_empty_report_renders(tmp_path):
+    _need("chromium", "chromium")
+    summary = build_report(tmp_path / "none", tmp_path / "reports", pdf=True)
+    assert summary["pdf_engine"] == "chromium"
+    pages = pdf_pages(summary["pdf"], tmp_path)
+    assert pages
+    assert_not_blank(pages[0])
+
+
+def test_fallback_pdf(tmp_path):
+    """Without Chromium, matplotlib's PdfPages still writes a checks + figures PDF."""
+    from dpmval.report.build import collect
+
+    results = copy_fixtures(tmp_path / "results")
+    pdf = tmp_path / "fallback.pdf"
+    pdf_matplotlib(collect(results), pdf)
+    pages = pdf_pages(pdf, tmp_path)
+    assert len(pages) >= 4
+    for page in pages:
+        assert_not_blank(page, min_ink=0.002)
+    assert np.isfinite(mpimg.imread(pages[0])).all()
+
+
+def test_missing_chromium_falls_back(tmp_path, monkeypatch):
+    monkeypatch.setenv("DPMVAL_CHROMIUM", str(tmp_path / "no-such-browser"))
+    summary = build_report(tmp_path / "none", tmp_path / "reports", pdf=True, figures=False)
+    assert summary["pdf_engine"] == "matplotlib (fallback)"
+    assert summary["pdf"].read_bytes()[:4] == b"%PDF"
