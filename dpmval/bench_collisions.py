@@ -41,7 +41,8 @@ def bench_collisions(out_dir: Path | str, cases: str = "1-37",
                      jobs: int | None = None) -> dict[str, Any]:
     """Run the suite cold, then warm; returns timings, disk use and per-case walls."""
     from dpmval.cache import ResultCache
-    from dpmval.commands.collisions import free_cores, run_suite
+    from dpmval.commands.collisions import run_suite
+    from dpmval.executors.local import LocalExecutor
     from dpmval.foam.env import usable_cores
     from dpmval.scenes.paper_cases import parse_case_list
 
@@ -49,15 +50,16 @@ def bench_collisions(out_dir: Path | str, cases: str = "1-37",
     shutil.rmtree(out_dir, ignore_errors=True)
     cache = ResultCache(out_dir / "cache")
     numbers = parse_case_list(cases)
-    jobs = jobs or free_cores()
+    jobs = jobs or usable_cores()
+    executor = LocalExecutor(cache=cache, progress=False, max_cores=jobs)
     load_before = os.getloadavg()[0]
     c0, t0 = _cpu_s(), time.monotonic()
-    cold = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
+    cold = run_suite(numbers, out_dir, executor=executor, cache=cache)
     cold_s, cold_cpu = time.monotonic() - t0, _cpu_s() - c0
     # disk as the cold run left it (a warm rerun re-renders the case folders)
     disk = [_du(d) for d in sorted((out_dir / "cases").iterdir())]
     c1, t1 = _cpu_s(), time.monotonic()
-    warm = run_suite(numbers, out_dir, jobs=jobs, cache=cache)
+    warm = run_suite(numbers, out_dir, executor=executor, cache=cache)
     warm_s, warm_cpu = time.monotonic() - t1, _cpu_s() - c1
     walls = [r["wall_s"] for r in cold]
     errors = [abs(r["impulse_error_pct"]) for r in cold if r["case"] not in (8, 9, 10)]

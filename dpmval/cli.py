@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from dpmval import __version__
 from dpmval.errors import CheckFailed, DpmvalError, HarnessError, ParameterError
+from dpmval.executors.base import Pending
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_HARNESS, EXIT_USAGE = 0, 1, 3, 2
 
@@ -50,6 +51,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as exc:
         print(f"dpmval: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Pending as exc:  # --no-wait on a cluster: not an error, results come later
+        print(f"dpmval: {exc}", file=sys.stderr)
+        return EXIT_OK
     except CheckFailed as exc:
         print(f"dpmval: check failed: {exc}", file=sys.stderr)
         return EXIT_CHECK_FAILED

@@ -206,9 +206,9 @@ def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
                                        "packing": "dense"})
     calls = []
 
-    def settle_packing(positions, particle_diameter, gravity):
-        calls.append((len(positions), particle_diameter, gravity))
-        return positions * [1, 1, 0.99]
+    def settle_packing(n, d, rho, box_min, box_max, g=9.81, seed=0):
+        calls.append((n, d, g))
+        return np.column_stack([np.zeros(n), np.zeros(n), np.arange(n) * d + d / 2])
 
     fake = types.ModuleType("dpmval.refdem.packing")
     fake.settle_packing = settle_packing
@@ -219,4 +219,4 @@ def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
     np.testing.assert_array_equal(first, again)
     monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", None)
     with pytest.raises(ParameterError, match="settle_packing"):
-        settled_packing({**params, "packing": "settled", "bed_height": 0.011})
+        settled_packing({**params, "packing": "settled", "n_particles": 501})

@@ -192,7 +192,7 @@ def test_paper_cases_within_bounds(tmp_path):
     """Cases 1, 14, 26 meet every bound; case 8 shows the paper's large error."""
     from dpmval.commands.collisions import run_suite
 
-    results = {r["case"]: r for r in run_suite([1, 8, 14, 26], tmp_path, jobs=2)}
+    results = {r["case"]: r for r in run_suite([1, 8, 14, 26], tmp_path)}
     for n in (1, 14, 26):
         r = results[n]
         assert r["checks_passed"], (n, r["check_results"])

@@ -9,6 +9,7 @@ import meshio
 import numpy as np
 import pytest
 
+from dpmval.cache import ResultCache
 from dpmval.cli import main
 from dpmval.execute import execute
 from dpmval.export.vtk import hexahedra, read_polymesh
@@ -22,8 +23,11 @@ def bed_case(tmp_path_factory, foam):
     scene = get_scene("bed")
     params = scene.resolve({"n_particles": 200, "end_time": 1e-4, "write_interval": 5e-5,
                             "keep_raw": True, "field_average": True, "np": 2})
-    case = tmp_path_factory.mktemp("export") / "bed"
-    execute(scene, params, case, np=2, progress=False)
+    root = tmp_path_factory.mktemp("export")
+    case = root / "bed"
+    # a private cache: a hit would leave the case rendered but never run
+    execute(scene, params, case, np=2, progress=False, cache=ResultCache(root / "cache"),
+            force=True)
     return case
 
 

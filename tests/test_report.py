@@ -133,10 +133,10 @@ def test_bed_tables(built):
     t4 = built["doc"].tables["table-bed-4"]["body"]
     paper4 = pd.read_csv(paths.paper_dir() / "table4_bed_expansion.csv")
     sources = [r[0] for r in t4]
-    assert sources.count("this run (DPMFoam)") == len(summary)
+    assert sum(s.startswith("this run") for s in sources) == len(summary)
     for src in ("Experiment", "DPM", "DPMFoam (paper)", "TFM"):
         assert sources.count(src) == 3
-    runs = [r for r in t4 if r[0] == "this run (DPMFoam)"]
+    runs = [r for r in t4 if r[0].startswith("this run")]
     for row, (_, s) in zip(runs, summary.sort_values("u_over_umf").iterrows(), strict=True):
         assert _rel_close(as_float(row[1]), s["u_over_umf"], 1e-3)
         assert _rel_close(as_float(row[2]), s["mean_bed_height_m"], 5e-3)
@@ -149,7 +149,7 @@ def test_bed_tables(built):
     t5 = built["doc"].tables["table-bed-5"]["body"]
     tfm = [r for r in t5 if r[0] == "TFM"]
     assert all(r[-1] == "–" for r in tfm)  # TFM has no rotational energy
-    runs5 = [r for r in t5 if r[0] == "this run (DPMFoam)"]
+    runs5 = [r for r in t5 if r[0].startswith("this run")]
     for row, (_, s) in zip(runs5, summary.sort_values("u_over_umf").iterrows(), strict=True):
         assert _rel_close(as_float(row[2]), s["E_tot_J"], 5e-3)
 

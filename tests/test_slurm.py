@@ -49,20 +49,32 @@ def slurm():
     return out.strip()
 
 
-def _plain(result: dict) -> str:
-    """The result as the cache stores it (tuples -> lists, NaN -> NaN), minus run fields."""
+def _plain(value):
+    """A value as the cache stores it (tuples -> lists, numpy -> Python)."""
     from dpmval.cache import _jsonable
 
-    kept = {k: v for k, v in result.items() if k not in VOLATILE}
-    return json.dumps(kept, sort_keys=True, default=_jsonable)
+    return json.loads(json.dumps(value, default=_jsonable))
 
 
-def _same(a: dict, b: dict) -> None:
+def _same(a: dict, b: dict, rtol: float = 1e-5) -> None:
+    """Same key, same metric names, same values (floats to ``rtol``: a 2-rank DPMFoam
+    run sums particle contributions in a rank-order-dependent order)."""
     assert a["key"] == b["key"]
-    assert _plain(a) == _plain(b)
+    pa, pb = (_plain({k: v for k, v in r.items() if k not in VOLATILE}) for r in (a, b))
+    assert set(pa) == set(pb)
+    for k in pa:
+        va, vb = pa[k], pb[k]
+        if isinstance(va, float) and isinstance(vb, float):
+            assert va == pytest.approx(vb, rel=rtol, abs=1e-12, nan_ok=True), k
+        else:
+            assert va == vb, k
     assert set(a.get("arrays", {})) == set(b.get("arrays", {}))
     for k, arr in a.get("arrays", {}).items():
-        np.testing.assert_array_equal(arr, b["arrays"][k], err_msg=k)
+        arr, other = np.asarray(arr), np.asarray(b["arrays"][k])
+        if arr.dtype.kind == "f":
+            np.testing.assert_allclose(arr, other, rtol=rtol, atol=1e-12, err_msg=k)
+        else:
+            np.testing.assert_array_equal(arr, other, err_msg=k)
 
 
 def _dpmfoam_in(case: Path) -> list[str]:

@@ -200,3 +200,18 @@ def test_dpmfoam_case8_is_flagged_inaccurate(foam, cases, scene, tmp_path, cache
     v = ms.classify_collision(trace, res, e_input=res["e_input"])
     assert v.status == "inaccurate", v.reasons
     assert any(r.startswith("impulse_error") for r in v.reasons)
+
+
+def test_stress_boundary_and_overlapping_start():
+    from dpmval.commands.stress import boundary, overlapping_positions
+    from dpmval.stability import positions_overlap_fraction
+
+    rows = [{"sweep": "collision_dt_E", "youngs_modulus": 1e8, "dt": dt, "status": s}
+            for dt, s in ((1e-6, "stable"), (1e-5, "stable"), (2e-5, "inaccurate"),
+                          (5e-5, "unstable"))]
+    (b,) = boundary(rows)
+    assert b["largest_stable"] == 1e-5 and b["first_unstable"] == 5e-5
+    params = {"particle_diameter": 0.0025, "depth": 0.015, "width": 0.03,
+              "n_particles": 50}
+    pts = overlapping_positions(params, 0.1)
+    assert positions_overlap_fraction(pts, 0.0025) == pytest.approx(0.1)

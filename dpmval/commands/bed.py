@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
     if args.np is not None:
         overrides["np"] = args.np
     velocities = _velocities(args.u_umf) or PROFILE_VELOCITIES[args.profile]
+    if overrides.get("inlet_velocity") not in (None, "", "none") and len(velocities) > 1:
+        from dpmval.errors import ParameterError
+
+        raise ParameterError("--u-umf", ",".join(map(str, velocities)),
+                             "a single value when inlet_velocity is set (it overrides it)")
     rows = []
     for u in velocities:
         params = scene.resolve({**overrides, "u_over_umf": u}, profile=args.profile)

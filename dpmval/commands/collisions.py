@@ -13,9 +13,7 @@ import csv
 import hashlib
 import json
 import logging
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -33,29 +31,8 @@ ROW_FIELDS = (
 )
 
 
-def free_cores() -> int:
-    """Cores not busy with other work (1-minute load average), at least 1."""
-    from dpmval.foam.env import usable_cores
-
-    cores = usable_cores()
-    try:
-        busy = int(round(os.getloadavg()[0]))
-    except OSError:
-        busy = 0
-    return max(1, min(cores, cores - busy))
-
-
-def run_case(case: Any, out_dir: Path, backend: str, force: bool = False,
-             cache: Any = None) -> dict[str, Any]:
-    """One paper case through execute(); returns the result plus the paper's values."""
-    from dpmval.execute import execute
-    from dpmval.scenes.collision import CollisionScene
-
-    scene = CollisionScene()
-    params = scene.resolve(case.params)
-    case_dir = out_dir / "cases" / f"case{case.case:02d}-{backend}"
-    result = execute(scene, params, case_dir, force=force, progress=False, backend=backend,
-                     cache=cache)
+def annotate(case: Any, result: dict[str, Any], backend: str) -> dict[str, Any]:
+    """Add the paper's values for ``case``, the deviations from them and the checks."""
     result = dict(result)
     result.update(case=case.case, table=case.table, backend=backend,
                   paper_impulse_Ns=case.paper["impulse_Ns"],
@@ -76,25 +53,35 @@ def run_case(case: Any, out_dir: Path, backend: str, force: bool = False,
 
 
 def run_suite(numbers: list[int], out_dir: Path, *, backends: tuple[str, ...] = ("openfoam",),
-              force: bool = False, jobs: int | None = None,
+              force: bool = False, executor: Any = None,
               approach_speed: float | None = None, cache: Any = None) -> list[dict[str, Any]]:
     """Run (or fetch from the cache) every case and write the CSVs and figures.
 
-    The outputs are rewritten only when a result changed (their digest is kept in
-    ``DIR/.outputs-digest``): redrawing two figures would otherwise dominate a warm run.
+    Cases go to ``executor`` (default: concurrently on this machine's cores; SLURM with
+    ``--executor slurm``). The outputs are rewritten only when a result changed (their
+    digest is kept in ``DIR/.outputs-digest``): redrawing two figures would otherwise
+    dominate a warm run.
     """
+    from dpmval.executors import CaseJob
+    from dpmval.executors.local import LocalExecutor
+    from dpmval.scenes.collision import CollisionScene
     from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
 
     cases = load_cases(approach_speed=approach_speed or PAPER_FIT_SPEED)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = jobs or free_cores()
+    executor = executor or LocalExecutor(cache=cache, progress=False)
+    scene = CollisionScene()
     tasks = [(cases[n], b) for n in numbers for b in backends]
+    jobs = [CaseJob("collision", scene.resolve(c.params),
+                    out_dir / "cases" / f"case{c.case:02d}-{b}", backend=b, force=force,
+                    label=f"case{c.case:02d}-{b}")
+            for c, b in tasks]
     t0 = time.monotonic()
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_case, c, out_dir, b, force, cache) for c, b in tasks]
-        results = [f.result() for f in futures]
-    log.info("%d case runs in %.2f s (%d jobs)", len(results), time.monotonic() - t0, jobs)
+    raw = executor.run(jobs)
+    results = [annotate(c, r, b) for (c, b), r in zip(tasks, raw, strict=True)]
+    log.info("%d case runs in %.2f s (%s)", len(results), time.monotonic() - t0,
+             type(executor).__name__)
     digest = hashlib.sha256(json.dumps(
         [(r["case"], r["backend"], r["key"], r["checks_passed"])
          for r in results]).encode()).hexdigest()
@@ -195,32 +182,35 @@ def summary(results: list[dict[str, Any]]) -> str:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from dpmval.executors import add_executor_options
+
     p = sub.add_parser("collisions", help="paper cases 1-37 (Tables 1-2) with their checks")
     p.add_argument("--cases", default="1-37", help="case numbers/ranges, e.g. 1-37 or 1,14,26")
     p.add_argument("--out", type=Path, default=Path("results/collisions"))
     p.add_argument("--backend", choices=("openfoam", "refdem", "both"), default="openfoam")
     p.add_argument("--force", action="store_true", help="rerun even if cached")
-    p.add_argument("--jobs", type=int, default=None,
-                   help="concurrent cases (default: free cores)")
     p.add_argument("--approach-speed", type=float, default=None,
                    help="speed of each sphere [m/s] (default 0.9932, what the paper's "
                    "numbers imply; 1 = as the paper states)")
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from dpmval.errors import CheckFailed, ParameterError
+    from dpmval.executors import get_executor
     from dpmval.scenes.paper_cases import parse_case_list
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ParameterError("jobs", args.jobs, "an integer >= 1")
+    if args.max_cores is not None and args.max_cores < 1:
+        raise ParameterError("max-cores", args.max_cores, "an integer >= 1")
     numbers = parse_case_list(args.cases)
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
     t0 = time.monotonic()
     if args.approach_speed is not None and not 0 < args.approach_speed < 1e3:
         raise ParameterError("approach-speed", args.approach_speed, "a speed > 0 [m/s]")
+    args.progress = False
     results = run_suite(numbers, args.out, backends=backends, force=args.force,
-                        jobs=args.jobs, approach_speed=args.approach_speed)
+                        executor=get_executor(args), approach_speed=args.approach_speed)
     print(summary(results))
     print(f"{len(results)} runs in {time.monotonic() - t0:.2f} s; "
           f"wrote {args.out / 'collisions.csv'}")

@@ -115,11 +115,15 @@ def bench_bed(x: np.ndarray, steps: int = 20, dt: float = 2e-5) -> dict[str, flo
     sysm.step(dt, 2)  # JIT + first list build
     s0 = sysm.substeps
     t0 = time.perf_counter()
+    c0 = time.process_time()  # CPU time: the machine is shared, wall time over-counts
     _, nsub = sysm.step(dt, steps)
     sec = time.perf_counter() - t0
-    rate = n * (sysm.substeps - s0) / sec
+    cpu = time.process_time() - c0
+    rate = n * (sysm.substeps - s0) / cpu
     return {"particles": n, "substeps": sysm.substeps - s0, "seconds": sec,
-            "mean_subcycles": float(nsub.mean()), "particle_substeps_per_s": rate,
+            "cpu_seconds": cpu, "mean_subcycles": float(nsub.mean()),
+            "particle_substeps_per_s": rate,
+            "particle_substeps_per_wall_s": n * (sysm.substeps - s0) / sec,
             "ratio_vs_dpmfoam": rate / DPMFOAM_THROUGHPUT}
 
 
@@ -135,8 +139,10 @@ def run_bench(args: argparse.Namespace) -> int:
         x = settle_packing(g["n"], 0.0025, 2526.0, g["box_min"], g["box_max"])
     res = bench_bed(x, args.steps)
     print(f"bed: {res['particles']} particles, {res['substeps']} sub-cycles "
-          f"(mean {res['mean_subcycles']:.1f} per 2e-5 s step) in {res['seconds']:.2f} s = "
-          f"{res['particle_substeps_per_s']:.3g} particle-substeps/s on one core; "
+          f"(mean {res['mean_subcycles']:.1f} per 2e-5 s step) in {res['cpu_seconds']:.2f} s "
+          f"CPU ({res['seconds']:.2f} s wall) = {res['particle_substeps_per_s']:.3g} "
+          f"particle-substeps per CPU second on one core "
+          f"({res['particle_substeps_per_wall_s']:.3g} per wall second); "
           f"{res['ratio_vs_dpmfoam']:.1f}x DPMFoam's {DPMFOAM_THROUGHPUT:.2g}")
     return 0
 

@@ -243,3 +243,84 @@ def umf_from_points(u: Sequence[float], dp: Sequence[float], packed: Sequence[bo
 
 def relative_error(value: float, reference: float) -> float:
     return (value - reference) / reference
+
+
+# --------------------------------------------------------------------------- DPMFoam's alpha
+
+
+def ergun_wenyu_dp_per_height(u: float, alpha: float | np.ndarray, d: float, mu: float,
+                              rho_f: float) -> float | np.ndarray:
+    """Δp/h [Pa/m] of DPMFoam's ``ErgunWenYuDrag`` in a uniform bed of gas fraction
+    ``alpha`` at superficial velocity ``u`` (particles at rest): Eq. 41 below alpha = 0.8,
+    Wen & Yu above (OpenFOAM v1912 ``ErgunWenYuDragForce::calcCoupled``: force per
+    particle V_p * coef * u/alpha, summed over (1 - alpha)/V_p particles per volume)."""
+    a = np.asarray(alpha, dtype=float)
+    a_safe = np.clip(a, 1e-6, 1.0)
+    ergun = (150.0 * (1 - a_safe) ** 2 / a_safe**3 * mu * u / d**2
+             + 1.75 * (1 - a_safe) / a_safe**3 * rho_f * u * abs(u) / d)
+    re_s = rho_f * abs(u) * d / mu               # alpha * Re (superficial)
+    cdre = np.where(re_s > 1000.0, 0.44 * re_s, 24.0 * (1 + 0.15 * re_s**0.687))
+    wenyu = (1 - a_safe) * 0.75 * cdre * mu * a_safe**-2.65 / (a_safe * d**2) * u / a_safe
+    out = np.where(a_safe < 0.8, ergun, wenyu)
+    return float(out) if out.ndim == 0 else out
+
+
+def cell_alpha(positions: np.ndarray, d: float, box_min: Sequence[float],
+               box_max: Sequence[float], cells: Sequence[int]) -> np.ndarray:
+    """DPMFoam's gas fraction on a uniform (nx, ny, nz) hex mesh: ``alpha.air = 1 - theta``
+    with ``KinematicCloud::theta`` putting each particle's whole volume in the cell that
+    holds its centre. Returns alpha indexed [iz, iy, ix]."""
+    x = np.asarray(positions, dtype=float)
+    lo, hi, n = np.asarray(box_min, float), np.asarray(box_max, float), np.asarray(cells)
+    idx = np.clip(((x - lo) / (hi - lo) * n).astype(int), 0, n - 1)
+    theta = np.zeros((n[2], n[1], n[0]))
+    np.add.at(theta, (idx[:, 2], idx[:, 1], idx[:, 0]), sphere_volume(d))
+    theta /= float(np.prod((hi - lo) / n))
+    return 1.0 - theta
+
+
+@dataclass(frozen=True)
+class CellVoidage:
+    """DPMFoam's own voidage of a packing and Eq. 41 evaluated with it."""
+
+    alpha_mean: float       # mean alpha over the bed cells (the bulk layers)
+    height_mean: float      # N V_p / (A (1 - alpha_mean))
+    layers_low: int         # bulk layers used for the mean [layers_low, layers_high)
+    layers_high: int
+    alpha_layers: tuple[float, ...]   # layer means, bottom up, up to the bed surface
+    alpha_cell_std: float   # cell-to-cell std of alpha in the bulk layers
+    dz: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def cell_voidage(alpha: np.ndarray, dz: float, solids_per_area: float, slab_low: float,
+                 slab_high: float, empty: float = 0.999) -> CellVoidage:
+    """Mean alpha over the cell layers lying inside the geometric slab [slab_low,
+    slab_high] (at least one layer: the one holding the slab's middle), and the layer
+    means up to the last layer holding particles."""
+    layer = alpha.mean(axis=(1, 2))
+    lo = int(math.ceil(slab_low / dz - 1e-9))
+    hi = int(math.floor(slab_high / dz + 1e-9))
+    if hi <= lo:
+        lo = int(0.5 * (slab_low + slab_high) / dz)
+        hi = lo + 1
+    filled = np.flatnonzero(layer < empty)
+    top = int(filled[-1]) + 1 if filled.size else 0
+    bulk = alpha[lo:hi]
+    am = float(bulk.mean())
+    return CellVoidage(alpha_mean=am, height_mean=solids_per_area / (1 - am),
+                       layers_low=lo, layers_high=hi,
+                       alpha_layers=tuple(float(v) for v in layer[:top]),
+                       alpha_cell_std=float(bulk.std()), dz=dz)
+
+
+def ergun_layers_dp(u: float, alpha_layers: Sequence[float], dz: float, d: float,
+                    mu: float, rho_f: float, empty: float = 0.999) -> float:
+    """Σ over cell layers of DPMFoam's drag law (Eq. 41 below alpha = 0.8) at each layer's
+    mean alpha, times the layer height: the bed's Δp if the gas crossed every layer with
+    the same superficial velocity ``u`` (no channelling between the cells of a layer)."""
+    a = np.asarray(alpha_layers, dtype=float)
+    a = a[a < empty]
+    return float(np.sum(ergun_wenyu_dp_per_height(u, a, d, mu, rho_f)) * dz) if a.size else 0.0

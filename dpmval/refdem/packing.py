@@ -86,6 +86,7 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
                    compaction_time: float = 0.25, relax_time: float = 0.03,
                    dt: float = 1e-4, collision_resolution_steps: int = 10,
                    relax_resolution_steps: int = 40,
+                   spacing: float = 1.01, jitter: float = 0.005,
                    ke_tol: float = 1e-9, log: Callable[[str], None] | None = None,
                    return_log: bool = False):
     """Positions (n, 3) of n spheres settled under gravity (-z) in the box.
@@ -96,7 +97,7 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     import time
 
     rng = np.random.default_rng(seed)
-    x0 = lattice(n, d, box_min, box_max, rng=rng)
+    x0 = lattice(n, d, box_min, box_max, spacing=spacing, jitter=jitter, rng=rng)
     planes = box_planes(box_min, box_max)[:5]  # open top: the lattice may stick out
     crs = float(collision_resolution_steps)
     relax_steps = float(relax_resolution_steps)

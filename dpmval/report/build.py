@@ -133,8 +133,8 @@ def collision_tables(sec: D.SectionData) -> list[Table]:
                          r.get("p_collision_resolution_steps")) else "–", "num")]
             if tangential:
                 cells.append(num(r.get("p_friction_mu"), 2))
-            def checked(value: Any, tol: float, decimals: int = 2) -> dict[str, Any]:
-                c = dev_cell(value, None if exempt else tol, decimals)
+            def checked(value: Any, tol: float, exempt: bool = exempt) -> dict[str, Any]:
+                c = dev_cell(value, None if exempt else tol)
                 if exempt:
                     c["title"] = "cases 8–10 are exempt: the paper reports an inaccurate impulse"
                     c["cls"] += " exempt"
@@ -195,6 +195,14 @@ def agreement_table(agree: pd.DataFrame) -> Table:
     return t
 
 
+def pnum(r: dict[str, Any], m: str, n: int) -> dict[str, Any]:
+    """A paper value as the paper prints it, or this run's value to ``n`` figures."""
+    text = (r.get("raw") or {}).get(m)
+    if text not in (None, ""):
+        return cell(text, "num")
+    return num(r.get(m), n)
+
+
 def bed_tables(sec: D.SectionData, paper: dict[str, pd.DataFrame]) -> tuple[list[Table], dict]:
     rows4 = D.bed_comparison(sec, paper, "table4", ("mean_bed_height_m", "rms_bed_height_m",
                                                     "expansion_frequency_Hz"))
@@ -207,28 +215,30 @@ def bed_tables(sec: D.SectionData, paper: dict[str, pd.DataFrame]) -> tuple[list
         run = r["kind"] == "run"
         dev = r.get("dev", {})
         t4.add([cell(_source_label(r)), num(r["u"], 3),
-                num(r.get("mean_bed_height_m"), 3),
+                pnum(r, "mean_bed_height_m", 3),
                 dev_cell(dev.get("mean_bed_height_m"), None, 1) if run else cell(""),
-                num(r.get("rms_bed_height_m"), 2),
+                pnum(r, "rms_bed_height_m", 2),
                 dev_cell(dev.get("rms_bed_height_m"), None, 0) if run else cell(""),
-                num(r.get("expansion_frequency_Hz"), 2),
+                pnum(r, "expansion_frequency_Hz", 2),
                 dev_cell(dev.get("expansion_frequency_Hz"), None, 0) if run else cell(""),
                 num(r.get("simulated_s"), 3) if run else cell("20 (avg. 5)" if
                                                               r["source"] != "Experiment"
                                                               else "")],
                cls="run" if run else "")
-    t4.note = ("Experiment, DPM, TFM: Goldschmidt via the paper; DPMFoam: the paper's run; "
-               "dev. = this run vs the paper's DPMFoam.")
+    t4.note = ("Experiment, DPM, TFM: Goldschmidt via the paper; DPMFoam (paper): the paper's "
+               "run; dev. = this run vs the paper's DPMFoam; paper values as printed.")
+    if any(r.get("paper_setup") in ("no", "material-differs") for r in rows4):
+        t4.note += " † this run's set-up differs from the paper's (see Bed runs)."
     t5 = Table("table-bed-5", "Table 5 analogue: particle-phase energy",
                ["source", "U/Umf", "E_tot (J)", "dev.", "E_pot/E_tot (%)", "E_gran/E_tot (%)",
                 "E_conv/E_tot (%)", "E_rot/E_tot (%)"])
     for r in rows5:
         run = r["kind"] == "run"
         dev = r.get("dev", {})
-        t5.add([cell(_source_label(r)), num(r["u"], 3), num(r.get("E_tot_J"), 3),
+        t5.add([cell(_source_label(r)), num(r["u"], 3), pnum(r, "E_tot_J", 3),
                 dev_cell(dev.get("E_tot_J"), None, 1) if run else cell(""),
-                num(r.get("E_pot_pct"), 3), num(r.get("E_gran_pct"), 2),
-                num(r.get("E_conv_pct"), 3), num(r.get("E_rot_pct"), 2)],
+                pnum(r, "E_pot_pct", 3), pnum(r, "E_gran_pct", 2),
+                pnum(r, "E_conv_pct", 3), pnum(r, "E_rot_pct", 2)],
                cls="run" if run else "")
     t5.note = "TFM has no rotational energy (–)."
     return [t4, t5], {"rows4": rows4, "rows5": rows5}
@@ -236,15 +246,20 @@ def bed_tables(sec: D.SectionData, paper: dict[str, pd.DataFrame]) -> tuple[list
 
 def _source_label(r: dict[str, Any]) -> str:
     if r["kind"] == "run":
-        return "this run (DPMFoam)"
+        label = f"this run ({r['profile']})" if r.get("profile") else "this run (DPMFoam)"
+        return label + (" †" if r.get("paper_setup") in ("no", "material-differs") else "")
     return "DPMFoam (paper)" if r["source"] == "DPMFoam" else str(r["source"])
 
 
 def bed_run_table(sec: D.SectionData) -> Table:
-    cols = [c for c in ("u_over_umf", "n_particles", "np", "simulated_s", "wall_s", "key")
-            if c in sec.df.columns]
+    cols = [c for c in ("u_over_umf", "label", "profile", "paper_setup", "n_particles",
+                        "particles_lost", "np", "dt", "youngs_modulus", "simulated_s",
+                        "wall_s", "wall_s_per_simulated_s", "key") if c in sec.df.columns]
     labels = {"u_over_umf": "U/Umf", "n_particles": "particles", "np": "MPI ranks",
-              "simulated_s": "simulated (s)", "wall_s": "wall time", "key": "case key"}
+              "simulated_s": "simulated (s)", "wall_s": "wall time", "key": "case key",
+              "label": "run", "profile": "profile", "paper_setup": "paper's set-up?",
+              "particles_lost": "lost", "dt": "Δt (s)", "youngs_modulus": "E (Pa)",
+              "wall_s_per_simulated_s": "wall s per simulated s"}
     t = Table("table-bed-runs", "Bed runs", [labels[c] for c in cols])
     for _, r in sec.df.iterrows():
         row = []
@@ -255,8 +270,10 @@ def bed_run_table(sec: D.SectionData) -> Table:
             elif c == "key":
                 k = v if isinstance(v, str) else None
                 row.append(cell(short_key(k), "key", k or ""))
-            elif c in ("n_particles", "np"):
+            elif c in ("n_particles", "np", "particles_lost"):
                 row.append(cell(int(v) if is_num(v) else "–", "num"))
+            elif c in ("label", "profile", "paper_setup"):
+                row.append(cell(v if isinstance(v, str) else "–"))
             else:
                 row.append(num(v, 4))
         t.add(row)

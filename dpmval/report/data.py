@@ -225,6 +225,8 @@ def load_paper(problems: list[str]) -> dict[str, pd.DataFrame]:
             df = read_csv(p, problems)
             if df is not None:
                 out[name] = df
+                # the paper's numbers as printed (0.0020 keeps its trailing zero)
+                out[f"{name}_raw"] = pd.read_csv(p, dtype=str, keep_default_na=False)
         else:
             problems.append(f"paper table {fname} not found in {base} (set DPMVAL_PAPER_DIR)")
     return out
@@ -610,6 +612,7 @@ def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str
     """Rows for the Table 4/5 analogues: paper sources, then this run, per velocity."""
     rows: list[dict[str, Any]] = []
     ptab = paper.get(table)
+    raw = paper.get(f"{table}_raw")
     run = data.df if data.present else None
     us: list[float] = []
     if ptab is not None:
@@ -621,16 +624,21 @@ def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str
     for u in sorted(us):
         paper_foam = None
         if ptab is not None:
-            for _, r in ptab[(ptab["u_over_umf"] - u).abs() < 0.01].iterrows():
+            for i, r in ptab[(ptab["u_over_umf"] - u).abs() < 0.01].iterrows():
                 row = {"source": r["source"], "u": u, "kind": "paper"}
                 row.update({m: r.get(m) for m in metrics})
+                if raw is not None and len(raw) == len(ptab):
+                    row["raw"] = {m: raw.at[i, m] for m in metrics if m in raw.columns}
                 rows.append(row)
                 if r["source"] == "DPMFoam":
                     paper_foam = r
         if run is not None and "u_over_umf" in run:
             for _, r in run[(run["u_over_umf"] - u).abs() < 0.01].iterrows():
                 row = {"source": "this run", "u": u, "kind": "run",
-                       "simulated_s": r.get("simulated_s")}
+                       "simulated_s": r.get("simulated_s"),
+                       "profile": r.get("profile") if isinstance(r.get("profile"), str) else "",
+                       "paper_setup": r.get("paper_setup")
+                       if isinstance(r.get("paper_setup"), str) else ""}
                 row.update({m: r.get(m) for m in metrics})
                 if paper_foam is not None:
                     row["dev"] = {m: (float(r[m]) - float(paper_foam[m])) / float(paper_foam[m])
@@ -773,6 +781,27 @@ def foam_info() -> dict[str, Any]:
                 "cores": usable_cores(), "solver_path": "–", "mpirun": "–"}
 
 
+def sidecar(data: SectionData, row: pd.Series) -> dict[str, Any] | None:
+    """A run's own result.json beside the table (``bed/<label>/result.json``), if any."""
+    if data.table_path is None:
+        return None
+    base = data.table_path.parent
+    label = row.get("label")
+    candidates = [base / label / "result.json"] if isinstance(label, str) else []
+    if not candidates:
+        candidates = sorted(base.glob("*/result.json"))
+    for path in candidates:
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        u = (meta.get("parameters") or {}).get("u_over_umf")
+        if isinstance(label, str) or (is_num(u) and is_num(row.get("u_over_umf"))
+                                      and abs(float(u) - float(row["u_over_umf"])) < 1e-6):
+            return meta
+    return None
+
+
 def provenance_rows(sections: dict[str, SectionData]) -> list[dict[str, Any]]:
     """One row per case/run: section, case, key, computed at, wall time, backend, np."""
     rows = []
@@ -789,14 +818,20 @@ def provenance_rows(sections: dict[str, SectionData]) -> list[dict[str, Any]]:
             else:
                 label = "–"
             key = r.get("key") if isinstance(r.get("key"), str) else None
+            side = sidecar(data, r) if key is None else None
+            if side:
+                key = side.get("key") if isinstance(side.get("key"), str) else None
             entry = cache_entry(key) if key else None
             run_at = parse_time(r.get("stored_at")) or (parse_time(entry.get("stored_at"))
                                                         if entry else None)
+            if run_at is None and side:
+                run_at = parse_time(side.get("stored_at"))
             rows.append({"section": name, "case": label, "key": key, "run_at": run_at,
                          "written_at": data.freshness.written_at,
                          "stale": data.freshness.stale,
                          "wall_s": r.get("wall_s"), "backend": r.get("backend", "openfoam"),
-                         "np": r.get("np", ""), "in_cache": entry is not None})
+                         "np": int(r["np"]) if is_num(r.get("np")) else "",
+                         "in_cache": entry is not None})
     return rows
 
 

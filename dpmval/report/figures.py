@@ -270,7 +270,7 @@ def ergun(df: pd.DataFrame, below: float, above: float) -> str | None:
     xcol = "u_m_s" if "u_m_s" in df and df["u_m_s"].notna().any() else "u_over_umf"
     x = df[xcol].to_numpy(float)
     with plt.rc_context(STYLE):
-        fig, ax = _fig(7.6, 3.8)
+        fig, ax = _fig(7.6, 4.3)
         if "dp_ergun_Pa" in df and df["dp_ergun_Pa"].notna().any():
             ax.plot(x, df["dp_ergun_Pa"], "-", color=C_PAPER, lw=1.4,
                     label="Ergun (Eq. 41)")
@@ -297,7 +297,7 @@ def ergun(df: pd.DataFrame, below: float, above: float) -> str | None:
         ax.set_xlim(0, np.nanmax(x) * 1.05)
         ax.set_xlabel("superficial gas velocity U (m/s)" if xcol == "u_m_s" else "U / Umf")
         ax.set_ylabel("bed pressure drop Δp (Pa)")
-        ax.legend(loc="upper left", ncol=2)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
         return to_uri(fig)
 
 

@@ -102,8 +102,8 @@ NOTES = {
 
 
 # Folders the report never looks into: solver cases and their output.
-EXCLUDED_DIRS = {"case", "cases", "cache", "constant", "system", "postProcessing", "reduced",
-                 "dynamicCode", "0"}
+EXCLUDED_DIRS = {"case", "cases", "runs", "cache", "constant", "system", "postProcessing",
+                 "reduced", "dynamicCode", "0"}
 
 
 def _excluded(rel: Path) -> bool:

@@ -116,11 +116,11 @@ class BedScene(Scene):
         # ~2.5 min on 2 free cores (0.28 s/step at E = 1e8: 3 collision sub-cycles)
         "smoke": {"end_time": 0.01, "write_interval": 0.002,
                   "particle_store_interval": 0.004, "np": 2},
-        # the paper's bed with E = 1e7 and 10 collision steps: one collision sub-cycle
-        # per 2e-5 s step up to 8.9 m/s particle speed (see bed_README.md); the first
+        # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
+        # per 2e-5 s step up to 3.6 m/s particle speed (see bed_README.md); the first
         # 0.06 s of the long run, ~8 min on 2 free cores
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
-                  "collision_resolution_steps": 10, "end_time": 0.06,
+                  "collision_resolution_steps": 6, "end_time": 0.06,
                   "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
         # the paper's exact set-up: 20 s, statistics over the last 5 s
         "paper": {"end_time": 20.0, "write_interval": 0.01, "average_start": 15.0,
@@ -413,42 +413,56 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
 
 
 def settled_packing(params: dict[str, Any]) -> np.ndarray:
-    """Positions from the reference DEM's ``settle_packing``, cached by its inputs."""
+    """Positions from the reference DEM's ``settle_packing``, cached by its inputs.
+
+    The key hashes the inputs and the source of ``dpmval/refdem/packing.py``, so a
+    change of the settling algorithm settles afresh.
+    """
     import hashlib
+    import inspect
     import json
 
     try:
-        from dpmval.refdem.packing import settle_packing  # type: ignore[import-not-found]
+        from dpmval.refdem import packing as refpack  # type: ignore[attr-defined]
     except ImportError:
+        refpack = None
+    settle = getattr(refpack, "settle_packing", None)
+    if settle is None:
         raise ParameterError("packing", "settled", "'dense', 'lattice' or 'file': "
-                             "dpmval.refdem.packing.settle_packing is not available yet"
-                             ) from None
+                             "dpmval.refdem.packing.settle_packing is not available")
     from dpmval.cache import default_cache_dir
+    from dpmval.scenes.collision_params import alpha_from_restitution
 
-    keys = ("width", "depth", "height", "n_particles", "particle_diameter",
-            "particle_density", "youngs_modulus", "poisson_ratio", "friction",
-            "wall_friction", "restitution", "wall_restitution", "bed_height", "gravity")
-    inputs = {k: params[k] for k in keys}
-    digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
+    r = (params["depth"] / 2, params["width"] / 2)
+    kwargs: dict[str, Any] = {
+        "n": params["n_particles"], "d": params["particle_diameter"],
+        "rho": params["particle_density"], "box_min": (-r[0], -r[1], 0.0),
+        "box_max": (r[0], r[1], params["height"]), "E": params["youngs_modulus"],
+        "nu": params["poisson_ratio"],
+        "alpha": (params["alpha"] if params["alpha"] is not None
+                  else alpha_from_restitution(params["restitution"])),
+        "mu": params["friction"], "wall_E": params["wall_youngs_modulus"],
+        "wall_nu": params["wall_poisson_ratio"],
+        "wall_alpha": (params["wall_alpha"] if params["wall_alpha"] is not None
+                       else alpha_from_restitution(params["wall_restitution"])),
+        "wall_mu": params["wall_friction"], "g": params["gravity"]}
+    accepted = inspect.signature(settle).parameters
+    kwargs = {k: v for k, v in kwargs.items() if k in accepted}
+    try:
+        source = inspect.getsource(refpack)
+    except (OSError, TypeError):
+        source = ""
+    digest = hashlib.sha256((json.dumps(kwargs, sort_keys=True, default=list)
+                             + source).encode()).hexdigest()
     path = default_cache_dir() / "packings" / f"{digest}.npy"
     if path.is_file():
         return np.load(path)
-    pts = np.asarray(settle_packing(dense_packing(params), **_settle_kwargs(settle_packing,
-                                                                            params)))
+    pts = np.asarray(settle(**kwargs), float)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npy")
     np.save(tmp, pts)
     tmp.replace(path)
     return pts
-
-
-def _settle_kwargs(func: Any, params: dict[str, Any]) -> dict[str, Any]:
-    """Pass ``settle_packing`` the scene parameters it names (its signature may grow)."""
-    import inspect
-
-    names = inspect.signature(func).parameters
-    return {k: v for k, v in params.items() if k in names}
-
 
 def read_positions_text(path: Path) -> np.ndarray:
     """Positions from ``x y z`` lines or an OpenFOAM vectorField ``((x y z) ...)``."""

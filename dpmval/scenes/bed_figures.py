@@ -94,6 +94,8 @@ def write_figures(result: dict[str, Any], out: Path, paper: dict[str, Any]) -> l
             ax.set_title(f"t = {times[i]:.3g} s", fontsize=8)
             ax.set_xticks([])
         axes[0][0].set_ylabel("z (mm)")
+        for ax in axes[0][1:]:
+            ax.set_yticklabels([])
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="solid fraction")
         fig.suptitle("solid fraction snapshots (Fig. 7 analogue)", fontsize=9)
         save(fig, "solid_fraction_snapshots.png")
@@ -108,6 +110,8 @@ def write_figures(result: dict[str, Any], out: Path, paper: dict[str, Any]) -> l
             im = ax.imshow(data, origin="lower", extent=extent, vmin=0, vmax=0.65,
                            cmap="viridis")
             ax.set_title(name, fontsize=8)
+        for ax in axes[0][1:]:
+            ax.set_yticklabels([])
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="solid fraction")
         fig.suptitle(f"time-average solid fraction, t = {w0:g}-{w1:g} s (Fig. 8)", fontsize=9)
         save(fig, "solid_fraction_mean.png")

@@ -259,28 +259,25 @@ def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
     cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, key in (("pressureDrop", "p_bottom"), ("pressureTop", "p_top")):
         root = case / "postProcessing" / name
-        starts = (sorted((float(p.name), p) for p in root.glob("*") if _numeric(p.name))
-                  if root.is_dir() else [])
-        ts, ps = [], []
-        for i, (_, folder) in enumerate(starts):
-            files = sorted(folder.glob("*.dat"))
-            if not files:
-                continue
-            frame = read_postprocessing(files[0])
+        files = []  # every restart writes a new file (<start>/x.dat or <start>/x_<t>.dat)
+        if root.is_dir():
+            for folder in root.iterdir():
+                if folder.is_dir() and _numeric(folder.name):
+                    files += [(float(folder.name), f.stat().st_mtime, f)
+                              for f in folder.glob("*.dat")]
+        t_all = np.zeros(0)
+        p_all = np.zeros(0)
+        for _, _, path in sorted(files, key=lambda x: (x[0], x[1])):
+            frame = read_postprocessing(path)
             if frame.shape[1] < 2 or not len(frame):
                 continue
             t = frame.iloc[:, 0].to_numpy(float)
-            p = frame.iloc[:, 1].to_numpy(float)
-            if i + 1 < len(starts):  # a restart rewrote everything after its start
-                keep = t <= starts[i + 1][0] + 1e-12
-                t, p = t[keep], p[keep]
-            ts.append(t)
-            ps.append(p)
-        if ts:
-            t = np.concatenate(ts)
-            p = np.concatenate(ps)
-            _, idx = np.unique(np.round(t, 9), return_index=True)
-            cols[key] = (np.round(t[idx], 9), p[idx])
+            pv = frame.iloc[:, 1].to_numpy(float)
+            keep = t_all < t[0] - 1e-12  # a restart rewrites everything from its start
+            t_all = np.concatenate([t_all[keep], t])
+            p_all = np.concatenate([p_all[keep], pv])
+        if len(t_all):
+            cols[key] = (np.round(t_all, 9), p_all)
     if len(cols) < 2:
         return {}
     (tb, pb), (tt, pt) = cols["p_bottom"], cols["p_top"]

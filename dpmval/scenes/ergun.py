@@ -48,7 +48,8 @@ import numpy as np
 
 from dpmval.metrics import ergun as em
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene
-from dpmval.scenes.bed import UMF_PAPER, BedScene
+from dpmval.errors import ParameterError
+from dpmval.scenes.bed import UMF_PAPER, BedScene, initial_positions
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +64,19 @@ class ErgunPointScene(BedScene):
     @property
     def template_dir(self) -> Path:
         return TEMPLATE_ROOT / "bed"
+
+    def check(self, params: dict[str, Any]) -> None:
+        """The bed scene's checks, except that a positions file may hold centres up to the
+        frontAndBack planes: those are ``symmetry`` patches, which DPMFoam's wall model
+        does not see, so a settled DPMFoam bed has centres on them (the rebound of
+        ``localInteraction`` only acts when a centre reaches the face)."""
+        if params["packing"] != "file":
+            return super().check(params)
+        if not params["positions_file"] or not Path(params["positions_file"]).is_file():
+            raise ParameterError("positions_file", params["positions_file"],
+                                 "an existing file when packing=file")
+        check_dpm_packing(initial_positions(params), params)
+        super().check(dict(params, packing="lattice", n_particles=1))
 
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
                  timeout: float | None = None, progress: bool = True,
@@ -85,6 +99,59 @@ class ErgunPointScene(BedScene):
         except Exception as exc:  # noqa: BLE001 - the trace is what matters
             log.warning("ergun: no end cloud in %s (%s)", case_dir, exc)
         return result, arrays
+
+
+class ErgunSettleScene(ErgunPointScene):
+    """The pre-settle: the full model with the gas off (``coupled=false``, no inlet flow;
+    the resting gas still damps through the drag) from the refdem packing, until the
+    particles are at rest in DPMFoam's own contact model and geometry."""
+
+    name = "ergun-settle"
+    result_version = "1"
+
+    def collect(self, case_dir: Path, params: dict[str, Any], *,
+                backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
+        from dpmval.foam.logs import read_solver_log
+        from dpmval.foam.readers import read_case_cloud
+
+        cloud = read_case_cloud(case_dir, fields=("U",))
+        logf = read_solver_log(case_dir / "log.DPMFoam")
+        t = logf["time"].to_numpy(float)
+        ke = logf["ke_linear"].to_numpy(float)
+        mass = params["n_particles"] * em.sphere_volume(params["particle_diameter"]) \
+            * params["particle_density"]
+        v = np.asarray(cloud["U"], float)
+        result = {"simulated_s": float(t[-1]), "ke_max_J": float(ke.max()),
+                  "ke_end_J": float(ke[-1]), "ke_end_over_max": float(ke[-1] / ke.max()),
+                  "v_rms_end_m_s": float(math.sqrt(2 * ke[-1] / mass)),
+                  "v_max_end_m_s": float(np.linalg.norm(v, axis=1).max()),
+                  "n_particles_end": int(len(v))}
+        return result, {"xyz_end": np.asarray(cloud["xyz"], float), "t": t, "ke": ke}
+
+
+def check_dpm_packing(positions: np.ndarray, params: dict[str, Any],
+                      overlap_tolerance: float = 0.02) -> None:
+    """Centres inside the box (a radius off the walls, floor and top, less the overlap
+    tolerance; anywhere up to the frontAndBack symmetry planes) and no two particles
+    overlapping by more than ``overlap_tolerance`` d (2 %: a bed settled in DPMFoam at
+    E = 1e7 keeps contact overlaps up to ~1 % d)."""
+    from scipy.spatial import cKDTree
+
+    d = params["particle_diameter"]
+    r = d / 2 - overlap_tolerance * d
+    lo = np.array([-params["depth"] / 2, -params["width"] / 2 + r, r])
+    hi = np.array([params["depth"] / 2, params["width"] / 2 - r, params["height"] - r])
+    outside = np.flatnonzero(np.any((positions < lo) | (positions > hi), axis=1))
+    if outside.size:
+        i = int(outside[0])
+        raise ParameterError("positions_file", params["positions_file"],
+                             f"centres within {lo} .. {hi} m; {outside.size} are not, e.g. "
+                             f"particle {i} at {positions[i].tolist()}")
+    pairs = cKDTree(positions).query_pairs(d * (1 - overlap_tolerance), output_type="ndarray")
+    if len(pairs):
+        raise ParameterError("positions_file", params["positions_file"],
+                             f"non-overlapping particles (centre distance >= "
+                             f"{1 - overlap_tolerance:g} d); {len(pairs)} pairs overlap")
 
 
 def pressure_trace(case_dir: Path, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -120,9 +187,11 @@ class ErgunProfile:
     proof_u_over_umf: float             # the fixed-vs-full comparison point
     proof_end_time: float
     proof_min_start: float
+    settle_time: float = 0.05           # DPMFoam pre-settle, gas off [s]
+    settle_v_rms: float = 0.01          # the pre-settled bed must end below this [m/s]
     umf: float = UMF_PAPER
-    fixed_below: float = 0.9            # auto: fixed if Ergun Δp < this x bed weight
-    settle: dict[str, Any] = field(default_factory=dict)
+    fixed_below: float = 0.9            # auto: keep the fixed bed if its Δp < this x weight
+    settle: dict[str, Any] = field(default_factory=dict)   # refdem settle_packing options
     np: int = 1
     note: str = ""
 
