@@ -399,3 +399,43 @@ def test_real_results_if_present(tmp_path):
         df = pd.read_csv(layout.table(s))
         if len(df):
             assert want[s] in doc.tables, s
+
+
+# ---------------------------------------------------------------------------- producer format
+
+PRODUCER = FIXTURES.parent / "producer_format"
+
+
+def test_real_collisions_output(tmp_path):
+    """The report reads what `dpmval collisions --backend both` really writes."""
+    import shutil
+
+    results = tmp_path / "results"
+    shutil.copytree(PRODUCER, results, copy_function=shutil.copy)
+    summary = build_report(results, tmp_path / "out", pdf=False)
+    c = {x.name: x for x in summary["checks"] if x.section == "collisions"}
+    assert all(x.status == "pass" for x in c.values()), c
+    html = summary["html"].read_text()
+    doc = parse(html)
+    assert [int(r[0]) for r in doc.tables["table-refdem"]["body"]] == [1, 8, 17, 26]
+    assert "20 of 20 pass" in html
+    assert "4.0482e-5 N·s (Table 1)" in html  # m·Δv at the simulated 0.9932 m/s
+    rows = {int(r[0]): r for r in doc.tables["table-collisions-1"]["body"]}
+    csv = pd.read_csv(PRODUCER / "collisions" / "collisions.csv")
+    foam = csv[csv.backend == "openfoam"].set_index("case")
+    assert _rel_close(as_float(rows[8][14]), foam.at[8, "impulse_Ns"], 1e-4)
+    assert "exempt" in html
+    for fid in ("fig-force", "fig-overlay"):
+        assert fid in doc.ids
+
+
+def test_bed_key_from_run_folder(tmp_path):
+    results = copy_fixtures(tmp_path / "results")
+    (results / "bed" / "u1.5umf" / "result.json").write_text(
+        '{"key": "' + "ab" * 32 + '", "stored_at": "2026-01-02T03:04:05+0000", '
+        '"parameters": {"u_over_umf": 1.5}}')
+    secs = {"bed": D.load_bed(paths.Layout(results))}
+    rows = {r["case"]: r for r in D.provenance_rows(secs)}
+    assert rows["u/Umf = 1.5"]["key"] == "ab" * 32
+    assert rows["u/Umf = 1.5"]["run_at"] is not None
+    assert rows["u/Umf = 2"]["key"] is None

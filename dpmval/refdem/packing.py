@@ -1,13 +1,15 @@
 """Settled packings for the bed scenes: pour a loose lattice into a box and let it settle.
 
-DPMFoam needs hours to settle the Goldschmidt tutorial's lattice; refdem does it in a
-minute or less in two stages, because only the final positions matter:
+DPMFoam needs hours to settle the Goldschmidt tutorial's lattice; refdem does it in
+minutes of CPU in stages, because only the final positions matter:
 
-1. *compaction*: a body-centred lattice (jittered, pitch 1.01 d) falls under gravity with softer
-   particles (``E/soft_factor``, longer sub-steps), strong normal damping and a linear
-   "gas" drag towards zero velocity that removes kinetic energy;
-2. *relaxation*: the real E, nu, alpha, mu for a short time with light drag, so the
-   overlaps are those of the real material under the bed's own weight.
+1. *compaction*: a body-centred lattice (pitch 1.1 d, jittered by 0.04 d) falls under
+   gravity with softer particles (``E/soft_factor``, longer sub-steps), strong normal
+   damping and a linear "gas" drag towards zero velocity that removes kinetic energy;
+2. *relaxation*: E raised tenfold per stage up to the real E (one jump would release the
+   soft overlaps' energy at once), real nu and mu, finer sub-cycles
+   (``relax_resolution_steps``: the impact-speed rule is too coarse for a loaded static
+   bed, which then gains energy), light drag.
 
 The box is a set of six walls (wallSpringSliderDashpot with the wall material).
 """
@@ -86,7 +88,7 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
                    compaction_time: float = 0.25, relax_time: float = 0.03,
                    dt: float = 1e-4, collision_resolution_steps: int = 10,
                    relax_resolution_steps: int = 40,
-                   spacing: float = 1.01, jitter: float = 0.005,
+                   spacing: float = 1.1, jitter: float = 0.04,
                    ke_tol: float = 1e-9, log: Callable[[str], None] | None = None,
                    return_log: bool = False):
     """Positions (n, 3) of n spheres settled under gravity (-z) in the box.

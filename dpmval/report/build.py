@@ -428,6 +428,8 @@ def _collect(results: Path) -> dict[str, Any]:
                            anchor=name)]
         for c in new:
             c.stale = secs[name].freshness.stale and c.status in ("pass", "fail")
+            c.computed = when(secs[name].freshness.written_at) if c.status in (
+                "pass", "fail", "n/a") else ""
         checks.extend(new)
 
     ctx: dict[str, Any] = {"checks": checks, "problems": problems, "sections": {}}

@@ -57,6 +57,7 @@ class Check:
     detail: str = ""
     anchor: str = ""
     stale: bool = False  # the results behind it may be older than the code producing them
+    computed: str = ""  # when the results behind it were written
 
 
 @dataclass

@@ -182,6 +182,7 @@ class ErgunProfile:
     bed: dict[str, Any]                 # bed-scene overrides shared by every point
     u_over_umf: tuple[float, ...]       # the sweep, in multiples of umf
     fixed_end_time: float               # simulated time of a fixed-bed point [s]
+    fixed_min_start: float              # start-up (gas filling the bed) dropped [s]
     full_end_time: float                # ... of a full-model point [s]
     full_min_start: float               # start-up dropped before the window (full) [s]
     proof_u_over_umf: float             # the fixed-vs-full comparison point
@@ -198,30 +199,34 @@ class ErgunProfile:
 
 _NARROW = dict(width=0.02, depth=0.015, height=0.12, cells_width=4, cells_depth=2,
                cells_height=24, n_particles=600, interpolation="cell",
+               youngs_modulus=1e7, wall_youngs_modulus=1e7, collision_resolution_steps=10,
                write_interval=1.0, pressure_probes=True, field_average=False)
 
 PROFILES: dict[str, ErgunProfile] = {
-    # what the test suite runs (<~3 min): 2 fixed points, the proof, 1 fluidized point
+    # what the test suite runs (<~3 min idle): 2 fixed points, the proof, 1 fluidized point
     "test": ErgunProfile(
-        bed=_NARROW, u_over_umf=(0.2, 0.5, 2.0), fixed_end_time=0.01,
-        full_end_time=0.1, full_min_start=0.04, proof_u_over_umf=0.4,
-        proof_end_time=0.03, proof_min_start=0.01,
-        note="narrow shallow bed (W = 20 mm = 8 d, 4 cells, 600 particles); "
-             "interpolation=cell (see README of the sweep)"),
-    # make validate (~5 min on 2 shared cores)
+        bed=_NARROW, u_over_umf=(0.2, 0.5, 1.5), fixed_end_time=0.01, fixed_min_start=0.002,
+        full_end_time=0.5, full_min_start=0.15, proof_u_over_umf=0.4,
+        proof_end_time=0.04, proof_min_start=0.01, settle_time=0.04, settle_v_rms=0.02,
+        note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells as the paper's 2-3 d "
+             "mesh, 600 particles), E = 1e7, interpolation=cell"),
+    # make validate (~5 min on 2 idle cores)
     "quick": ErgunProfile(
         bed=_NARROW, u_over_umf=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5, 2.0),
-        fixed_end_time=0.01, full_end_time=0.15, full_min_start=0.05,
-        proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01,
-        note="narrow shallow bed (W = 20 mm = 8 d, 4 cells, 600 particles); "
-             "interpolation=cell"),
+        fixed_end_time=0.01, fixed_min_start=0.002, full_end_time=0.5, full_min_start=0.15,
+        proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01, settle_time=0.04,
+        settle_v_rms=0.02,
+        note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells, 600 particles), "
+             "E = 1e7, interpolation=cell"),
     # the paper's bed and sweep (0.125 .. 2.5 m/s); hours: meant for a cluster
     "paper": ErgunProfile(
         bed=dict(write_interval=1.0, pressure_probes=True, field_average=False),
         u_over_umf=tuple(round(0.1 * k, 2) for k in range(1, 21)),
-        fixed_end_time=0.05, full_end_time=5.0, full_min_start=1.0,
-        proof_u_over_umf=0.4, proof_end_time=0.5, proof_min_start=0.1, np=2,
-        note="the paper's bed: 24750 particles, 150 mm x 15 mm x 450 mm, cellPoint"),
+        fixed_end_time=0.05, fixed_min_start=0.01, full_end_time=5.0, full_min_start=1.0,
+        proof_u_over_umf=0.4, proof_end_time=0.5, proof_min_start=0.1, settle_time=0.3,
+        settle_v_rms=0.01, np=2,
+        note="the paper's bed: 24750 particles, 150 mm x 15 mm x 450 mm, E = 1e8, "
+             "cellPoint"),
 }
 
 
@@ -230,38 +235,100 @@ PROFILES: dict[str, ErgunProfile] = {
 
 def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
                 cache_root: Path | None = None) -> Path:
-    """A settled packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
-    its inputs; returns a positions text file. Centres are clipped into the box by at most
-    the settle's wall overlap (~1e-6 m) so the bed scene's inside-the-box check passes."""
+    """A refdem packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
+    its inputs; returns a positions text file.
+
+    DPMFoam's geometry is matched: the frontAndBack patches are ``symmetry``, on which
+    DPMFoam has no wall contact, so its particles rest with centres anywhere up to those
+    planes. refdem therefore settles them in a box one radius deeper on each side, and
+    the centres are clipped onto the planes (by at most the wall overlap, ~1e-6 m). This
+    is only the start: :func:`dpm_settled_packing` lets DPMFoam itself bring it to rest."""
     from dpmval.cache import default_cache_dir
     from dpmval.refdem.packing import settle_packing
 
-    scene = BedScene()
-    p = scene.spec.resolve(bed)
+    p = BedScene().spec.resolve(bed)
     keys = ("width", "depth", "height", "n_particles", "particle_diameter",
             "particle_density", "youngs_modulus", "poisson_ratio", "friction",
-            "wall_friction", "gravity")
-    inputs = {k: p[k] for k in keys} | {"settle": settle or {}, "v": 2}
+            "wall_youngs_modulus", "wall_friction", "gravity")
+    inputs = {k: p[k] for k in keys} | {"settle": settle or {}, "v": 3}
     digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()[:20]
     root = (cache_root or default_cache_dir()) / "packings"
     path = root / f"ergun-{digest}.txt"
     if path.is_file():
         return path
     d = p["particle_diameter"]
-    lo = (-p["depth"] / 2, -p["width"] / 2, 0.0)
-    hi = (p["depth"] / 2, p["width"] / 2, p["height"])
+    r = d / 2
+    lo = (-p["depth"] / 2 - r, -p["width"] / 2, 0.0)
+    hi = (p["depth"] / 2 + r, p["width"] / 2, p["height"])
     log.info("ergun: settling %d particles with refdem (cached afterwards)", p["n_particles"])
     x = np.asarray(settle_packing(p["n_particles"], d, p["particle_density"], lo, hi,
                                   E=p["youngs_modulus"], nu=p["poisson_ratio"],
-                                  mu=p["friction"], wall_mu=p["wall_friction"],
-                                  g=p["gravity"], **(settle or {})))
+                                  mu=p["friction"], wall_E=p["wall_youngs_modulus"],
+                                  wall_mu=p["wall_friction"], g=p["gravity"],
+                                  **(settle or {})))
     eps = 1e-9  # inward, so the text round trip stays inside
-    x = np.clip(x, np.array(lo) + d / 2 + eps, np.array(hi) - d / 2 - eps)
+    x = np.clip(x, np.array([-p["depth"] / 2, -p["width"] / 2 + r, r]) + eps,
+                np.array([p["depth"] / 2, p["width"] / 2 - r, p["height"] - r]) - eps)
     root.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     np.savetxt(tmp, x, fmt="%.9e")
     tmp.replace(path)
     return path
+
+
+@dataclass
+class SettleInfo:
+    positions_file: str
+    refdem_file: str
+    simulated_s: float
+    ke_max_J: float
+    ke_end_J: float
+    v_rms_end_m_s: float
+    v_max_end_m_s: float
+    at_rest: bool
+    v_rms_tol_m_s: float
+    wall_s: float
+    cached: bool
+    key: str
+
+    def as_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+def dpm_settled_packing(bed: dict[str, Any], refdem_file: Path, settle_time: float,
+                        runs: Path, *, v_rms_tol: float = 0.01, force: bool = False,
+                        timeout: float | None = None, cache_root: Path | None = None
+                        ) -> SettleInfo:
+    """Bring the refdem packing to rest in DPMFoam itself (gas off), so that every point,
+    fixed and full, starts from a bed that the full model holds still. Cached through
+    :func:`dpmval.execute.execute` by the case's content hash; the end positions go to
+    ``packings/ergun-dpm-<key>.txt``."""
+    from dpmval.cache import default_cache_dir
+    from dpmval.execute import execute
+
+    scene = ErgunSettleScene()
+    params = scene.resolve(dict(bed, packing="file", positions_file=str(refdem_file),
+                                inlet_velocity=0.0, coupled=False, fixed_bed=False,
+                                end_time=settle_time, write_interval=settle_time))
+    res = execute(scene, params, runs / f"settle-t{settle_time:g}", np=params["np"],
+                  force=force, progress=False, timeout=timeout)
+    x = np.asarray(res["arrays"]["xyz_end"], float)
+    root = (cache_root or default_cache_dir()) / "packings"
+    path = root / f"ergun-dpm-{res['key'][:20]}.txt"
+    if not path.is_file():
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        np.savetxt(tmp, x, fmt="%.12e")
+        tmp.replace(path)
+    v = float(res["v_rms_end_m_s"])
+    return SettleInfo(positions_file=str(path), refdem_file=str(refdem_file),
+                      simulated_s=float(res["simulated_s"]), ke_max_J=float(res["ke_max_J"]),
+                      ke_end_J=float(res["ke_end_J"]), v_rms_end_m_s=v,
+                      v_max_end_m_s=float(res["v_max_end_m_s"]), at_rest=v < v_rms_tol,
+                      v_rms_tol_m_s=v_rms_tol, wall_s=float(res["wall_s"]),
+                      cached=bool(res.get("cached")), key=str(res["key"]))
 
 
 # --------------------------------------------------------------------------- the sweep
@@ -286,50 +353,77 @@ class PointResult:
 class SweepSetup:
     profile: ErgunProfile
     bed: dict[str, Any]            # resolved common bed parameters (packing=file)
-    packed: em.PackedBed
+    settle: SettleInfo             # the DPMFoam pre-settle every point starts from
+    packed: em.PackedBed           # geometric (sphere caps) voidage of the settled bed
+    cells: em.CellVoidage          # DPMFoam's own alpha of the settled bed
     area: float
     dp_weight: float               # Eq. 40 for this bed, no buoyancy (DPMFoam)
     dp_weight_buoyant: float       # Eq. 40 with (rho_p - rho_f)
-    umf_ergun: float               # Eq. 41 = Eq. 40 at the measured voidage
+    umf_ergun: float               # Eq. 41 = Eq. 40 at the geometric voidage
+    umf_ergun_alpha: float         # ... at the mean cell alpha
+
+    def _args(self) -> tuple[float, float, float]:
+        b = self.bed
+        return b["particle_diameter"], b["gas_viscosity"], b["gas_density"]
 
     def ergun(self, u: float | np.ndarray) -> float | np.ndarray:
-        b = self.bed
-        return em.ergun_dp(u, self.packed.voidage, self.packed.height,
-                           b["particle_diameter"], b["gas_viscosity"], b["gas_density"])
+        """Eq. 41 at the bulk geometric voidage of the settled packing."""
+        return em.ergun_dp(u, self.packed.voidage, self.packed.height, *self._args())
+
+    def ergun_alpha_mean(self, u: float | np.ndarray) -> float | np.ndarray:
+        """Eq. 41 at DPMFoam's mean cell alpha over the bulk layers."""
+        return em.ergun_dp(u, self.cells.alpha_mean, self.cells.height_mean, *self._args())
+
+    def ergun_alpha_layers(self, u: float) -> float:
+        """DPMFoam's drag law summed layer by layer at each cell layer's mean alpha."""
+        return em.ergun_layers_dp(u, self.cells.alpha_layers, self.cells.dz, *self._args())
 
 
-def setup_sweep(profile: ErgunProfile, cache_root: Path | None = None) -> SweepSetup:
-    pos = packing_for(profile.bed, profile.settle, cache_root)
-    bed = dict(profile.bed, packing="file", positions_file=str(pos), np=profile.np)
-    bed = BedScene().spec.resolve(bed)
+def bed_box(bed: dict[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return ((-bed["depth"] / 2, -bed["width"] / 2, 0.0),
+            (bed["depth"] / 2, bed["width"] / 2, bed["height"]))
+
+
+def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
+                timeout: float | None = None, cache_root: Path | None = None) -> SweepSetup:
+    """refdem packing -> DPMFoam pre-settle (gas off) -> voidages, bed weight, Umf."""
+    refdem = packing_for(profile.bed, profile.settle, cache_root)
+    bed0 = dict(profile.bed, np=profile.np)
+    st = dpm_settled_packing(bed0, refdem, profile.settle_time, runs,
+                             v_rms_tol=profile.settle_v_rms, force=force, timeout=timeout,
+                             cache_root=cache_root)
+    bed = BedScene().spec.resolve(dict(bed0, packing="file", positions_file=st.positions_file))
+    x = np.loadtxt(st.positions_file)
     area = bed["width"] * bed["depth"]
-    packed = em.packed_bed(np.loadtxt(pos), bed["particle_diameter"], area)
+    d = bed["particle_diameter"]
+    packed = em.packed_bed(x, d, area)
+    cells = (bed["cells_depth"], bed["cells_width"], bed["cells_height"])
+    alpha = em.cell_alpha(x, d, *bed_box(bed), cells)
+    cv = em.cell_voidage(alpha, bed["height"] / bed["cells_height"], packed.solids_per_area,
+                         packed.slab_low, packed.slab_high)
     args = (bed["particle_density"], bed["gas_density"], bed["gravity"])
     w = em.bed_weight_dp(packed.height, packed.voidage, *args, buoyancy=False)
     wb = em.bed_weight_dp(packed.height, packed.voidage, *args, buoyancy=True)
-    umf = em.umf_ergun(packed.voidage, bed["particle_diameter"], bed["gas_viscosity"],
-                       bed["gas_density"], bed["particle_density"], bed["gravity"],
-                       buoyancy=False)
-    return SweepSetup(profile, bed, packed, area, w, wb, umf)
-
-
-def choose_mode(setup: SweepSetup, u: float, mode: str = "auto") -> str:
-    if mode != "auto":
-        return mode
-    return "fixed" if setup.ergun(u) < setup.profile.fixed_below * setup.dp_weight else "full"
+    umf_kw = dict(d=d, mu=bed["gas_viscosity"], rho_f=bed["gas_density"],
+                  rho_p=bed["particle_density"], g=bed["gravity"], buoyancy=False)
+    return SweepSetup(profile, bed, st, packed, cv, area, w, wb,
+                      em.umf_ergun(packed.voidage, **umf_kw),
+                      em.umf_ergun(cv.alpha_mean, **umf_kw))
 
 
 def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
               end_time: float | None = None, min_start: float | None = None,
               force: bool = False, progress: bool = False, timeout: float | None = None
               ) -> PointResult:
+    """One velocity in one mode (``fixed`` or ``full``), from the pre-settled bed."""
     from dpmval.execute import execute
 
     prof = setup.profile
     fixed = mode == "fixed"
     end = end_time if end_time is not None else (
         prof.fixed_end_time if fixed else prof.full_end_time)
-    start = min_start if min_start is not None else (0.0 if fixed else prof.full_min_start)
+    start = min_start if min_start is not None else (
+        prof.fixed_min_start if fixed else prof.full_min_start)
     scene = ErgunPointScene()
     params = scene.resolve(dict(setup.bed, inlet_velocity=u, fixed_bed=fixed,
                                 end_time=end, write_interval=end))
@@ -344,6 +438,19 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
                        cached=bool(res.get("cached")), case_dir=str(case))
 
 
+def run_auto(setup: SweepSetup, u: float, runs: Path, mode: str = "auto", **kw: Any
+             ) -> PointResult:
+    """``fixed``/``full`` as asked; ``auto`` runs the (cheap) fixed bed first and keeps it
+    when its drag Δp is below ``fixed_below`` x the bed weight (the full bed would then
+    stay packed: drag < weight), else runs the full model."""
+    if mode != "auto":
+        return run_point(setup, u, mode, runs, **kw)
+    fixed = run_point(setup, u, "fixed", runs, **kw)
+    if fixed.dp < setup.profile.fixed_below * setup.dp_weight:
+        return fixed
+    return run_point(setup, u, "full", runs, **kw)
+
+
 def regime(setup: SweepSetup, p: PointResult) -> str:
     """``packed`` (held or below 90 % of the bed weight) or ``fluidized``."""
     if p.mode == "fixed" or p.dp < 0.9 * setup.dp_weight:
@@ -351,7 +458,7 @@ def regime(setup: SweepSetup, p: PointResult) -> str:
     return "fluidized"
 
 
-def estimate_umf(setup: SweepSetup, points: list[PointResult]) -> dict[str, float]:
+def estimate_umf(setup: SweepSetup, points: list[PointResult]) -> dict[str, Any]:
     """Umf where the simulated packed curve (fit a U + b U^2) meets the plateau: the mean
     Δp of the fluidized points if any, else the bed weight."""
     fl = [p.dp for p in points if regime(setup, p) == "fluidized"]
@@ -361,7 +468,8 @@ def estimate_umf(setup: SweepSetup, points: list[PointResult]) -> dict[str, floa
                                  plateau)
     return {"umf_simulated": umf_sim, "plateau_Pa": plateau,
             "plateau_source": "mean of fluidized points" if fl else "bed weight (Eq. 40)",
-            "umf_ergun": setup.umf_ergun, "umf_paper": UMF_PAPER}
+            "umf_ergun": setup.umf_ergun, "umf_ergun_alpha_mean": setup.umf_ergun_alpha,
+            "umf_paper": UMF_PAPER}
 
 
 def with_overrides(profile: ErgunProfile, **kw: Any) -> ErgunProfile:

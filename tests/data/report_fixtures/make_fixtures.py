@@ -166,3 +166,7 @@ if __name__ == "__main__":
     ergun(rng)
     bench()
     print("fixtures written under", ROOT)
+
+# producer_format/collisions/*.csv are not generated here: they are the real output of
+#   dpmval collisions --cases 1,8,17,26 --backend both --out DIR
+# with DPMFoam v1912 (2026-12-13), kept to pin the report to the producer's actual layout.
