@@ -9,7 +9,10 @@ DPMVAL := $(BIN)/dpmval
 
 # command=package pairs: what each group of targets needs from Debian
 DEBS_SOLVER := DPMFoam=openfoam
-DEBS_TEST   := $(DEBS_SOLVER)
+# the report's PDF is Chromium's print of the HTML (a matplotlib PDF when it is missing)
+DEBS_REPORT := chromium=chromium
+# tests also render the report (screenshot, PDF pages) and start a one-node SLURM
+DEBS_TEST   := $(DEBS_SOLVER) $(DEBS_REPORT) pdftoppm=poppler-utils
 
 .PHONY: setup venv openfoam test validate validate-full report bench lint clean
 
@@ -34,13 +37,16 @@ test: venv
 
 ## make validate: every validation at its quick profile, then the report (~15 min)
 validate: setup
+	-tools/ensure-debian-packages $(DEBS_REPORT)
 	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS)
 
 ## make validate-full: the paper's exact set-up (meant for a cluster; hours to days)
 validate-full: setup
+	-tools/ensure-debian-packages $(DEBS_REPORT)
 	$(DPMVAL) validate --profile paper --results $(RESULTS) --reports $(REPORTS)
 
 report: venv
+	-tools/ensure-debian-packages $(DEBS_REPORT)
 	$(DPMVAL) report --results $(RESULTS) --out $(REPORTS)
 
 bench: setup

@@ -220,3 +220,25 @@ def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
     monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", None)
     with pytest.raises(ParameterError, match="settle_packing"):
         settled_packing({**params, "packing": "settled", "n_particles": 501})
+
+
+def test_pressure_files_are_stitched_across_restarts(tmp_path):
+    import os
+
+    from dpmval.scenes.bed_reduce import read_pressure
+
+    def dat(path, times, value, mtime):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("# Time  areaAverage(p)\n" + "".join(f"{t:g}\t{value}\n"
+                                                             for t in times))
+        os.utime(path, (mtime, mtime))
+
+    for name, v in (("pressureDrop", 100.0), ("pressureTop", 0.0)):
+        root = tmp_path / "postProcessing" / name
+        dat(root / "0" / "surfaceFieldValue.dat", [1, 2, 3, 4, 5], v, 1000)
+        dat(root / "3" / "surfaceFieldValue.dat", [4, 5, 6, 7], v + 1, 2000)  # cut at 7
+        dat(root / "3" / "surfaceFieldValue_3.dat", [4, 5, 6, 7, 8, 9], v + 2, 3000)
+    p = read_pressure(tmp_path)
+    np.testing.assert_array_equal(p["time"], [1, 2, 3, 4, 5, 6, 7, 8, 9])
+    np.testing.assert_array_equal(p["p_bottom"], [100, 100, 100, 102, 102, 102, 102, 102,
+                                                  102])

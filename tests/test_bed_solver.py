@@ -115,6 +115,9 @@ def test_two_ranks_with_field_average_conserve_the_solid_volume(tmp_path):
                  "--set", "average_start=0"]) == 0
     with np.load(out / "u2umf" / "maps.npz") as z:
         solver, particles = z["solid_fraction_mean_solver"], z["solid_fraction_mean"]
+        gas = z["gas_velocity_mean_solver"]
+    assert gas.shape == (20, 6, 3) and np.all(np.isfinite(gas))
+    assert gas[:, :, 2].mean() > 0  # the gas goes up
     assert solver.shape == particles.shape == (20, 6)
     # depth-averaged maps: sum * (column volume) is the particle volume, both ways
     column = 0.005 * 0.03 / 6 * 0.1 / 20

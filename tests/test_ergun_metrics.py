@@ -99,3 +99,44 @@ def test_umf_from_points():
     umf = em.umf_from_points(u, dp, packed, plateau=250.0)
     assert 30 * umf + 100 * umf**2 == pytest.approx(250.0)
     assert math.isnan(em.umf_from_points(u, dp, [True] + [False] * 4, 250.0))
+
+
+def test_dpmfoam_drag_law_is_ergun_below_08_and_wen_yu_above():
+    # below alpha = 0.8 ErgunWenYuDrag summed over a uniform bed is Eq. 41 exactly
+    for a in (0.3, 0.45, 0.79):
+        assert em.ergun_wenyu_dp_per_height(0.7, a, D, MU, RHO_F) == pytest.approx(
+            em.ergun_dp_per_height(0.7, a, D, MU, RHO_F), rel=1e-12)
+    # above: Wen & Yu, (1-a) 0.75 CdRe(Re_s) mu a^-2.65 / (a d^2) * U/a, by hand at a = 0.9
+    u, a = 0.7, 0.9
+    re_s = RHO_F * u * D / MU                      # 175
+    cdre = 24 * (1 + 0.15 * re_s**0.687)
+    want = (1 - a) * 0.75 * cdre * MU * a**-2.65 / (a * D * D) * u / a
+    assert em.ergun_wenyu_dp_per_height(u, a, D, MU, RHO_F) == pytest.approx(want, rel=1e-12)
+
+
+def test_cell_alpha_puts_each_volume_in_its_centres_cell():
+    box = ((0.0, 0.0, 0.0), (0.01, 0.02, 0.03))
+    x = np.array([[0.002, 0.003, 0.001], [0.002, 0.004, 0.002], [0.009, 0.019, 0.029]])
+    a = em.cell_alpha(x, D, *box, (1, 2, 3))       # cells of 10 x 10 x 10 mm
+    vp = em.sphere_volume(D) / 1e-6
+    assert a.shape == (3, 2, 1)
+    assert a[0, 0, 0] == pytest.approx(1 - 2 * vp)
+    assert a[2, 1, 0] == pytest.approx(1 - vp)
+    assert np.count_nonzero(a < 1) == 2
+    # the solids inventory is exact whatever the mesh
+    assert ((1 - a).sum() * 1e-6) == pytest.approx(3 * em.sphere_volume(D))
+
+
+def test_cell_voidage_and_layer_sum():
+    # three layers of dz = 5 mm: alpha 0.3, 0.4, then empty; slab covers the first two
+    alpha = np.array([0.3, 0.4, 1.0])[:, None, None] * np.ones((3, 2, 2))
+    cv = em.cell_voidage(alpha, 0.005, solids_per_area=0.0065, slab_low=0.0,
+                         slab_high=0.010)
+    assert cv.alpha_mean == pytest.approx(0.35)
+    assert cv.height_mean == pytest.approx(0.0065 / 0.65)
+    assert cv.alpha_layers == pytest.approx((0.3, 0.4))
+    want = 0.005 * (em.ergun_dp_per_height(0.5, 0.3, D, MU, RHO_F)
+                    + em.ergun_dp_per_height(0.5, 0.4, D, MU, RHO_F))
+    assert em.ergun_layers_dp(0.5, cv.alpha_layers, 0.005, D, MU, RHO_F) == pytest.approx(want)
+    # Ergun is convex in alpha: the layer sum exceeds Eq. 41 at the mean over the same height
+    assert want > em.ergun_dp(0.5, 0.35, 0.010, D, MU, RHO_F)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from dpmval.metrics.collision import collision_metrics
-from dpmval.metrics.trace import CollisionTrace
 from dpmval.refdem import verify
 from dpmval.refdem.backend import run_collision
 from dpmval.refdem.cases import paper_cases
@@ -79,30 +78,31 @@ def test_sub_cycles_as_dpmfoam_logged(case: int, expected: int) -> None:
                         sysm.material.wall, p["dt"]) == expected
 
 
-def _load_reference() -> dict[int, CollisionTrace]:
-    out = {}
-    with np.load(DATA) as npz:
-        cases = sorted({int(k.split("_")[0][1:]) for k in npz.files})
-        for c in cases:
-            out[c] = CollisionTrace.from_arrays(
-                {k.split("_", 1)[1]: npz[k] for k in npz.files if k.startswith(f"c{c}_")})
-    return out
-
-
-@pytest.mark.skipif(not DATA.exists(), reason="no stored DPMFoam traces")
 def test_37_paper_cases_agree_with_dpmfoam() -> None:
-    """refdem vs DPMFoam v1912 (17-digit per-step output, same initial state) <= 1e-6.
+    """refdem (live) vs DPMFoam v1912 (stored) on all 37 paper cases: <= 1e-6 relative
+    in impulse, peak force, max overlap, restitution and collision time.
 
-    Reference traces were written by DPMFoam runs of each case (see the module
-    docstring of dpmval.refdem.scene for the geometry). Metrics are the collision
-    scene's own :func:`collision_metrics`, applied to both traces.
+    The DPMFoam traces were written by the collision scene (``dpmval refdem reference``,
+    17-digit per-step dataCloud output); the refdem side runs the same scene parameters
+    (``load_cases()``, checked against the ones stored). Metrics are the scene's own
+    :func:`collision_metrics`, applied to both traces.
     """
-    ref = _load_reference()
-    cases = paper_cases()
-    assert len(ref) == 37
+    import json
+
+    from dpmval.refdem.reference import load_reference
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.scenes.paper_cases import load_cases
+
+    ref, meta = load_reference(DATA)
+    cases = load_cases()
+    assert sorted(ref) == list(range(1, 38))
+    scene = CollisionScene()
     worst = 0.0
     for c, foam in ref.items():
-        mine = run_collision(cases[c]["params"])
+        params = scene.resolve(cases[c].params)
+        stored = meta["cases"][str(c)]
+        assert json.loads(json.dumps(params, default=list)) == stored, c
+        mine = run_collision(params)
         assert len(mine.t) == len(foam.t), c
         mf, mr = collision_metrics(foam), collision_metrics(mine)
         for k in METRICS:
@@ -110,6 +110,28 @@ def test_37_paper_cases_agree_with_dpmfoam() -> None:
             worst = max(worst, rel)
             assert rel <= 1e-6, (c, k, mr[k], mf[k])
     assert worst < 1e-6
+
+
+def test_default_gap_puts_first_contact_mid_sub_cycle() -> None:
+    """The default gap: ~2.5 steps, first contact half a sub-step after a boundary (an
+    even sub-cycle count with a plain 2.5 steps would put it exactly on one)."""
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.scenes.collision_params import initial_geometry, initial_sub_cycles
+    from dpmval.scenes.paper_cases import load_cases
+
+    scene = CollisionScene()
+    seen_even = False
+    for case in load_cases().values():
+        p = scene.resolve(case.params)
+        n0 = initial_sub_cycles(p)
+        sysm, _ = build_system(p)
+        assert n0 == n_sub_cycles(sysm.v, sysm.L, sysm.d, sysm.rho, sysm.inertia,
+                                  sysm.material.pair, sysm.material.wall, p["dt"])
+        phase = initial_geometry(p)["t_contact"] / (p["dt"] / n0)
+        assert phase % 1.0 == pytest.approx(0.5, abs=1e-6), case.case
+        assert 2.5 <= initial_geometry(p)["t_contact"] / p["dt"] < 2.5 + 0.5 / n0 + 1e-9
+        seen_even |= n0 % 2 == 0
+    assert seen_even
 
 
 def test_paper_table_values_reproduced() -> None:

@@ -384,21 +384,26 @@ def test_cli_report(tmp_path, capsys):
     assert "PASS" in out and "html:" in out
 
 
-def test_real_results_if_present(tmp_path):
-    """Build from a real run's results (``$DPMVAL_REPORT_RESULTS`` or <repo>/results)."""
-    root = Path(os.environ.get("DPMVAL_REPORT_RESULTS", paths.REPO_ROOT / "results"))
-    layout = paths.Layout(root)
-    present = [s for s in ("collisions", "bed", "ergun") if layout.table(s)]
-    if not present:
-        pytest.skip(f"no real results under {root} (run `make validate` first)")
-    summary = build_report(root, tmp_path / "out", pdf=False)
+@pytest.mark.solver
+def test_report_from_a_real_run(tmp_path):
+    """Produce real results with the solver (a few collision cases on both backends),
+    build the report from them, and find their numbers in its tables."""
+    from dpmval.cli import main
+
+    results = tmp_path / "results"
+    assert main(["collisions", "--cases", "1,14,26", "--backend", "both",
+                 "--out", str(results / "collisions")]) == 0
+    summary = build_report(results, tmp_path / "out", pdf=False)
     doc = parse(summary["html"].read_text())
-    want = {"collisions": "table-collisions-runs", "bed": "table-bed-runs",
-            "ergun": "table-ergun"}
-    for s in present:
-        df = pd.read_csv(layout.table(s))
-        if len(df):
-            assert want[s] in doc.tables, s
+    produced = pd.read_csv(results / "collisions" / "collisions.csv")
+    rows = {int(r[0]): r for r in doc.tables["table-collisions-1"]["body"]
+            + doc.tables["table-collisions-2"]["body"]}
+    assert sorted(rows) == [1, 14, 26]
+    for _, run in produced[produced["backend"] == "openfoam"].iterrows():
+        row = rows[int(run["case"])]
+        assert sig(run["impulse_Ns"], 5) in row and sig(run["interp_max_m"]) in row
+    checks = {x.name: x.status for x in summary["checks"] if x.section == "collisions"}
+    assert checks and all(status == "pass" for status in checks.values()), checks
 
 
 # ---------------------------------------------------------------------------- producer format

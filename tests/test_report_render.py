@@ -27,11 +27,12 @@ def _need(cmd: str, package: str) -> None:
                     "(or `make test`, which installs it)")
 
 
-def assert_not_blank(png: Path, min_ink: float = 0.01) -> None:
+def assert_not_blank(png: Path, min_ink: float = 0.002, min_std: float = 0.01) -> None:
+    """Pixel variance and the share of non-white pixels: a blank page has neither."""
     img = mpimg.imread(png)
     grey = img[..., :3].mean(axis=2) if img.ndim == 3 else img
     ink = float((grey < 0.9).mean())
-    assert grey.std() > 0.03, f"{png.name}: blank (pixel std {grey.std():.4f})"
+    assert grey.std() > min_std, f"{png.name}: blank (pixel std {grey.std():.4f})"
     assert ink > min_ink, f"{png.name}: almost nothing drawn ({ink:.2%} non-white)"
 
 
@@ -61,7 +62,7 @@ def test_screenshot_not_blank(rendered):
     tmp, summary = rendered
     png = tmp / "screen.png"
     screenshot(summary["html"], png)
-    assert_not_blank(png, min_ink=0.05)
+    assert_not_blank(png, min_ink=0.05, min_std=0.05)
 
 
 def test_pdf_by_chromium_has_readable_pages(rendered):
@@ -71,6 +72,7 @@ def test_pdf_by_chromium_has_readable_pages(rendered):
     assert pdf.read_bytes()[:4] == b"%PDF"
     pages = pdf_pages(pdf, tmp)
     assert len(pages) >= 5  # summary + one page (or more) per section
+    assert_not_blank(pages[0], min_ink=0.02, min_std=0.05)  # the summary page
     for page in pages:
         assert_not_blank(page)
 

@@ -177,6 +177,13 @@ def test_log_checks_nan_courant_and_lost_particles():
         assert v.status == "unstable" and any(word in r for r in v.reasons), change
 
 
+def test_bed_blown_to_the_outlet_is_escaping():
+    kw = dict(n_particles=100, particle_mass=2e-5, speed_limit=2.0)
+    assert ms.classify_bed(None, mean_height_fraction=0.2, **kw).status == "stable"
+    v = ms.classify_bed(None, mean_height_fraction=0.9, **kw)
+    assert v.status == "unstable" and "escaping" in v.reasons[0]
+
+
 def test_bed_statistics_outside_tolerance_are_inaccurate():
     ref = {"mean_bed_height_m": 0.1, "E_gran_J": 1e-3}
     kw = dict(n_particles=100, particle_mass=2e-5, speed_limit=2.0, reference=ref)

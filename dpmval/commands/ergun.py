@@ -1,7 +1,10 @@
 """``dpmval ergun``: the pressure drop sweep of paper Fig. 12 (Sect. 4.2.5).
 
-Writes ``DIR/ergun.csv`` (one row per velocity), ``DIR/ergun.png`` (Fig. 12 analogue),
-``DIR/fixed_vs_full.csv`` (the fixed-bed proof) and ``DIR/ergun.json`` (setup, Umf, checks).
+Writes ``DIR/ergun.csv`` (one row per velocity; Eq. 41 at the geometric voidage and at
+DPMFoam's cell alpha, the bed weight, deviations), ``DIR/ergun.png`` (Fig. 12 analogue),
+``DIR/fixed_vs_full.csv`` (the fixed-bed proof, wall and solver-CPU costs),
+``DIR/mesh_sensitivity.csv`` (the fixed bed on coarser meshes, same packing) and
+``DIR/ergun.json`` (the pre-settle, both voidages, Umf, checks).
 Exit 1 (check failed) when a check misses its tolerance; the files are written anyway.
 """
 
@@ -20,7 +23,12 @@ CSV_COLUMNS = ("u_m_s", "u_over_umf", "dp_Pa", "dp_std_Pa", "dp_ergun_Pa",
                "dp_bed_weight_Pa", "voidage", "regime", "wall_s",
                # extra columns after the documented ones
                "mode", "dp_sem_Pa", "window_start_s", "window_end_s", "window_n",
-               "simulated_s", "bed_height_m", "cached")
+               "simulated_s", "bed_height_m", "cached",
+               # Eq. 41 with DPMFoam's own cell alpha (mean of the bulk layers; layer sum)
+               "alpha_mean", "dp_ergun_alpha_mean_Pa", "dp_ergun_alpha_layers_Pa",
+               "dev_ergun", "dev_ergun_alpha_mean", "dev_ergun_alpha_layers", "dev_weight",
+               # window mean less the particles' momentum change over the window
+               "dp_inertia_corrected_Pa", "dev_weight_inertia_corrected")
 TOL_ERGUN, TOL_WEIGHT, TOL_PROOF = 0.05, 0.03, 0.02
 ERGUN_BELOW, WEIGHT_ABOVE = 0.6, 1.2  # in multiples of the nominal umf
 
@@ -39,6 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=Path, default=None, help="case folders (default OUT/runs)")
     p.add_argument("--force", action="store_true", help="rerun cached points")
     p.add_argument("--timeout", type=float, default=None)
+    p.add_argument("--jobs", type=int, default=2,
+                   help="points run at once (default 2: the cores of a laptop)")
     p.set_defaults(func=run)
 
 
@@ -47,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     summary = sweep(args.profile, velocities=args.velocities, mode=args.mode,
                     out=args.out, runs=args.runs, force=args.force, timeout=args.timeout,
-                    proof=args.proof)
+                    proof=args.proof, jobs=args.jobs)
     failed = [c for c in summary["checks"] if not c["ok"]]
     for c in summary["checks"]:
         print(f"  {'ok  ' if c['ok'] else 'FAIL'} {c['name']}: {c['detail']}")
@@ -59,37 +69,68 @@ def run(args: argparse.Namespace) -> int:
 
 def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
           runs: Path | None = None, force: bool = False, timeout: float | None = None,
-          proof: bool = True) -> dict:
+          proof: bool = True, jobs: int = 2) -> dict:
+    """The refdem packing, its DPMFoam pre-settle, then every velocity (and the proof)
+    from the settled bed, ``jobs`` points at a time; writes the files, returns the summary."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from dpmval.scenes import ergun as es
 
     t0 = time.monotonic()
     prof = es.PROFILES[profile]
     out.mkdir(parents=True, exist_ok=True)
     runs = runs or out / "runs"
-    setup = es.setup_sweep(prof)
+    setup = es.setup_sweep(prof, runs, force=force, timeout=timeout)
+    log.info("ergun: settled bed: voidage %.4f (geometric), %.4f (mean cell alpha), "
+             "v_rms %.3g m/s after %.3g s", setup.packed.voidage, setup.cells.alpha_mean,
+             setup.settle.v_rms_end_m_s, setup.settle.simulated_s)
     us = list(velocities) if velocities else [round(f * prof.umf, 6) for f in prof.u_over_umf]
-    points = []
-    for u in us:
-        m = es.choose_mode(setup, u, mode)
-        log.info("ergun: u = %.4f m/s (%.2f umf), %s model", u, u / prof.umf, m)
-        points.append(es.run_point(setup, u, m, runs, force=force, timeout=timeout))
-    proof_row = None
-    if proof:
-        u = round(prof.proof_u_over_umf * prof.umf, 6)
-        fixed = next((p for p in points if p.mode == "fixed" and abs(p.u - u) < 1e-9), None)
-        if fixed is None:
-            fixed = es.run_point(setup, u, "fixed", runs, force=force, timeout=timeout)
-        full = es.run_point(setup, u, "full", runs, end_time=prof.proof_end_time,
-                            min_start=prof.proof_min_start, force=force, timeout=timeout)
-        proof_row = {"u_m_s": u, "u_over_umf": u / prof.umf,
-                     "dp_fixed_Pa": fixed.dp, "dp_fixed_std_Pa": fixed.dp_std,
-                     "dp_full_Pa": full.dp, "dp_full_std_Pa": full.dp_std,
-                     "rel_diff": fixed.dp / full.dp - 1,
-                     "wall_fixed_s": fixed.wall_s, "wall_full_s": full.wall_s,
-                     "simulated_fixed_s": fixed.simulated_s,
-                     "simulated_full_s": full.simulated_s,
-                     "wall_per_sim_s_fixed": fixed.wall_s / fixed.simulated_s,
-                     "wall_per_sim_s_full": full.wall_s / full.simulated_s}
+    kw = dict(force=force, timeout=timeout)
+    u_proof = round(prof.proof_u_over_umf * prof.umf, 6)
+
+    def point(u: float):
+        log.info("ergun: u = %.4f m/s (%.2f umf), %s", u, u / prof.umf, mode)
+        return es.run_auto(setup, u, runs, mode, **kw)
+
+    def proof_full():
+        return es.run_point(setup, u_proof, "full", runs, end_time=prof.proof_end_time,
+                            min_start=prof.proof_min_start, **kw)
+
+    # longest first, so two workers finish together: full-model points, then the rest
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        order = sorted(range(len(us)), key=lambda k: -us[k])
+        futs = {k: pool.submit(point, us[k]) for k in order}
+        proof_fut = pool.submit(proof_full) if proof else None
+        proof_fixed = (pool.submit(es.run_point, setup, u_proof, "fixed", runs, **kw)
+                       if proof else None)
+        points = [futs[k].result() for k in range(len(us))]
+        proof_row = None
+        if proof:
+            fixed, full = proof_fixed.result(), proof_fut.result()
+            proof_row = {"u_m_s": u_proof, "u_over_umf": u_proof / prof.umf,
+                         "dp_fixed_Pa": fixed.dp, "dp_fixed_std_Pa": fixed.dp_std,
+                         "dp_full_Pa": full.dp, "dp_full_std_Pa": full.dp_std,
+                         "dp_full_sem_Pa": full.dp_sem,
+                         "rel_diff": fixed.dp / full.dp - 1,
+                         "full_window_s": f"{full.window.start:g}-{full.window.end:g}",
+                         "wall_fixed_s": fixed.wall_s, "wall_full_s": full.wall_s,
+                         "simulated_fixed_s": fixed.simulated_s,
+                         "simulated_full_s": full.simulated_s,
+                         "wall_per_sim_s_fixed": fixed.wall_s / fixed.simulated_s,
+                         "wall_per_sim_s_full": full.wall_s / full.simulated_s,
+                         "cost_ratio_full_over_fixed":
+                             (full.wall_s / full.simulated_s)
+                             / (fixed.wall_s / fixed.simulated_s),
+                         "cpu_per_step_fixed_s": fixed.cpu_per_step_s,
+                         "cpu_per_step_full_s": full.cpu_per_step_s,
+                         "cpu_ratio_full_over_fixed":
+                             full.cpu_per_step_s / fixed.cpu_per_step_s,
+                         "cached": fixed.cached or full.cached}
+    u_sens = [p.u for p in points if p.mode == "fixed" and p.u < ERGUN_BELOW * prof.umf]
+    mesh_rows = (es.mesh_sensitivity(setup, u_sens, runs, **kw)
+                 if prof.mesh_sensitivity and u_sens else [])
+    if mesh_rows:
+        write_csv(out / "mesh_sensitivity.csv", mesh_rows, tuple(mesh_rows[0]))
     umf = es.estimate_umf(setup, points)
     rows = [_row(setup, p) for p in points]
     write_csv(out / "ergun.csv", rows, CSV_COLUMNS)
@@ -99,17 +140,26 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
     figure(out / "ergun.png", setup, rows, umf)
     summary = {
         "profile": profile, "note": prof.note, "umf_nominal": prof.umf,
-        "packing": setup.packed.as_dict(), "voidage_definition":
-            "gas volume fraction of the bulk slab (exact sphere caps), Eq. 41's epsilon; "
-            "Eq. 40 uses the solids fraction 1 - epsilon with h = N Vp / (A (1 - eps))",
+        "packing": setup.packed.as_dict(), "cell_voidage": setup.cells.as_dict(),
+        "settle": setup.settle.as_dict(),
+        "voidage_definition": {
+            "check": "geometric: gas fraction of the settled bed's bulk slab (exact sphere "
+                     "caps over the W x D cross-section), Eq. 41's epsilon; Eq. 40 uses "
+                     "1 - epsilon with h = N Vp / (A (1 - eps))",
+            "alpha_mean": "DPMFoam's alpha.air (each particle's volume in its centre's "
+                          "cell) averaged over the cell layers inside the same slab; "
+                          "height N Vp / (A (1 - alpha))",
+            "alpha_layers": "DPMFoam's drag law (Ergun below alpha 0.8) summed over the "
+                            "cell layers at each layer's mean alpha, the same superficial "
+                            "velocity through every layer (no channelling)"},
         "dp_bed_weight_Pa": setup.dp_weight, "dp_bed_weight_buoyant_Pa":
             setup.dp_weight_buoyant, "gas_head_removed_Pa":
             setup.bed["gas_density"] * setup.bed["gravity"] * setup.bed["height"],
-        "umf": umf, "proof": proof_row, "checks": checks,
+        "umf": umf, "proof": proof_row, "checks": checks, "mesh_sensitivity": mesh_rows,
         "window_method": points[0].window.method if points else "",
         "bed": {k: v for k, v in setup.bed.items() if k != "positions_file"},
         "positions_file": setup.bed["positions_file"],
-        "sweep_wall_s": time.monotonic() - t0,
+        "sweep_wall_s": time.monotonic() - t0, "jobs": jobs,
     }
     (out / "ergun.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     return summary
@@ -118,13 +168,21 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
 def _row(setup, p) -> dict:
     from dpmval.scenes.ergun import regime
 
+    erg, erg_a, erg_l = (float(setup.ergun(p.u)), float(setup.ergun_alpha_mean(p.u)),
+                         float(setup.ergun_alpha_layers(p.u)))
     return {"u_m_s": p.u, "u_over_umf": p.u_over_umf, "dp_Pa": p.dp, "dp_std_Pa": p.dp_std,
-            "dp_ergun_Pa": float(setup.ergun(p.u)), "dp_bed_weight_Pa": setup.dp_weight,
+            "dp_ergun_Pa": erg, "dp_bed_weight_Pa": setup.dp_weight,
             "voidage": setup.packed.voidage, "regime": regime(setup, p), "wall_s": p.wall_s,
             "mode": p.mode, "dp_sem_Pa": p.dp_sem, "window_start_s": p.window.start,
             "window_end_s": p.window.end, "window_n": p.window.n,
             "simulated_s": p.simulated_s, "bed_height_m": setup.packed.height,
-            "cached": p.cached}
+            "cached": p.cached, "alpha_mean": setup.cells.alpha_mean,
+            "dp_ergun_alpha_mean_Pa": erg_a, "dp_ergun_alpha_layers_Pa": erg_l,
+            "dev_ergun": p.dp / erg - 1, "dev_ergun_alpha_mean": p.dp / erg_a - 1,
+            "dev_ergun_alpha_layers": p.dp / erg_l - 1,
+            "dev_weight": p.dp / setup.dp_weight - 1,
+            "dp_inertia_corrected_Pa": p.dp_corrected,
+            "dev_weight_inertia_corrected": p.dp_corrected / setup.dp_weight - 1}
 
 
 def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:
@@ -137,31 +195,52 @@ def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:
 
 
 def make_checks(setup, rows: list[dict], proof_row: dict | None) -> list[dict]:
+    """Issue 6: Δp within 5 % of Eq. 41 (geometric voidage of the settled bed) below
+    0.6 Umf, within 3 % of the bed weight above 1.2 Umf, fixed bed within 2 % of the full
+    model; and the pre-settled bed at rest. Umf is the nominal (paper) one."""
     umf = setup.profile.umf
-    checks = []
+    st = setup.settle
+    checks = [{"name": "pre-settled bed at rest", "value": st.v_rms_end_m_s,
+               "tolerance": st.v_rms_tol_m_s, "ok": st.at_rest,
+               "detail": f"rms particle speed {st.v_rms_end_m_s:.3g} m/s after "
+                         f"{st.simulated_s:g} s of DPMFoam with the gas off (peak kinetic "
+                         f"energy {st.ke_max_J:.3g} J, end {st.ke_end_J:.3g} J; tol "
+                         f"{st.v_rms_tol_m_s:g} m/s)"}]
     for r in rows:
         if r["u_m_s"] < ERGUN_BELOW * umf:
-            e = r["dp_Pa"] / r["dp_ergun_Pa"] - 1
+            e = r["dev_ergun"]
             checks.append({"name": f"Ergun at u = {r['u_m_s']:.4g} m/s", "value": e,
                            "tolerance": TOL_ERGUN, "ok": abs(e) <= TOL_ERGUN,
                            "detail": f"dp {r['dp_Pa']:.2f} Pa vs Ergun "
-                                     f"{r['dp_ergun_Pa']:.2f} Pa ({e:+.1%}, tol "
-                                     f"{TOL_ERGUN:.0%})"})
+                                     f"{r['dp_ergun_Pa']:.2f} Pa at the geometric voidage "
+                                     f"{r['voidage']:.4f} ({e:+.1%}, tol {TOL_ERGUN:.0%}); "
+                                     f"at the mean cell alpha {r['alpha_mean']:.4f}: "
+                                     f"{r['dp_ergun_alpha_mean_Pa']:.2f} Pa "
+                                     f"({r['dev_ergun_alpha_mean']:+.1%}); layer by layer: "
+                                     f"{r['dp_ergun_alpha_layers_Pa']:.2f} Pa "
+                                     f"({r['dev_ergun_alpha_layers']:+.1%})"})
         elif r["u_m_s"] > WEIGHT_ABOVE * umf:
-            e = r["dp_Pa"] / r["dp_bed_weight_Pa"] - 1
+            e = r["dev_weight"]
             checks.append({"name": f"bed weight at u = {r['u_m_s']:.4g} m/s", "value": e,
                            "tolerance": TOL_WEIGHT, "ok": abs(e) <= TOL_WEIGHT,
                            "detail": f"dp {r['dp_Pa']:.1f} +- {r['dp_sem_Pa']:.1f} (sem) Pa "
-                                     f"vs weight {r['dp_bed_weight_Pa']:.1f} Pa ({e:+.1%}, "
-                                     f"tol {TOL_WEIGHT:.0%})"})
+                                     f"over {r['window_start_s']:.3g}-{r['window_end_s']:.3g}"
+                                     f" s vs weight {r['dp_bed_weight_Pa']:.1f} Pa ({e:+.1%}"
+                                     f", tol {TOL_WEIGHT:.0%}); less the particles' momentum "
+                                     f"change: {r['dp_inertia_corrected_Pa']:.1f} Pa "
+                                     f"({r['dev_weight_inertia_corrected']:+.1%})"})
     if proof_row:
         e = proof_row["rel_diff"]
         checks.append({"name": f"fixed vs full at u = {proof_row['u_m_s']:.4g} m/s",
                        "value": e, "tolerance": TOL_PROOF, "ok": abs(e) <= TOL_PROOF,
                        "detail": f"fixed {proof_row['dp_fixed_Pa']:.2f} Pa "
-                                 f"({proof_row['wall_fixed_s']:.1f} s wall) vs full "
-                                 f"{proof_row['dp_full_Pa']:.2f} Pa "
-                                 f"({proof_row['wall_full_s']:.1f} s wall), {e:+.2%}"})
+                                 f"({proof_row['wall_per_sim_s_fixed']:.0f} s wall per "
+                                 f"simulated s) vs full {proof_row['dp_full_Pa']:.2f} +- "
+                                 f"{proof_row['dp_full_sem_Pa']:.2f} Pa "
+                                 f"({proof_row['wall_per_sim_s_full']:.0f} s wall per "
+                                 f"simulated s; solver CPU per step "
+                                 f"{proof_row['cpu_ratio_full_over_fixed']:.2g} x the fixed"
+                                 f" bed's), {e:+.2%}"})
     return checks
 
 
@@ -178,7 +257,11 @@ def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
     u_max = max([r["u_m_s"] for r in rows] + [2.0 * setup.profile.umf])
     u = np.linspace(0, u_max * 1.05, 200)
     ax.plot(u, setup.ergun(u), "k-", lw=1.2,
-            label=f"Ergun Eq. 41 (ε = {setup.packed.voidage:.3f} measured)")
+            label=f"Ergun Eq. 41 (ε = {setup.packed.voidage:.3f} geometric)")
+    ax.plot(u, setup.ergun_alpha_mean(u), "k--", lw=0.9,
+            label=f"Ergun Eq. 41 (mean cell α = {setup.cells.alpha_mean:.3f})")
+    ax.plot(u, [setup.ergun_alpha_layers(v) for v in u], "k:", lw=0.9,
+            label="DPMFoam drag law, cell layer by layer")
     ax.axhline(setup.dp_weight, color="tab:red", ls="--", lw=1.2, label="bed weight Eq. 40")
     for mode, mk, col in (("fixed", "o", "tab:blue"), ("full", "s", "tab:orange")):
         sel = [r for r in rows if r["mode"] == mode]

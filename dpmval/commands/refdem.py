@@ -1,5 +1,6 @@
 """``dpmval refdem verify|pack|bench|pour``: the reference DEM on its own.
 
+``reference`` stores DPMFoam's traces of the 37 paper cases for the agreement test;
 ``verify`` prints the analytic checks side by side (exit 1 if one misses its tolerance);
 ``pack`` settles a packing for the bed scenes; ``bench`` times the 37 paper collisions
 and the collision throughput on a settled bed; ``pour`` pours ~1000 particles into a box
@@ -38,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     k.add_argument("--box-max", type=_floats, default=GOLDSCHMIDT["box_max"])
     k.add_argument("--E", type=float, default=1e8)
     k.add_argument("--nu", type=float, default=0.35)
-    k.add_argument("--alpha", type=float, default=0.02)
+    k.add_argument("--alpha", type=float, default=None, help="pair dashpot alpha "
+                   "(default: from e = 0.97, the bed scene's; only enters the cache key: "
+                   "settling damps harder anyway)")
+    k.add_argument("--wall-alpha", type=float, default=None,
+                   help="wall dashpot alpha (default: from e = 0.97, as the bed scene)")
     k.add_argument("--mu", type=float, default=0.1)
     k.add_argument("--seed", type=int, default=0)
     k.add_argument("--out", type=Path, default=Path("packing.npy"))
@@ -48,9 +53,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "without it one is settled first (about a minute)")
     b.add_argument("--steps", type=int, default=20, help="fluid steps of 2e-5 s on the bed")
     b.set_defaults(func=run_bench)
-    r = s.add_parser("pour", help="pour particles into a box; height, packing, KE curve")
+    f = s.add_parser("reference", help="store DPMFoam's traces of the 37 paper cases "
+                     "(the refdem agreement test's data; runs the collision scene)")
+    f.add_argument("--out", type=Path, default=None,
+                   help="npz to write (default: tests/data/refdem_dpmfoam_traces.npz)")
+    f.set_defaults(func=run_reference)
+    r = s.add_parser("pour", help="pour particles into a box; height, packing, KE curve "
+                     "(refdem, DPMFoam or both, through the pour scene and its cache)")
     r.add_argument("--n", type=int, default=1000)
-    r.add_argument("--out", type=Path, default=Path("refdem_pour.csv"))
+    r.add_argument("--end-time", type=float, default=None, help="simulated time [s] "
+                   "(default: the pour scene's 0.4 s)")
+    r.add_argument("--backend", choices=("refdem", "openfoam", "both"), default="refdem")
+    r.add_argument("--force", action="store_true", help="rerun even if cached")
+    r.add_argument("--out", type=Path, default=Path("results/refdem/pour"),
+                   help="folder for pour.csv (height, fraction per backend), "
+                   "ke_curves.csv and ke_decay.png")
     r.set_defaults(func=run_pour)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -71,15 +88,30 @@ def run_verify(args: argparse.Namespace) -> int:
 
 
 def run_pack(args: argparse.Namespace) -> int:
-    from dpmval.refdem.packing import bed_height, packing_fraction, settle_packing
+    """Settle (or fetch from the cache) a packing; the keyword arguments are built as the
+    bed scene's ``packing=settled`` builds them, so its default bed reuses this entry."""
+    from dpmval.refdem.packing import cached_settle_packing
+    from dpmval.scenes.collision_params import alpha_from_restitution
 
+    kwargs = {"n": args.n, "d": args.d, "rho": args.rho, "box_min": tuple(args.box_min),
+              "box_max": tuple(args.box_max), "E": args.E, "nu": args.nu,
+              "alpha": (alpha_from_restitution(0.97) if args.alpha is None
+                        else args.alpha),
+              "mu": args.mu, "wall_E": 1e8, "wall_nu": 0.23,
+              "wall_alpha": (alpha_from_restitution(0.97) if args.wall_alpha is None
+                             else args.wall_alpha),
+              "wall_mu": 0.09, "g": 9.81}
+    if args.seed:
+        kwargs["seed"] = args.seed
     t0 = time.perf_counter()
-    x = settle_packing(args.n, args.d, args.rho, args.box_min, args.box_max, args.E,
-                       args.nu, args.alpha, args.mu, seed=args.seed, log=print)
+    x, rec = cached_settle_packing(log=print, **kwargs)
     np.save(args.out, x)
-    print(f"{args.n} particles settled in {time.perf_counter() - t0:.1f} s -> {args.out}; "
-          f"bed height {bed_height(x, args.d) * 1000:.2f} mm, solid fraction "
-          f"{packing_fraction(x, args.d, args.box_min, args.box_max):.4f}")
+    how = (f"cached ({time.perf_counter() - t0:.2f} s); settled originally in "
+           if rec["cached"] else "settled in ")
+    print(f"{args.n} particles {how}{rec.get('cpu_s', float('nan')):.1f} s CPU "
+          f"({rec.get('wall_s', float('nan')):.1f} s wall) -> {args.out}; bed height "
+          f"{rec['height_m'] * 1000:.2f} mm, solid fraction {rec['phi']:.4f} "
+          f"[key {rec['key'][:12]}]")
     return 0
 
 
@@ -147,11 +179,101 @@ def run_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_pour(args: argparse.Namespace) -> int:
-    from dpmval.refdem.pour import pour
+def run_reference(args: argparse.Namespace) -> int:
+    from dpmval.refdem.reference import REFERENCE_NPZ, write_reference
 
-    res = pour(args.n)
-    res["curve"].to_csv(args.out, index=False)
-    print(f"{args.n} particles poured: bed height {res['height'] * 1000:.3f} mm, solid "
-          f"fraction {res['phi']:.4f}, {res['seconds']:.1f} s; KE curve -> {args.out}")
+    res = write_reference(args.out or REFERENCE_NPZ)
+    print(f"{res['cases']} DPMFoam traces -> {res['path']} ({res['bytes'] / 1e3:.0f} kB)")
+    return 0
+
+
+POUR_TOL = 0.01  # DPMFoam vs refdem: settled height and solid fraction within 1 %
+
+
+def pour_both(n: int, out: Path, *, end_time: float | None = None,
+              backends: tuple[str, ...] = ("openfoam", "refdem"), force: bool = False,
+              cache=None) -> dict[str, dict]:
+    """Run the pour scene on each backend (cached) and write the comparison to ``out``:
+    pour.csv (one row per backend, with the relative differences), ke_curves.csv
+    (KE per step, both backends side by side) and ke_decay.png (the overlaid curves)."""
+    import pandas as pd
+
+    from dpmval.execute import execute
+    from dpmval.scenes.pour import PourScene
+
+    scene = PourScene()
+    over = {"n": n} | ({} if end_time is None else {"end_time": end_time})
+    params = scene.resolve(over)
+    out.mkdir(parents=True, exist_ok=True)
+    res = {b: execute(scene, params, out / "cases" / b, backend=b, force=force,
+                      cache=cache, progress=False) for b in backends}
+    keys = ("n", "height_m", "phi", "ke_peak_J", "t_ke_peak_s", "t_settled_s",
+            "ke_final_J", "substeps", "cpu_s", "wall_s", "cached", "key")
+    rows = pd.DataFrame([{"backend": b} | {k: r.get(k) for k in keys}
+                         for b, r in res.items()])
+    if len(backends) == 2:
+        a, b = (res[k] for k in backends)
+        for k in ("height_m", "phi"):
+            rows[f"{k}_rel_diff"] = (b[k] - a[k]) / a[k]
+    rows.to_csv(out / "pour.csv", index=False)
+    curves = pd.DataFrame({"t_s": res[backends[0]]["arrays"]["t"]})
+    for b, r in res.items():
+        if len(r["arrays"]["t"]) != len(curves) or not np.allclose(r["arrays"]["t"],
+                                                                   curves["t_s"]):
+            raise RuntimeError(f"pour: {b} sampled different steps")
+        curves[f"ke_linear_{b}_J"] = r["arrays"]["ke_linear"]
+        curves[f"ke_rotational_{b}_J"] = r["arrays"]["ke_rotational"]
+        curves[f"subcycles_{b}"] = r["arrays"]["subcycles"]
+    curves.to_csv(out / "ke_curves.csv", index=False, float_format="%.9g")
+    _pour_figure(curves, res, out / "ke_decay.png")
+    return res
+
+
+def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = {"openfoam": "DPMFoam v1912", "refdem": "refdem"}
+    styles = {"openfoam": {"lw": 2.2, "alpha": 0.6}, "refdem": {"lw": 1.0, "ls": "--"}}
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for b, r in res.items():
+        label = (f"{names.get(b, b)}: h = {r['height_m'] * 1e3:.2f} mm, "
+                 f"phi = {r['phi']:.4f}")
+        ax.semilogy(curves["t_s"], curves[f"ke_linear_{b}_J"], label=label + " (linear)",
+                    **styles.get(b, {}))
+        ax.semilogy(curves["t_s"], curves[f"ke_rotational_{b}_J"], label="  rotational",
+                    **styles.get(b, {}))
+    n = next(iter(res.values()))["n"]
+    ax.set_title(f"Pour of {n} spheres into a closed box (no fluid): kinetic energy",
+                 fontsize=10)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("kinetic energy [J]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run_pour(args: argparse.Namespace) -> int:
+    """Pour on one or both backends; with both, exit 1 if height or fraction differ > 1 %."""
+    backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
+    res = pour_both(args.n, args.out, end_time=args.end_time, backends=backends,
+                    force=args.force)
+    for b, r in res.items():
+        print(f"{b:8s}: {r['n']} spheres, bed height {r['height_m'] * 1e3:.3f} mm, solid "
+              f"fraction {r['phi']:.4f}, settled (KE < 1e-4 peak) at {r['t_settled_s']:.3f} s;"
+              f" {r['cpu_s']:.1f} s CPU, {r['wall_s']:.1f} s wall"
+              + (" (cached)" if r.get("cached") else ""))
+    print(f"-> {args.out / 'pour.csv'}, {args.out / 'ke_curves.csv'}, "
+          f"{args.out / 'ke_decay.png'}")
+    if len(res) == 2:
+        a, b = res["openfoam"], res["refdem"]
+        rel = {k: (b[k] - a[k]) / a[k] for k in ("height_m", "phi")}
+        print(f"refdem vs DPMFoam: height {rel['height_m']:+.2%}, solid fraction "
+              f"{rel['phi']:+.2%} (bound {POUR_TOL:.0%})")
+        if max(abs(v) for v in rel.values()) > POUR_TOL:
+            return 1
     return 0

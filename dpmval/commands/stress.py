@@ -56,7 +56,7 @@ BED_SWEEPS: dict[str, dict[str, Any]] = {
 FIELDS = ("scene", "sweep", "backend", "youngs_modulus", "dt", "collision_resolution_steps",
           "speed", "inlet_velocity", "initial_overlap", "predicted", "predicted_reasons",
           "status", "reasons", "impulse_error_pct", "e_estimated", "overlap_frac",
-          "courant_max", "particles_lost", "wall_s")
+          "courant_max", "particles_lost", "height_frac", "wall_s")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -231,11 +231,20 @@ def bed_point(values: dict[str, Any], work: Path) -> dict[str, Any]:
                      particle_mass=float(sphere_mass(params["particle_diameter"],
                                                      params["particle_density"])),
                      speed_limit=bed_particle_speed(params), max_overlap_fraction=frac,
-                     particles_lost=res.get("particles_lost"))
+                     particles_lost=res.get("particles_lost"),
+                     mean_height_fraction=_height_fraction(res, params))
     row.update(status=v.status, reasons="; ".join(v.reasons), wall_s=res.get("wall_s"),
                overlap_frac=frac, particles_lost=res.get("particles_lost"),
+               height_frac=_height_fraction(res, params),
                courant_max=float(df["courant_max"].max()) if "courant_max" in df else None)
     return row
+
+
+def _height_fraction(res: dict[str, Any], params: dict[str, Any]) -> float | None:
+    h = res.get("arrays", {}).get("series_mean_height_m")
+    if h is None or not len(h):
+        return None
+    return float(np.max(h)) / params["height"]
 
 
 def bed_sweeps(out: Path) -> list[dict[str, Any]]:

@@ -31,6 +31,7 @@ COURANT_UNSTABLE = 1.0
 TOL_PCT = 2.0                 # collision: impulse, restitution, peak force, overlap
 BED_TOL_PCT = 3.0             # bed statistics vs the stock settings
 SPEED_FACTOR = 3.0            # bed: rms particle speed above 3x what gas and gravity give
+BLOWN_OUT = 0.5               # bed: mean particle height above half the column
 
 
 @dataclass(frozen=True)
@@ -187,12 +188,16 @@ def classify_collision(trace: CollisionTrace | None = None,
 
 def bed_problems(log: Any, *, n_particles: int, particle_mass: float,
                  speed_limit: float, max_overlap_fraction: float | None = None,
-                 particles_lost: int | None = None) -> list[str]:
+                 particles_lost: int | None = None,
+                 mean_height_fraction: float | None = None) -> list[str]:
     """Unstable signs of a bed run: the log's checks, lost particles, overlap, runaway KE.
 
     ``speed_limit`` is the largest rms particle speed the gas and gravity can explain
     (:func:`dpmval.stability.bed_particle_speed`); the bed's KE above
     ``SPEED_FACTOR`` times that is energy growth the input does not account for.
+    ``mean_height_fraction`` (largest mean particle height / column height) above
+    :data:`BLOWN_OUT` is a bed blown to the outlet: the column's top patch rebounds the
+    particles, so they are not counted as lost, yet they have left the bed.
     """
     out = log_problems(log, energy_input=True, n_expected=n_particles)
     if particles_lost and not any(r.startswith("particles escaping") for r in out):
@@ -200,6 +205,9 @@ def bed_problems(log: Any, *, n_particles: int, particle_mass: float,
     if max_overlap_fraction is not None and max_overlap_fraction > OVERLAP_UNSTABLE:
         out.append(f"overlap {100 * max_overlap_fraction:.3g}% of the diameter "
                    f"> {100 * OVERLAP_UNSTABLE:g}%")
+    if mean_height_fraction is not None and mean_height_fraction > BLOWN_OUT:
+        out.append(f"particles escaping: the bed is blown to the outlet (mean height "
+                   f"{100 * mean_height_fraction:.3g}% of the column)")
     ke = _col(log, "ke_linear")
     if ke is not None and ke.size and np.all(np.isfinite(ke)):
         v_rms = math.sqrt(2 * float(np.max(ke)) / (n_particles * particle_mass))
@@ -221,6 +229,7 @@ def classify_bed(log: Any = None, *, n_particles: int, particle_mass: float,
                  reference: Mapping[str, float] | None = None,
                  max_overlap_fraction: float | None = None,
                  particles_lost: int | None = None,
+                 mean_height_fraction: float | None = None,
                  error: BaseException | str | None = None,
                  tol_pct: float = BED_TOL_PCT) -> Verdict:
     """Class of one bed run: unstable signs first, then statistics vs the reference."""
@@ -229,7 +238,8 @@ def classify_bed(log: Any = None, *, n_particles: int, particle_mass: float,
     unstable = bed_problems(log, n_particles=n_particles, particle_mass=particle_mass,
                             speed_limit=speed_limit,
                             max_overlap_fraction=max_overlap_fraction,
-                            particles_lost=particles_lost)
+                            particles_lost=particles_lost,
+                            mean_height_fraction=mean_height_fraction)
     inaccurate: list[str] = []
     if stats is not None and reference is not None and not unstable:
         for name, dev in bed_deviations(stats, reference).items():

@@ -27,15 +27,20 @@ import numpy as np
 from numba import njit
 
 from dpmval.refdem.cells import build_list, collide
-from dpmval.refdem.contact import CRS, ESTAR, VSMALL
+from dpmval.refdem.contact import CRS, ESTAR
+from dpmval.refdem.subcycles import sub_cycle_count
 
 MAX_CO = 0.3  # cloudSolution's default maxCo
 SKIN_FRACTION = 0.1  # Verlet skin as a fraction of the largest diameter
 
 
+_sub_cycle_count = njit(cache=True)(sub_cycle_count)
+
+
 @njit(cache=True)
 def n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt: float) -> int:
-    """PairSpringSliderDashpot::nSubCycles and WallSpringSliderDashpot's, maximised."""
+    """PairSpringSliderDashpot::nSubCycles and WallSpringSliderDashpot's, maximised
+    (the rule itself is :func:`dpmval.refdem.subcycles.sub_cycle_count`)."""
     n = v.shape[0]
     if n == 0:
         return 1
@@ -51,14 +56,7 @@ def n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt: float) -> int:
         wz = L[i, 2] / inertia[i]
         wm = math.sqrt(wx * wx + wy * wy + wz * wz)
         umax = max(umax, um + wm * d[i] / 2)
-    rpair = dmin / 4.0
-    upair = 2 * umax
-    tpair = (5.429675 * rpair * math.pow(rhomax / (pp[ESTAR] * math.sqrt(upair) + VSMALL), 0.4)
-             / pp[CRS])
-    rwall = dmin / 2.0
-    twall = (5.429675 * rwall * math.pow(rhomax / (wp[ESTAR] * math.sqrt(umax) + VSMALL), 0.4)
-             / wp[CRS])
-    return max(1, int(math.ceil(dt / tpair)), int(math.ceil(dt / twall)))
+    return _sub_cycle_count(dmin, rhomax, umax, pp[ESTAR], pp[CRS], wp[ESTAR], wp[CRS], dt)
 
 
 @njit(cache=True)

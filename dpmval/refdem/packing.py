@@ -12,6 +12,8 @@ minutes of CPU in stages, because only the final positions matter:
    bed, which then gains energy), light drag.
 
 The box is a set of six walls (wallSpringSliderDashpot with the wall material).
+:func:`cached_settle_packing` stores each result under a content hash of its inputs and
+of this module's source, so a packing is settled once and reused instantly.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -165,6 +169,53 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     if return_log:
         return relaxed.x.copy(), (relaxed, logs)
     return relaxed.x.copy()
+
+
+def packing_key(kwargs: dict[str, Any]) -> str:
+    """Content hash of a settle_packing call: its keyword arguments (as JSON) and this
+    module's source. The same rule as the bed scene's ``settled_packing``, so both share
+    one entry per packing under ``<cache>/packings/``."""
+    import hashlib
+    import inspect
+    import json
+    import sys
+
+    source = inspect.getsource(sys.modules[__name__])
+    return hashlib.sha256((json.dumps(kwargs, sort_keys=True, default=list)
+                           + source).encode()).hexdigest()
+
+
+def cached_settle_packing(cache_dir: Path | None = None,
+                          log: Callable[[str], None] | None = None,
+                          **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+    """:func:`settle_packing` (keyword arguments only), cached by :func:`packing_key`.
+
+    Returns the positions and a record: ``key``, ``cached``, ``cpu_s`` / ``wall_s`` of
+    the run that settled it, bed ``height_m`` and solid fraction ``phi``.
+    """
+    import json
+    import time
+
+    from dpmval.cache import default_cache_dir
+
+    key = packing_key(kwargs)
+    root = Path(cache_dir or default_cache_dir()) / "packings"
+    path, meta_path = root / f"{key}.npy", root / f"{key}.json"
+    if path.is_file():
+        meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+        return np.load(path), {**meta, "key": key, "cached": True}
+    c0, t0 = time.process_time(), time.perf_counter()
+    x = np.asarray(settle_packing(log=log, **kwargs), float)
+    meta = {"cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0,
+            "height_m": bed_height(x, kwargs["d"]),
+            "phi": packing_fraction(x, kwargs["d"], kwargs["box_min"], kwargs["box_max"]),
+            "inputs": kwargs}
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, x)
+    tmp.replace(path)
+    meta_path.write_text(json.dumps(meta, indent=2, default=list) + "\n")
+    return x, {**meta, "key": key, "cached": False}
 
 
 def bed_height(x: np.ndarray, d: float, top_fraction: float = 0.01) -> float:

@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import markupsafe
+import numpy as np
 import pandas as pd
 
 import dpmval
@@ -305,12 +307,41 @@ def ergun_table(sec: D.SectionData) -> Table:
 def bench_tables(sec: D.SectionData) -> list[Table]:
     tables = []
     for i, e in enumerate(sec.extra.get("entries", [])):
+        obj = e.get("obj")
+        nested = {}
+        items = e["items"]
+        if isinstance(obj, dict):
+            # a dict of uniform dicts (e.g. one entry per backend/stiffness) -> its own table
+            nested = {k: v for k, v in obj.items() if isinstance(v, dict) and v
+                      and all(isinstance(x, dict) for x in v.values())
+                      and len({tuple(x) for x in v.values()}) == 1}
+            items = D._flatten({k: v for k, v in obj.items() if k not in nested})
         t = Table(f"table-bench-{i}", f"Benchmark {e['name']} ({e['path'].name}, "
                   f"{when(e['mtime'])})", ["quantity", "value"])
-        for k, v in e["items"]:
+        for k, v in items:
             t.add([cell(k), cell(sig(v, 4) if is_num(v) else v, "num" if is_num(v) else "")])
         tables.append(t)
+        for j, (name, sub) in enumerate(nested.items()):
+            inner = list(next(iter(sub.values())))
+            st = Table(f"table-bench-{i}-{j}", f"{e['name']}: {name}", [""] + inner)
+            for rk, rv in sub.items():
+                st.add([cell(rk)] + [num(rv.get(c), 4) if is_num(rv.get(c)) else
+                                     cell(rv.get(c)) for c in inner])
+            tables.append(st)
     return tables
+
+
+def csv_table(tid: str, caption: str, df: pd.DataFrame, max_cols: int = 14) -> Table:
+    """Any small CSV as a table (numbers to 4 significant figures)."""
+    cols = list(df.columns[:max_cols])
+    t = Table(tid, caption, cols)
+    for _, r in df.iterrows():
+        t.add([num(r[c], 4) if is_num(r[c]) and not isinstance(r[c], np.bool_)
+               else cell("" if pd.isna(r[c]) else r[c])
+               for c in cols])
+    if len(df.columns) > max_cols:
+        t.note = f"{len(df.columns) - max_cols} more column(s) in the CSV."
+    return t
 
 
 def markdown_lite(text: str) -> str:
@@ -492,7 +523,9 @@ def _collect(results: Path) -> dict[str, Any]:
 
     # bed
     b = secs["bed"]
-    maps = [p for p in b.images if MAP_WORDS.search(p.stem)]
+    # maps grouped by kind, so one quantity's maps at each velocity sit side by side
+    maps = sorted((p for p in b.images if MAP_WORDS.search(p.stem)),
+                  key=lambda p: (p.stem, str(p)))
     bv: dict[str, Any] = {"data": b, "fresh": freshness_view(b, results), "tables": [],
                           "figures": [], "images": _embedded(maps, results, "bedmap"),
                           "other_images": _embedded([p for p in b.images if p not in maps],
@@ -547,6 +580,8 @@ def _collect(results: Path) -> dict[str, Any]:
                           f"bench/{rel}.", fn, t["df"], str(rel.with_suffix("")))
             if f:
                 nv["figures"].append(f)
+        if len(t["df"]) <= 30:
+            nv["tables"].append(csv_table(f"table-bench-csv-{i}", f"bench/{rel}", t["df"]))
     ctx["sections"]["bench"] = nv
 
     # provenance
@@ -561,13 +596,19 @@ def _collect(results: Path) -> dict[str, Any]:
     return ctx
 
 
+def ticks(text: Any) -> markupsafe.Markup:
+    """Escape, then show `command` spans as code."""
+    escaped = str(markupsafe.escape(text))
+    return markupsafe.Markup(re.sub(r"`([^`]+)`", r"<code>\1</code>", escaped))
+
+
 def _env() -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
                              autoescape=jinja2.select_autoescape(["html", "j2"]),
                              undefined=jinja2.StrictUndefined, trim_blocks=True,
                              lstrip_blocks=True)
     env.filters.update(sig=sig, pct=pct, fixed=fixed, seconds=seconds, when=when,
-                       short_key=short_key)
+                       short_key=short_key, ticks=ticks)
     return env
 
 

@@ -734,7 +734,7 @@ def load_bench(layout: paths.Layout) -> SectionData:
         except Exception as exc:  # noqa: BLE001
             data.problems.append(f"{path.name}: unreadable ({type(exc).__name__})")
             continue
-        entries.append({"name": path.stem, "path": path, "items": _flatten(obj),
+        entries.append({"name": path.stem, "path": path, "items": _flatten(obj), "obj": obj,
                         "mtime": path.stat().st_mtime})
     tables = []
     for path in data.series:

@@ -313,11 +313,12 @@ def _find(df: pd.DataFrame, *needles: str) -> str | None:
 
 def runtime_vs_error(df: pd.DataFrame, title: str) -> str | None:
     """Run time against error, log-log, one series per backend/method if given."""
-    ecol = _find(df, "error_pct", "error", "err")
+    ecol = _find(df, "error_pct", "error", "max_dev_pct", "dev_pct", "err")
     tcol = _find(df, "cpu_s", "wall", "runtime", "run_time", "time_s", "seconds")
     if ecol is None or tcol is None or ecol == tcol:
         return None
-    group = next((c for c in ("backend", "method", "scene", "solver") if c in df.columns), None)
+    group = next((c for c in ("backend", "method", "setting", "scene", "solver")
+                  if c in df.columns and df[c].nunique() <= 12), None)
     with plt.rc_context(STYLE):
         fig, ax = _fig(6.4, 3.8)
         groups = df.groupby(group) if group else [(title, df)]
@@ -352,9 +353,7 @@ def stability_map(df: pd.DataFrame, title: str) -> str | None:
     xcol = next((c for c in df.columns if c.lower() in ("dt", "dt_s", "time_step")), None)
     ycol = next((c for c in df.columns if c.lower() in ("youngs_modulus", "youngs_modulus_pa",
                                                         "e_pa", "stiffness")), None)
-    nums = [c for c in df.columns if c != scol and pd.api.types.is_numeric_dtype(df[c])]
-    xcol = xcol or (nums[0] if nums else None)
-    ycol = ycol or next((c for c in nums if c != xcol), None)
+    # only a map over (time step, stiffness): other status tables are shown as tables
     if xcol is None or ycol is None:
         return None
     d = df.copy()

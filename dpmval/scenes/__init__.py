@@ -10,6 +10,7 @@ from dpmval.errors import ParameterError
 SCENES = {
     "collision": "dpmval.scenes.collision:CollisionScene",
     "bed": "dpmval.scenes.bed:BedScene",
+    "pour": "dpmval.scenes.pour:PourScene",
 }
 
 

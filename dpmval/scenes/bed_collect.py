@@ -150,4 +150,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     if gas is not None and gas.size == grid.n_cells:
         nx = grid.cells[0]
         arrays["solid_fraction_mean_solver"] = 1.0 - bm.to_plane(gas, grid) / nx
+    ugas = _read_decomposed_mean(case, "U.airMean")
+    if ugas is not None and ugas.shape == (grid.n_cells, 3):
+        arrays["gas_velocity_mean_solver"] = bm.to_plane(ugas, grid) / grid.cells[0]
     return result, arrays

@@ -79,6 +79,11 @@ def write_figures(result: dict[str, Any], out: Path, paper: dict[str, Any]) -> l
         ax.plot(a["pressure_time"], a["pressure_drop_Pa"], lw=0.5)
         ax.axhline(result.get("bed_weight_pressure_Pa", math.nan), ls="--", c="k",
                    label="bed weight / area")
+        dp = a["pressure_drop_Pa"]
+        if len(dp) > 10:  # the start-up spike (gas hitting a packed bed) would hide the rest
+            ax.set_ylim(min(0.0, float(np.percentile(dp, 1))),
+                        1.2 * max(float(np.percentile(dp, 99)),
+                                  result.get("bed_weight_pressure_Pa", 0.0)))
         ax.set(xlabel="t (s)", ylabel="p_bottom - p_top (Pa)", title="bed pressure drop")
         ax.legend(fontsize=7)
         save(fig, "pressure_drop.png")

@@ -90,7 +90,8 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
                                           "pressure_drop_Pa": arrays["pressure_drop_Pa"]})
     maps = {k: arrays[k] for k in ("snapshot_time", "solid_fraction_snapshots",
                                    "solid_fraction_mean", "particle_velocity_mean",
-                                   "solid_fraction_mean_solver") if k in arrays}
+                                   "solid_fraction_mean_solver", "gas_velocity_mean_solver")
+            if k in arrays}
     if maps:
         np.savez_compressed(out / "maps.npz", **maps)
     row: dict[str, Any] = {c: result.get(c) for c in SUMMARY_COLUMNS}

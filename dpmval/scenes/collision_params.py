@@ -5,9 +5,9 @@ Geometry: particle 1 moves with ``u1`` and particle 2 (``target = "particle"``) 
 -x. The relative velocity sets the approach direction; ``impact_angle_deg`` is the angle
 between the relative velocity and the line of centres at first contact (0 = head-on), so
 particle 2 is offset sideways by (r1 + r2)·sin(angle). ``gap`` is the surface gap left
-along the approach path at t = 0 (default: 2.5 time steps of approach, so contact begins
-mid-step rather than exactly on a sample). :func:`initial_geometry` computes the start
-positions; both backends use it.
+along the approach path at t = 0 (default: about 2.5 time steps of approach, rounded so
+that first contact falls in the middle of a collision sub-cycle: :func:`default_gap`).
+:func:`initial_geometry` computes the start positions; both backends use it.
 
 Restitution is given as ``restitution`` (e) or ``alpha`` (OpenFOAM's damping parameter);
 ``alpha = -sqrt(5)·ln e / sqrt(ln²e + π²)`` converts between them. At most one may be
@@ -88,8 +88,8 @@ COLLISION_SPEC = ParamSpec((
        kind="vector"),
     _p("impact_angle_deg", 0.0, "deg", "angle between relative velocity and line of "
        "centres at contact", low=0, high=90, high_open=True),
-    _p("gap", None, "m", "initial surface gap along the approach (default: 2.5 steps "
-       "of approach)", low=0, optional=True),
+    _p("gap", None, "m", "initial surface gap along the approach (default: ~2.5 steps "
+       "of approach, first contact mid-sub-cycle)", low=0, optional=True),
     _p("dt", 1e-5, "s", "time step", low=0, low_open=True, high=1.0),
     _p("collision_resolution_steps", 12, "", "pair collisionResolutionSteps", kind=int,
        low=1, high=100000),
@@ -138,6 +138,43 @@ def check_collision_params(params: dict[str, Any]) -> None:
 DEFAULT_GAP_STEPS = 2.5  # contact starts mid-step: no sample sits exactly on first contact
 
 
+def initial_sub_cycles(params: dict[str, Any]) -> int:
+    """DPMFoam's collision sub-cycles per step at t = 0 (constant until first contact:
+    no body forces act), from the rule both backends share."""
+    from dpmval.refdem.subcycles import sub_cycle_count
+
+    wall = params["target"] == "wall"
+    idx = ("1",) if wall else ("1", "2")
+    dmin = min(params["d" + i] for i in idx)
+    rhomax = max(params["rho" + i] for i in idx)
+    umax = max(math.sqrt(sum(c * c for c in params["u" + i]))
+               + math.sqrt(sum(c * c for c in params["omega" + i])) * params["d" + i] / 2
+               for i in idx)
+    E, nu = params["youngs_modulus"], params["poisson_ratio"]
+    crs = float(params["collision_resolution_steps"])
+    wcrs = params["wall_collision_resolution_steps"]
+    wcrs = crs if wcrs is None else float(wcrs)
+    pair_estar = E / (2.0 * (1.0 - nu * nu))
+    wall_estar = 1.0 / ((1.0 - nu * nu) / E + (1.0 - params["wall_poisson_ratio"] ** 2)
+                        / params["wall_youngs_modulus"])
+    return sub_cycle_count(dmin, rhomax, umax, pair_estar, crs, wall_estar, wcrs,
+                           params["dt"])
+
+
+def default_gap(params: dict[str, Any]) -> float:
+    """About DEFAULT_GAP_STEPS steps of approach, put mid-sub-cycle: (floor(2.5 n0) +
+    0.5)/n0 steps for n0 sub-cycles per step.
+
+    A plain 2.5 steps puts first contact exactly on a sub-cycle boundary whenever n0 is
+    even; the first overlap is then a rounding-sized ~1e-19 m whose sign and size differ
+    between DPMFoam and any other code, and the dashpot (∝ overlap^1/4) turns that into
+    1e-5 N differences. Mid-sub-cycle, the first overlap is half a sub-step of approach.
+    """
+    n0 = initial_sub_cycles(params)
+    speed = math.sqrt(sum(c * c for c in relative_velocity(params)))
+    return (math.floor(DEFAULT_GAP_STEPS * n0) + 0.5) / n0 * params["dt"] * speed
+
+
 def _unit(v: tuple[float, ...] | list[float]) -> list[float]:
     n = math.sqrt(sum(c * c for c in v))
     return [c / n for c in v]
@@ -166,7 +203,7 @@ def initial_geometry(params: dict[str, Any]) -> dict[str, Any]:
     what = _unit(w)
     gap = params["gap"]
     if gap is None:
-        gap = DEFAULT_GAP_STEPS * params["dt"] * speed
+        gap = default_gap(params)
     if params["target"] == "wall":
         wall_x = r1 + gap * what[0]
         return {"x1": (0.0, 0.0, 0.0), "x2": None, "wall_x": wall_x, "normal": (1.0, 0.0, 0.0),

@@ -1,8 +1,10 @@
 """The Ergun sweep (paper Sect. 4.2.5, Fig. 12): steady pressure drop of a bed against the
 superficial gas velocity, from a packed bed to a fluidized one.
 
-Each point is one DPMFoam run of the bed scene (``case_templates/bed``) from the same
-settled packing, in one of two modes:
+The bed: a refdem packing (:func:`packing_for`), then brought to rest by DPMFoam itself
+with the gas off (:func:`dpm_settled_packing`, cached by content hash); every point, fixed
+or full, starts from those positions, and the voidages are measured on them. Each point is
+one DPMFoam run of the bed scene (``case_templates/bed``) in one of two modes:
 
 - ``fixed``: particles held in place (``fixed_bed=true``: no collisions, no gravity force
   on the particles, rho0 = 1e12 kg/m^3). Only the gas solve and the drag run. This is
@@ -11,27 +13,44 @@ settled packing, in one of two modes:
   mass; and ``KinematicParcel::calcVelocity`` sets the gas source dUTrans = -m dU_cp with
   dU_cp = (Sp (Uc - U)/m) dt / (1 + Sp dt/m), i.e. -Sp (Uc - U) dt / (1 + dt/tau_p): mass
   only enters through dt/tau_p (3e-5 for glass here, 3e-14 at 1e12 kg/m^3).
-- ``full``: the complete model (gravity, pair and wall collisions, drag), for points at
-  or above fluidization and for the fixed-vs-full proof at one sub-Umf velocity.
+- ``full``: the complete model (gravity, pair and wall collisions, drag).
 
-``auto`` picks ``fixed`` when Ergun's Δp at the measured voidage is below ``fixed_below``
-(0.9) of the bed weight, ``full`` otherwise.
+``auto`` runs the cheap fixed bed first and keeps it when its Δp is below ``fixed_below``
+(0.9) of the bed weight (drag < weight: the full bed stays packed), else runs ``full``.
 
-Findings that shape the profiles (measured, see the report to the lead):
+Findings that shape the profiles (measured; numbers in ergun.json and the report):
 
-- DPMFoam's drag in a fixed bed equals Ergun's equation applied cell by cell with the
-  cell's alpha and the solved local superficial velocity (to 0.3 %). The difference from
-  Eq. 41 at the bulk voidage comes from the voidage DPMFoam sees: ``theta`` puts a
-  particle's whole volume in the cell holding its centre; with cells of 2-3 d (5 mm x
-  7.5 mm, ~14 particles per cell, as in the paper's mesh) alpha scatters from cell to
-  cell by +-0.1 and the gas channels through the looser cells (local superficial
-  velocity 0.2 .. 0.9 m/s at a mean 0.625 m/s), so the bed's Δp is 20-26 % below Eq. 41
-  at the bulk voidage in both a 4-column and a 30-column bed. No centre lies within d/2
-  of a wall either, so the wall columns read looser (alpha ~0.5 vs ~0.3).
+- frontAndBack are ``symmetry`` patches (as in the OpenFOAM Goldschmidt tutorial), which
+  DPMFoam's wall model does not see: particles rest with centres anywhere up to those
+  planes, half outside the domain, while their whole volume counts in alpha. A packing
+  settled between walls one radius in therefore slumps in DPMFoam (geometric voidage over
+  W x D 0.394 -> 0.257 for 600 particles); refdem now settles in a box one radius deeper
+  on each side, and DPMFoam holds that bed still (v_rms ~6 mm/s of contact vibration).
+  The voidage over W x D is then 0.28-0.33 (the same inputs gave 0.284 and 0.328 from two
+  versions of refdem's settle_packing an hour apart; each is deterministic), denser than
+  a real packing of the same spheres (~0.38 over the (D + d) deep slab the centres
+  occupy), so Eq. 41's Umf falls below the paper's 1.25 m/s.
+- Below Umf the fixed bed's Δp is 12-15 % below DPMFoam's own drag law summed layer by
+  layer, 22-24 % below Eq. 41 at the mean cell alpha and 31-33 % below Eq. 41 at the
+  geometric voidage, on the paper-like mesh (cells 2-3 d, ~15 particles per cell). Two
+  causes: the gas channels through the looser wall columns (alpha 0.35-0.40 vs
+  0.27-0.30 inside; superficial 0.28-0.37 vs 0.15-0.19 m/s at 0.25 m/s), and the
+  cell-centred gas velocity the drag uses is not the face flux's: layer means of
+  alpha U_z are 0.21 (bottom and surface layers) instead of 0.25 m/s, with an odd-even
+  oscillation above the surface. Coarser meshes make it worse (1 x 2 x 12: -50 %;
+  1 x 1 x 6, cells 8 d: -93 %, bed-cell superficial 0.04 instead of 0.25 m/s), so the
+  mesh-voidage effect cannot be removed by coarsening (``mesh_sensitivity``).
 - ``interpolation=cellPoint`` (the tutorial's) takes the noSlip walls' zero point values
   into the gas velocity seen by the wall-column particles; in a 6-cell-wide bed that cut
   the fixed-bed Δp by a further ~15 % against ``cell``. The narrow profiles use ``cell``;
   the paper profile keeps ``cellPoint``.
+- Above Umf the narrow (8 d) bed slugs: from rest the whole bed lifts as one plug for
+  ~0.2 s (Δp << weight while it flies, then rains onto the floor), and after that the
+  window mean is ~8-12 % below the weight and the inertia-corrected mean (particles'
+  momentum change over the window removed, from the solver log) 12-17 % below: the floor
+  and the walls carry that share of the weight in a slugging Geldart-D bed. E = 1e7
+  (10 collision steps) halves the cost per step against 1e8 here and leaves the
+  sub-Umf proof within 0.2 %.
 """
 
 from __future__ import annotations
@@ -46,9 +65,9 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene
-from dpmval.errors import ParameterError
 from dpmval.scenes.bed import UMF_PAPER, BedScene, initial_positions
 
 log = logging.getLogger(__name__)
@@ -58,7 +77,7 @@ class ErgunPointScene(BedScene):
     """One point of the sweep: the bed scene, plain DPMFoam run, pressure trace collected."""
 
     name = "ergun"
-    result_version = "1"
+    result_version = "3"  # + the particles' momentum per step, solver CPU
     profiles = {p: {} for p in ("smoke", "quick", "paper")}
 
     @property
@@ -98,6 +117,19 @@ class ErgunPointScene(BedScene):
             result["n_particles_end"] = int(len(xyz))
         except Exception as exc:  # noqa: BLE001 - the trace is what matters
             log.warning("ergun: no end cloud in %s (%s)", case_dir, exc)
+        try:  # the particles' vertical momentum per step: the inertia term of the balance
+            from dpmval.foam.logs import read_solver_log
+
+            lg = read_solver_log(case_dir / "log.DPMFoam")
+            if "momentum_z" in lg:
+                arrays["t_log"] = lg["time"].to_numpy(float)
+                arrays["pz"] = lg["momentum_z"].to_numpy(float)
+            if "execution_s" in lg and len(lg):
+                # solver CPU seconds and steps: a cost measure the machine's load spares
+                result["solver_cpu_s"] = float(lg["execution_s"].dropna().iloc[-1])
+                result["steps"] = int(len(lg))
+        except Exception as exc:  # noqa: BLE001
+            log.warning("ergun: no momentum in the log of %s (%s)", case_dir, exc)
         return result, arrays
 
 
@@ -193,6 +225,9 @@ class ErgunProfile:
     umf: float = UMF_PAPER
     fixed_below: float = 0.9            # auto: keep the fixed bed if its Δp < this x weight
     settle: dict[str, Any] = field(default_factory=dict)   # refdem settle_packing options
+    # fixed-bed re-runs of the sub-0.6 Umf points from the same settled bed on coarser
+    # meshes (cells_depth, cells_width, cells_height): the mesh-voidage effect alone
+    mesh_sensitivity: tuple[tuple[int, int, int], ...] = ()
     np: int = 1
     note: str = ""
 
@@ -208,6 +243,7 @@ PROFILES: dict[str, ErgunProfile] = {
         bed=_NARROW, u_over_umf=(0.2, 0.5, 1.5), fixed_end_time=0.01, fixed_min_start=0.002,
         full_end_time=0.5, full_min_start=0.15, proof_u_over_umf=0.4,
         proof_end_time=0.04, proof_min_start=0.01, settle_time=0.04, settle_v_rms=0.02,
+        mesh_sensitivity=((1, 2, 12), (1, 1, 6)),
         note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells as the paper's 2-3 d "
              "mesh, 600 particles), E = 1e7, interpolation=cell"),
     # make validate (~5 min on 2 idle cores)
@@ -215,7 +251,7 @@ PROFILES: dict[str, ErgunProfile] = {
         bed=_NARROW, u_over_umf=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5, 2.0),
         fixed_end_time=0.01, fixed_min_start=0.002, full_end_time=0.5, full_min_start=0.15,
         proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01, settle_time=0.04,
-        settle_v_rms=0.02,
+        settle_v_rms=0.02, mesh_sensitivity=((1, 2, 12), (1, 1, 6)),
         note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells, 600 particles), "
              "E = 1e7, interpolation=cell"),
     # the paper's bed and sweep (0.125 .. 2.5 m/s); hours: meant for a cluster
@@ -347,6 +383,14 @@ class PointResult:
     simulated_s: float
     cached: bool
     case_dir: str
+    dp_inertia: float = float("nan")   # ΔP_z / (A T) over the window (full model)
+    cpu_per_step_s: float = float("nan")  # solver CPU per time step (from its log)
+
+    @property
+    def dp_corrected(self) -> float:
+        """Window mean less the particles' momentum change over it: the gas-carried
+        weight (drag) the mean would converge to in a longer window."""
+        return self.dp - self.dp_inertia if isfinite(self.dp_inertia) else self.dp
 
 
 @dataclass
@@ -413,8 +457,8 @@ def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
 
 def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
               end_time: float | None = None, min_start: float | None = None,
-              force: bool = False, progress: bool = False, timeout: float | None = None
-              ) -> PointResult:
+              force: bool = False, progress: bool = False, timeout: float | None = None,
+              bed: dict[str, Any] | None = None, tag: str = "") -> PointResult:
     """One velocity in one mode (``fixed`` or ``full``), from the pre-settled bed."""
     from dpmval.execute import execute
 
@@ -425,17 +469,60 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
     start = min_start if min_start is not None else (
         prof.fixed_min_start if fixed else prof.full_min_start)
     scene = ErgunPointScene()
-    params = scene.resolve(dict(setup.bed, inlet_velocity=u, fixed_bed=fixed,
+    params = scene.resolve(dict(setup.bed, **(bed or {}), inlet_velocity=u, fixed_bed=fixed,
                                 end_time=end, write_interval=end))
-    case = runs / f"{mode}-u{u:.4f}-t{end:g}"
+    case = runs / f"{mode}{tag}-u{u:.4f}-t{end:g}"
     res = execute(scene, params, case, np=params["np"], force=force, progress=progress,
                   timeout=timeout)
     arr = res["arrays"]
     sm = em.steady_mean(arr["t"], arr["dp"], min_start=start)
+    inertia = float("nan")
+    if not fixed and "pz" in arr and len(arr["pz"]) > 1:
+        pz = np.interp([sm.start, sm.end], arr["t_log"], arr["pz"])
+        inertia = float((pz[1] - pz[0]) / (setup.area * (sm.end - sm.start)))
     return PointResult(u=u, u_over_umf=u / prof.umf, mode=mode, dp=sm.mean, dp_std=sm.std,
                        dp_sem=sm.sem, window=sm, wall_s=float(res["wall_s"]),
                        simulated_s=float(res.get("simulated_s", end)),
-                       cached=bool(res.get("cached")), case_dir=str(case))
+                       cached=bool(res.get("cached")), case_dir=str(case),
+                       dp_inertia=inertia,
+                       cpu_per_step_s=float(res["solver_cpu_s"]) / res["steps"]
+                       if res.get("steps") else float("nan"))
+
+
+def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, **kw: Any
+                     ) -> list[dict[str, Any]]:
+    """The fixed bed at ``us`` on each of the profile's coarser meshes, same packing:
+    Δp against Eq. 41 at the geometric voidage (mesh-independent) and at that mesh's own
+    cell alpha, with the cell size in diameters and the particles per bulk cell."""
+    b = setup.bed
+    d = b["particle_diameter"]
+    x = np.loadtxt(setup.settle.positions_file)
+    args = (d, b["gas_viscosity"], b["gas_density"])
+    rows = []
+    for cells in ((b["cells_depth"], b["cells_width"], b["cells_height"]),
+                  *setup.profile.mesh_sensitivity):
+        nx, ny, nz = cells
+        over = dict(cells_depth=nx, cells_width=ny, cells_height=nz)
+        dz = b["height"] / nz
+        alpha = em.cell_alpha(x, d, *bed_box(b), (nx, ny, nz))
+        cv = em.cell_voidage(alpha, dz, setup.packed.solids_per_area, setup.packed.slab_low,
+                             setup.packed.slab_high)
+        vcell = b["depth"] / nx * b["width"] / ny * dz
+        for u in us:
+            p = run_point(setup, u, "fixed", runs, bed=over, tag=f"-mesh{nx}x{ny}x{nz}", **kw)
+            erg = float(setup.ergun(u))
+            erg_a = float(em.ergun_dp(u, cv.alpha_mean, cv.height_mean, *args))
+            erg_l = em.ergun_layers_dp(u, cv.alpha_layers, dz, *args)
+            rows.append({"cells": f"{nx}x{ny}x{nz}", "dx_over_d": b["depth"] / nx / d,
+                         "dy_over_d": b["width"] / ny / d, "dz_over_d": dz / d,
+                         "particles_per_bulk_cell": (1 - cv.alpha_mean) * vcell
+                         / em.sphere_volume(d),
+                         "alpha_mean": cv.alpha_mean, "alpha_cell_std": cv.alpha_cell_std,
+                         "u_m_s": u, "dp_Pa": p.dp, "dp_ergun_Pa": erg,
+                         "dp_ergun_alpha_mean_Pa": erg_a, "dp_ergun_alpha_layers_Pa": erg_l,
+                         "dev_ergun": p.dp / erg - 1, "dev_ergun_alpha_mean": p.dp / erg_a - 1,
+                         "dev_ergun_alpha_layers": p.dp / erg_l - 1, "wall_s": p.wall_s})
+    return rows
 
 
 def run_auto(setup: SweepSetup, u: float, runs: Path, mode: str = "auto", **kw: Any
