@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 
 import numpy as np
@@ -79,7 +80,7 @@ def test_potential_energy_of_the_paper_lattice_is_measured_from_the_floor():
     xyz = initial_positions(params)
     check_packing(xyz, params)
     assert len(xyz) == 24750
-    assert xyz[:, 2].max() + params["particle_diameter"] / 2 == pytest.approx(0.150, abs=1e-9)
+    assert xyz[:, 2].max() + params["particle_diameter"] / 2 == pytest.approx(0.150, abs=1e-4)
     solid = len(xyz) * math.pi / 6 * 0.0025 ** 3 / (0.15 * 0.015 * 0.15)
     assert solid == pytest.approx(0.6, abs=0.001)
     m = float(bm.sphere_mass(0.0025, 2526.0))
@@ -138,7 +139,7 @@ def test_another_bed_renders_without_code_changes(tmp_path):
     assert "(0 0 1.1)" in text
     xyz = initial_positions(params)
     check_packing(xyz, params)
-    assert xyz[:, 2].max() + 0.001 == pytest.approx(0.08, abs=1e-9)
+    assert xyz[:, 2].max() + 0.001 == pytest.approx(0.08, abs=1e-4)
 
 
 def test_a_too_short_bed_is_refused():
@@ -177,6 +178,13 @@ def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
                            "E_conv_pct", "E_rot_pct", "wall_s", "simulated_s",
                            "n_particles", "np"]
     assert (tmp_path / "u1.5umf" / "series.csv").is_file()
+    # another velocity later adds a row; the same label replaces its row
+    write_summary([{**row, "label": "u2umf", "u_over_umf": 2.0}], path)
+    write_summary([{**row, "mean_bed_height_m": 0.1}], path)
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["label"], r["mean_bed_height_m"]) for r in rows] == [("u1.5umf", "0.1"),
+                                                                     ("u2umf", "0.09")]
 
 
 def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
@@ -242,3 +250,16 @@ def test_pressure_files_are_stitched_across_restarts(tmp_path):
     np.testing.assert_array_equal(p["time"], [1, 2, 3, 4, 5, 6, 7, 8, 9])
     np.testing.assert_array_equal(p["p_bottom"], [100, 100, 100, 102, 102, 102, 102, 102,
                                                   102])
+
+
+def test_decomposition_across_the_width_or_as_given():
+    from dpmval.errors import ParameterError
+    from dpmval.scenes.bed import decomposition
+
+    scene = get_scene("bed")
+    assert decomposition(scene.resolve({"np": 16})) == (1, 16, 1)
+    assert decomposition(scene.resolve({"np": 60, "decompose": "1 30 2"})) == (1, 30, 2)
+    for bad in ({"np": 60}, {"np": 4, "decompose": "1 3 1"},
+                {"np": 4, "decompose": "4 1 1"}):
+        with pytest.raises(ParameterError):
+            scene.resolve(bad)

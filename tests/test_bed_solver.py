@@ -71,6 +71,14 @@ def test_resume_continues_from_the_last_reduced_time(tmp_path):
         assert z["xyz"].dtype == np.float32 and z["xyz"].shape == (200, 3)
     with np.load(case / "reduced" / "snap" / "0.003.npz") as z:
         assert "xyz" not in z.files  # particles only every particle_store_interval
+    # --collect-only rewrites the outputs from the reduced store without running
+    (out / "bed_summary.csv").unlink()
+    assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
+                 "--set", "end_time=0.007", "--set", "segment_time=0.002",
+                 "--collect-only"]) == 0
+    row = _summary(out / "bed_summary.csv")[0]
+    assert float(row["simulated_s"]) == pytest.approx(0.007) and row["paper_setup"] == "no"
+    assert float(row["wall_s"]) > 0
 
 
 def test_smoke_profile_end_to_end(tmp_path):

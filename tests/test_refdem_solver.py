@@ -23,3 +23,42 @@ def test_scene_backends_agree(tmp_path: Path) -> None:
         for k in METRICS:
             rel = abs(ref[k] - foam[k]) / abs(foam[k])
             assert rel <= 1e-6, (case, k, ref[k], foam[k])
+
+
+def test_pour_dpmfoam_vs_refdem(tmp_path: Path) -> None:
+    """The pour scene (200 spheres, 0.25 s) on both backends, through execute().
+
+    Before first contact (free fall, t < 0.03 s) the two are the same computation: KE
+    per step agrees to 1e-9 and the sub-cycle counts are equal. After it the pour is
+    chaotic: refdem runs whose start differs by 1e-13 m settle to bed heights 8.55-9.43 mm
+    and fractions 0.523-0.567 (measured), so DPMFoam is compared with such an ensemble:
+    its height, solid fraction and mean centre height must lie within the ensemble's
+    range widened by 1 %.
+    """
+    import numpy as np
+
+    from dpmval.execute import execute
+    from dpmval.refdem.pour import pour, pour_initial
+    from dpmval.scenes.pour import PourScene, pour_measures
+
+    scene = PourScene()
+    params = scene.resolve(profile="smoke")
+    foam = execute(scene, params, tmp_path / "foam", progress=False)
+    ref = execute(scene, params, tmp_path / "ref", backend="refdem", progress=False)
+    fa, ra = foam["arrays"], ref["arrays"]
+    assert np.allclose(fa["t"], ra["t"], rtol=0, atol=1e-12)
+    assert foam["n"] == ref["n"] == params["n"]
+    free = fa["t"] < 0.03
+    ke_f, ke_r = fa["ke_linear"][free], ra["ke_linear"][free]
+    assert np.max(np.abs(ke_f - ke_r) / ke_r) < 1e-9
+    assert np.array_equal(fa["subcycles"][free], ra["subcycles"][free])
+    x0 = pour_initial(params["n"], params["seed"])
+    rng = np.random.default_rng(1)
+    members = [pour_measures(x)
+               for x in [ra["x"]] + [pour(end_time=params["end_time"], dt=params["dt"],
+                                          x0=x0 + rng.normal(0, 1e-13, x0.shape))["x"]
+                                     for _ in range(5)]]
+    for k in ("height_m", "phi", "z_mean_m"):
+        lo = min(m[k] for m in members)
+        hi = max(m[k] for m in members)
+        assert 0.99 * lo <= foam[k] <= 1.01 * hi, (k, foam[k], lo, hi)

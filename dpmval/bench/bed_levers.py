@@ -64,13 +64,31 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("stock (again)", {}),
 )
 FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
-          "cpu_speedup", "steps", "mean_subcycles", "courant_max", "load_avg",
+          "cpu_speedup", "step_wall_s", "step_cpu_s", "step_speedup", "step_cpu_speedup",
+          "steps", "mean_subcycles", "courant_max", "load_avg",
           *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted")
 
 
 def _cpu_children() -> float:
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     return ru.ru_utime + ru.ru_stime
+
+
+def _safe(label: str) -> str:
+    return "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
+
+
+def step_costs(df: Any, skip: int = 5) -> dict[str, float]:
+    """Solver wall (ClockTime) and CPU (ExecutionTime, rank 0) per step, start-up excluded."""
+    out: dict[str, float] = {}
+    if df is None or len(df) <= skip + 1:
+        return out
+    for col, key in (("clock_s", "step_wall_s"), ("execution_s", "step_cpu_s")):
+        if col in df:
+            v = df[col].dropna().to_numpy()
+            if len(v) > skip + 1:
+                out[key] = float(v[-1] - v[skip]) / (len(v) - 1 - skip)
+    return out
 
 
 def run_setting(label: str, overrides: dict[str, Any], work: Path,
@@ -86,8 +104,7 @@ def run_setting(label: str, overrides: dict[str, Any], work: Path,
     scene = get_scene("bed")
     params = scene.resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
                            profile="quick")
-    safe = "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
-    case_dir = work / safe
+    case_dir = work / _safe(label)
     row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params)),
                            "load_avg": os.getloadavg()[0]}
     w0, c0 = time.monotonic(), _cpu_children()
@@ -107,9 +124,10 @@ def run_setting(label: str, overrides: dict[str, Any], work: Path,
         row["mean_subcycles"] = (float(df["subcycles"].fillna(1).mean())
                                  if "subcycles" in df else 1.0)
         row["courant_max"] = float(df["courant_max"].max()) if "courant_max" in df else None
+    row.update(step_costs(df))
+    row["particles_lost"] = result.get("particles_lost")
     row["_log"] = df
     row["_params"] = params
-    row["_result"] = result
     return row
 
 
@@ -133,7 +151,7 @@ def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str
                          particle_mass=float(sphere_mass(p["particle_diameter"],
                                                          p["particle_density"])),
                          speed_limit=bed_particle_speed(p), stats=stats, reference=ref,
-                         particles_lost=r["_result"].get("particles_lost"),
+                         particles_lost=r.get("particles_lost"),
                          tol_pct=tol_pct)
         devs = bed_deviations(stats, ref)
         r.update({f"{k}_dev_pct": d for k, d in devs.items()})
@@ -142,12 +160,17 @@ def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str
                  within_tol=v.status == "stable")
         r["speedup"] = wall_ref / r["wall_s"]
         r["cpu_speedup"] = cpu_ref / r["cpu_s"] if r.get("cpu_s") else None
+        for key, ref_key in (("step_speedup", "step_wall_s"), ("step_cpu_speedup",
+                                                                 "step_cpu_s")):
+            refs = [x[ref_key] for x in stock if x.get(ref_key)]
+            if refs and r.get(ref_key):
+                r[key] = sum(refs) / len(refs) / r[ref_key]
     ok = [r for r in rows if r.get("within_tol")]
     best = max(ok, key=lambda r: r["speedup"]) if ok else None
     return {"stock_wall_s": [r["wall_s"] for r in stock], "tolerance_pct": tol_pct,
             "best": None if best is None else {
-                "setting": best["setting"], "speedup": best["speedup"],
-                "cpu_speedup": best["cpu_speedup"], "max_dev_pct": best["max_dev_pct"]},
+                k: best.get(k) for k in ("setting", "speedup", "cpu_speedup", "step_speedup",
+                                         "step_cpu_speedup", "max_dev_pct")},
             "fastest_any": max((r for r in rows if r.get("speedup")),
                                key=lambda r: r["speedup"])["setting"]}
 
@@ -209,6 +232,41 @@ def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], 
                    elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
                    plot=str(out / "levers.png"),
                    rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
-                                                "cpu_speedup", "max_dev_pct")}
+                                                "cpu_speedup", "step_speedup",
+                                                "step_cpu_speedup", "max_dev_pct")}
+                         for r in rows])
+    return summary
+
+
+def reanalyze(out_dir: Path) -> dict[str, Any]:
+    """Rebuild levers.csv/png from a finished bench's cases (logs, case.json), no rerun."""
+    import json
+
+    from dpmval.foam.logs import read_solver_log
+
+    out = Path(out_dir) / "bed_levers"
+    with open(out / "levers.csv", newline="") as fh:
+        raw = list(csv.DictReader(fh))
+    rows = []
+    for r in raw:
+        row: dict[str, Any] = {}
+        for k, v in r.items():
+            try:
+                row[k] = float(v) if v not in ("", None) else None
+            except ValueError:
+                row[k] = v
+        case = out / "cases" / _safe(r["setting"])
+        if (case / "case.json").is_file() and row.get("cpu_s") is not None:
+            row["_params"] = json.loads((case / "case.json").read_text())["parameters"]
+            logp = case / "log.DPMFoam"
+            row["_log"] = read_solver_log(logp) if logp.is_file() else None
+            row.update(step_costs(row["_log"]))
+        rows.append(row)
+    summary = finish(rows)
+    write_csv(out / "levers.csv", rows)
+    plot(rows, out / "levers.png")
+    summary.update(rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
+                                                 "cpu_speedup", "step_speedup",
+                                                 "step_cpu_speedup", "max_dev_pct")}
                          for r in rows])
     return summary

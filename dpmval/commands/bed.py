@@ -91,12 +91,17 @@ def run_label(params: dict[str, Any]) -> str:
 
 
 def _refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
-    """Re-render the dictionaries into an existing case without touching its results."""
+    """Re-render the dictionaries into an existing case without touching its results.
+
+    The initial positions stay as they were: they describe how this run started.
+    """
+    keep = {Path("constant") / "kinematicCloudPositions"}
     with tempfile.TemporaryDirectory(dir=case.parent) as tmp:
         fresh = scene.render(params, Path(tmp) / "case")
         for src in fresh.rglob("*"):
-            if src.is_file():
-                dest = case / src.relative_to(fresh)
+            rel = src.relative_to(fresh)
+            if src.is_file() and not (rel in keep and (case / rel).is_file()):
+                dest = case / rel
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(src, dest)
                 shutil.copymode(src, dest)

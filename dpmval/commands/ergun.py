@@ -28,7 +28,9 @@ CSV_COLUMNS = ("u_m_s", "u_over_umf", "dp_Pa", "dp_std_Pa", "dp_ergun_Pa",
                "alpha_mean", "dp_ergun_alpha_mean_Pa", "dp_ergun_alpha_layers_Pa",
                "dev_ergun", "dev_ergun_alpha_mean", "dev_ergun_alpha_layers", "dev_weight",
                # window mean less the particles' momentum change over the window
-               "dp_inertia_corrected_Pa", "dev_weight_inertia_corrected")
+               "dp_inertia_corrected_Pa", "dev_weight_inertia_corrected",
+               # solver CPU seconds of the run: the cost on an idle core
+               "solver_cpu_s")
 TOL_ERGUN, TOL_WEIGHT, TOL_PROOF = 0.05, 0.03, 0.02
 ERGUN_BELOW, WEIGHT_ABOVE = 0.6, 1.2  # in multiples of the nominal umf
 
@@ -73,6 +75,8 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
     """The refdem packing, its DPMFoam pre-settle, then every velocity (and the proof)
     from the settled bed, ``jobs`` points at a time; writes the files, returns the summary."""
     from concurrent.futures import ThreadPoolExecutor
+
+    import numpy as np
 
     from dpmval.scenes import ergun as es
 
@@ -160,6 +164,11 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
         "bed": {k: v for k, v in setup.bed.items() if k != "positions_file"},
         "positions_file": setup.bed["positions_file"],
         "sweep_wall_s": time.monotonic() - t0, "jobs": jobs,
+        "solver_cpu_s": {"points": float(np.nansum([p.cpu_s for p in points])),
+                         "longest_point": float(np.nanmax([p.cpu_s for p in points]))
+                         if points else float("nan"),
+                         "note": "solver CPU seconds from the logs (cached points keep "
+                                 "theirs): the wall time on idle cores, less start-up"},
     }
     (out / "ergun.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     return summary
@@ -182,7 +191,8 @@ def _row(setup, p) -> dict:
             "dev_ergun_alpha_layers": p.dp / erg_l - 1,
             "dev_weight": p.dp / setup.dp_weight - 1,
             "dp_inertia_corrected_Pa": p.dp_corrected,
-            "dev_weight_inertia_corrected": p.dp_corrected / setup.dp_weight - 1}
+            "dev_weight_inertia_corrected": p.dp_corrected / setup.dp_weight - 1,
+            "solver_cpu_s": p.cpu_s}
 
 
 def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:

@@ -65,6 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default: the pour scene's 0.4 s)")
     r.add_argument("--backend", choices=("refdem", "openfoam", "both"), default="refdem")
     r.add_argument("--force", action="store_true", help="rerun even if cached")
+    r.add_argument("--ensemble", type=int, default=0, metavar="K",
+                   help="also run K refdem pours from the lattice perturbed by 1e-13 m: "
+                   "the spread round-off alone gives the settled bed (pour_ensemble.csv)")
     r.add_argument("--out", type=Path, default=Path("results/refdem/pour"),
                    help="folder for pour.csv (height, fraction per backend), "
                    "ke_curves.csv and ke_decay.png")
@@ -192,7 +195,7 @@ POUR_TOL = 0.01  # DPMFoam vs refdem: settled height and solid fraction within 1
 
 def pour_both(n: int, out: Path, *, end_time: float | None = None,
               backends: tuple[str, ...] = ("openfoam", "refdem"), force: bool = False,
-              cache=None) -> dict[str, dict]:
+              cache=None, ensemble: int = 0) -> dict[str, dict]:
     """Run the pour scene on each backend (cached) and write the comparison to ``out``:
     pour.csv (one row per backend, with the relative differences), ke_curves.csv
     (KE per step, both backends side by side) and ke_decay.png (the overlaid curves)."""
@@ -207,13 +210,13 @@ def pour_both(n: int, out: Path, *, end_time: float | None = None,
     out.mkdir(parents=True, exist_ok=True)
     res = {b: execute(scene, params, out / "cases" / b, backend=b, force=force,
                       cache=cache, progress=False) for b in backends}
-    keys = ("n", "height_m", "phi", "ke_peak_J", "t_ke_peak_s", "t_settled_s",
+    keys = ("n", "height_m", "phi", "z_mean_m", "ke_peak_J", "t_ke_peak_s", "t_settled_s",
             "ke_final_J", "substeps", "cpu_s", "wall_s", "cached", "key")
     rows = pd.DataFrame([{"backend": b} | {k: r.get(k) for k in keys}
                          for b, r in res.items()])
     if len(backends) == 2:
         a, b = (res[k] for k in backends)
-        for k in ("height_m", "phi"):
+        for k in ("height_m", "phi", "z_mean_m"):
             rows[f"{k}_rel_diff"] = (b[k] - a[k]) / a[k]
     rows.to_csv(out / "pour.csv", index=False)
     curves = pd.DataFrame({"t_s": res[backends[0]]["arrays"]["t"]})
@@ -226,7 +229,28 @@ def pour_both(n: int, out: Path, *, end_time: float | None = None,
         curves[f"subcycles_{b}"] = r["arrays"]["subcycles"]
     curves.to_csv(out / "ke_curves.csv", index=False, float_format="%.9g")
     _pour_figure(curves, res, out / "ke_decay.png")
+    if ensemble > 0:
+        pour_ensemble(params, ensemble).to_csv(out / "pour_ensemble.csv", index=False)
     return res
+
+
+def pour_ensemble(params: dict, k: int, sigma: float = 1e-13):
+    """k refdem pours from the scene's lattice plus N(0, sigma) m: the settled bed's
+    spread from round-off alone (the pour is chaotic once the spheres touch)."""
+    import pandas as pd
+
+    from dpmval.refdem.pour import pour, pour_initial
+    from dpmval.scenes.pour import pour_measures
+
+    x0 = pour_initial(params["n"], params["seed"])
+    rng = np.random.default_rng(1)
+    rows = []
+    for i in range(k):
+        r = pour(end_time=params["end_time"], dt=params["dt"],
+                 x0=x0 + rng.normal(0.0, sigma, x0.shape))
+        rows.append({"member": i, "sigma_m": sigma, **pour_measures(r["x"]),
+                     "cpu_s": r["cpu_seconds"]})
+    return pd.DataFrame(rows)
 
 
 def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
@@ -261,19 +285,31 @@ def run_pour(args: argparse.Namespace) -> int:
     """Pour on one or both backends; with both, exit 1 if height or fraction differ > 1 %."""
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
     res = pour_both(args.n, args.out, end_time=args.end_time, backends=backends,
-                    force=args.force)
+                    force=args.force, ensemble=args.ensemble)
     for b, r in res.items():
         print(f"{b:8s}: {r['n']} spheres, bed height {r['height_m'] * 1e3:.3f} mm, solid "
-              f"fraction {r['phi']:.4f}, settled (KE < 1e-4 peak) at {r['t_settled_s']:.3f} s;"
+              f"fraction {r['phi']:.4f}, mean centre height {r['z_mean_m'] * 1e3:.3f} mm, "
+              f"settled (KE < 1e-4 peak) at {r['t_settled_s']:.3f} s;"
               f" {r['cpu_s']:.1f} s CPU, {r['wall_s']:.1f} s wall"
               + (" (cached)" if r.get("cached") else ""))
     print(f"-> {args.out / 'pour.csv'}, {args.out / 'ke_curves.csv'}, "
           f"{args.out / 'ke_decay.png'}")
+    worst = 0.0
     if len(res) == 2:
         a, b = res["openfoam"], res["refdem"]
-        rel = {k: (b[k] - a[k]) / a[k] for k in ("height_m", "phi")}
+        rel = {k: (b[k] - a[k]) / a[k] for k in ("height_m", "phi", "z_mean_m")}
+        worst = max(abs(rel["height_m"]), abs(rel["phi"]))
         print(f"refdem vs DPMFoam: height {rel['height_m']:+.2%}, solid fraction "
-              f"{rel['phi']:+.2%} (bound {POUR_TOL:.0%})")
-        if max(abs(v) for v in rel.values()) > POUR_TOL:
-            return 1
+              f"{rel['phi']:+.2%}, mean centre height {rel['z_mean_m']:+.2%} "
+              f"(bound {POUR_TOL:.0%} on height and fraction)")
+    if args.ensemble:
+        import pandas as pd
+
+        ens = pd.read_csv(args.out / "pour_ensemble.csv")
+        print(f"refdem round-off ensemble ({len(ens)} runs, start +- 1e-13 m): height "
+              f"{ens.height_m.min() * 1e3:.3f}-{ens.height_m.max() * 1e3:.3f} mm, solid "
+              f"fraction {ens.phi.min():.4f}-{ens.phi.max():.4f}, mean centre height "
+              f"{ens.z_mean_m.min() * 1e3:.3f}-{ens.z_mean_m.max() * 1e3:.3f} mm")
+    if worst > POUR_TOL:
+        return 1
     return 0

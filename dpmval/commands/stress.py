@@ -66,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="collision, bed or all (default: collision)")
     p.add_argument("--backend", default="openfoam", choices=("openfoam", "refdem"),
                    help="collision backend")
+    p.add_argument("--sweeps", default="",
+                   help="comma list of sweeps to run (default: all of the scenes'): "
+                   + ", ".join([*COLLISION_SWEEPS, *BED_SWEEPS]))
     p.add_argument("--out", type=Path, default=Path("results/stress"))
     p.set_defaults(func=run)
 
@@ -77,20 +80,26 @@ def run(args: argparse.Namespace) -> int:
     for s in scenes:
         if s not in ("collision", "bed"):
             raise ParameterError("scene", s, "collision, bed or all")
+    only = {s.strip() for s in args.sweeps.split(",") if s.strip()}
+    unknown = only - set(COLLISION_SWEEPS) - set(BED_SWEEPS)
+    if unknown:
+        raise ParameterError("sweeps", args.sweeps,
+                             "names among " + ", ".join([*COLLISION_SWEEPS, *BED_SWEEPS]))
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     t0 = time.monotonic()
     if "collision" in scenes:
-        rows += collision_sweeps(args.out, args.backend)
+        rows += collision_sweeps(args.out, args.backend, only)
     if "bed" in scenes:
-        rows += bed_sweeps(args.out)
+        rows += bed_sweeps(args.out, only)
     write_outputs(rows, args.out, merge=True)
     counts: dict[str, int] = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     print(f"{len(rows)} runs in {time.monotonic() - t0:.0f} s: {counts}")
     for b in boundary(rows):
-        print(f"  {b['sweep']}: {b['y_name']}={b['y']:g}: largest stable {b['x_name']} = "
+        where = f" {b['y_name']}={b['y']:g}" if b["y_name"] != "-" else ""
+        print(f"  {b['sweep']}{where}: largest stable {b['x_name']} = "
               f"{b['largest_stable']}, first unstable = {b['first_unstable']}")
     print(f"wrote {args.out / 'stress.csv'}, {args.out / 'boundary.csv'} and maps")
     return 0
@@ -140,9 +149,12 @@ def collision_point(values: dict[str, Any], backend: str, work: Path) -> dict[st
     return row
 
 
-def collision_sweeps(out: Path, backend: str) -> list[dict[str, Any]]:
+def collision_sweeps(out: Path, backend: str, only: set[str] | None = None
+                     ) -> list[dict[str, Any]]:
     rows = []
     for name, sw in COLLISION_SWEEPS.items():
+        if only and name not in only:
+            continue
         (xn, xs), (yn, ys) = sw["x"], sw["y"]
         for y in ys:
             for x in xs:
@@ -212,6 +224,9 @@ def bed_point(values: dict[str, Any], work: Path) -> dict[str, Any]:
     t0 = time.monotonic()
     try:
         res = execute(scene, params, case, np=1, progress=False, timeout=900)
+        if not (case / "log.DPMFoam").is_file():  # a cache hit: the log checks need a run
+            res = execute(scene, params, case, np=1, progress=False, timeout=900,
+                          force=True)
     except HarnessError as exc:
         v = classify_bed(error=exc, n_particles=params["n_particles"], particle_mass=1,
                          speed_limit=1)
@@ -247,9 +262,11 @@ def _height_fraction(res: dict[str, Any], params: dict[str, Any]) -> float | Non
     return float(np.max(h)) / params["height"]
 
 
-def bed_sweeps(out: Path) -> list[dict[str, Any]]:
+def bed_sweeps(out: Path, only: set[str] | None = None) -> list[dict[str, Any]]:
     rows = []
     for name, sw in BED_SWEEPS.items():
+        if only and name not in only:
+            continue
         xn, xs = sw["x"]
         for x in xs:
             row = bed_point({**sw["fixed"], xn: x}, out / "cases" / name)
@@ -288,12 +305,12 @@ def boundary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_outputs(rows: list[dict[str, Any]], out: Path, merge: bool = False) -> None:
-    """stress.csv (merged with earlier scenes' rows), boundary.csv and the maps."""
+    """stress.csv (merged with earlier sweeps' rows), boundary.csv and the maps."""
     path = out / "stress.csv"
     if merge and path.is_file():
-        scenes = {r["scene"] for r in rows}
+        sweeps = {r["sweep"] for r in rows}
         with open(path, newline="") as fh:
-            old = [dict(r) for r in csv.DictReader(fh) if r["scene"] not in scenes]
+            old = [dict(r) for r in csv.DictReader(fh) if r["sweep"] not in sweeps]
         for r in old:
             for k in ("youngs_modulus", "dt", "collision_resolution_steps", "speed",
                       "inlet_velocity", "initial_overlap"):

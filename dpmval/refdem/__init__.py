@@ -1,9 +1,11 @@
 """refdem: a soft-sphere DEM that reproduces OpenFOAM v1912's collision models exactly.
 
 pairSpringSliderDashpot / wallSpringSliderDashpot (:mod:`.contact`), the move-collide
-leapfrog with nSubCycles (:mod:`.integrate`), linked cells + Verlet list (:mod:`.cells`),
-the impact scene backend (:mod:`.backend`, :mod:`.scene`, :mod:`.cases`), settled
-packings (:mod:`.packing`), a no-fluid pour (:mod:`.pour`) and analytic checks
-(:mod:`.verify`). No CFD: optional gravity and a linear drag towards a uniform gas
-velocity are the only body forces.
+leapfrog with nSubCycles (:mod:`.integrate`; the rule itself in :mod:`.subcycles`, shared
+with the collision scene's geometry), linked cells + Verlet list (:mod:`.cells`), the
+impact scene backend (:mod:`.backend`, :mod:`.scene`, :mod:`.cases`; DPMFoam's stored
+traces for the agreement test in :mod:`.reference`), settled packings (:mod:`.packing`),
+a no-fluid pour (:mod:`.pour`; its DPMFoam twin is the ``pour`` scene) and analytic
+checks (:mod:`.verify`). No CFD: optional gravity and a linear drag towards a uniform
+gas velocity are the only body forces.
 """

@@ -49,10 +49,16 @@ def pour_initial(n: int = 1000, seed: int = 0) -> np.ndarray:
     return x
 
 
-def pour(n: int = 1000, end_time: float = 0.4, dt: float = 2e-5, seed: int = 0) -> dict:
+def pour(n: int = 1000, end_time: float = 0.4, dt: float = 2e-5, seed: int = 0,
+         x0: np.ndarray | None = None) -> dict:
     """Run the pour; returns height, solid fraction, KE curve (DataFrame) and timing
-    (wall ``seconds`` and ``cpu_seconds``: the machine is shared, wall time over-counts)."""
-    x0 = pour_initial(n, seed)
+    (wall ``seconds`` and ``cpu_seconds``: the machine is shared, wall time over-counts).
+
+    ``x0`` replaces the initial lattice (e.g. perturbed by 1e-13 m to sample how far
+    round-off alone moves the settled bed: the pour is chaotic after first contact).
+    """
+    x0 = pour_initial(n, seed) if x0 is None else np.asarray(x0, float)
+    n = len(x0)
     sysm = DemSystem(x=x0, v=np.zeros((n, 3)), omega=np.zeros((n, 3)), d=np.full(n, D),
                      rho=np.full(n, RHO), material=tutorial_material(),
                      planes=box_planes(POUR_BOX_MIN, POUR_BOX_MAX), gravity=(0.0, 0.0, -9.81))
@@ -65,7 +71,7 @@ def pour(n: int = 1000, end_time: float = 0.4, dt: float = 2e-5, seed: int = 0) 
     t = (np.arange(steps) + 1) * dt
     curve = pd.DataFrame({"t_s": t, "ke_trans_J": ke[:, 0], "ke_rot_J": ke[:, 1],
                           "subcycles": nsub})
-    return {"height": bed_height(sysm.x, D),
+    return {"height": bed_height(sysm.x, D), "z_mean": float(sysm.x[:, 2].mean()),
             "phi": packing_fraction(sysm.x, D, POUR_BOX_MIN, POUR_BOX_MAX),
             "curve": curve, "x": sysm.x.copy(), "seconds": sec, "cpu_seconds": cpu,
             "substeps": sysm.substeps}

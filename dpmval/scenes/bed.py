@@ -102,6 +102,8 @@ BED_SPEC = ParamSpec((
     _p("keep_raw", False, "", "keep every raw time folder (default: reduce each snapshot "
        "and delete it, keeping only the newest for restarts)", kind=bool),
     _p("np", 1, "", "MPI ranks", kind=int, low=1, high=4096),
+    _p("decompose", "", "", "ranks per axis 'nx ny nz' (product = np); empty: split the "
+       "width only (balanced for a bed dense at the bottom)", kind=str),
 ))
 
 
@@ -286,8 +288,9 @@ def check_packing(positions: np.ndarray, params: dict[str, Any],
     from scipy.spatial import cKDTree
 
     r = params["particle_diameter"] / 2
-    lo = np.array([-params["depth"] / 2, -params["width"] / 2, 0.0]) + r
-    hi = np.array([params["depth"] / 2, params["width"] / 2, params["height"]]) - r
+    tol = 1e-9 * r  # round-off of coordinates written on a grid
+    lo = np.array([-params["depth"] / 2, -params["width"] / 2, 0.0]) + r - tol
+    hi = np.array([params["depth"] / 2, params["width"] / 2, params["height"]]) - r + tol
     outside = np.flatnonzero(np.any((positions < lo) | (positions > hi), axis=1))
     if outside.size:
         i = int(outside[0])
@@ -315,9 +318,22 @@ def inlet_velocity(params: dict[str, Any]) -> float:
 def decomposition(params: dict[str, Any]) -> tuple[int, int, int]:
     """Split across the width only: the bed is dense at the bottom, so height cuts unbalance."""
     n = params["np"]
+    if params.get("decompose", "").strip():
+        try:
+            parts = tuple(int(v) for v in params["decompose"].replace(",", " ").split())
+        except ValueError:
+            parts = ()
+        if len(parts) != 3 or min(parts) < 1 or math.prod(parts) != n:
+            raise ParameterError("decompose", params["decompose"],
+                                 f"three positive integers whose product is np ({n})")
+        cells = (params["cells_depth"], params["cells_width"], params["cells_height"])
+        if any(k > c for k, c in zip(parts, cells, strict=True)):
+            raise ParameterError("decompose", params["decompose"],
+                                 f"at most {cells} ranks per axis (the cells)")
+        return parts  # type: ignore[return-value]
     if n > params["cells_width"]:
         raise ParameterError("np", n, f"<= cells_width ({params['cells_width']}): the bed is "
-                             "decomposed across its width")
+                             "decomposed across its width (or set decompose='nx ny nz')")
     return (1, n, 1)
 
 
@@ -354,6 +370,15 @@ def initial_positions(params: dict[str, Any]) -> np.ndarray:
     return lattice_points(params, limit=params["n_particles"])
 
 
+def _quantum(d: float) -> float:
+    """Grid the dense packing snaps to: 1 um for mm beads (~4e-4 d).
+
+    Coordinates on a round grid write exactly to the positions file, and particles that
+    move by a few nm in the first steps never straddle a rounding boundary of a reader.
+    """
+    return 10.0 ** math.floor(math.log10(d * 1e-3))
+
+
 def _bct_shifts(params: dict[str, Any], s: float) -> tuple[float, float]:
     """Odd-layer shift per axis: s/2 where a shifted row still fits, else 0 (thin boxes)."""
     d = params["particle_diameter"]
@@ -361,28 +386,44 @@ def _bct_shifts(params: dict[str, Any], s: float) -> tuple[float, float]:
                  for name in ("depth", "width"))
 
 
+def _axis_points(lo: float, hi: float, s: float, q: float) -> np.ndarray:
+    """Points lo' + i s (lo' = lo snapped up to the grid q) that stay <= hi."""
+    start = math.ceil(lo / q - 1e-6) * q
+    if start > hi + 1e-12:
+        return np.zeros(0)
+    count = int(math.floor((hi - start) / s + 1e-9)) + 1
+    pts = np.round((start + s * np.arange(count)) / q) * q
+    return pts[pts <= hi + 1e-12]
+
+
 def _bct_layer(params: dict[str, Any], s: float, k: int) -> np.ndarray:
     """Layer ``k`` of a body-centred square lattice: odd layers shifted into the hollows."""
-    r = params["particle_diameter"] / 2
+    d = params["particle_diameter"]
+    r, q = d / 2, _quantum(d)
     ox, oy = _bct_shifts(params, s) if k % 2 else (0.0, 0.0)
-    xs = np.arange(-params["depth"] / 2 + r + ox, params["depth"] / 2 - r + 1e-12, s)
-    ys = np.arange(-params["width"] / 2 + r + oy, params["width"] / 2 - r + 1e-12, s)
+    xs = _axis_points(-params["depth"] / 2 + r + ox, params["depth"] / 2 - r, s, q)
+    ys = _axis_points(-params["width"] / 2 + r + oy, params["width"] / 2 - r, s, q)
     y, x = np.meshgrid(ys, xs, indexing="ij")
     return np.column_stack([x.ravel(), y.ravel()])
 
 
 def dense_packing(params: dict[str, Any]) -> np.ndarray:
-    """Touching layers filling exactly ``bed_height``, so the bed starts settled (paper: 0.6).
+    """Touching layers filling ``bed_height``, so the bed starts settled (paper: 0.6).
 
     Square layers (in-plane spacing s >= d), every other one shifted into the hollows of
     the one below, stacked at the height ``h`` that puts ``n_particles`` between the floor
     and ``bed_height``. Among the spacings s in [d, sqrt(1.5) d] the one whose ``h`` is
     closest above contact, sqrt(d^2 - s^2/2), is taken: the bed then barely moves when
-    gravity acts. The top layer is thinned evenly when it is partly filled.
+    gravity acts. s (an even number of grid steps) and h are snapped to a 1 um grid
+    (:func:`_quantum`), rounding s up and h down: no overlap, and the top lies at most
+    one grid step per layer below ``bed_height``. A partly filled top layer is thinned
+    evenly.
     """
     d, n, hb = params["particle_diameter"], params["n_particles"], params["bed_height"]
+    q = _quantum(d)
     best: tuple[float, float, float, int] | None = None
-    for s in np.linspace(d, math.sqrt(1.5) * d, 400):
+    for s_raw in np.linspace(d, math.sqrt(1.5) * d, 400):
+        s = 2 * q * math.ceil(s_raw / (2 * q) - 1e-9)
         c0, c1 = len(_bct_layer(params, s, 0)), len(_bct_layer(params, s, 1))
         if c0 == 0 or c1 == 0:
             continue
@@ -390,6 +431,7 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
         rest = n - pairs * (c0 + c1)
         layers = 2 * pairs + (0 if rest == 0 else 1 if rest <= c0 else 2)
         h = (hb - d) / (layers - 1) if layers > 1 else d
+        h = q * math.floor(h / q + 1e-9)
         sx, sy = _bct_shifts(params, s)
         contact = math.sqrt(max(d * d - sx * sx - sy * sy, 0.0))
         if h < contact or 2 * h < d or (layers > 1 and hb - d / 2 > params["height"]):
@@ -406,7 +448,7 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
         xy = _bct_layer(params, s, k)
         if len(xy) > left:  # partial top layer: spread evenly
             xy = xy[np.round(np.linspace(0, len(xy) - 1, left)).astype(int)]
-        z = np.full(len(xy), d / 2 + k * h)
+        z = np.full(len(xy), np.round((d / 2 + k * h) / q) * q)
         pts.append(np.column_stack([xy, z]))
         left -= len(xy)
     return np.vstack(pts)[:n]

@@ -115,9 +115,19 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
 
 
 def write_summary(rows: list[dict[str, Any]], path: Path) -> Path:
-    """bed_summary.csv: one row per run, this run's metrics then the paper's."""
+    """bed_summary.csv: one row per run, this run's metrics then the paper's.
+
+    Rows of other labels already in the file are kept (runs of one velocity at a time
+    add up), sorted by velocity.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     columns = list(SUMMARY_COLUMNS) + list(PAPER_COLUMNS)
+    labels = {r.get("label") for r in rows}
+    if path.is_file():
+        with open(path) as fh:
+            old = [r for r in csv.DictReader(fh) if r.get("label") not in labels]
+        rows = old + list(rows)
+    rows = sorted(rows, key=lambda r: float(r.get("u_over_umf") or 0))
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         w.writeheader()

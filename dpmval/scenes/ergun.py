@@ -385,6 +385,7 @@ class PointResult:
     case_dir: str
     dp_inertia: float = float("nan")   # ΔP_z / (A T) over the window (full model)
     cpu_per_step_s: float = float("nan")  # solver CPU per time step (from its log)
+    cpu_s: float = float("nan")           # solver CPU of the run (from its log)
 
     @property
     def dp_corrected(self) -> float:
@@ -486,7 +487,8 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
                        cached=bool(res.get("cached")), case_dir=str(case),
                        dp_inertia=inertia,
                        cpu_per_step_s=float(res["solver_cpu_s"]) / res["steps"]
-                       if res.get("steps") else float("nan"))
+                       if res.get("steps") else float("nan"),
+                       cpu_s=float(res.get("solver_cpu_s", float("nan"))))
 
 
 def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, **kw: Any

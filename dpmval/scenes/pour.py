@@ -66,11 +66,13 @@ def cell_index(x: np.ndarray, cells: list[int]) -> np.ndarray:
 
 
 def pour_measures(x: np.ndarray) -> dict[str, float]:
-    """Bed height and solid fraction, refdem's definitions (:mod:`dpmval.refdem.packing`)."""
+    """Bed height and solid fraction, refdem's definitions (:mod:`dpmval.refdem.packing`),
+    and the mean centre height: a bulk measure, less sensitive to the few top spheres."""
     from dpmval.refdem.packing import bed_height, packing_fraction
 
     return {"height_m": bed_height(x, D),
-            "phi": packing_fraction(x, D, POUR_BOX_MIN, POUR_BOX_MAX)}
+            "phi": packing_fraction(x, D, POUR_BOX_MIN, POUR_BOX_MAX),
+            "z_mean_m": float(np.mean(x[:, 2]))}
 
 
 class PourScene(Scene):
