@@ -202,7 +202,7 @@ def pour_both(n: int, out: Path, *, end_time: float | None = None,
     import pandas as pd
 
     from dpmval.execute import execute
-    from dpmval.scenes.pour import PourScene
+    from dpmval.scenes.pour import PourScene, pour_measures
 
     scene = PourScene()
     over = {"n": n} | ({} if end_time is None else {"end_time": end_time})
@@ -210,6 +210,8 @@ def pour_both(n: int, out: Path, *, end_time: float | None = None,
     out.mkdir(parents=True, exist_ok=True)
     res = {b: execute(scene, params, out / "cases" / b, backend=b, force=force,
                       cache=cache, progress=False) for b in backends}
+    for r in res.values():  # measures from the stored positions: older entries lack some
+        r.update(pour_measures(r["arrays"]["x"]))
     keys = ("n", "height_m", "phi", "z_mean_m", "ke_peak_J", "t_ke_peak_s", "t_settled_s",
             "ke_final_J", "substeps", "cpu_s", "wall_s", "cached", "key")
     rows = pd.DataFrame([{"backend": b} | {k: r.get(k) for k in keys}

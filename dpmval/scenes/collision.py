@@ -2,8 +2,9 @@
 
 What the scene leaves out, and why: the fluid is uncoupled (``coupled false``), there
 is no drag and no gravity, so only the contact forces act; the mesh is one cell a few
-diameters wide (the +x face is the wall of a wall impact); the particles start 2.5 steps
-of approach apart and the run stops ~1.3 Hertz contact times later (2x with cohesion).
+diameters wide (the +x face is the wall of a wall impact); the particles start ~2.5 steps
+of approach apart (first contact placed mid-sub-cycle, see ``collision_params``) and the
+run stops ~1.3 Hertz contact times later (2x with cohesion).
 
 Particles are not injected: ``0/lagrangian/kinematicCloud`` holds every field
 ``KinematicParcel``/``CollidingParcel::readFields`` reads with MUST_READ, which gives
