@@ -25,12 +25,18 @@ def execute(
     timeout: float | None = None,
     progress: bool = True,
     backend: str = "openfoam",
+    strict: bool = False,
 ) -> dict[str, Any]:
     """Run one case of ``scene`` (or return its cached result) and return the result dict.
 
     The result carries ``key`` (the content hash), ``wall_s`` (solver wall time of the
-    run that produced it), ``cached`` and ``stored_at``.
+    run that produced it), ``cached``, ``stored_at`` and ``predicted`` (the pre-run
+    stability warnings). Settings predicted unstable or inaccurate are logged before the
+    run; with ``strict`` they raise :class:`~dpmval.stability.PredictedUnstable` instead.
     """
+    from dpmval.stability import enforce, predict
+
+    warnings = enforce(predict(scene.name, params), strict=strict, logger=log)
     cache = cache or ResultCache()
     case_dir = Path(case_dir)
     foam = find_foam() if backend == "openfoam" else None
@@ -50,7 +56,8 @@ def execute(
     result = dict(result)
     result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
                   openfoam=foam.version if foam else None, parameters=params,
-                  case_dir=str(case_dir.resolve()))
+                  case_dir=str(case_dir.resolve()),
+                  predicted=[w.as_dict() for w in warnings])
     cache.put(key, result, arrays)
     result["cached"] = False
     if arrays:

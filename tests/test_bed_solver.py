@@ -49,6 +49,11 @@ def test_resume_continues_from_the_last_reduced_time(tmp_path):
     assert _raw_times(case) == ["0.004"]  # everything else reduced and deleted
     first = read_series(case)
     np.testing.assert_allclose(first["time"], [0.001, 0.002, 0.003, 0.004])
+    # the same call again: a cache hit that leaves the finished case as it is
+    assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
+                 "--set", "end_time=0.004", "--set", "segment_time=0.002"]) == 0
+    assert json.loads((out / "u2umf" / "result.json").read_text())["cached"] is True
+    assert _raw_times(case) == ["0.004"] and len(read_series(case)["time"]) == 4
     assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
                  "--set", "end_time=0.007", "--set", "segment_time=0.002", "--resume"]) == 0
     # segments 0-2-4 ms, then resumed 4-6-7 ms; finished segments' logs are gzipped
@@ -113,6 +118,7 @@ def test_smoke_profile_end_to_end(tmp_path):
     assert again["mean_bed_height_m"] == row["mean_bed_height_m"]
     assert json.loads((run / "result.json").read_text())["cached"] is True
     assert result["cached"] is False
+    assert _raw_times(run / "case") == ["0.01"]  # the hit left the finished case alone
 
 
 def test_two_ranks_with_field_average_conserve_the_solid_volume(tmp_path):

@@ -222,3 +222,17 @@ def test_stress_boundary_and_overlapping_start():
               "n_particles": 50}
     pts = overlapping_positions(params, 0.1)
     assert positions_overlap_fraction(pts, 0.0025) == pytest.approx(0.1)
+
+
+def test_execute_refuses_predicted_inaccurate_settings_when_strict(tmp_path):
+    """Paper case 8's settings (E = 5e10, dt = 1e-5) never reach the solver with strict."""
+    from dpmval.execute import execute
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.stability import PredictedUnstable
+
+    scene = CollisionScene()
+    params = scene.resolve({"youngs_modulus": 5e10, "dt": 1e-5})
+    with pytest.raises(PredictedUnstable) as err:
+        execute(scene, params, tmp_path / "case8", strict=True)
+    assert "dt" in str(err.value) or "contact" in str(err.value)
+    assert not (tmp_path / "case8").exists()

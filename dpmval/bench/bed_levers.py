@@ -66,7 +66,7 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
 FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
           "cpu_speedup", "step_wall_s", "step_cpu_s", "step_speedup", "step_cpu_speedup",
           "steps", "mean_subcycles", "courant_max", "load_avg",
-          *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted")
+          *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted", "packing")
 
 
 def _cpu_children() -> float:
@@ -126,13 +126,41 @@ def run_setting(label: str, overrides: dict[str, Any], work: Path,
         row["courant_max"] = float(df["courant_max"].max()) if "courant_max" in df else None
     row.update(step_costs(df))
     row["particles_lost"] = result.get("particles_lost")
+    row["packing"] = packing_tag(case_dir)
     row["_log"] = df
     row["_params"] = params
     return row
 
 
+def packing_tag(case_dir: Path) -> str:
+    """Short hash of the start positions: rows compare only with stock of the same start."""
+    import hashlib
+
+    path = Path(case_dir) / "constant" / "kinematicCloudPositions"
+    return hashlib.md5(path.read_bytes()).hexdigest()[:8] if path.is_file() else ""
+
+
 def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str, Any]:
-    """Deviations vs stock, classes, speedups over the mean stock time."""
+    """Per start packing: deviations vs its stock run, classes, speedups vs its stock time.
+
+    The start packing is part of the comparison: if the scene's packing changes between
+    runs (another engineer's edit), rows are compared with the stock run of their packing.
+    """
+    summary: dict[str, Any] = {}
+    for tag in dict.fromkeys(r.get("packing", "") for r in rows):
+        group = [r for r in rows if r.get("packing", "") == tag]
+        part = _finish_group(group, tol_pct)
+        if part:
+            summary[tag or "all"] = part
+    ok = [r for r in rows if r.get("within_tol") and r.get("speedup")]
+    best = max(ok, key=lambda r: r["speedup"]) if ok else None
+    summary["best"] = None if best is None else {
+        k: best.get(k) for k in ("setting", "packing", "speedup", "cpu_speedup",
+                                 "step_speedup", "step_cpu_speedup", "max_dev_pct")}
+    return summary
+
+
+def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
     from dpmval.metrics.bed import sphere_mass
     from dpmval.stability import bed_particle_speed
 
@@ -165,12 +193,8 @@ def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str
             refs = [x[ref_key] for x in stock if x.get(ref_key)]
             if refs and r.get(ref_key):
                 r[key] = sum(refs) / len(refs) / r[ref_key]
-    ok = [r for r in rows if r.get("within_tol")]
-    best = max(ok, key=lambda r: r["speedup"]) if ok else None
     return {"stock_wall_s": [r["wall_s"] for r in stock], "tolerance_pct": tol_pct,
-            "best": None if best is None else {
-                k: best.get(k) for k in ("setting", "speedup", "cpu_speedup", "step_speedup",
-                                         "step_cpu_speedup", "max_dev_pct")},
+            "settings": [r["setting"] for r in rows],
             "fastest_any": max((r for r in rows if r.get("speedup")),
                                key=lambda r: r["speedup"])["setting"]}
 
@@ -202,9 +226,9 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
             ax.scatter(r["speedup"], dev, color=color)
             ax.annotate(r["setting"], (r["speedup"], dev), fontsize=6,
                         xytext=(3, 3), textcoords="offset points")
-        ax.axhspan(-BED_TOL_PCT, BED_TOL_PCT, color="0.9")
+        ax.axhspan(-BED_TOL_PCT, BED_TOL_PCT, color="0.9", zorder=0)
         ax.set_xscale("log")
-        ax.set_xlabel("wall-time speedup vs stock (same run)")
+        ax.set_xlabel("wall-time speedup vs stock (same start packing)")
         ax.set_title(f"{stat}: deviation vs stock [%]", fontsize=9)
         ax.grid(alpha=0.3)
     fig.suptitle(f"bed levers, {WINDOW_S:g} s window (green: all statistics within "
@@ -261,6 +285,7 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
             logp = case / "log.DPMFoam"
             row["_log"] = read_solver_log(logp) if logp.is_file() else None
             row.update(step_costs(row["_log"]))
+            row["packing"] = packing_tag(case)
         rows.append(row)
     summary = finish(rows)
     write_csv(out / "levers.csv", rows)

@@ -130,10 +130,22 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
         _refresh_case(scene, params, case)
-    else:
-        scene.render(params, case)
-    key = case_key(case, foam.build, extra=f"{scene.name}:{scene.result_version}:np={np_ranks}")
-    if not force:
+    extra = f"{scene.name}:{scene.result_version}:np={np_ranks}"
+    if not existing:
+        # render beside the case first: a cache hit must not wipe a finished case
+        case.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=case.parent, prefix=".render-") as tmp:
+            fresh = scene.render(params, Path(tmp) / "case")
+            key = case_key(fresh, foam.build, extra=extra)
+            hit = None if force else cache.get(key)
+            if hit is not None:
+                log.info("bed: cached result %s (case %s left as it is)", key[:12], case)
+                return hit
+            if case.exists():
+                shutil.rmtree(case)
+            fresh.rename(case)
+    key = case_key(case, foam.build, extra=extra)
+    if existing and not force:
         hit = cache.get(key)
         if hit is not None:
             log.info("bed: cached result %s", key[:12])

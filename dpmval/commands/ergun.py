@@ -276,9 +276,12 @@ def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
     for mode, mk, col in (("fixed", "o", "tab:blue"), ("full", "s", "tab:orange")):
         sel = [r for r in rows if r["mode"] == mode]
         if sel:
+            # error bar: the standard error of the window mean (batch means); the
+            # samples' std (a slugging bed: ~80 % of the weight) is in the CSV
             ax.errorbar([r["u_m_s"] for r in sel], [r["dp_Pa"] for r in sel],
-                        yerr=[r["dp_std_Pa"] for r in sel], fmt=mk, color=col, capsize=3,
-                        label=f"DPMFoam, {mode} {'bed' if mode == 'fixed' else 'model'}")
+                        yerr=[r["dp_sem_Pa"] for r in sel], fmt=mk, color=col, capsize=3,
+                        label=f"DPMFoam, {mode} {'bed' if mode == 'fixed' else 'model'} "
+                              "(± SEM)")
     for key, ls, lab in (("umf_simulated", ":", "Umf simulated"),
                          ("umf_ergun", "-.", "Umf Ergun = weight"),
                          ("umf_paper", "--", "Umf paper (1.25 m/s)")):
@@ -290,7 +293,7 @@ def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
     ax.set_ylim(0, 1.5 * setup.dp_weight)
     ax.set_xlim(0, u_max * 1.05)
     ax.set_title("Pressure drop through the bed (cf. paper Fig. 12)")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

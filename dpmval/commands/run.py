@@ -17,6 +17,9 @@ def add_case_options(p: argparse.ArgumentParser, *, default_np: int | None = Non
     p.add_argument("--timeout", type=float, default=None, help="seconds before the run is killed")
     p.add_argument("--no-progress", dest="progress", action="store_false",
                    help="no progress output")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse settings predicted unstable or inaccurate (dt against the "
+                        "Hertz contact time, gas Courant number, ...) instead of warning")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"rendered {case_dir} (run it with {case_dir}/Allrun)")
         return 0
     result = execute(scene, params, case_dir, np=np_ranks, force=args.force,
-                     timeout=args.timeout, progress=args.progress)
+                     timeout=args.timeout, progress=args.progress, strict=args.strict)
     shown = {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
     print(json.dumps(shown, indent=2, default=str))
     return 0

@@ -197,11 +197,15 @@ def batch_sem(x: np.ndarray, n_batches: int = 10) -> float:
 
 
 def steady_mean(t: Sequence[float], x: Sequence[float], *, min_start: float = 0.0,
-                batch: int = 5, max_fraction: float = 0.5) -> SteadyMean:
+                batch: int = 5, max_fraction: float = 0.5, mser: bool = True) -> SteadyMean:
     """Window mean of a trace after its transient. Samples before ``min_start`` (a known
     start-up, e.g. the bed lifting off) are dropped first; then MSER-``batch`` picks the
     truncation within the first ``max_fraction`` of what remains; the window runs from
-    there to the end. Reports mean, std of the samples, batch-means SEM and the window."""
+    there to the end. Reports mean, std of the samples, batch-means SEM and the window.
+
+    ``mser=False`` keeps everything after ``min_start``: for a cyclic signal (a slugging
+    bed) MSER truncates to whichever phase of the cycle has the least spread, which
+    biases the mean; there the start-up is the only thing to drop."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     keep = t >= min_start
@@ -209,10 +213,11 @@ def steady_mean(t: Sequence[float], x: Sequence[float], *, min_start: float = 0.
         raise ValueError(f"fewer than 2 samples after min_start = {min_start} s "
                          f"(trace ends at {t[-1] if len(t) else 'n/a'} s)")
     t, x = t[keep], x[keep]
-    d = mser_truncation(x, batch=batch, max_fraction=max_fraction)
+    d = mser_truncation(x, batch=batch, max_fraction=max_fraction) if mser else 0
     tw, xw = t[d:], x[d:]
     method = (f"drop t < {min_start:g} s, then MSER-{batch} truncation "
-              f"(<= {max_fraction:.0%} of the rest) -> window to the end")
+              f"(<= {max_fraction:.0%} of the rest) -> window to the end" if mser else
+              f"drop t < {min_start:g} s (start-up) -> window to the end, no MSER")
     return SteadyMean(mean=float(xw.mean()), std=float(xw.std(ddof=1)) if len(xw) > 1 else 0.0,
                       sem=batch_sem(xw), start=float(tw[0]), end=float(tw[-1]), n=len(xw),
                       method=method)

@@ -172,17 +172,16 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
 
 
 def packing_key(kwargs: dict[str, Any]) -> str:
-    """Content hash of a settle_packing call: its keyword arguments (as JSON) and this
-    module's source. The same rule as the bed scene's ``settled_packing``, so both share
-    one entry per packing under ``<cache>/packings/``."""
+    """Content hash of a settle_packing call: its keyword arguments (as JSON) and the
+    source of every refdem module the settling runs through (a change to the integrator
+    or the contact model changes the packing, so it must change the key too)."""
     import hashlib
-    import inspect
     import json
-    import sys
 
-    source = inspect.getsource(sys.modules[__name__])
-    return hashlib.sha256((json.dumps(kwargs, sort_keys=True, default=list)
-                           + source).encode()).hexdigest()
+    h = hashlib.sha256(json.dumps(kwargs, sort_keys=True, default=list).encode())
+    for module in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        h.update(module.name.encode() + b"\0" + module.read_bytes())
+    return h.hexdigest()
 
 
 def cached_settle_packing(cache_dir: Path | None = None,

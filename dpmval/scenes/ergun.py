@@ -228,6 +228,9 @@ class ErgunProfile:
     # fixed-bed re-runs of the sub-0.6 Umf points from the same settled bed on coarser
     # meshes (cells_depth, cells_width, cells_height): the mesh-voidage effect alone
     mesh_sensitivity: tuple[tuple[int, int, int], ...] = ()
+    # full-model sweep points: MSER after full_min_start, or (False) the whole rest; a
+    # slugging bed's Δp is cyclic and MSER then picks a phase of the cycle
+    full_mser: bool = False
     np: int = 1
     note: str = ""
 
@@ -476,7 +479,9 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
     res = execute(scene, params, case, np=params["np"], force=force, progress=progress,
                   timeout=timeout)
     arr = res["arrays"]
-    sm = em.steady_mean(arr["t"], arr["dp"], min_start=start)
+    # MSER for the fixed bed and the proof's monotone start-up; not for a slugging bed
+    sm = em.steady_mean(arr["t"], arr["dp"], min_start=start,
+                        mser=fixed or min_start is not None or prof.full_mser)
     inertia = float("nan")
     if not fixed and "pz" in arr and len(arr["pz"]) > 1:
         pz = np.interp([sm.start, sm.end], arr["t_log"], arr["pz"])
@@ -540,9 +545,14 @@ def run_auto(setup: SweepSetup, u: float, runs: Path, mode: str = "auto", **kw: 
     return run_point(setup, u, "full", runs, **kw)
 
 
+FLUCTUATION_FLUIDIZED = 0.05  # Δp std over the window, in bed weights
+
+
 def regime(setup: SweepSetup, p: PointResult) -> str:
-    """``packed`` (held or below 90 % of the bed weight) or ``fluidized``."""
-    if p.mode == "fixed" or p.dp < 0.9 * setup.dp_weight:
+    """``packed`` (held, or a full-model bed whose Δp stays steady) or ``fluidized``: the
+    full model's Δp fluctuates by more than 5 % of the bed weight (std over the window;
+    a packed full bed: < 0.01 %, a slugging one: ~75 %)."""
+    if p.mode == "fixed" or p.dp_std < FLUCTUATION_FLUIDIZED * setup.dp_weight:
         return "packed"
     return "fluidized"
 
