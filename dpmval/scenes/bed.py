@@ -115,14 +115,14 @@ class BedScene(Scene):
     result_version = "2"  # reduced store + Sect. 4.2 metrics
     profiles = {
         # the paper's bed and material, 0.01 s (500 steps): the pipeline end to end,
-        # ~2.5 min on 2 free cores (0.28 s/step at E = 1e8: 3 collision sub-cycles)
+        # ~2 min on 2 free cores (~0.17 s/step at E = 1e8: 3 collision sub-cycles)
         "smoke": {"end_time": 0.01, "write_interval": 0.002,
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
         # per 2e-5 s step up to 3.6 m/s particle speed (see bed_README.md); the first
-        # 0.06 s of the long run, ~8 min on 2 free cores
+        # 0.1 s of the long run: 5000 steps at 0.092 s measured on 2 free cores, ~8 min
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
-                  "collision_resolution_steps": 6, "end_time": 0.06,
+                  "collision_resolution_steps": 6, "end_time": 0.1,
                   "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
         # the paper's exact set-up: 20 s, statistics over the last 5 s
         "paper": {"end_time": 20.0, "write_interval": 0.01, "average_start": 15.0,
@@ -505,6 +505,7 @@ def settled_packing(params: dict[str, Any]) -> np.ndarray:
     np.save(tmp, pts)
     tmp.replace(path)
     return pts
+
 
 def read_positions_text(path: Path) -> np.ndarray:
     """Positions from ``x y z`` lines or an OpenFOAM vectorField ``((x y z) ...)``."""
