@@ -2,7 +2,7 @@
 
 Writes ``DIR/bed_summary.csv`` (one row per velocity, the paper's Table 4/5 values side by
 side when the run is the paper's preset) and, per velocity, ``DIR/<label>/`` with the
-time series, maps and figures (see ``dpmval/scenes/bed_README.md``).
+time series, maps and figures (see ``docs/bed.md``).
 """
 
 from __future__ import annotations

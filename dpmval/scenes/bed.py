@@ -119,7 +119,7 @@ class BedScene(Scene):
         "smoke": {"end_time": 0.01, "write_interval": 0.002,
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
-        # per 2e-5 s step up to 3.6 m/s particle speed (see bed_README.md); the first
+        # per 2e-5 s step up to 3.6 m/s particle speed (see docs/bed.md); the first
         # 0.1 s of the long run: 5000 steps at 0.092 s measured on 2 free cores, ~8 min
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
                   "collision_resolution_steps": 6, "end_time": 0.1,
@@ -455,55 +455,24 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
 
 
 def settled_packing(params: dict[str, Any]) -> np.ndarray:
-    """Positions from the reference DEM's ``settle_packing``, cached by its inputs.
-
-    The key hashes the inputs and the source of ``dpmval/refdem/packing.py``, so a
-    change of the settling algorithm settles afresh.
-    """
-    import hashlib
-    import inspect
-    import json
-
-    try:
-        from dpmval.refdem import packing as refpack  # type: ignore[attr-defined]
-    except ImportError:
-        refpack = None
-    settle = getattr(refpack, "settle_packing", None)
-    if settle is None:
-        raise ParameterError("packing", "settled", "'dense', 'lattice' or 'file': "
-                             "dpmval.refdem.packing.settle_packing is not available")
-    from dpmval.cache import default_cache_dir
+    """Positions from the reference DEM's settling (``packing=settled``), cached by the
+    inputs and the reference DEM's source (``refdem.packing.cached_settle_packing``)."""
+    from dpmval.refdem.packing import cached_settle_packing
     from dpmval.scenes.collision_params import alpha_from_restitution
 
     r = (params["depth"] / 2, params["width"] / 2)
-    kwargs: dict[str, Any] = {
-        "n": params["n_particles"], "d": params["particle_diameter"],
-        "rho": params["particle_density"], "box_min": (-r[0], -r[1], 0.0),
-        "box_max": (r[0], r[1], params["height"]), "E": params["youngs_modulus"],
-        "nu": params["poisson_ratio"],
-        "alpha": (params["alpha"] if params["alpha"] is not None
-                  else alpha_from_restitution(params["restitution"])),
-        "mu": params["friction"], "wall_E": params["wall_youngs_modulus"],
-        "wall_nu": params["wall_poisson_ratio"],
-        "wall_alpha": (params["wall_alpha"] if params["wall_alpha"] is not None
-                       else alpha_from_restitution(params["wall_restitution"])),
-        "wall_mu": params["wall_friction"], "g": params["gravity"]}
-    accepted = inspect.signature(settle).parameters
-    kwargs = {k: v for k, v in kwargs.items() if k in accepted}
-    try:
-        source = inspect.getsource(refpack)
-    except (OSError, TypeError):
-        source = ""
-    digest = hashlib.sha256((json.dumps(kwargs, sort_keys=True, default=list)
-                             + source).encode()).hexdigest()
-    path = default_cache_dir() / "packings" / f"{digest}.npy"
-    if path.is_file():
-        return np.load(path)
-    pts = np.asarray(settle(**kwargs), float)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npy")
-    np.save(tmp, pts)
-    tmp.replace(path)
+    pts, _ = cached_settle_packing(
+        n=params["n_particles"], d=params["particle_diameter"],
+        rho=params["particle_density"], box_min=(-r[0], -r[1], 0.0),
+        box_max=(r[0], r[1], params["height"]), E=params["youngs_modulus"],
+        nu=params["poisson_ratio"],
+        alpha=(params["alpha"] if params["alpha"] is not None
+               else alpha_from_restitution(params["restitution"])),
+        mu=params["friction"], wall_E=params["wall_youngs_modulus"],
+        wall_nu=params["wall_poisson_ratio"],
+        wall_alpha=(params["wall_alpha"] if params["wall_alpha"] is not None
+                    else alpha_from_restitution(params["wall_restitution"])),
+        wall_mu=params["wall_friction"], g=params["gravity"])
     return pts
 
 

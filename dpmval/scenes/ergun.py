@@ -55,8 +55,6 @@ Findings that shape the profiles (measured; numbers in ergun.json and the report
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import math
 from dataclasses import dataclass, field, replace
@@ -283,28 +281,25 @@ def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
     the centres are clipped onto the planes (by at most the wall overlap, ~1e-6 m). This
     is only the start: :func:`dpm_settled_packing` lets DPMFoam itself bring it to rest."""
     from dpmval.cache import default_cache_dir
-    from dpmval.refdem.packing import settle_packing
+    from dpmval.refdem.packing import cached_settle_packing, packing_key
 
     p = BedScene().spec.resolve(bed)
-    keys = ("width", "depth", "height", "n_particles", "particle_diameter",
-            "particle_density", "youngs_modulus", "poisson_ratio", "friction",
-            "wall_youngs_modulus", "wall_friction", "gravity")
-    inputs = {k: p[k] for k in keys} | {"settle": settle or {}, "v": 3}
-    digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()[:20]
-    root = (cache_root or default_cache_dir()) / "packings"
-    path = root / f"ergun-{digest}.txt"
-    if path.is_file():
-        return path
     d = p["particle_diameter"]
     r = d / 2
     lo = (-p["depth"] / 2 - r, -p["width"] / 2, 0.0)
     hi = (p["depth"] / 2 + r, p["width"] / 2, p["height"])
+    settle_inputs = dict(n=p["n_particles"], d=d, rho=p["particle_density"], box_min=lo,
+                         box_max=hi, E=p["youngs_modulus"], nu=p["poisson_ratio"],
+                         mu=p["friction"], wall_E=p["wall_youngs_modulus"],
+                         wall_mu=p["wall_friction"], g=p["gravity"], **(settle or {}))
+    # the packing key covers the inputs and the reference DEM's source; "clip" the step below
+    digest = packing_key({**settle_inputs, "clip": "symmetry-planes-v1"})[:20]
+    root = (cache_root or default_cache_dir()) / "packings"
+    path = root / f"ergun-{digest}.txt"
+    if path.is_file():
+        return path
     log.info("ergun: settling %d particles with refdem (cached afterwards)", p["n_particles"])
-    x = np.asarray(settle_packing(p["n_particles"], d, p["particle_density"], lo, hi,
-                                  E=p["youngs_modulus"], nu=p["poisson_ratio"],
-                                  mu=p["friction"], wall_E=p["wall_youngs_modulus"],
-                                  wall_mu=p["wall_friction"], g=p["gravity"],
-                                  **(settle or {})))
+    x, _ = cached_settle_packing(cache_dir=cache_root, **settle_inputs)
     eps = 1e-9  # inward, so the text round trip stays inside
     x = np.clip(x, np.array([-p["depth"] / 2, -p["width"] / 2 + r, r]) + eps,
                 np.array([p["depth"] / 2, p["width"] / 2 - r, p["height"] - r]) - eps)
