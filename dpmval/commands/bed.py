@@ -42,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
     add_case_options(p)
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
@@ -60,16 +63,27 @@ def run(args: argparse.Namespace) -> int:
 
         raise ParameterError("--u-umf", ",".join(map(str, velocities)),
                              "a single value when inlet_velocity is set (it overrides it)")
-    rows = []
+    runs = []
     for u in velocities:
         params = scene.resolve({**overrides, "u_over_umf": u}, profile=args.profile)
-        label = run_label(params)
-        case = args.out / label / "case"
-        if args.collect_only:
-            result = collect_partial(scene, params, case)
-        else:
-            result = run_bed(scene, params, case, resume=args.resume, force=args.force,
-                             timeout=args.timeout, progress=args.progress)
+        runs.append((params, run_label(params)))
+    if getattr(args, "executor", "local") == "slurm" and not args.collect_only:
+        # the cluster runs every velocity at once, as one job array (chained with
+        # --segments for long runs); results come back through the same cache
+        from dpmval.executors import CaseJob, get_executor
+
+        jobs = [CaseJob("bed", params, args.out / label / "case", np=params["np"],
+                        force=args.force, timeout=args.timeout, label=label)
+                for params, label in runs]
+        results = get_executor(args).run(jobs)
+    else:
+        results = [collect_partial(scene, params, args.out / label / "case")
+                   if args.collect_only else
+                   run_bed(scene, params, args.out / label / "case", resume=args.resume,
+                           force=args.force, timeout=args.timeout, progress=args.progress)
+                   for params, label in runs]
+    rows = []
+    for (_, label), result in zip(runs, results, strict=True):
         rows.append(write_run_outputs(result, args.out / label, label=label,
                                       profile=args.profile))
         shown = {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
