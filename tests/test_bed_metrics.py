@@ -204,30 +204,24 @@ def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
 
 
 def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
-    import sys
-    import types
-
-    from dpmval.errors import ParameterError
+    import dpmval.refdem.packing as refpack
     from dpmval.scenes.bed import settled_packing
 
     params = get_scene("bed").resolve({"n_particles": 500, "bed_height": 0.01,
                                        "packing": "dense"})
     calls = []
 
-    def settle_packing(n, d, rho, box_min, box_max, g=9.81, seed=0):
+    def settle_packing(n, d, rho, box_min, box_max, g=9.81, log=None, **_):
         calls.append((n, d, g))
         return np.column_stack([np.zeros(n), np.zeros(n), np.arange(n) * d + d / 2])
 
-    fake = types.ModuleType("dpmval.refdem.packing")
-    fake.settle_packing = settle_packing
-    monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", fake)
+    monkeypatch.setattr(refpack, "settle_packing", settle_packing)
     first = settled_packing({**params, "packing": "settled"})
     again = settled_packing({**params, "packing": "settled"})
     assert calls == [(500, 0.0025, 9.81)]
     np.testing.assert_array_equal(first, again)
-    monkeypatch.setitem(sys.modules, "dpmval.refdem.packing", None)
-    with pytest.raises(ParameterError, match="settle_packing"):
-        settled_packing({**params, "packing": "settled", "n_particles": 501})
+    settled_packing({**params, "packing": "settled", "n_particles": 501})
+    assert calls[-1] == (501, 0.0025, 9.81)  # other inputs, another entry
 
 
 def test_pressure_files_are_stitched_across_restarts(tmp_path):

@@ -213,9 +213,12 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
     result, arrays = scene.collect(case_dir, params, backend=backend)
     foam = find_foam() if backend == "openfoam" else None
     result = dict(result)
+    from dpmval.stability import predict
+
     result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
                   openfoam=foam.version if foam else None, parameters=params,
-                  case_dir=str(case_dir))
+                  case_dir=str(case_dir),
+                  predicted=[w.as_dict() for w in predict(scene.name, params)])
     if segments:
         result["segments"] = len(segments) + 1
     cache.put(key, result, arrays)
