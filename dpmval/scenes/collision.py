@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.writers import write_initial_cloud
 from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.scenes.base import Scene
@@ -53,16 +54,6 @@ TC_FACTOR_COHESION = 2.0   # cohesion lengthens the contact (paper case 23: 1.3x
 TRACE_FIELDS = ("U", "f", "angularMomentum", "torque")
 TAIL_STEPS = 3             # samples after the expected separation
 MAX_STEPS = 200_000        # a typo in dt should not start a day-long run
-
-
-def _hdr(obj: str, cls: str) -> str:
-    return ("FoamFile\n{\n    version     2.0;\n    format      ascii;\n"
-            f"    class       {cls};\n    location    \"0/lagrangian/kinematicCloud\";\n"
-            f"    object      {obj};\n}}\n\n")
-
-
-def _vec(v: Any) -> str:
-    return "(" + " ".join(repr(float(c)) for c in v) + ")"
 
 
 class CollisionScene(Scene):
@@ -131,58 +122,13 @@ class CollisionScene(Scene):
         return ctx
 
     def write_extra(self, params: dict[str, Any], case_dir: Path) -> None:
-        """Initial parcels as 0/lagrangian fields: every field readFields MUST_READ."""
+        """Initial parcels as 0/lagrangian fields (each with its own d, rho, U, spin)."""
         geo = initial_geometry(params)
-        wall = params["target"] == "wall"
-        idx = ["1"] if wall else ["1", "2"]
-        xs = [geo["x1"]] + ([] if wall else [geo["x2"]])
-        n = len(idx)
-        d = [params["d" + i] for i in idx]
-        rho = [params["rho" + i] for i in idx]
-        u = [params["u" + i] for i in idx]
-        # CollidingParcel stores angular momentum I·omega with I = 0.1 m d^2
-        ang = []
-        for di, ri, i in zip(d, rho, idx, strict=True):
-            inertia = 0.1 * (ri * math.pi / 6 * di**3) * di**2
-            ang.append([inertia * w for w in params["omega" + i]])
-        out = case_dir / "0" / "lagrangian" / "kinematicCloud"
-        out.mkdir(parents=True, exist_ok=True)
-
-        def field(name: str, cls: str, values: list[str]) -> None:
-            body = f"{n}\n(\n" + "\n".join(values) + "\n)\n"
-            (out / name).write_text(_hdr(name, cls) + body)
-
-        cloud_cls = "Cloud<basicKinematicCollidingParcel>"
-        # v1912 "positions": (x y z) celli; the mesh has one cell
-        field("positions", cloud_cls, [f"{_vec(x)} 0" for x in xs])
-        field("origProcId", "labelField", ["0"] * n)
-        field("origId", "labelField", [str(k) for k in range(n)])
-        field("active", "labelField", ["1"] * n)
-        field("typeId", "labelField", ["1"] * n)
-        field("nParticle", "scalarField", ["1"] * n)
-        field("d", "scalarField", [repr(float(v)) for v in d])
-        field("dTarget", "scalarField", ["0"] * n)
-        field("U", "vectorField", [_vec(v) for v in u])
-        field("rho", "scalarField", [repr(float(v)) for v in rho])
-        field("age", "scalarField", ["0"] * n)
-        field("tTurb", "scalarField", ["0"] * n)
-        field("UTurb", "vectorField", ["(0 0 0)"] * n)
-        field("f", "vectorField", ["(0 0 0)"] * n)
-        field("angularMomentum", "vectorField", [_vec(a) for a in ang])
-        field("torque", "vectorField", ["(0 0 0)"] * n)
-        for name in ("collisionRecordsPairAccessed", "collisionRecordsPairOrigProcOfOther",
-                     "collisionRecordsPairOrigIdOfOther", "collisionRecordsWallAccessed"):
-            field(name, "labelFieldField", ["0()"] * n)
-        for name in ("collisionRecordsPairData", "collisionRecordsWallPRel",
-                     "collisionRecordsWallData"):
-            field(name, "vectorFieldField", ["0()"] * n)
-        # without this file v1912 expects barycentric "coordinates" and reads 0 parcels
-        uniform = case_dir / "0" / "uniform" / "lagrangian" / "kinematicCloud"
-        uniform.mkdir(parents=True, exist_ok=True)
-        (uniform / "cloudProperties").write_text(
-            _hdr("cloudProperties", "dictionary").replace(
-                "0/lagrangian/kinematicCloud", "0/uniform/lagrangian/kinematicCloud")
-            + f"geometry positions;\n\nprocessor0\n{{\n    particleCount {n};\n}}\n")
+        idx = ["1"] if params["target"] == "wall" else ["1", "2"]
+        write_initial_cloud(
+            case_dir, xyz=[geo["x" + i] for i in idx], celli=[0] * len(idx),  # one cell
+            d=[params["d" + i] for i in idx], rho=[params["rho" + i] for i in idx],
+            u=[params["u" + i] for i in idx], omega=[params["omega" + i] for i in idx])
 
     # -- running ---------------------------------------------------------------------
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.writers import write_initial_cloud
 from dpmval.params import Param, ParamSpec
 from dpmval.refdem.pour import POUR_BOX_MAX, POUR_BOX_MIN, RHO, TUTORIAL, D, pour_initial
 from dpmval.scenes.base import Scene
-from dpmval.scenes.collision import _hdr, _vec
 
 RESULT_FILE = "pour.npz"
 SETTLED_KE_FRACTION = 1e-4  # "settled": KE below this fraction of its peak
@@ -104,40 +104,8 @@ class PourScene(Scene):
     def write_extra(self, params: dict[str, Any], case_dir: Path) -> None:
         """The initial lattice as 0/lagrangian fields (every MUST_READ field), at rest."""
         x = pour_initial(params["n"], params["seed"])
-        celli = cell_index(x, mesh_cells(params["cell_size"]))
-        n = len(x)
-        out = case_dir / "0" / "lagrangian" / "kinematicCloud"
-        out.mkdir(parents=True, exist_ok=True)
-
-        def field(name: str, cls: str, values: list[str] | str) -> None:
-            # a uniform list as OpenFOAM's "N{value}" shorthand keeps the files small
-            body = (f"{n}{{{values}}}\n" if isinstance(values, str)
-                    else f"{n}\n(\n" + "\n".join(values) + "\n)\n")
-            (out / name).write_text(_hdr(name, cls) + body)
-
-        field("positions", "Cloud<basicKinematicCollidingParcel>",
-              [f"{_vec(p)} {c}" for p, c in zip(x, celli, strict=True)])
-        field("origProcId", "labelField", "0")
-        field("origId", "labelField", [str(k) for k in range(n)])
-        for name, value in (("active", "1"), ("typeId", "1")):
-            field(name, "labelField", value)
-        for name, value in (("nParticle", "1"), ("d", repr(D)), ("dTarget", "0"),
-                            ("rho", repr(RHO)), ("age", "0"), ("tTurb", "0")):
-            field(name, "scalarField", value)
-        for name in ("U", "UTurb", "f", "angularMomentum", "torque"):
-            field(name, "vectorField", "(0 0 0)")
-        for name in ("collisionRecordsPairAccessed", "collisionRecordsPairOrigProcOfOther",
-                     "collisionRecordsPairOrigIdOfOther", "collisionRecordsWallAccessed"):
-            field(name, "labelFieldField", ["0()"] * n)
-        for name in ("collisionRecordsPairData", "collisionRecordsWallPRel",
-                     "collisionRecordsWallData"):
-            field(name, "vectorFieldField", ["0()"] * n)
-        uniform = case_dir / "0" / "uniform" / "lagrangian" / "kinematicCloud"
-        uniform.mkdir(parents=True, exist_ok=True)
-        (uniform / "cloudProperties").write_text(
-            _hdr("cloudProperties", "dictionary").replace(
-                "0/lagrangian/kinematicCloud", "0/uniform/lagrangian/kinematicCloud")
-            + f"geometry positions;\n\nprocessor0\n{{\n    particleCount {n};\n}}\n")
+        write_initial_cloud(case_dir, x, cell_index(x, mesh_cells(params["cell_size"])),
+                            d=D, rho=RHO)
 
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
                  timeout: float | None = None, progress: bool = True,
