@@ -11,6 +11,7 @@ import numpy as np
 from dpmval.metrics import bed as bm
 from dpmval.scenes.bed_reduce import (
     SERIES_COLUMNS,
+    _numeric,
     grid_of,
     read_pressure,
     read_series,
@@ -67,14 +68,6 @@ def _read_labels(path: Path) -> np.ndarray:
     header, pos = _parse_header(data)
     arr, _ = _read_list(data, pos, header, "label")
     return np.asarray(arr, np.int64)
-
-
-def _numeric(name: str) -> bool:
-    try:
-        float(name)
-        return True
-    except ValueError:
-        return False
 
 
 def collect_bed(case_dir: Path | str, params: dict[str, Any]
