@@ -17,7 +17,9 @@ log = logging.getLogger(__name__)
 def steps(profile: str, results: Path, reports: Path) -> list[tuple[str, list[str]]]:
     """The validation steps of a profile, as CLI argument lists."""
     out = [
-        ("collisions", ["collisions", "--out", str(results / "collisions")]),
+        # both backends: the report's DPMFoam-vs-reference-DEM check needs the refdem rows
+        ("collisions", ["collisions", "--backend", "both", "--out",
+                        str(results / "collisions")]),
         ("bed", ["bed", "--profile", profile, "--out", str(results / "bed")]),
         ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun")]),
     ]
