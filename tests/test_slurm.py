@@ -178,18 +178,19 @@ def test_cancel_leaves_no_solver_and_no_result(tmp_path, slurm):
 
 def test_long_run_splits_into_chained_jobs_that_resume(tmp_path, slurm):
     scene = get_scene("bed")
-    # 200 steps written every 10: longer than one 6 s segment on a busy 2-core machine
-    params = scene.resolve({"n_particles": 200, "end_time": 0.004, "write_interval": 2e-4})
+    # 600 steps written every 30: ~11 s on an idle 2-core machine (200 steps took 3.9 s),
+    # so at least two 6 s segments even when idle, and at most ~10 under a 4x load
+    params = scene.resolve({"n_particles": 200, "end_time": 0.012, "write_interval": 6e-4})
     cache = ResultCache(tmp_path / "cache")
     ex = SlurmExecutor(cache=cache, progress=False, options=SlurmOptions(
-        record_dir=tmp_path / "rec", segments=8, time_limit="1", segment_margin_s=54,
+        record_dir=tmp_path / "rec", segments=12, time_limit="1", segment_margin_s=54,
         poll_s=1))
     [result] = ex.run([CaseJob("bed", params, tmp_path / "chain")])
     assert result["segments"] >= 2, result
-    assert result["simulated_s"] == pytest.approx(0.004)
+    assert result["simulated_s"] == pytest.approx(0.012)
     assert result["n_particles_end"] == 200
     _, data = load_record(ex.last_record)
-    assert len(data["arrays"][0]["job_ids"]) == 8
+    assert len(data["arrays"][0]["job_ids"]) == 12
     # a later segment that finds the result cached exits at once: the whole chain is done
     assert all(s["state"] == "done" for s in case_states(ex.last_record, data, cache))
 
