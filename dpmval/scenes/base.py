@@ -23,6 +23,9 @@ from dpmval.params import ParamSpec
 
 TEMPLATE_ROOT = Path(__file__).resolve().parents[2] / "case_templates"
 PROFILES = ("smoke", "quick", "paper")
+# initial fields live in case_templates/<scene>/0.orig (kept out of anything that looks
+# like solver output) and are rendered into the case's 0/
+INITIAL_TEMPLATE_DIR = "0.orig"
 
 
 def _foam_value(value: Any) -> str:
@@ -61,13 +64,15 @@ def render_tree(template_dir: Path, case_dir: Path, context: Mapping[str, Any]) 
     for src in sorted(template_dir.rglob("*")):
         if src.is_dir():
             continue
-        rel = src.relative_to(template_dir)
+        rel = template_name = src.relative_to(template_dir)
         if src.name.startswith("_"):  # partials, only included by other templates
             continue
+        if rel.parts[0] == INITIAL_TEMPLATE_DIR:  # OpenFOAM's convention: 0.orig -> 0
+            rel = Path("0", *rel.parts[1:])
         if rel.suffix == ".j2":
             dest = case_dir / rel.with_suffix("")
             dest.parent.mkdir(parents=True, exist_ok=True)
-            text = env.get_template(rel.as_posix()).render(**context)
+            text = env.get_template(template_name.as_posix()).render(**context)
             dest.write_text(text)
         else:
             dest = case_dir / rel
