@@ -200,13 +200,9 @@ def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k))
-                        for k in FIELDS})
+    from dpmval.bench import write_rows
+
+    write_rows(path, rows, FIELDS)
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> None:

@@ -317,12 +317,9 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, merge: bool = False) ->
                 if r.get(k) not in (None, ""):
                     r[k] = float(r[k])
         rows = old + rows
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k))
-                        for k in FIELDS})
+    from dpmval.bench import write_rows
+
+    write_rows(path, rows, FIELDS)
     with open(out / "boundary.csv", "w", newline="") as fh:
         b = boundary(rows)
         w = csv.DictWriter(fh, fieldnames=("sweep", "y_name", "y", "x_name",
