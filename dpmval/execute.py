@@ -14,6 +14,16 @@ from dpmval.scenes.base import Scene
 log = logging.getLogger(__name__)
 
 
+def producer_id(backend: str) -> str:
+    """What produced a result, for its cache key: the OpenFOAM build, or for the
+    reference DEM a digest of its own source."""
+    if backend == "openfoam":
+        return find_foam().build
+    from dpmval.refdem import source_digest
+
+    return f"backend={backend}:{source_digest()}"
+
+
 def execute(
     scene: Scene,
     params: dict[str, Any],
@@ -41,7 +51,7 @@ def execute(
     case_dir = Path(case_dir)
     foam = find_foam() if backend == "openfoam" else None
     scene.render(params, case_dir)
-    build = foam.build if foam else f"backend={backend}"
+    build = producer_id(backend)
     key = case_key(case_dir, build, extra=f"{scene.name}:{scene.result_version}:np={np}")
     if not force:
         hit = cache.get(key)

@@ -35,9 +35,10 @@ def read_case_meta(case_dir: Path) -> dict[str, Any]:
 def rendered_key(case_dir: Path, scene_name: str, result_version: str, np: int,
                  backend: str = "openfoam") -> str:
     """The key ``execute()`` would compute for this case right after rendering it."""
-    from dpmval.foam.env import find_foam
 
-    build = find_foam().build if backend == "openfoam" else f"backend={backend}"
+    from dpmval.execute import producer_id
+
+    build = producer_id(backend)
     return case_key(case_dir, build, extra=f"{scene_name}:{result_version}:np={np}")
 
 

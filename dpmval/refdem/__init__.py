@@ -9,3 +9,15 @@ a no-fluid pour (:mod:`.pour`; its DPMFoam twin is the ``pour`` scene) and analy
 checks (:mod:`.verify`). No CFD: optional gravity and a linear drag towards a uniform
 gas velocity are the only body forces.
 """
+
+
+def source_digest() -> str:
+    """SHA-256 of the reference DEM's source: part of every cache key of a refdem result,
+    so a change to the contact model or the integrator invalidates what it computed."""
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    for module in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        h.update(module.name.encode() + b"\0" + module.read_bytes())
+    return h.hexdigest()

@@ -57,6 +57,39 @@ def overlap_area(ra: float, rb: float, rab: float) -> float:
             * ((-rab + ra - rb) * (-rab - ra + rb) * (-rab + ra + rb) * (rab + ra + rb)))
 
 
+@njit(cache=True, inline="always")
+def _tangential(hx: float, hy: float, hz: float, usx: float, usy: float, usz: float,
+                dt: float, R: float, delta: float, gstar: float, mu: float,
+                fnx: float, fny: float, fnz: float, etan: float):
+    """Tangential overlap history and force, shared by the pair and wall models exactly
+    as OpenFOAM writes it in both: the history grows with the slip; when the spring part
+    exceeds the Coulomb limit the force is -mu |fN| slip/|slip| and the history resets to
+    zero, otherwise spring plus dashpot. Returns (fT, history, whether there is a
+    tangential contact at all)."""
+    hx += usx * dt
+    hy += usy * dt
+    hz += usz * dt
+    hmag = math.sqrt(hx * hx + hy * hy + hz * hz)
+    ftx = fty = ftz = 0.0
+    if hmag <= VSMALL:
+        return ftx, fty, ftz, hx, hy, hz, False
+    kt = 8.0 * math.sqrt(R * delta) * gstar
+    fnmag = math.sqrt(fnx * fnx + fny * fny + fnz * fnz)
+    if kt * hmag > mu * fnmag:
+        usmag = math.sqrt(usx * usx + usy * usy + usz * usz)
+        if usmag > 0.0:  # OpenFOAM would divide by zero here (NaN); we give 0
+            c = -mu * fnmag / usmag
+            ftx = c * usx
+            fty = c * usy
+            ftz = c * usz
+        hx = hy = hz = 0.0
+    else:
+        ftx = -kt * hx - etan * usx
+        fty = -kt * hy - etan * usy
+        ftz = -kt * hz - etan * usz
+    return ftx, fty, ftz, hx, hy, hz, True
+
+
 @njit(cache=True)
 def pair_force(rx: float, ry: float, rz: float, rmag: float,
                ux: float, uy: float, uz: float,
@@ -98,36 +131,10 @@ def pair_force(rx: float, ry: float, rz: float, rmag: float,
     usx = ux - un * nx - (sy * nz - sz * ny)
     usy = uy - un * ny - (sz * nx - sx * nz)
     usz = uz - un * nz - (sx * ny - sy * nx)
-    hx += usx * dt
-    hy += usy * dt
-    hz += usz * dt
-    hmag = math.sqrt(hx * hx + hy * hy + hz * hz)
-    ftx = 0.0
-    fty = 0.0
-    ftz = 0.0
-    tax = 0.0
-    tay = 0.0
-    taz = 0.0
-    tbx = 0.0
-    tby = 0.0
-    tbz = 0.0
-    if hmag > VSMALL:
-        kt = 8.0 * math.sqrt(R * delta) * gstar
-        fnmag = math.sqrt(fnx * fnx + fny * fny + fnz * fnz)
-        if kt * hmag > mu * fnmag:
-            usmag = math.sqrt(usx * usx + usy * usy + usz * usz)
-            if usmag > 0.0:  # OpenFOAM would divide by zero here (NaN); we give 0
-                c = -mu * fnmag / usmag
-                ftx = c * usx
-                fty = c * usy
-                ftz = c * usz
-            hx = 0.0
-            hy = 0.0
-            hz = 0.0
-        else:
-            ftx = -kt * hx - etan * usx
-            fty = -kt * hy - etan * usy
-            ftz = -kt * hz - etan * usz
+    ftx, fty, ftz, hx, hy, hz, sliding_or_stuck = _tangential(
+        hx, hy, hz, usx, usy, usz, dt, R, delta, gstar, mu, fnx, fny, fnz, etan)
+    tax = tay = taz = tbx = tby = tbz = 0.0
+    if sliding_or_stuck:
         # torque on A: (rA * -n) ^ fT ; on B: (rB * n) ^ -fT (the same direction)
         px = -ra * nx
         py = -ra * ny
@@ -180,33 +187,10 @@ def wall_force(rx: float, ry: float, rz: float, rmag: float,
     usx = ux - un * nx + (wy * pz - wz * py)
     usy = uy - un * ny + (wz * px - wx * pz)
     usz = uz - un * nz + (wx * py - wy * px)
-    hx += usx * dt
-    hy += usy * dt
-    hz += usz * dt
-    hmag = math.sqrt(hx * hx + hy * hy + hz * hz)
-    ftx = 0.0
-    fty = 0.0
-    ftz = 0.0
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    if hmag > VSMALL:
-        kt = 8.0 * math.sqrt(r * delta) * gstar
-        fnmag = math.sqrt(fnx * fnx + fny * fny + fnz * fnz)
-        if kt * hmag > mu * fnmag:
-            usmag = math.sqrt(usx * usx + usy * usy + usz * usz)
-            if usmag > 0.0:
-                c = -mu * fnmag / usmag
-                ftx = c * usx
-                fty = c * usy
-                ftz = c * usz
-            hx = 0.0
-            hy = 0.0
-            hz = 0.0
-        else:
-            ftx = -kt * hx - etan * usx
-            fty = -kt * hy - etan * usy
-            ftz = -kt * hz - etan * usz
+    ftx, fty, ftz, hx, hy, hz, sliding_or_stuck = _tangential(
+        hx, hy, hz, usx, usy, usz, dt, r, delta, gstar, mu, fnx, fny, fnz, etan)
+    tx = ty = tz = 0.0
+    if sliding_or_stuck:
         tx = py * ftz - pz * fty
         ty = pz * ftx - px * ftz
         tz = px * fty - py * ftx

@@ -178,9 +178,10 @@ def packing_key(kwargs: dict[str, Any]) -> str:
     import hashlib
     import json
 
+    from dpmval.refdem import source_digest
+
     h = hashlib.sha256(json.dumps(kwargs, sort_keys=True, default=list).encode())
-    for module in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        h.update(module.name.encode() + b"\0" + module.read_bytes())
+    h.update(source_digest().encode())
     return h.hexdigest()
 
 
