@@ -285,7 +285,7 @@ def positions_overlap_fraction(pts: Any, d: float) -> float:
     return float(max(0.0, (d - float(np.min(dist[:, 1]))) / d))
 
 
-PREDICTORS = {"collision": predict_collision, "bed": predict_bed}
+PREDICTORS = {"collision": predict_collision, "bed": predict_bed, "bed-overlap": predict_bed}
 
 
 def predict(scene_name: str, params: dict[str, Any]) -> list[StabilityWarning]:

@@ -52,11 +52,18 @@ def _nice(x: float) -> float:
 
 def _evaluate(params: dict[str, Any], backend: str, work: Path,
               reference: dict[str, Any] | None) -> dict[str, Any]:
-    """Run one candidate; its errors against ``reference`` (the finest refdem run)."""
-    from dpmval.bench.collision_grid import classify_rows, run_point
+    """Run one candidate here; its errors against ``reference`` (the finest refdem run)."""
+    from dpmval.bench.collision_grid import run_point
 
     over = {k: params[k] for k in ("dt", "collision_resolution_steps")}
-    row = run_point(over, backend, work, force=backend == "openfoam", base=params)
+    return _score(run_point(over, backend, work, force=backend == "openfoam", base=params),
+                  reference)
+
+
+def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, Any]:
+    """A candidate's errors against ``reference`` and its stability class."""
+    from dpmval.bench.collision_grid import classify_rows
+
     if "_result" in row and reference is not None:
         from dpmval.metrics.stability import classify_collision, collision_errors
 
@@ -73,8 +80,9 @@ def _evaluate(params: dict[str, Any], backend: str, work: Path,
 
 
 def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, *,
-                   confirm: bool = True) -> dict[str, Any]:
-    """Cheapest (dt, CRS) within ``max_error_pct`` on refdem, confirmed on DPMFoam."""
+                   confirm: bool = True, executor: Any = None) -> dict[str, Any]:
+    """Cheapest (dt, CRS) within ``max_error_pct`` on refdem (here, in-process), confirmed
+    on DPMFoam (the winner and the finest setting, through ``executor``)."""
     import dpmval.bench.collision_grid as cg
     from dpmval.errors import CheckFailed
     from dpmval.scenes.collision import CollisionScene
@@ -119,11 +127,10 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
         "work_ratio_vs_finest": finest["substeps_total"] / best["substeps_total"],
     }
     if confirm:
-        p = scene.resolve({**physics, **out["settings"]})
-        of = _evaluate(p, "openfoam", work / "confirm", reference)
-        of_fine = _evaluate(scene.resolve({**physics, "dt": finest["dt"],
-                                           "collision_resolution_steps": FINEST_CRS}),
-                            "openfoam", work / "confirm", reference)
+        fine = {"dt": finest["dt"], "collision_resolution_steps": FINEST_CRS}
+        of, of_fine = (_score(r, reference) for r in cg.run_points(
+            [(out["settings"], "openfoam"), (fine, "openfoam")], work / "confirm",
+            base=physics, executor=executor))
         out["openfoam"] = _summary(of)
         out["openfoam_finest"] = _summary(of_fine)
         if of.get("cpu_s") and of_fine.get("cpu_s"):
@@ -141,8 +148,9 @@ def _summary(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def tune_bed(max_error_pct: float, levers_csv: Path, *, confirm: bool = False,
-             work: Path | None = None) -> dict[str, Any]:
-    """Fastest measured lever setting whose statistics stay within the budget of stock."""
+             work: Path | None = None, executor: Any = None) -> dict[str, Any]:
+    """Fastest measured lever setting whose statistics stay within the budget of stock
+    (``confirm``: rerun with stock through ``executor``)."""
     from dpmval.errors import CheckFailed, HarnessError
 
     if not levers_csv.is_file():
@@ -173,8 +181,8 @@ def tune_bed(max_error_pct: float, levers_csv: Path, *, confirm: bool = False,
 
         overrides = dict(bl.SETTINGS)[best["setting"]]
         work = work or Path("results/tune/bed")
-        rows2 = [bl.run_setting("stock", {}, work), bl.run_setting(best["setting"],
-                                                                   overrides, work)]
+        rows2 = list(bl.iter_settings([("stock", {}), (best["setting"], overrides)], work,
+                                      executor=executor))
         bl.finish(rows2, tol_pct=max_error_pct)
         out["confirm"] = {k: rows2[1].get(k) for k in ("status", "speedup", "max_dev_pct")}
     return out

@@ -8,6 +8,7 @@ metrics, same arrays.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -211,3 +212,180 @@ def test_get_executor_defaults_to_local_and_reads_options(tmp_path):
     assert (o.partition, o.time_limit, o.account, o.segments, o.wait) == (
         "debug", "2:00:00", "proj", 3, False)
     assert isinstance(get_executor(argparse.Namespace()), LocalExecutor)
+
+
+# -- every command that runs cases, on SLURM ------------------------------------------------
+
+NO_CONTACT = {"gap": 1e-3, "end_time": 2e-4}  # 1 mm apart, 0.2 ms: collect() raises
+
+
+def _slurm(tmp_path: Path, cache: Path) -> SlurmExecutor:
+    return SlurmExecutor(cache=ResultCache(cache), progress=False,
+                         options=SlurmOptions(record_dir=tmp_path / "rec", poll_s=1))
+
+
+def test_run_each_returns_results_and_failures_in_order(tmp_path, slurm):
+    """One array for both; the failing case is its own SlurmError (first line: the
+    node's error, as a local run raises it), the good one a fresh result."""
+    from dpmval.errors import HarnessError
+
+    scene = get_scene("collision")
+    params = (scene.resolve({}), scene.resolve(NO_CONTACT))
+
+    def jobs(where: str) -> list[CaseJob]:
+        return [CaseJob("collision", p, tmp_path / where / name)
+                for p, name in zip(params, ("good", "bad"), strict=True)]
+
+    ex = _slurm(tmp_path, tmp_path / "sc")
+    t0 = time.monotonic()
+    good, bad = ex.run_each(jobs("s"))
+    latency = time.monotonic() - t0
+    _, data = load_record(ex.last_record)
+    assert len(data["arrays"]) == 1 and len(data["cases"]) == 2
+    assert isinstance(bad, SlurmError) and isinstance(bad, HarnessError)
+    first, *rest = str(bad).splitlines()
+    assert first.startswith(f"{(tmp_path / 's' / 'bad').resolve()}: no contact by end_time")
+    assert "[SLURM task bad, log " in rest[0]
+    assert isinstance(good, dict) and not good["cached"] and good["impulse_Ns"] > 0
+
+    lgood, lbad = LocalExecutor(cache=ResultCache(tmp_path / "lc"), progress=False,
+                                max_cores=2).run_each(jobs("l"))
+    _same(good, lgood)
+    assert type(lbad) is HarnessError
+    assert str(lbad).replace("/l/", "/s/") == first
+    # run() still raises, naming what failed; the good case is now a cache hit
+    with pytest.raises(SlurmError, match=r"1 of 2 case\(s\) have no result:\n  bad: "
+                                         r"HarnessError: .*no contact"):
+        ex.run(jobs("s2"))
+    _, data = load_record(ex.last_record)
+    assert [c["cached"] for c in data["cases"]] == [True, False]
+    print(f"\nslurm run_each of 2 collision cases (1 failing): {latency:.1f} s")
+
+
+def test_ergun_settle_and_point_on_slurm_match_local(tmp_path, slurm):
+    """The ergun test profile's first pieces: the DPMFoam pre-settle and one fixed-bed
+    point, here and on SLURM from the same refdem packing: same keys, same Δp."""
+    from dpmval.scenes import ergun as es
+
+    prof = es.PROFILES["test"]
+    packings = tmp_path / "packings"  # the refdem packing (settled here once) for both
+    t0 = time.monotonic()
+    here = es.setup_sweep(prof, tmp_path / "l", cache_root=packings)
+    local_s = time.monotonic() - t0
+    ex = _slurm(tmp_path, tmp_path / "sc")
+    t0 = time.monotonic()
+    there = es.setup_sweep(prof, tmp_path / "s", cache_root=packings, executor=ex)
+    slurm_s = time.monotonic() - t0
+    assert there.settle.key == here.settle.key and not there.settle.cached
+    for k in ("v_rms_end_m_s", "ke_end_J", "ke_max_J", "simulated_s", "positions_file"):
+        assert getattr(there.settle, k) == getattr(here.settle, k), k
+    assert there.packed.voidage == here.packed.voidage
+
+    u = round(prof.u_over_umf[0] * prof.umf, 6)
+    p_here = es.run_point(here, u, "fixed", tmp_path / "l")
+    p_there = es.run_point(there, u, "fixed", tmp_path / "s", executor=ex)
+    assert not p_there.cached and p_there.dp > 0
+    for k in ("dp", "dp_std", "dp_sem", "simulated_s"):
+        assert getattr(p_there, k) == getattr(p_here, k), k
+    assert p_there.window == p_here.window
+
+    def keys(root: Path) -> set[str]:
+        return {json.loads(p.read_text())["key"] for p in root.rglob("result.json")}
+
+    local_keys = keys(Path(os.environ["DPMVAL_CACHE"]))
+    assert len(local_keys) == 2 and keys(tmp_path / "sc") == local_keys
+    print(f"\nergun settle (+ refdem packing) here {local_s:.1f} s, on slurm {slurm_s:.1f} s")
+
+
+def _stress(out: Path, *extra: str) -> list[dict[str, str]]:
+    import csv
+
+    argv = ["stress", "collision", "--sweeps", "collision_crs_E", "--values",
+            "youngs_modulus=5e10", "--values", "collision_resolution_steps=1,12",
+            "--out", str(out), *extra]
+    assert main(argv) == 0
+    with open(out / "stress.csv", newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+
+
+def test_stress_sweep_on_slurm_classifies_as_local(tmp_path, slurm, monkeypatch):
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "slurm-cache"))
+    there = _stress(tmp_path / "s", "--executor", "slurm", "--record-dir",
+                    str(tmp_path / "rec"))
+    [record] = (tmp_path / "rec").iterdir()
+    assert len(json.loads((record / "record.json").read_text())["cases"]) == 2  # one array
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "local-cache"))
+    here = _stress(tmp_path / "l")
+    assert there == here
+    assert [(r["collision_resolution_steps"], r["status"]) for r in here] == [
+        ("1", "unstable"), ("12", "inaccurate")]
+
+
+def test_stress_keeps_a_failed_case_as_a_row():
+    """What a SLURM case without a result comes back as: a classified row, not a crash."""
+    from dpmval.commands.stress import classify_collision_row, collision_job
+
+    row, job = collision_job({"dt": 1e-5}, "openfoam", Path("/nonexistent"))
+    err = SlurmError("/x/case: no contact by end_time=0.0002 s\n  [SLURM task x, log y]")
+    out = classify_collision_row(row, job, err)
+    assert out["status"] == "unstable"
+    assert out["reasons"] == "solver failure: /x/case: no contact by end_time=0.0002 s"
+    with pytest.raises(KeyError):  # a bug in the harness is not a row
+        classify_collision_row(dict(row), job, KeyError("bug"))
+
+
+# commands that run no case (they read results, inspect this machine, or are the node side)
+NO_CASES = {"collect", "doctor", "exec-case", "export", "report", "slurm status",
+            "slurm cancel", "refdem verify", "refdem pack", "refdem bench"}
+
+
+def _commands(parser, prefix: str = "") -> dict[str, object]:
+    """Every leaf (sub)command's parser, by its name ("refdem pour")."""
+    import argparse
+
+    out: dict[str, object] = {}
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        return {prefix.strip(): parser}
+    for action in subs:
+        for name, sub in action.choices.items():
+            out.update(_commands(sub, f"{prefix} {name}"))
+    return out
+
+
+def test_every_command_that_runs_cases_takes_an_executor():
+    from dpmval.cli import build_parser
+
+    commands = _commands(build_parser())
+    runs_cases = set(commands) - NO_CASES
+    assert {"run", "collision", "collisions", "bed", "ergun", "stress", "bench", "tune",
+            "validate", "slurm submit", "refdem pour", "refdem reference"} == runs_cases
+    for name in runs_cases:
+        dests = {a.dest for a in commands[name]._actions}
+        assert {"executor", "partition", "time_limit", "wait", "record_dir"} <= dests, name
+        args = commands[name].parse_args([*_positional(name), "--executor", "slurm",
+                                          "--no-wait", "--partition", "p"])
+        assert (args.executor, args.wait, args.partition) == ("slurm", False, "p"), name
+
+
+def _positional(name: str) -> list[str]:
+    return {"run": ["collision"], "tune": ["collision"], "slurm submit": ["collision"]
+            }.get(name, [])
+
+
+def test_validate_forwards_the_executor_to_its_steps():
+    from dpmval.cli import build_parser
+    from dpmval.commands.validate import steps
+    from dpmval.executors import executor_argv
+
+    commands = _commands(build_parser())
+    args = commands["validate"].parse_args([
+        "--executor", "slurm", "--partition", "p", "--time-limit", "1:00:00", "--no-wait",
+        "--sbatch-arg=--mem=1G", "--segments", "3"])
+    for name, argv in steps("smoke", Path("r"), Path("rep"), executor_argv(args)):
+        if name == "report":
+            assert "--executor" not in argv
+            continue
+        got = commands[name].parse_args(argv[1:])
+        assert (got.executor, got.partition, got.time_limit, got.wait, got.sbatch_args,
+                got.segments) == ("slurm", "p", "1:00:00", False, ["--mem=1G"], 3), name

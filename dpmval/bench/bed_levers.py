@@ -24,9 +24,8 @@ from __future__ import annotations
 import csv
 import logging
 import math
-import os
-import resource
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -69,11 +68,6 @@ FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "spee
           *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted", "packing")
 
 
-def _cpu_children() -> float:
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return ru.ru_utime + ru.ru_stime
-
-
 def _safe(label: str) -> str:
     return "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
 
@@ -91,31 +85,40 @@ def step_costs(df: Any, skip: int = 5) -> dict[str, float]:
     return out
 
 
-def run_setting(label: str, overrides: dict[str, Any], work: Path,
-                window_s: float = WINDOW_S) -> dict[str, Any]:
-    """One bed run, forced (its timing is this run's), with the log's per-step summary."""
-    from dpmval.cache import ResultCache
-    from dpmval.errors import HarnessError
-    from dpmval.execute import execute
-    from dpmval.foam.logs import read_solver_log
+def setting_job(label: str, overrides: dict[str, Any], work: Path,
+                window_s: float = WINDOW_S) -> tuple[dict[str, Any], Any]:
+    """One bed run's row and its case, forced (its timing must be this run's)."""
+    from dpmval.executors import CaseJob
     from dpmval.scenes import get_scene
     from dpmval.stability import predict, worst
 
-    scene = get_scene("bed")
-    params = scene.resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
-                           profile="quick")
-    case_dir = work / _safe(label)
-    row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params)),
-                           "load_avg": os.getloadavg()[0]}
-    w0, c0 = time.monotonic(), _cpu_children()
-    try:
-        result = execute(scene, params, case_dir, np=params["np"], force=True,
-                         progress=False, cache=ResultCache(work / "cache"))
-    except HarnessError as exc:
-        row.update(status="unstable", reasons=str(exc).splitlines()[0],
-                   wall_s=time.monotonic() - w0)
+    params = get_scene("bed").resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
+                                      profile="quick")
+    row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params))}
+    return row, CaseJob("bed", params, work / _safe(label), np=params["np"], force=True,
+                        label=_safe(label))
+
+
+def setting_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
+    """The row of one bed run with the log's per-step summary; the cost measured here,
+    or on a cluster the node's (solver wall, the log's CPU times the ranks)."""
+    from dpmval.bench import node_cpu_s
+    from dpmval.errors import HarnessError
+    from dpmval.foam.logs import read_solver_log
+
+    outcome = timed.outcome
+    row["load_avg"] = timed.load_avg
+    if isinstance(outcome, BaseException):
+        if not isinstance(outcome, HarnessError):
+            raise outcome
+        row.update(status="unstable", reasons=str(outcome).splitlines()[0],
+                   wall_s=timed.wall_s)
         return row
-    row.update(wall_s=time.monotonic() - w0, cpu_s=_cpu_children() - c0)
+    result, case_dir = outcome, job.case_dir
+    if timed.wall_s is None:
+        row.update(wall_s=result.get("wall_s"), cpu_s=node_cpu_s(case_dir, job.np))
+    else:
+        row.update(wall_s=timed.wall_s, cpu_s=timed.cpu_children_s)
     row.update({k: result.get(k) for k in STATS})
     logp = case_dir / "log.DPMFoam"
     df = read_solver_log(logp) if logp.is_file() else None
@@ -128,8 +131,27 @@ def run_setting(label: str, overrides: dict[str, Any], work: Path,
     row["particles_lost"] = result.get("particles_lost")
     row["packing"] = packing_tag(case_dir)
     row["_log"] = df
-    row["_params"] = params
+    row["_params"] = job.params
     return row
+
+
+def iter_settings(settings: Sequence[tuple[str, dict[str, Any]]], work: Path,
+                  window_s: float = WINDOW_S, executor: Any = None
+                  ) -> Iterator[dict[str, Any]]:
+    """Each setting's row as it finishes: here one at a time, on a cluster all at once."""
+    from dpmval.bench import iter_timed
+    from dpmval.cache import ResultCache
+
+    pairs = [setting_job(label, over, work, window_s) for label, over in settings]
+    timed = iter_timed([job for _, job in pairs], executor, ResultCache(work / "cache"))
+    for (row, job), t in zip(pairs, timed, strict=True):
+        yield setting_row(row, job, t)
+
+
+def run_setting(label: str, overrides: dict[str, Any], work: Path,
+                window_s: float = WINDOW_S, executor: Any = None) -> dict[str, Any]:
+    """One bed run, forced (its timing is this run's), with the log's per-step summary."""
+    return next(iter_settings([(label, overrides)], work, window_s, executor))
 
 
 def packing_tag(case_dir: Path) -> str:
@@ -235,16 +257,17 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], ...]
-                     = SETTINGS, window_s: float = WINDOW_S) -> dict[str, Any]:
+                     = SETTINGS, window_s: float = WINDOW_S, executor: Any = None
+                     ) -> dict[str, Any]:
     """``dpmval bench bed-levers``: levers.csv, levers.png and the best speedup."""
     out = Path(out_dir) / "bed_levers"
     work = out / "cases"
     rows: list[dict[str, Any]] = []
     t0 = time.monotonic()
-    for label, overrides in settings:
-        log.info("bed lever %s ...", label)
-        rows.append(run_setting(label, overrides, work, window_s))
-        log.info("bed lever %s: %.1f s wall", label, rows[-1].get("wall_s", math.nan))
+    log.info("bed levers: %s", ", ".join(label for label, _ in settings))
+    for row in iter_settings(settings, work, window_s, executor):
+        rows.append(row)
+        log.info("bed lever %s: %.1f s wall", row["setting"], row.get("wall_s") or math.nan)
         summary = finish(rows)
         write_csv(out / "levers.csv", rows)
     plot(rows, out / "levers.png")

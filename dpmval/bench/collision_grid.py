@@ -6,6 +6,8 @@ run of the same E and backend (smallest dt, largest CRS), and e vs its input. Th
 is measured in this run (``force``: no cached timings): the solver's wall time and its
 CPU time (children's rusage for DPMFoam, process time for refdem) - the CPU time is the
 Pareto axis because this machine is shared and wall time moves with the others' load.
+With ``--executor slurm`` the DPMFoam points go as one job array and their cost is the
+node's (solver wall time, ExecutionTime of the log); refdem's stay here.
 
 Outputs in ``OUT/collision_grid/``: ``grid.csv`` (every point), ``pareto.csv`` (the
 non-dominated points per backend and E: no other point is both cheaper and more
@@ -18,7 +20,6 @@ import csv
 import itertools
 import logging
 import math
-import resource
 import time
 from pathlib import Path
 from typing import Any
@@ -48,45 +49,73 @@ def base_params() -> dict[str, Any]:
     return p
 
 
-def _cpu_children() -> float:
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return ru.ru_utime + ru.ru_stime
+def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: bool = True,
+              base: dict[str, Any] | None = None) -> tuple[dict[str, Any], Any]:
+    """One impact on ``base`` (default: case 1) + ``overrides``: its row and its case."""
+    from dpmval.executors import CaseJob
+    from dpmval.scenes.collision import CollisionScene
+    from dpmval.stability import predict, worst
+
+    params = CollisionScene().resolve({**(base_params() if base is None else base),
+                                       **overrides})
+    tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
+                   for k, v in sorted(overrides.items()) if not isinstance(v, tuple))
+    tag = tag.replace("collision_resolution_steps", "crs").replace("youngs_modulus", "E")
+    row: dict[str, Any] = {"backend": backend, **{k: params[k] for k in
+                           ("youngs_modulus", "dt", "collision_resolution_steps")}}
+    row["predicted"] = worst(predict("collision", params))
+    return row, CaseJob("collision", params, work / backend / (tag or "base"), force=force,
+                        backend=backend, label=f"{backend}-{tag or 'base'}")
+
+
+def point_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
+    """The row of one impact from its outcome; a failure is a row too. The cost is the
+    one measured here, or on a cluster the node's (solver wall and the log's CPU)."""
+    from dpmval.bench import node_cpu_s
+    from dpmval.errors import HarnessError
+
+    outcome = timed.outcome
+    if isinstance(outcome, BaseException):
+        if not isinstance(outcome, HarnessError):
+            raise outcome
+        row.update(status="unstable", reasons=classify_collision(error=outcome).reasons[0],
+                   wall_s=timed.wall_s)
+        return row
+    result = outcome
+    if timed.wall_s is None:  # run on a node
+        wall, cpu = result.get("wall_s"), node_cpu_s(job.case_dir)
+    else:
+        wall = timed.wall_s
+        cpu = timed.cpu_children_s if job.backend == "openfoam" else timed.cpu_self_s
+    row.update({k: result.get(k) for k in ("impulse_Ns", "peak_force_N", "interp_max_m",
+                                           "e_estimated", "impulse_error_pct")})
+    row.update(wall_s=wall, cpu_s=cpu, e_input=result.get("e_input"),
+               substeps_total=_substeps(job.case_dir, job.params, job.backend))
+    row["_result"] = result
+    log.info("%s E=%g dt=%g crs=%d: %.3g s", job.backend, row["youngs_modulus"], row["dt"],
+             row["collision_resolution_steps"], wall or 0)
+    return row
+
+
+def run_points(points: list[tuple[dict[str, Any], str]], work: Path, *, force: bool = True,
+               cache: Any = None, base: dict[str, Any] | None = None,
+               executor: Any = None) -> list[dict[str, Any]]:
+    """Rows of ``(overrides, backend)`` impacts: here one at a time (timings must not
+    compete), DPMFoam's all at once on a cluster; refdem always here."""
+    from dpmval.bench import iter_timed
+
+    pairs = [point_job(o, b, work, force=force, base=base) for o, b in points]
+    timed = iter_timed([job for _, job in pairs], executor, cache,
+                       here=lambda job: job.backend == "refdem")
+    return [point_row(row, job, t) for (row, job), t in zip(pairs, timed, strict=True)]
 
 
 def run_point(overrides: dict[str, Any], backend: str, work: Path, *,
               force: bool = True, cache: Any = None,
-              base: dict[str, Any] | None = None) -> dict[str, Any]:
+              base: dict[str, Any] | None = None, executor: Any = None) -> dict[str, Any]:
     """One impact on ``base`` (default: case 1) + ``overrides``; a failure is a row too."""
-    from dpmval.errors import HarnessError
-    from dpmval.execute import execute
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import predict, worst
-
-    scene = CollisionScene()
-    params = scene.resolve({**(base_params() if base is None else base), **overrides})
-    tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
-                   for k, v in sorted(overrides.items()) if not isinstance(v, tuple))
-    case_dir = work / backend / (tag.replace("collision_resolution_steps", "crs")
-                                 .replace("youngs_modulus", "E") or "base")
-    row: dict[str, Any] = {"backend": backend, **{k: params[k] for k in
-                           ("youngs_modulus", "dt", "collision_resolution_steps")}}
-    row["predicted"] = worst(predict("collision", params))
-    w0, c0, p0 = time.monotonic(), _cpu_children(), time.process_time()
-    try:
-        result = execute(scene, params, case_dir, force=force, progress=False,
-                         backend=backend, cache=cache)
-    except HarnessError as exc:
-        row.update(status="unstable", reasons=classify_collision(error=exc).reasons[0],
-                   wall_s=time.monotonic() - w0)
-        return row
-    wall = time.monotonic() - w0
-    cpu = (_cpu_children() - c0) if backend == "openfoam" else (time.process_time() - p0)
-    row.update({k: result.get(k) for k in ("impulse_Ns", "peak_force_N", "interp_max_m",
-                                           "e_estimated", "impulse_error_pct")})
-    row.update(wall_s=wall, cpu_s=cpu, e_input=result.get("e_input"),
-               substeps_total=_substeps(case_dir, params, backend))
-    row["_result"] = result
-    return row
+    return run_points([(overrides, backend)], work, force=force, cache=cache, base=base,
+                      executor=executor)[0]
 
 
 def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
@@ -281,31 +310,28 @@ def rows_from_csv(path: Path) -> list[dict[str, Any]]:
 
 
 def run_grid(out: Path, *, dts: tuple[float, ...] = DTS, crss: tuple[int, ...] = CRSS,
-             es: tuple[float, ...] = ES, backends: tuple[str, ...] = BACKENDS
-             ) -> list[dict[str, Any]]:
-    """Run every grid point (sequentially: timings must not compete with each other)."""
+             es: tuple[float, ...] = ES, backends: tuple[str, ...] = BACKENDS,
+             executor: Any = None) -> list[dict[str, Any]]:
+    """Run every grid point (here sequentially: timings must not compete with each
+    other; on a cluster DPMFoam's points as one job array, timed by the nodes)."""
     from dpmval.cache import ResultCache
 
     work = out / "cases"
     cache = ResultCache(out / "cache")  # private: timings of this run only
     if "refdem" in backends:  # pay numba's compilation before timing anything
         run_point({"dt": 1e-5}, "refdem", work / "warmup", cache=cache)
-    rows = []
-    for backend, E, dt, crs in itertools.product(backends, es, dts, crss):
-        rows.append(run_point({"youngs_modulus": E, "dt": dt,
-                               "collision_resolution_steps": crs}, backend, work,
-                              cache=cache))
-        r = rows[-1]
-        log.info("%s E=%g dt=%g crs=%d: %.3g s", backend, E, dt, crs, r.get("wall_s", 0))
+    grid = [({"youngs_modulus": E, "dt": dt, "collision_resolution_steps": crs}, backend)
+            for backend, E, dt, crs in itertools.product(backends, es, dts, crss)]
+    rows = run_points(grid, work, cache=cache, executor=executor)
     classify_rows(rows)
     return rows
 
 
-def bench_collision_grid(out_dir: Path) -> dict[str, Any]:
+def bench_collision_grid(out_dir: Path, executor: Any = None) -> dict[str, Any]:
     """``dpmval bench collision-grid``: grid.csv, pareto.csv, pareto.png and a summary."""
     out = Path(out_dir) / "collision_grid"
     t0 = time.monotonic()
-    rows = run_grid(out)
+    rows = run_grid(out, executor=executor)
     summary = summarize(rows, out)
     summary.update(benchmark="collision-grid", elapsed_s=time.monotonic() - t0)
     return summary

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
+import logging
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 # target -> "module:function(out_dir) -> dict"
 BENCHES = {
@@ -21,6 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("targets", nargs="*", default=["readers"],
                    help=f"what to benchmark: {', '.join(BENCHES)} or all")
     p.add_argument("--out", type=Path, default=Path("results/bench"))
+    from dpmval.executors import add_executor_options
+
+    # collision-grid, bed-levers: here one case at a time (timings must not compete),
+    # with --executor slurm as one job array timed by the nodes
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
@@ -31,10 +40,19 @@ def run(args: argparse.Namespace) -> int:
     for target in targets:
         if target not in BENCHES:
             raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
+    from dpmval.executors import get_executor
+
     args.out.mkdir(parents=True, exist_ok=True)
+    args.progress = False
+    executor = get_executor(args)
     for target in targets:
         module, func = BENCHES[target].split(":")
-        result = getattr(importlib.import_module(module), func)(args.out)
+        bench = getattr(importlib.import_module(module), func)
+        # benches of this machine itself (readers, the local suite) take no executor
+        kw = {"executor": executor} if "executor" in inspect.signature(bench).parameters else {}
+        if not kw and executor.name != "local":
+            log.warning("bench %s measures this machine: it runs here", target)
+        result = bench(args.out, **kw)
         (args.out / f"{target}.json").write_text(json.dumps(result, indent=2, default=str))
         print(json.dumps(result, indent=2, default=str))
     return 0

@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=float, default=None, help="seconds before a run is killed")
     p.add_argument("--list", action="store_true", help="list the parameters and exit")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
@@ -33,7 +36,7 @@ SHOWN = ("impulse_Ns", "impulse_theory_Ns", "impulse_error_pct", "interp_max_m",
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.execute import execute
+    from dpmval.executors import CaseJob, get_executor
     from dpmval.params import parse_assignments
     from dpmval.scenes.collision import CollisionScene
 
@@ -44,9 +47,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     params = scene.resolve(parse_assignments(args.assignments))
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
-    for backend in backends:
-        result = execute(scene, params, args.out / backend, force=args.force,
-                         timeout=args.timeout, progress=False, backend=backend)
+    args.progress = False
+    jobs = [CaseJob(scene.name, params, args.out / b, force=args.force, timeout=args.timeout,
+                    backend=b) for b in backends]
+    for backend, result in zip(backends, get_executor(args).run(jobs), strict=True):
         if args.json:
             print(json.dumps({k: v for k, v in result.items() if k != "arrays"},
                              indent=2, default=str))

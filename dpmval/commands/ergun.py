@@ -49,17 +49,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=Path, default=None, help="case folders (default OUT/runs)")
     p.add_argument("--force", action="store_true", help="rerun cached points")
     p.add_argument("--timeout", type=float, default=None)
-    p.add_argument("--jobs", type=int, default=2,
-                   help="points run at once (default 2: the cores of a laptop)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="points run at once (default 2: the cores of a laptop; with "
+                        "--executor slurm every point at once)")
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from dpmval.errors import CheckFailed
+    from dpmval.executors import get_executor
 
+    args.progress = False  # points run side by side
     summary = sweep(args.profile, velocities=args.velocities, mode=args.mode,
                     out=args.out, runs=args.runs, force=args.force, timeout=args.timeout,
-                    proof=args.proof, jobs=args.jobs)
+                    proof=args.proof, jobs=args.jobs, executor=get_executor(args))
     failed = [c for c in summary["checks"] if not c["ok"]]
     for c in summary["checks"]:
         print(f"  {'ok  ' if c['ok'] else 'FAIL'} {c['name']}: {c['detail']}")
@@ -71,9 +77,11 @@ def run(args: argparse.Namespace) -> int:
 
 def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
           runs: Path | None = None, force: bool = False, timeout: float | None = None,
-          proof: bool = True, jobs: int = 2) -> dict:
+          proof: bool = True, jobs: int | None = None, executor=None) -> dict:
     """The refdem packing, its DPMFoam pre-settle, then every velocity (and the proof)
-    from the settled bed, ``jobs`` points at a time; writes the files, returns the summary."""
+    from the settled bed, ``jobs`` points at a time (default 2; all at once on a cluster)
+    through ``executor`` (default: in this process); writes the files, returns the
+    summary."""
     from concurrent.futures import ThreadPoolExecutor
 
     import numpy as np
@@ -84,12 +92,15 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
     prof = es.PROFILES[profile]
     out.mkdir(parents=True, exist_ok=True)
     runs = runs or out / "runs"
-    setup = es.setup_sweep(prof, runs, force=force, timeout=timeout)
+    setup = es.setup_sweep(prof, runs, force=force, timeout=timeout, executor=executor)
     log.info("ergun: settled bed: voidage %.4f (geometric), %.4f (mean cell alpha), "
              "v_rms %.3g m/s after %.3g s", setup.packed.voidage, setup.cells.alpha_mean,
              setup.settle.v_rms_end_m_s, setup.settle.simulated_s)
     us = list(velocities) if velocities else [round(f * prof.umf, 6) for f in prof.u_over_umf]
-    kw = dict(force=force, timeout=timeout)
+    remote = executor is not None and executor.name != "local"
+    # a cluster queues what it cannot run yet: every point (and the proof's two) at once
+    jobs = jobs or (len(us) + 2 if remote else 2)
+    kw = dict(force=force, timeout=timeout, executor=executor)
     u_proof = round(prof.proof_u_over_umf * prof.umf, 6)
 
     def point(u: float):
@@ -131,7 +142,9 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
                              full.cpu_per_step_s / fixed.cpu_per_step_s,
                          "cached": fixed.cached or full.cached}
     u_sens = [p.u for p in points if p.mode == "fixed" and p.u < ERGUN_BELOW * prof.umf]
-    mesh_rows = (es.mesh_sensitivity(setup, u_sens, runs, **kw)
+    n_mesh = len(u_sens) * (1 + len(prof.mesh_sensitivity))
+    mesh_rows = (es.mesh_sensitivity(setup, u_sens, runs, jobs=n_mesh if remote else jobs,
+                                     **kw)
                  if prof.mesh_sensitivity and u_sens else [])
     if mesh_rows:
         write_csv(out / "mesh_sensitivity.csv", mesh_rows, tuple(mesh_rows[0]))

@@ -63,8 +63,9 @@ def run(args: argparse.Namespace) -> int:
                                   timeout=args.timeout, segment_s=args.segment_seconds,
                                   backend=args.backend, progress=args.progress)
     except BaseException as exc:
+        # "message" as a local run would raise it: stress classifies failures by it
         _status(args.status, state="failed", error=f"{type(exc).__name__}: {exc}"[:4000],
-                case_dir=str(args.case_dir))
+                message=(str(exc) or type(exc).__name__)[:4000], case_dir=str(args.case_dir))
         raise
     if result.get("state") == "segment":
         _status(args.status, state="segment", reached=result["reached"],

@@ -57,6 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "(the refdem agreement test's data; runs the collision scene)")
     f.add_argument("--out", type=Path, default=None,
                    help="npz to write (default: tests/data/refdem_dpmfoam_traces.npz)")
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(f)
     f.set_defaults(func=run_reference)
     r = s.add_parser("pour", help="pour particles into a box; height, packing, KE curve "
                      "(refdem, DPMFoam or both, through the pour scene and its cache)")
@@ -71,6 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--out", type=Path, default=Path("results/refdem/pour"),
                    help="folder for pour.csv (height, fraction per backend), "
                    "ke_curves.csv and ke_decay.png")
+    add_executor_options(r)
     r.set_defaults(func=run_pour)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -183,9 +187,11 @@ def run_bench(args: argparse.Namespace) -> int:
 
 
 def run_reference(args: argparse.Namespace) -> int:
+    from dpmval.executors import get_executor
     from dpmval.refdem.reference import REFERENCE_NPZ, write_reference
 
-    res = write_reference(args.out or REFERENCE_NPZ)
+    args.progress = False
+    res = write_reference(args.out or REFERENCE_NPZ, executor=get_executor(args))
     print(f"{res['cases']} DPMFoam traces -> {res['path']} ({res['bytes'] / 1e3:.0f} kB)")
     return 0
 
@@ -195,21 +201,25 @@ POUR_TOL = 0.01  # DPMFoam vs refdem: settled height and solid fraction within 1
 
 def pour_both(n: int, out: Path, *, end_time: float | None = None,
               backends: tuple[str, ...] = ("openfoam", "refdem"), force: bool = False,
-              cache=None, ensemble: int = 0) -> dict[str, dict]:
-    """Run the pour scene on each backend (cached) and write the comparison to ``out``:
-    pour.csv (one row per backend, with the relative differences), ke_curves.csv
-    (KE per step, both backends side by side) and ke_decay.png (the overlaid curves)."""
+              cache=None, ensemble: int = 0, executor=None) -> dict[str, dict]:
+    """Run the pour scene on each backend (cached; through ``executor``, by default in
+    this thread) and write the comparison to ``out``: pour.csv (one row per backend,
+    with the relative differences), ke_curves.csv (KE per step, both backends side by
+    side) and ke_decay.png (the overlaid curves)."""
     import pandas as pd
 
-    from dpmval.execute import execute
+    from dpmval.executors import CaseJob
+    from dpmval.executors.local import LocalExecutor
     from dpmval.scenes.pour import PourScene, pour_measures
 
     scene = PourScene()
     over = {"n": n} | ({} if end_time is None else {"end_time": end_time})
     params = scene.resolve(over)
     out.mkdir(parents=True, exist_ok=True)
-    res = {b: execute(scene, params, out / "cases" / b, backend=b, force=force,
-                      cache=cache, progress=False) for b in backends}
+    executor = (executor or LocalExecutor(progress=False)).using(cache)
+    jobs = [CaseJob(scene.name, params, out / "cases" / b, backend=b, force=force)
+            for b in backends]
+    res = dict(zip(backends, executor.run(jobs), strict=True))
     for r in res.values():  # measures from the stored positions: older entries lack some
         r.update(pour_measures(r["arrays"]["x"]))
     keys = ("n", "height_m", "phi", "z_mean_m", "ke_peak_J", "t_ke_peak_s", "t_settled_s",
@@ -286,8 +296,11 @@ def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
 def run_pour(args: argparse.Namespace) -> int:
     """Pour on one or both backends; with both, exit 1 if height or fraction differ > 1 %."""
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
+    from dpmval.executors import get_executor
+
+    args.progress = False
     res = pour_both(args.n, args.out, end_time=args.end_time, backends=backends,
-                    force=args.force, ensemble=args.ensemble)
+                    force=args.force, ensemble=args.ensemble, executor=get_executor(args))
     for b, r in res.items():
         print(f"{b:8s}: {r['n']} spheres, bed height {r['height_m'] * 1e3:.3f} mm, solid "
               f"fraction {r['phi']:.4f}, mean centre height {r['z_mean_m'] * 1e3:.3f} mm, "

@@ -30,11 +30,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--render-only", action="store_true",
                    help="write the case (with its Allrun) and stop")
     add_case_options(p)
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.execute import execute
+    from dpmval.executors import get_executor, run_case
     from dpmval.params import parse_assignments
     from dpmval.scenes import get_scene
 
@@ -49,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
         scene.render(params, case_dir)
         print(f"rendered {case_dir} (run it with {case_dir}/Allrun)")
         return 0
-    result = execute(scene, params, case_dir, np=np_ranks, force=args.force,
-                     timeout=args.timeout, progress=args.progress, strict=args.strict)
+    result = run_case(get_executor(args), scene, params, case_dir, np=np_ranks,
+                      force=args.force, timeout=args.timeout, strict=args.strict)
     shown = {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
     print(json.dumps(shown, indent=2, default=str))
     return 0

@@ -8,8 +8,12 @@ run takes seconds): dt (gas Courant), E at the tutorial's dt, tiny CRS, inlet ve
 to beyond the terminal velocity, and start positions overlapping by up to 30% of d
 (rendered without the scene's overlap check, which would refuse them).
 
-Every run is classified by :mod:`dpmval.metrics.stability` (stable / inaccurate /
-unstable) next to what :func:`dpmval.stability.predict` said before it ran. Outputs in
+The cases of the chosen sweeps run together through the executor (``--executor local``:
+up to the free cores; ``slurm``: one job array), and a case that fails (a solver error,
+or on SLURM a task without a result) is a classified row like the others. ``--values``
+runs a few points of a sweep. Every run is classified by :mod:`dpmval.metrics.stability`
+(stable / inaccurate / unstable) next to what :func:`dpmval.stability.predict` said
+before it ran. Outputs in
 ``OUT/``: ``stress.csv`` (every run), ``boundary.csv`` (per sweep and E: the largest
 value still stable), and ``map_<sweep>.png`` (status over the swept parameters).
 """
@@ -69,8 +73,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweeps", default="",
                    help="comma list of sweeps to run (default: all of the scenes'): "
                    + ", ".join([*COLLISION_SWEEPS, *BED_SWEEPS]))
+    p.add_argument("--values", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="sweep only these values of a swept parameter (repeatable), e.g. "
+                        "--values youngs_modulus=5e10 --values collision_resolution_steps=1,12")
     p.add_argument("--out", type=Path, default=Path("results/stress"))
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
+
+
+def parse_values(items: list[str]) -> dict[str, tuple[float, ...]]:
+    """``["dt=1e-5,2e-5"]`` -> ``{"dt": (1e-5, 2e-5)}``; only names some sweep sweeps,
+    each value of that axis's type (CRS stays an integer)."""
+    from dpmval.errors import ParameterError
+
+    axes = {sw[a][0]: type(sw[a][1][0])
+            for sw in (*COLLISION_SWEEPS.values(), *BED_SWEEPS.values())
+            for a in ("x", "y") if a in sw}
+    out: dict[str, tuple[float, ...]] = {}
+    for item in items:
+        name, _, text = (t.strip() for t in item.partition("="))
+        try:
+            vals = tuple(axes[name](float(v)) for v in text.split(",") if v.strip())
+        except (KeyError, ValueError):
+            vals = ()
+        if not vals:
+            raise ParameterError("values", item, "NAME=V1,V2,... with NAME among "
+                                 + ", ".join(sorted(axes)))
+        out[name] = vals
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,13 +117,19 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise ParameterError("sweeps", args.sweeps,
                              "names among " + ", ".join([*COLLISION_SWEEPS, *BED_SWEEPS]))
+    values = parse_values(args.values)
     args.out.mkdir(parents=True, exist_ok=True)
+    args.progress = False
+    from dpmval.executors import get_executor
+
+    executor = get_executor(args)
     rows: list[dict[str, Any]] = []
     t0 = time.monotonic()
     if "collision" in scenes:
-        rows += collision_sweeps(args.out, args.backend, only)
+        rows += collision_sweeps(args.out, args.backend, only, executor=executor,
+                                 values=values)
     if "bed" in scenes:
-        rows += bed_sweeps(args.out, only)
+        rows += bed_sweeps(args.out, only, executor=executor, values=values)
     write_outputs(rows, args.out, merge=True)
     counts: dict[str, int] = {}
     for r in rows:
@@ -107,80 +145,119 @@ def run(args: argparse.Namespace) -> int:
 
 # -- collision --------------------------------------------------------------------------
 
-def collision_point(values: dict[str, Any], backend: str, work: Path) -> dict[str, Any]:
-    """One impact of the stress sweeps, classified (a failed run is a row, not a crash)."""
+def collision_job(values: dict[str, Any], backend: str, work: Path
+                  ) -> tuple[dict[str, Any], Any]:
+    """One impact of the stress sweeps: its row (with the prediction) and its case, or
+    None for a setting refused before running (e.g. too many steps)."""
     from dpmval.bench.collision_grid import base_params
     from dpmval.errors import HarnessError
-    from dpmval.execute import execute
-    from dpmval.metrics.collision import CollisionTrace
-    from dpmval.metrics.stability import classify_collision
+    from dpmval.executors import CaseJob
     from dpmval.scenes.collision import CollisionScene
     from dpmval.stability import predict, worst
 
-    scene = CollisionScene()
     over = dict(values)
     speed = over.pop("speed", 1.0)
     over.update(u1=(speed, 0.0, 0.0), u2=(-speed, 0.0, 0.0))
     row: dict[str, Any] = {"scene": "collision", "backend": backend, "speed": speed,
                            **{k: v for k, v in values.items() if k != "speed"}}
     try:
-        params = scene.resolve({**base_params(), **over})
-    except HarnessError as exc:  # refused before running (e.g. too many steps)
+        params = CollisionScene().resolve({**base_params(), **over})
+    except HarnessError as exc:
         row.update(predicted="refused", status="refused", reasons=str(exc))
-        return row
+        return row, None
     warns = predict("collision", params)
     row.update(predicted=worst(warns), predicted_reasons="; ".join(w.code for w in warns))
-    tag = "-".join(f"{k}{values[k]:g}" for k in sorted(values))
-    t0 = time.monotonic()
-    try:
-        res = execute(scene, params, work / backend / tag, progress=False, backend=backend,
-                      timeout=300)
-    except HarnessError as exc:
-        v = classify_collision(error=exc)
-        row.update(status=v.status, reasons="; ".join(v.reasons),
-                   wall_s=time.monotonic() - t0)
-        return row
+    tag = _tag(values)
+    return row, CaseJob("collision", params, work / backend / tag, backend=backend,
+                        timeout=300, label=tag)
+
+
+def classify_collision_row(row: dict[str, Any], job: Any, outcome: Any) -> dict[str, Any]:
+    """The row of one impact, from its result or the error it failed with."""
+    from dpmval.metrics.collision import CollisionTrace
+    from dpmval.metrics.stability import classify_collision
+
+    if isinstance(outcome, BaseException):
+        return _failed_row(row, outcome, classify_collision)
+    res = outcome
     trace = CollisionTrace.from_arrays(res["arrays"]) if "arrays" in res else None
     v = classify_collision(trace, res, e_input=res.get("e_input"))
     row.update(status=v.status, reasons="; ".join(v.reasons), wall_s=res.get("wall_s"),
                impulse_error_pct=res.get("impulse_error_pct"),
                e_estimated=res.get("e_estimated"),
-               overlap_frac=res["interp_max_m"] / params["d1"])
+               overlap_frac=res["interp_max_m"] / job.params["d1"])
     return row
 
 
-def collision_sweeps(out: Path, backend: str, only: set[str] | None = None
+def _tag(values: dict[str, Any]) -> str:
+    return "-".join(f"{k}{values[k]:g}" for k in sorted(values))
+
+
+def _failed_row(row: dict[str, Any], exc: BaseException, classify: Any, **kw: Any
+                ) -> dict[str, Any]:
+    """A run that raised a HarnessError is a classified row; anything else is a bug."""
+    from dpmval.errors import HarnessError
+
+    if not isinstance(exc, HarnessError):
+        raise exc
+    v = classify(error=exc, **kw)
+    row.update(status=v.status, reasons="; ".join(v.reasons))
+    return row
+
+
+def _swept(name: str, default: tuple, values: dict[str, tuple[float, ...]] | None) -> tuple:
+    """A sweep axis: its own values, or the ones given with ``--values NAME=...``."""
+    return (values or {}).get(name, default)
+
+
+def _run_rows(items: list[tuple[dict[str, Any], Any]], executor: Any,
+              classify: Any, needs_log: bool = False) -> list[dict[str, Any]]:
+    """Run every case of ``items`` at once (one job array on SLURM), classify each row;
+    a failed case stays a row. With ``needs_log`` (the checks read the solver log)
+    cache hits, which leave no log, run again."""
+    from dataclasses import replace
+
+    from dpmval.executors.local import LocalExecutor
+
+    executor = executor or LocalExecutor(progress=False)
+    todo = [(row, job) for row, job in items if job is not None]
+    jobs = [job for _, job in todo]
+    outcomes = executor.run_each(jobs)
+    again = [i for i, (job, o) in enumerate(zip(jobs, outcomes, strict=True))
+             if needs_log and not isinstance(o, BaseException)
+             and not (job.case_dir / "log.DPMFoam").is_file()]
+    if again:
+        rerun = executor.run_each([replace(jobs[i], force=True) for i in again])
+        for i, o in zip(again, rerun, strict=True):
+            outcomes[i] = o
+    for (row, job), outcome in zip(todo, outcomes, strict=True):
+        classify(row, job, outcome)
+    return [row for row, _ in items]
+
+
+def collision_sweeps(out: Path, backend: str, only: set[str] | None = None, *,
+                     executor: Any = None, values: dict[str, tuple[float, ...]] | None = None
                      ) -> list[dict[str, Any]]:
-    rows = []
+    items = []
     for name, sw in COLLISION_SWEEPS.items():
         if only and name not in only:
             continue
         (xn, xs), (yn, ys) = sw["x"], sw["y"]
-        for y in ys:
-            for x in xs:
-                row = collision_point({**sw["fixed"], xn: x, yn: y}, backend,
-                                      out / "cases" / name)
+        for y in _swept(yn, ys, values):
+            for x in _swept(xn, xs, values):
+                row, job = collision_job({**sw["fixed"], xn: x, yn: y}, backend,
+                                         out / "cases" / name)
                 row["sweep"] = name
-                rows.append(row)
-                log.info("%s %s=%g %s=%g: %s (predicted %s)", name, xn, x, yn, y,
-                         row["status"], row["predicted"])
+                items.append((row, job))
+    rows = _run_rows(items, executor, classify_collision_row)
+    for r in rows:
+        xn, yn = _sweep_axes(r["sweep"])
+        log.info("%s %s=%g %s=%g: %s (predicted %s)", r["sweep"], xn, r[xn], yn, r[yn],
+                 r["status"], r["predicted"])
     return rows
 
 
 # -- bed --------------------------------------------------------------------------------
-
-def _overlap_bed_scene() -> Any:
-    """The bed scene without its start-overlap refusal: stress runs need overlapping starts."""
-    from dpmval.scenes.bed import BedScene
-
-    class OverlapBed(BedScene):
-        def check(self, params: dict[str, Any]) -> None:
-            from dpmval.scenes.bed import decomposition
-
-            decomposition(params)
-
-    return OverlapBed()
-
 
 def overlapping_positions(params: dict[str, Any], overlap: float) -> np.ndarray:
     """A simple cubic lattice at spacing (1 - overlap) d from the floor up."""
@@ -196,43 +273,42 @@ def overlapping_positions(params: dict[str, Any], overlap: float) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def bed_point(values: dict[str, Any], work: Path) -> dict[str, Any]:
-    """One small-bed run of the stress sweeps, classified."""
-    from dpmval.errors import HarnessError
-    from dpmval.execute import execute
-    from dpmval.foam.logs import read_solver_log
-    from dpmval.metrics.bed import sphere_mass
-    from dpmval.metrics.stability import classify_bed
-    from dpmval.stability import bed_particle_speed, positions_overlap_fraction, predict, worst
+def bed_job(values: dict[str, Any], work: Path) -> tuple[dict[str, Any], Any]:
+    """One small-bed run of the stress sweeps: its row and its case. Overlapping starts
+    run as the ``bed-overlap`` scene (the bed without its start-overlap refusal)."""
+    from dpmval.executors import CaseJob
+    from dpmval.scenes.bed import OverlapBedScene
+    from dpmval.stability import predict, worst
 
     over = dict(values)
     overlap = over.pop("initial_overlap", 0.0)
-    tag = "-".join(f"{k}{values[k]:g}" for k in sorted(values))
-    case = work / tag
     row: dict[str, Any] = {"scene": "bed", "backend": "openfoam", **values}
-    scene = _overlap_bed_scene()
+    scene = OverlapBedScene()
     if overlap > 0:
         pos_file = work / f"positions-{overlap:g}.txt"
         pos_file.parent.mkdir(parents=True, exist_ok=True)
         base = scene.resolve({**SMALL_BED, **over})
-        pts = overlapping_positions(base, overlap)
-        np.savetxt(pos_file, pts)
+        np.savetxt(pos_file, overlapping_positions(base, overlap))
         over.update(packing="file", positions_file=str(pos_file.resolve()))
     params = scene.resolve({**SMALL_BED, **over})
     warns = predict("bed", params)
     row.update(predicted=worst(warns), predicted_reasons="; ".join(w.code for w in warns))
-    t0 = time.monotonic()
-    try:
-        res = execute(scene, params, case, np=1, progress=False, timeout=900)
-        if not (case / "log.DPMFoam").is_file():  # a cache hit: the log checks need a run
-            res = execute(scene, params, case, np=1, progress=False, timeout=900,
-                          force=True)
-    except HarnessError as exc:
-        v = classify_bed(error=exc, n_particles=params["n_particles"], particle_mass=1,
-                         speed_limit=1)
-        row.update(status=v.status, reasons="; ".join(v.reasons),
-                   wall_s=time.monotonic() - t0)
-        return row
+    tag = _tag(values)
+    return row, CaseJob(scene.name, params, work / tag, timeout=900, label=tag)
+
+
+def classify_bed_row(row: dict[str, Any], job: Any, outcome: Any) -> dict[str, Any]:
+    """The row of one bed run, from its result and solver log, or the error it raised."""
+    from dpmval.foam.logs import read_solver_log
+    from dpmval.metrics.bed import sphere_mass
+    from dpmval.metrics.stability import classify_bed
+    from dpmval.stability import bed_particle_speed, positions_overlap_fraction
+
+    params, case = job.params, job.case_dir
+    if isinstance(outcome, BaseException):
+        return _failed_row(row, outcome, classify_bed, n_particles=params["n_particles"],
+                           particle_mass=1, speed_limit=1)
+    res = outcome
     df = read_solver_log(case / "log.DPMFoam")
     frac = None
     try:
@@ -262,18 +338,22 @@ def _height_fraction(res: dict[str, Any], params: dict[str, Any]) -> float | Non
     return float(np.max(h)) / params["height"]
 
 
-def bed_sweeps(out: Path, only: set[str] | None = None) -> list[dict[str, Any]]:
-    rows = []
+def bed_sweeps(out: Path, only: set[str] | None = None, *, executor: Any = None,
+               values: dict[str, tuple[float, ...]] | None = None) -> list[dict[str, Any]]:
+    items = []
     for name, sw in BED_SWEEPS.items():
         if only and name not in only:
             continue
         xn, xs = sw["x"]
-        for x in xs:
-            row = bed_point({**sw["fixed"], xn: x}, out / "cases" / name)
+        for x in _swept(xn, xs, values):
+            row, job = bed_job({**sw["fixed"], xn: x}, out / "cases" / name)
             row["sweep"] = name
-            rows.append(row)
-            log.info("%s %s=%g: %s (predicted %s) %s", name, xn, x, row["status"],
-                     row["predicted"], row.get("reasons", ""))
+            items.append((row, job))
+    rows = _run_rows(items, executor, classify_bed_row, needs_log=True)
+    for r in rows:
+        xn, _ = _sweep_axes(r["sweep"])
+        log.info("%s %s=%g: %s (predicted %s) %s", r["sweep"], xn, r[xn], r["status"],
+                 r["predicted"], r.get("reasons", ""))
     return rows
 
 

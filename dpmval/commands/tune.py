@@ -29,17 +29,24 @@ def register(sub: argparse._SubParsersAction) -> None:
                    default=Path("results/bench/bed_levers/levers.csv"),
                    help="bed: the levers table of `dpmval bench bed-levers`")
     p.add_argument("--out", type=Path, default=Path("results/tune"))
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)  # the DPMFoam confirmation runs; the refdem search stays here
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from dpmval.executors import get_executor
     from dpmval.params import parse_assignments
     from dpmval.tune import parse_budget, tune_bed, tune_collision
 
     budget = parse_budget(args.max_error)
+    args.progress = False
+    executor = get_executor(args)
     if args.scene == "collision":
         result = tune_collision(parse_assignments(args.assignments), budget,
-                                args.out / "collision", confirm=args.confirm)
+                                args.out / "collision", confirm=args.confirm,
+                                executor=executor)
         s, r = result["settings"], result["refdem"]
         print(f"cheapest within {budget:g}%: dt = {s['dt']:g} s, "
               f"collision_resolution_steps = {s['collision_resolution_steps']}")
@@ -56,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                   + ("  confirmed" if result["confirmed"] else "  NOT confirmed"))
     else:
         result = tune_bed(budget, args.levers, confirm=args.bed_confirm,
-                          work=args.out / "bed")
+                          work=args.out / "bed", executor=executor)
         print(f"fastest bed setting within {budget:g}% of stock: {result['setting']}: "
               f"{result['speedup']:.3g}x wall ({result['cpu_speedup']:.3g}x CPU), max "
               f"deviation {result['max_dev_pct']:.3g}%")

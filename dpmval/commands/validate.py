@@ -14,14 +14,17 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 
-def steps(profile: str, results: Path, reports: Path) -> list[tuple[str, list[str]]]:
-    """The validation steps of a profile, as CLI argument lists."""
+def steps(profile: str, results: Path, reports: Path, executor: list[str] | None = None
+          ) -> list[tuple[str, list[str]]]:
+    """The validation steps of a profile, as CLI argument lists; ``executor`` (flags such
+    as ``--executor slurm --partition P``) goes to every step that runs cases."""
+    ex = list(executor or [])
     out = [
         # both backends: the report's DPMFoam-vs-reference-DEM check needs the refdem rows
         ("collisions", ["collisions", "--backend", "both", "--out",
-                        str(results / "collisions")]),
-        ("bed", ["bed", "--profile", profile, "--out", str(results / "bed")]),
-        ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun")]),
+                        str(results / "collisions"), *ex]),
+        ("bed", ["bed", "--profile", profile, "--out", str(results / "bed"), *ex]),
+        ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun"), *ex]),
     ]
     out.append(("report", ["report", "--results", str(results), "--out", str(reports)]))
     return out
@@ -34,15 +37,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reports", type=Path, default=Path("reports"))
     p.add_argument("--only", action="append", default=[],
                    help="run only these steps (collisions, bed, ergun, report)")
+    from dpmval.executors import add_executor_options
+
+    add_executor_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from dpmval.cli import main
+    from dpmval.executors import executor_argv
 
     worst = 0
     summary = []
-    for name, argv in steps(args.profile, args.results, args.reports):
+    for name, argv in steps(args.profile, args.results, args.reports, executor_argv(args)):
         if args.only and name not in args.only:
             continue
         log.info("validate: %s (%s)", name, " ".join(argv))

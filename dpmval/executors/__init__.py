@@ -6,7 +6,9 @@ Integrating a command is two lines::
     results = get_executor(args).run(jobs)  # in the command, jobs = [CaseJob(...), ...]
 
 ``dpmval <command> --executor slurm --partition P --time-limit 2:00:00`` then sends the same
-cases to SLURM; results come back through the same result cache either way.
+cases to SLURM; results come back through the same result cache either way. Sweeps that
+expect failures take ``run_each(jobs)`` (each job's result or its exception); code that
+runs one case at a time calls :func:`run_case` (``executor=None``: in this thread).
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import Any
 
 from dpmval.executors.base import CaseJob, Executor, Pending
 
-__all__ = ["CaseJob", "Executor", "Pending", "add_executor_options", "get_executor"]
+__all__ = ["CaseJob", "Executor", "Pending", "add_executor_options", "executor_argv",
+           "get_executor", "run_case"]
 
 EXECUTORS = ("local", "slurm")
 
@@ -79,3 +83,49 @@ def get_executor(args: argparse.Namespace, cache=None) -> Executor:
     from dpmval.errors import ParameterError
 
     raise ParameterError("executor", kind, "one of " + ", ".join(EXECUTORS))
+
+
+def executor_argv(args: argparse.Namespace) -> list[str]:
+    """The executor options of ``args`` as command-line flags, for commands that run
+    other commands in-process (``validate``)."""
+    flags = {"executor": "--executor", "max_cores": "--max-cores", "partition": "--partition",
+             "time_limit": "--time-limit", "account": "--account", "qos": "--qos",
+             "segments": "--segments", "array_throttle": "--array-throttle",
+             "record_dir": "--record-dir"}
+    out: list[str] = []
+    for name, flag in flags.items():
+        value = getattr(args, name, None)
+        if value is not None and not (name == "segments" and value == 1):
+            out += [flag, str(value)]
+    out += [f"--sbatch-arg={a}" for a in getattr(args, "sbatch_args", None) or []]
+    if not getattr(args, "wait", True):
+        out.append("--no-wait")
+    return out
+
+
+def run_case(executor: Executor | None, scene: Any, params: dict[str, Any],
+             case_dir: Path | str, *, np: int = 1, force: bool = False,
+             timeout: float | None = None, backend: str = "openfoam", progress: bool = False,
+             cache: Any = None, strict: bool = False) -> dict[str, Any]:
+    """One case through ``executor``; with None straight through :func:`execute` in this
+    thread (what the commands did before executors, ``cache`` included).
+
+    ``scene`` is a scene object or a registered name; an executor needs it registered
+    (:data:`dpmval.scenes.SCENES`): a SLURM node builds it from its name.
+    """
+    from dpmval.scenes import get_scene
+
+    if isinstance(scene, str):
+        scene = get_scene(scene)
+    if executor is None:
+        from dpmval.execute import execute
+
+        return execute(scene, params, case_dir, np=np, force=force, cache=cache,
+                       timeout=timeout, progress=progress, backend=backend, strict=strict)
+    if strict:  # refuse here, before anything is queued
+        from dpmval.stability import enforce, predict
+
+        enforce(predict(scene.name, params), strict=True)
+    return executor.using(cache).run_one(CaseJob(scene.name, params, case_dir, np=np,
+                                                 force=force, timeout=timeout,
+                                                 backend=backend))

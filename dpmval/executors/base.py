@@ -10,6 +10,7 @@ keys a local run, so results are interchangeable.
 from __future__ import annotations
 
 import abc
+import copy
 import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -71,11 +72,28 @@ class Executor(abc.ABC):
     def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
         """Run every job (or take its cached result); results in the order of ``jobs``.
 
-        Raises :class:`Pending` when the executor was told not to wait.
+        Raises the first failure, or :class:`Pending` when the executor was told not to
+        wait.
+        """
+
+    @abc.abstractmethod
+    def run_each(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any] | BaseException]:
+        """Run every job; per job its result or the exception it failed with, in order.
+
+        For sweeps that expect some cases to fail (``stress``): one failure must not
+        lose the others' results. Still raises :class:`Pending` when not waiting.
         """
 
     def run_one(self, job: CaseJob) -> dict[str, Any]:
         return self.run([job])[0]
+
+    def using(self, cache: ResultCache | None) -> Executor:
+        """This executor storing into ``cache`` (benches keep their timings private)."""
+        if cache is None or cache is self.cache:
+            return self
+        clone = copy.copy(self)
+        clone.cache = cache
+        return clone
 
     @staticmethod
     def check_jobs(jobs: Sequence[CaseJob]) -> None:

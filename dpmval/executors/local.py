@@ -35,13 +35,31 @@ class LocalExecutor(Executor):
         self.max_cores = max(int(max_cores), 1)
 
     def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
+        """All results, or the first failure (no new case starts after one failed)."""
+        jobs = list(jobs)
+        outcomes = self._run(jobs, stop_on_error=True)
+        errors = [(j, o) for j, o in zip(jobs, outcomes, strict=True)
+                  if isinstance(o, BaseException)]
+        if errors:
+            job, exc = errors[0]
+            if len(errors) == 1 and len(jobs) == 1:
+                raise exc
+            others = "" if len(errors) == 1 else f" (and {len(errors) - 1} more failed)"
+            raise HarnessError(f"case '{job.label}' failed{others}: {exc}") from exc
+        return [o for o in outcomes if isinstance(o, dict)]  # no errors: every one
+
+    def run_each(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any] | BaseException]:
+        return self._run(list(jobs), stop_on_error=False)
+
+    def _run(self, jobs: list[CaseJob], stop_on_error: bool
+             ) -> list[dict[str, Any] | BaseException | None]:
+        """Start jobs in order as their ranks fit the free cores; None: never started."""
         from dpmval.execute import execute
         from dpmval.scenes import get_scene
 
-        jobs = list(jobs)
         self.check_jobs(jobs)
-        results: list[dict[str, Any] | None] = [None] * len(jobs)
-        errors: list[tuple[CaseJob, BaseException]] = []
+        outcomes: list[dict[str, Any] | BaseException | None] = [None] * len(jobs)
+        failed = [False]
         free = [self.max_cores]
         cond = threading.Condition()
         alone = len(jobs) == 1 or self.max_cores <= min((j.np for j in jobs), default=1)
@@ -49,15 +67,20 @@ class LocalExecutor(Executor):
         def work(i: int, job: CaseJob, width: int) -> None:
             try:
                 t0 = time.monotonic()
-                results[i] = execute(get_scene(job.scene), job.params, job.case_dir,
-                                     np=job.np, force=job.force, cache=self.cache,
-                                     timeout=job.timeout, backend=job.backend,
-                                     progress=self.progress and alone)
+                result = execute(get_scene(job.scene), job.params, job.case_dir,
+                                 np=job.np, force=job.force, cache=self.cache,
+                                 timeout=job.timeout, backend=job.backend,
+                                 progress=self.progress and alone)
+                outcomes[i] = result
                 if not alone:
-                    state = "cached" if results[i].get("cached") else "done"
+                    state = "cached" if result.get("cached") else "done"
                     log.info("%s: %s in %.1f s", job.label, state, time.monotonic() - t0)
-            except BaseException as exc:  # noqa: B036 - re-raised in the caller's thread
-                errors.append((job, exc))
+            except BaseException as exc:  # noqa: B036 - handed to the caller's thread
+                outcomes[i] = exc
+                if not alone:
+                    log.info("%s: failed: %s", job.label, str(exc).splitlines()[0]
+                             if str(exc) else type(exc).__name__)
+                failed[0] = True
             finally:
                 with cond:
                     free[0] += width
@@ -68,8 +91,9 @@ class LocalExecutor(Executor):
             for i, job in enumerate(jobs):
                 width = min(max(job.np, 1), self.max_cores)
                 with cond:
-                    cond.wait_for(lambda w=width: free[0] >= w or bool(errors))
-                    if errors:
+                    cond.wait_for(lambda w=width: free[0] >= w
+                                  or (stop_on_error and failed[0]))
+                    if stop_on_error and failed[0]:
                         break
                     free[0] -= width
                 t = threading.Thread(target=work, args=(i, job, width), daemon=True,
@@ -79,10 +103,4 @@ class LocalExecutor(Executor):
         finally:
             for t in threads:
                 t.join()
-        if errors:
-            job, exc = errors[0]
-            if len(errors) == 1 and len(jobs) == 1:
-                raise exc
-            others = "" if len(errors) == 1 else f" (and {len(errors) - 1} more failed)"
-            raise HarnessError(f"case '{job.label}' failed{others}: {exc}") from exc
-        return [r for r in results if r is not None]
+        return outcomes

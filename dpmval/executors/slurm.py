@@ -130,6 +130,7 @@ def batch_script(tasks: list[dict[str, Any]], record: Path, cache_root: Path,
     for t, task in enumerate(tasks):
         lines.append(f"  {t}) CASE={shlex.quote(task['case_dir'])}; NP={task['np']}; "
                      f"IDX={task['index']}; BACKEND={shlex.quote(task['backend'])}; "
+                     f"TIMEOUT={task['timeout'] if task.get('timeout') else ''}; "
                      f"FORCE={'--force' if task['force'] else ''} ;;")
     lines += [
         '  *) echo "no case for array task $SLURM_ARRAY_TASK_ID" >&2; exit 2 ;;',
@@ -138,7 +139,7 @@ def batch_script(tasks: list[dict[str, Any]], record: Path, cache_root: Path,
         f"--cache {shlex.quote(str(cache_root))} "
         f"--status {shlex.quote(str(record / 'status'))}/\"$IDX\".json"
         + (f" --segment-seconds {segment_s:g}" if segment_s else "")
-        + " ${FORCE}",
+        + ' ${TIMEOUT:+--timeout "$TIMEOUT"} ${FORCE}',
         "",
     ]
     return "\n".join(lines)
@@ -237,10 +238,35 @@ class SlurmExecutor(Executor):
         return job_id
 
     def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
-        record = self.submit(jobs)
-        if not self.options.wait:
-            raise Pending(record)
+        record = self._submit_or_pending(jobs)
         return collect(record, wait=True, progress=self.progress, poll_s=self.options.poll_s)
+
+    def _submit_or_pending(self, jobs: Sequence[CaseJob]) -> Path:
+        """Submit; raise :class:`Pending` when not waiting for what was queued (with every
+        case already cached there is nothing to wait for)."""
+        record = self.submit(jobs)
+        _, data = load_record(record)
+        if not self.options.wait and any(not c["cached"] for c in data["cases"]):
+            raise Pending(record)
+        return record
+
+    def run_each(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any] | BaseException]:
+        """One array for all jobs; per case its cached result or a :class:`SlurmError`
+        whose first line is the node's error message (what a local run would raise)."""
+        record = self._submit_or_pending(jobs)
+        states = wait_for(record, progress=self.progress, poll_s=self.options.poll_s)
+        _, data = load_record(record)
+        out: list[dict[str, Any] | BaseException] = []
+        for s, c in zip(states, data["cases"], strict=True):
+            hit = _result(self.cache, c) if s["state"] == "done" else None
+            if hit is not None:
+                out.append(hit)
+                continue
+            path, tail = _log_tail(record, c)
+            out.append(SlurmError(_why(s, typed=False)
+                                  + (f"\n  [SLURM task {c['label']}, log {path}]{tail}"
+                                     if path else "")))
+        return out
 
 
 # -- watching and collecting ------------------------------------------------------------
@@ -370,6 +396,25 @@ def wait_for(record: Path | str, *, progress: bool = True, poll_s: float = 2.0,
     return states
 
 
+def _why(state: dict[str, Any], typed: bool = True) -> str:
+    """Why a case has no result: the node's error (``typed``: with the exception's
+    class), else SLURM's verdict (TIMEOUT, CANCELLED, out of segments...)."""
+    status = state["status"]
+    message = status.get("error") if typed else (status.get("message")
+                                                 or status.get("error"))
+    return message or state.get("slurm_state") or state["state"]
+
+
+def _log_tail(record: Path, case: dict[str, Any], lines: int = 8) -> tuple[Path | None, str]:
+    """The case's latest SLURM output file and its last lines (indented), if any."""
+    logs = [record / "logs" / f"{j}_{case['task']}.out" for j in case["job_ids"]]
+    logs = [p for p in logs if p.is_file()]
+    if not logs:
+        return None, ""
+    tail = logs[-1].read_text(errors="replace").splitlines()[-lines:]
+    return logs[-1], "".join("\n    " + line for line in tail)
+
+
 def collect(record: Path | str, *, wait: bool = True, progress: bool = True,
             poll_s: float = 2.0, timeout: float | None = None) -> list[dict[str, Any]]:
     """The cached results of a job record, in submission order (waits when ``wait``).
@@ -391,25 +436,27 @@ def collect(record: Path | str, *, wait: bool = True, progress: bool = True,
     if failed:
         lines = []
         for s in failed:
-            c = data["cases"][s["index"]]
-            why = s["status"].get("error") or s.get("slurm_state") or s["state"]
-            logs = [record / "logs" / f"{j}_{c['task']}.out" for j in c["job_ids"]]
-            logs = [p for p in logs if p.is_file()]
-            tail = ""
-            if logs:
-                tail = "\n    " + "\n    ".join(logs[-1].read_text(errors="replace")
-                                                .splitlines()[-8:])
-            lines.append(f"  {s['label']}: {why}" + (f" (log {logs[-1]})" if logs else "")
+            path, tail = _log_tail(record, data["cases"][s["index"]])
+            lines.append(f"  {s['label']}: {_why(s)}" + (f" (log {path})" if path else "")
                          + tail)
         raise SlurmError(f"{len(failed)} of {len(states)} case(s) have no result:\n"
                          + "\n".join(lines))
     results = []
     for c in data["cases"]:
-        hit = cache.get(c["key"])
+        hit = _result(cache, c)
         if hit is None:  # pragma: no cover - state said done
             raise SlurmError(f"{c['label']}: result {c['key'][:12]} vanished from the cache")
         results.append(hit)
     return results
+
+
+def _result(cache: ResultCache, case: dict[str, Any]) -> dict[str, Any] | None:
+    """A case's stored result; ``cached`` as a local run says it: true only when it was
+    in the cache before submission (a result a node computed for us is fresh)."""
+    hit = cache.get(case["key"])
+    if hit is not None:
+        hit["cached"] = bool(case["cached"])
+    return hit
 
 
 def cancel(record: Path | str, wait_s: float = 60.0) -> list[str]:

@@ -23,15 +23,20 @@ REFERENCE_NPZ = Path(__file__).resolve().parents[2] / "tests" / "data" / \
 
 
 def write_reference(out: Path = REFERENCE_NPZ, work_dir: Path | None = None,
-                    cases: list[int] | None = None, cache: Any = None) -> dict[str, Any]:
-    """Run (or fetch) the DPMFoam side of the paper cases and store their traces."""
+                    cases: list[int] | None = None, cache: Any = None,
+                    executor: Any = None) -> dict[str, Any]:
+    """Run (or fetch) the DPMFoam side of the paper cases (through ``executor``, by
+    default on this machine's cores) and store their traces."""
     import tempfile
 
     from dpmval.commands.collisions import run_suite
 
     numbers = cases or list(range(1, 38))
+    if work_dir is None and executor is not None and executor.name != "local":
+        work_dir = Path("runs") / "refdem-reference"  # the nodes cannot see our /tmp
     with tempfile.TemporaryDirectory(prefix="refdem-ref-") as tmp:
-        rows = run_suite(numbers, Path(work_dir or tmp), backends=("openfoam",), cache=cache)
+        rows = run_suite(numbers, Path(work_dir or tmp), backends=("openfoam",), cache=cache,
+                         executor=executor.using(cache) if executor else None)
     arrays: dict[str, np.ndarray] = {}
     meta: dict[str, Any] = {"cases": {}, "openfoam": None}
     for r in rows:

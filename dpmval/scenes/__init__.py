@@ -11,6 +11,9 @@ SCENES = {
     "collision": "dpmval.scenes.collision:CollisionScene",
     "bed": "dpmval.scenes.bed:BedScene",
     "pour": "dpmval.scenes.pour:PourScene",
+    "ergun": "dpmval.scenes.ergun:ErgunPointScene",
+    "ergun-settle": "dpmval.scenes.ergun:ErgunSettleScene",
+    "bed-overlap": "dpmval.scenes.bed:OverlapBedScene",
 }
 
 

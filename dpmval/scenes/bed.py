@@ -129,6 +129,13 @@ class BedScene(Scene):
                   "field_average": True},
     }
 
+    @property
+    def template_dir(self) -> Path:
+        """``case_templates/bed``, for the variants (ergun, bed-overlap) too."""
+        from dpmval.scenes.base import TEMPLATE_ROOT
+
+        return TEMPLATE_ROOT / "bed"
+
     def check(self, params: dict[str, Any]) -> None:
         d = params["particle_diameter"]
         for name in ("width", "depth"):
@@ -234,6 +241,16 @@ class BedScene(Scene):
         from dpmval.scenes.bed_collect import collect_bed
 
         return collect_bed(case_dir, params)
+
+
+class OverlapBedScene(BedScene):
+    """The bed without its start-overlap refusal: the stress runs start from overlapping
+    packings on purpose. A registered scene of its own, so a SLURM node can build it."""
+
+    name = "bed-overlap"
+
+    def check(self, params: dict[str, Any]) -> None:
+        decomposition(params)
 
 
 def segment_end(params: dict[str, Any], restart: float) -> float:

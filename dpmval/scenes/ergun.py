@@ -65,7 +65,7 @@ import numpy as np
 
 from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
-from dpmval.scenes.base import TEMPLATE_ROOT, Scene
+from dpmval.scenes.base import Scene
 from dpmval.scenes.bed import UMF_PAPER, BedScene, initial_positions
 
 log = logging.getLogger(__name__)
@@ -77,10 +77,6 @@ class ErgunPointScene(BedScene):
     name = "ergun"
     result_version = "3"  # + the particles' momentum per step, solver CPU
     profiles = {p: {} for p in ("smoke", "quick", "paper")}
-
-    @property
-    def template_dir(self) -> Path:
-        return TEMPLATE_ROOT / "bed"
 
     def check(self, params: dict[str, Any]) -> None:
         """The bed scene's checks, except that a positions file may hold centres up to the
@@ -333,21 +329,21 @@ class SettleInfo:
 
 def dpm_settled_packing(bed: dict[str, Any], refdem_file: Path, settle_time: float,
                         runs: Path, *, v_rms_tol: float = 0.01, force: bool = False,
-                        timeout: float | None = None, cache_root: Path | None = None
-                        ) -> SettleInfo:
+                        timeout: float | None = None, cache_root: Path | None = None,
+                        executor: Any = None) -> SettleInfo:
     """Bring the refdem packing to rest in DPMFoam itself (gas off), so that every point,
     fixed and full, starts from a bed that the full model holds still. Cached through
-    :func:`dpmval.execute.execute` by the case's content hash; the end positions go to
-    ``packings/ergun-dpm-<key>.txt``."""
+    :func:`dpmval.execute.execute` by the case's content hash (run by ``executor``, by
+    default in this thread); the end positions go to ``packings/ergun-dpm-<key>.txt``."""
     from dpmval.cache import default_cache_dir
-    from dpmval.execute import execute
+    from dpmval.executors import run_case
 
     scene = ErgunSettleScene()
     params = scene.resolve(dict(bed, packing="file", positions_file=str(refdem_file),
                                 inlet_velocity=0.0, coupled=False, fixed_bed=False,
                                 end_time=settle_time, write_interval=settle_time))
-    res = execute(scene, params, runs / f"settle-t{settle_time:g}", np=params["np"],
-                  force=force, progress=False, timeout=timeout)
+    res = run_case(executor, scene, params, runs / f"settle-t{settle_time:g}",
+                   np=params["np"], force=force, timeout=timeout)
     x = np.asarray(res["arrays"]["xyz_end"], float)
     root = (cache_root or default_cache_dir()) / "packings"
     path = root / f"ergun-dpm-{res['key'][:20]}.txt"
@@ -428,13 +424,15 @@ def bed_box(bed: dict[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 
 def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
-                timeout: float | None = None, cache_root: Path | None = None) -> SweepSetup:
-    """refdem packing -> DPMFoam pre-settle (gas off) -> voidages, bed weight, Umf."""
+                timeout: float | None = None, cache_root: Path | None = None,
+                executor: Any = None) -> SweepSetup:
+    """refdem packing (here) -> DPMFoam pre-settle (gas off, by ``executor``) ->
+    voidages, bed weight, Umf."""
     refdem = packing_for(profile.bed, profile.settle, cache_root)
     bed0 = dict(profile.bed, np=profile.np)
     st = dpm_settled_packing(bed0, refdem, profile.settle_time, runs,
                              v_rms_tol=profile.settle_v_rms, force=force, timeout=timeout,
-                             cache_root=cache_root)
+                             cache_root=cache_root, executor=executor)
     bed = BedScene().spec.resolve(dict(bed0, packing="file", positions_file=st.positions_file))
     x = np.loadtxt(st.positions_file)
     area = bed["width"] * bed["depth"]
@@ -457,9 +455,11 @@ def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
 def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
               end_time: float | None = None, min_start: float | None = None,
               force: bool = False, progress: bool = False, timeout: float | None = None,
-              bed: dict[str, Any] | None = None, tag: str = "") -> PointResult:
-    """One velocity in one mode (``fixed`` or ``full``), from the pre-settled bed."""
-    from dpmval.execute import execute
+              bed: dict[str, Any] | None = None, tag: str = "", executor: Any = None
+              ) -> PointResult:
+    """One velocity in one mode (``fixed`` or ``full``), from the pre-settled bed; run by
+    ``executor`` (default: in this thread)."""
+    from dpmval.executors import run_case
 
     prof = setup.profile
     fixed = mode == "fixed"
@@ -471,8 +471,8 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
     params = scene.resolve(dict(setup.bed, **(bed or {}), inlet_velocity=u, fixed_bed=fixed,
                                 end_time=end, write_interval=end))
     case = runs / f"{mode}{tag}-u{u:.4f}-t{end:g}"
-    res = execute(scene, params, case, np=params["np"], force=force, progress=progress,
-                  timeout=timeout)
+    res = run_case(executor, scene, params, case, np=params["np"], force=force,
+                   progress=progress, timeout=timeout)
     arr = res["arrays"]
     # MSER for the fixed bed and the proof's monotone start-up; not for a slugging bed
     sm = em.steady_mean(arr["t"], arr["dp"], min_start=start,
@@ -491,27 +491,38 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
                        cpu_s=float(res.get("solver_cpu_s", float("nan"))))
 
 
-def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, **kw: Any
-                     ) -> list[dict[str, Any]]:
+def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, *, jobs: int = 1,
+                     **kw: Any) -> list[dict[str, Any]]:
     """The fixed bed at ``us`` on each of the profile's coarser meshes, same packing:
     Δp against Eq. 41 at the geometric voidage (mesh-independent) and at that mesh's own
-    cell alpha, with the cell size in diameters and the particles per bulk cell."""
+    cell alpha, with the cell size in diameters and the particles per bulk cell.
+    ``jobs`` points run at once (all of them on a cluster)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     b = setup.bed
     d = b["particle_diameter"]
     x = np.loadtxt(setup.settle.positions_file)
     args = (d, b["gas_viscosity"], b["gas_density"])
-    rows = []
-    for cells in ((b["cells_depth"], b["cells_width"], b["cells_height"]),
-                  *setup.profile.mesh_sensitivity):
+    meshes = [(b["cells_depth"], b["cells_width"], b["cells_height"]),
+              *setup.profile.mesh_sensitivity]
+
+    def point(cells: tuple[int, int, int], u: float) -> PointResult:
         nx, ny, nz = cells
-        over = dict(cells_depth=nx, cells_width=ny, cells_height=nz)
+        return run_point(setup, u, "fixed", runs, tag=f"-mesh{nx}x{ny}x{nz}",
+                         bed=dict(cells_depth=nx, cells_width=ny, cells_height=nz), **kw)
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futs = {(cells, u): pool.submit(point, cells, u) for cells in meshes for u in us}
+    rows = []
+    for cells in meshes:
+        nx, ny, nz = cells
         dz = b["height"] / nz
         alpha = em.cell_alpha(x, d, *bed_box(b), (nx, ny, nz))
         cv = em.cell_voidage(alpha, dz, setup.packed.solids_per_area, setup.packed.slab_low,
                              setup.packed.slab_high)
         vcell = b["depth"] / nx * b["width"] / ny * dz
         for u in us:
-            p = run_point(setup, u, "fixed", runs, bed=over, tag=f"-mesh{nx}x{ny}x{nz}", **kw)
+            p = futs[(cells, u)].result()
             erg = float(setup.ergun(u))
             erg_a = float(em.ergun_dp(u, cv.alpha_mean, cv.height_mean, *args))
             erg_l = em.ergun_layers_dp(u, cv.alpha_layers, dz, *args)
