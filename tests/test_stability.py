@@ -236,3 +236,29 @@ def test_execute_refuses_predicted_inaccurate_settings_when_strict(tmp_path):
         execute(scene, params, tmp_path / "case8", strict=True)
     assert "dt" in str(err.value) or "contact" in str(err.value)
     assert not (tmp_path / "case8").exists()
+
+
+def test_bed_levers_compare_snapshot_statistics_on_shared_sample_times():
+    """A sparser write interval sees fewer snapshots of the same dynamics: compared on the
+    times both runs have, its statistics equal stock's (no false 'inaccurate')."""
+    import numpy as np
+
+    from dpmval.bench.bed_levers import SNAPSHOT_STATS, finish
+    from dpmval.scenes import get_scene
+
+    def row(setting: str, dt_write: float) -> dict:
+        t = np.round(np.arange(1, round(5e-3 / dt_write) + 1) * dt_write, 9)
+        growth = 1e-6 * np.exp(t / 2e-3)  # E_gran-like start-up growth
+        series = {s: (t, growth * (k + 1)) for k, s in enumerate(SNAPSHOT_STATS)}
+        stats = {s: float(np.mean(x)) for s, (_, x) in series.items()}
+        return {"setting": setting, "cpu_s": 1.0, "wall_s": 1.0, "_log": None,
+                "_params": get_scene("bed").resolve({}),
+                "_series": series, "pressure_drop_mean_Pa": 100.0, **stats}
+
+    stock, sparse = row("stock", 5e-4), row("write=2.5ms", 2.5e-3)
+    before = sparse["E_gran_J"] / stock["E_gran_J"] - 1
+    assert abs(before) > 0.3  # the artefact the comparison must not report
+    finish([stock, sparse])
+    assert sparse["shared_samples"] == 2
+    for stat in SNAPSHOT_STATS:
+        assert sparse[f"{stat}_dev_pct"] == pytest.approx(0.0, abs=1e-9)

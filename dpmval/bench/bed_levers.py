@@ -29,6 +29,8 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from dpmval.metrics.stability import BED_TOL_PCT, bed_deviations, classify_bed
 
 log = logging.getLogger(__name__)
@@ -36,6 +38,9 @@ log = logging.getLogger(__name__)
 WINDOW_S = 5e-3
 SAMPLE_S = 5e-4
 STATS = ("mean_bed_height_m", "pressure_drop_mean_Pa", "E_pot_J", "E_gran_J")
+# statistics from the snapshots (compared on shared sample times) -> their series column
+SNAPSHOT_STATS = {"mean_bed_height_m": "mean_height_m", "E_pot_J": "E_pot_J",
+                  "E_gran_J": "E_gran_J"}
 BASE = {"u_over_umf": 2.0, "end_time": WINDOW_S, "write_interval": SAMPLE_S,
         "average_start": 0.0, "np": 1, "particle_store_interval": 0.0}
 # the tutorial's settings (the quick profile itself now runs E = 1e7, CRS 10, 2 ranks)
@@ -56,15 +61,14 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("np=2", {"np": 2}),
     ("cell", {"interpolation": "cell"}),
     ("write=2.5ms", {"write_interval": 2.5e-3}),
-    ("E=1e7+CRS=6+cell", {**_E(1e7), "collision_resolution_steps": 6,
-                          "interpolation": "cell"}),
-    ("E=1e7+CRS=6+cell+np=2", {**_E(1e7), "collision_resolution_steps": 6,
-                               "interpolation": "cell", "np": 2}),
+    ("E=1e7+CRS=6", {**_E(1e7), "collision_resolution_steps": 6}),
+    ("E=1e7+np=2", {**_E(1e7), "np": 2}),
+    ("E=1e7+CRS=6+np=2", {**_E(1e7), "collision_resolution_steps": 6, "np": 2}),
     ("stock (again)", {}),
 )
 FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
           "cpu_speedup", "step_wall_s", "step_cpu_s", "step_speedup", "step_cpu_speedup",
-          "steps", "mean_subcycles", "courant_max", "load_avg",
+          "steps", "mean_subcycles", "courant_max", "load_avg", "shared_samples",
           *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted", "packing")
 
 
@@ -132,7 +136,38 @@ def setting_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
     row["packing"] = packing_tag(case_dir)
     row["_log"] = df
     row["_params"] = job.params
+    arrays = result.get("arrays") or {}
+    row["_series"] = {stat: (arrays["series_time"], arrays[f"series_{col}"])
+                      for stat, col in SNAPSHOT_STATS.items()
+                      if "series_time" in arrays and f"series_{col}" in arrays}
     return row
+
+
+def on_shared_times(rows: list[dict[str, Any]]) -> None:
+    """Snapshot statistics of every row recomputed over the sample times all rows share.
+
+    A sparser write interval changes only which snapshots the metrics see; in the 5 ms
+    start-up window E_gran grows ~3x, so means over 2 vs 10 samples differed by ~60 %
+    (measured) with identical dynamics. Compared on shared times that artefact is gone.
+    """
+    from dpmval.metrics.bed import time_average
+
+    have = [r for r in rows if r.get("_series")]
+    if len(have) < 2:
+        return
+    for stat in SNAPSHOT_STATS:
+        sets = [{round(float(t), 9) for t in r["_series"][stat][0]}
+                for r in have if stat in r["_series"]]
+        shared = sorted(set.intersection(*sets)) if sets else []
+        if not shared:
+            continue
+        for r in have:
+            if stat not in r["_series"]:
+                continue
+            t, x = (np.asarray(a, float) for a in r["_series"][stat])
+            keep = np.isin(np.round(t, 9), shared)
+            r[stat] = time_average(t[keep], x[keep], 0.0)
+            r["shared_samples"] = len(shared)
 
 
 def iter_settings(settings: Sequence[tuple[str, dict[str, Any]]], work: Path,
@@ -189,6 +224,7 @@ def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
     stock = [r for r in rows if r["setting"].startswith("stock") and r.get("cpu_s")]
     if not stock:
         return {}
+    on_shared_times(rows)
     ref = {k: stock[0][k] for k in STATS if stock[0].get(k) is not None}
     wall_ref = sum(r["wall_s"] for r in stock) / len(stock)
     cpu_ref = sum(r["cpu_s"] for r in stock) / len(stock)
