@@ -262,3 +262,17 @@ def test_bed_levers_compare_snapshot_statistics_on_shared_sample_times():
     assert sparse["shared_samples"] == 2
     for stat in SNAPSHOT_STATS:
         assert sparse[f"{stat}_dev_pct"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bench_levers_subset_keeps_both_stock_runs_and_names_unknown_levers(tmp_path):
+    from dpmval.bench.bed_levers import select_settings
+    from dpmval.cli import main
+    from dpmval.errors import ParameterError
+
+    labels = [x for x, _ in select_settings(["E=1e7+np=2", "dt=5e-5"])]
+    assert labels == ["stock", "E=1e7+np=2", "dt=5e-5", "stock (again)"]
+    with pytest.raises(ParameterError, match="levers.*names from: stock"):
+        select_settings(["E=1e9"])
+    out = tmp_path / "bench"
+    assert main(["bench", "bed-levers", "--levers", "E=1e9", "--out", str(out)]) == 2
+    assert not out.exists()

@@ -64,6 +64,11 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("E=1e7+CRS=6", {**_E(1e7), "collision_resolution_steps": 6}),
     ("E=1e7+np=2", {**_E(1e7), "np": 2}),
     ("E=1e7+CRS=6+np=2", {**_E(1e7), "collision_resolution_steps": 6, "np": 2}),
+    # the gas step (Courant ~0.07 at 2e-5 s; CRS keeps the contacts resolved); 5e-5 keeps
+    # the 0.5 ms samples on step times
+    ("dt=5e-5", {"dt": 5e-5}),
+    ("E=1e7+CRS=6+np=2+dt=5e-5", {**_E(1e7), "collision_resolution_steps": 6, "np": 2,
+                                  "dt": 5e-5}),
     ("stock (again)", {}),
 )
 FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
@@ -292,10 +297,28 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def select_settings(labels: Sequence[str] | None,
+                    settings: Sequence[tuple[str, dict[str, Any]]] = SETTINGS
+                    ) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The named settings between the two stock runs (every ratio needs its stock)."""
+    if not labels:
+        return tuple(settings)
+    known = dict(settings)
+    unknown = [x for x in labels if x not in known]
+    if unknown:
+        from dpmval.errors import ParameterError
+
+        raise ParameterError("levers", ",".join(unknown),
+                             "names from: " + ", ".join(known))
+    chosen = [x for x in labels if not x.startswith("stock")]
+    return (settings[0], *((x, known[x]) for x in chosen), settings[-1])
+
+
 def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], ...]
-                     = SETTINGS, window_s: float = WINDOW_S, executor: Any = None
-                     ) -> dict[str, Any]:
+                     = SETTINGS, window_s: float = WINDOW_S, executor: Any = None,
+                     levers: Sequence[str] | None = None) -> dict[str, Any]:
     """``dpmval bench bed-levers``: levers.csv, levers.png and the best speedup."""
+    settings = select_settings(levers, settings)
     out = Path(out_dir) / "bed_levers"
     work = out / "cases"
     rows: list[dict[str, Any]] = []

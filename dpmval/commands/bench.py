@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("targets", nargs="*", default=["readers"],
                    help=f"what to benchmark: {', '.join(BENCHES)} or all")
     p.add_argument("--out", type=Path, default=Path("results/bench"))
+    p.add_argument("--levers", default=None, metavar="NAME[,NAME...]",
+                   help="bed-levers: only these settings (between the two stock runs)")
     from dpmval.executors import add_executor_options
 
     # collision-grid, bed-levers: here one case at a time (timings must not compete),
@@ -40,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     for target in targets:
         if target not in BENCHES:
             raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
+    if args.levers:  # a misspelt lever is refused before anything runs or is written
+        from dpmval.bench.bed_levers import select_settings
+
+        select_settings([x.strip() for x in args.levers.split(",") if x.strip()])
     from dpmval.executors import get_executor
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -49,7 +55,10 @@ def run(args: argparse.Namespace) -> int:
         module, func = BENCHES[target].split(":")
         bench = getattr(importlib.import_module(module), func)
         # benches of this machine itself (readers, the local suite) take no executor
-        kw = {"executor": executor} if "executor" in inspect.signature(bench).parameters else {}
+        accepts = inspect.signature(bench).parameters
+        kw = {"executor": executor} if "executor" in accepts else {}
+        if args.levers and "levers" in accepts:
+            kw["levers"] = [x.strip() for x in args.levers.split(",") if x.strip()]
         if not kw and executor.name != "local":
             log.warning("bench %s measures this machine: it runs here", target)
         result = bench(args.out, **kw)
