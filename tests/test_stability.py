@@ -256,12 +256,19 @@ def test_bed_levers_compare_snapshot_statistics_on_shared_sample_times():
                 "_series": series, "pressure_drop_mean_Pa": 100.0, **stats}
 
     stock, sparse = row("stock", 5e-4), row("write=2.5ms", 2.5e-3)
+    other = row("E=1e7", 5e-4)
+    for stat, (t, x) in other["_series"].items():  # 10 % more of everything
+        other["_series"][stat] = (t, 1.1 * x)
+        other[stat] *= 1.1
     before = sparse["E_gran_J"] / stock["E_gran_J"] - 1
     assert abs(before) > 0.3  # the artefact the comparison must not report
-    finish([stock, sparse])
+    finish([stock, sparse, other])
     assert sparse["shared_samples"] == 2
     for stat in SNAPSHOT_STATS:
         assert sparse[f"{stat}_dev_pct"] == pytest.approx(0.0, abs=1e-9)
+        # pairwise: the sparse setting does not thin the other comparisons
+        assert other[f"{stat}_dev_pct"] == pytest.approx(10.0)
+    assert other["shared_samples"] == 10 and not other["within_tol"]
 
 
 def test_bench_levers_subset_keeps_both_stock_runs_and_names_unknown_levers(tmp_path):

@@ -64,6 +64,9 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("E=1e7+CRS=6", {**_E(1e7), "collision_resolution_steps": 6}),
     ("E=1e7+np=2", {**_E(1e7), "np": 2}),
     ("E=1e7+CRS=6+np=2", {**_E(1e7), "collision_resolution_steps": 6, "np": 2}),
+    ("CRS=6+np=2", {"collision_resolution_steps": 6, "np": 2}),
+    ("E=3e7+CRS=6", {**_E(3e7), "collision_resolution_steps": 6}),
+    ("E=3e7+CRS=6+np=2", {**_E(3e7), "collision_resolution_steps": 6, "np": 2}),
     # the gas step (Courant ~0.07 at 2e-5 s; CRS keeps the contacts resolved); 5e-5 keeps
     # the 0.5 ms samples on step times
     ("dt=5e-5", {"dt": 5e-5}),
@@ -148,31 +151,34 @@ def setting_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
     return row
 
 
-def on_shared_times(rows: list[dict[str, Any]]) -> None:
-    """Snapshot statistics of every row recomputed over the sample times all rows share.
+def on_shared_times(row: dict[str, Any], stock: dict[str, Any]
+                    ) -> tuple[dict[str, float], dict[str, float]]:
+    """A setting's statistics and stock's, both over the snapshot times the two share.
 
     A sparser write interval changes only which snapshots the metrics see; in the 5 ms
     start-up window E_gran grows ~3x, so means over 2 vs 10 samples differed by ~60 %
-    (measured) with identical dynamics. Compared on shared times that artefact is gone.
+    (measured) with identical dynamics. Pairwise, so one sparse setting does not thin
+    every other comparison (E_gran of E=1e7+CRS=6+np=2: +3.19 % on 10 samples, +1.45 % on
+    the 2 a global intersection kept).
     """
     from dpmval.metrics.bed import time_average
 
-    have = [r for r in rows if r.get("_series")]
-    if len(have) < 2:
-        return
+    stats = {k: row[k] for k in STATS if row.get(k) is not None}
+    ref = {k: stock[k] for k in STATS if stock.get(k) is not None}
+    mine, theirs = row.get("_series") or {}, stock.get("_series") or {}
     for stat in SNAPSHOT_STATS:
-        sets = [{round(float(t), 9) for t in r["_series"][stat][0]}
-                for r in have if stat in r["_series"]]
-        shared = sorted(set.intersection(*sets)) if sets else []
-        if not shared:
+        if stat not in mine or stat not in theirs:
             continue
-        for r in have:
-            if stat not in r["_series"]:
-                continue
-            t, x = (np.asarray(a, float) for a in r["_series"][stat])
+        shared = np.intersect1d(np.round(np.asarray(mine[stat][0], float), 9),
+                                np.round(np.asarray(theirs[stat][0], float), 9))
+        if not len(shared):
+            continue
+        for series, out in ((mine[stat], stats), (theirs[stat], ref)):
+            t, x = (np.asarray(a, float) for a in series)
             keep = np.isin(np.round(t, 9), shared)
-            r[stat] = time_average(t[keep], x[keep], 0.0)
-            r["shared_samples"] = len(shared)
+            out[stat] = time_average(t[keep], x[keep], 0.0)
+        row["shared_samples"] = len(shared)
+    return stats, ref
 
 
 def iter_settings(settings: Sequence[tuple[str, dict[str, Any]]], work: Path,
@@ -192,6 +198,18 @@ def run_setting(label: str, overrides: dict[str, Any], work: Path,
                 window_s: float = WINDOW_S, executor: Any = None) -> dict[str, Any]:
     """One bed run, forced (its timing is this run's), with the log's per-step summary."""
     return next(iter_settings([(label, overrides)], work, window_s, executor))
+
+
+def series_from_case(case_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The snapshot series a finished case reduced (``reduced/series.csv``), by statistic."""
+    path = Path(case_dir) / "reduced" / "series.csv"
+    if not path.is_file():
+        return {}
+    import pandas as pd
+
+    df = pd.read_csv(path)
+    return {stat: (df["time"].to_numpy(), df[col].to_numpy())
+            for stat, col in SNAPSHOT_STATS.items() if col in df}
 
 
 def packing_tag(case_dir: Path) -> str:
@@ -229,15 +247,13 @@ def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
     stock = [r for r in rows if r["setting"].startswith("stock") and r.get("cpu_s")]
     if not stock:
         return {}
-    on_shared_times(rows)
-    ref = {k: stock[0][k] for k in STATS if stock[0].get(k) is not None}
     wall_ref = sum(r["wall_s"] for r in stock) / len(stock)
     cpu_ref = sum(r["cpu_s"] for r in stock) / len(stock)
     for r in rows:
         if "_params" not in r:
             continue
         p = r["_params"]
-        stats = {k: r[k] for k in STATS if r.get(k) is not None}
+        stats, ref = on_shared_times(r, stock[0])
         v = classify_bed(r["_log"], n_particles=p["n_particles"],
                          particle_mass=float(sphere_mass(p["particle_diameter"],
                                                          p["particle_density"])),
@@ -363,6 +379,7 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
             logp = case / "log.DPMFoam"
             row["_log"] = read_solver_log(logp) if logp.is_file() else None
             row.update(step_costs(row["_log"]))
+            row["_series"] = series_from_case(case)
             row["packing"] = packing_tag(case)
         rows.append(row)
     summary = finish(rows)

@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("results/bench"))
     p.add_argument("--levers", default=None, metavar="NAME[,NAME...]",
                    help="bed-levers: only these settings (between the two stock runs)")
+    p.add_argument("--reanalyze", action="store_true",
+                   help="bed-levers: rebuild levers.csv/png from the finished bench's "
+                        "cases in OUT (no solver run)")
     from dpmval.executors import add_executor_options
 
     # collision-grid, bed-levers: here one case at a time (timings must not compete),
@@ -48,6 +51,14 @@ def run(args: argparse.Namespace) -> int:
         select_settings([x.strip() for x in args.levers.split(",") if x.strip()])
     from dpmval.executors import get_executor
 
+    if args.reanalyze:
+        if targets != ["bed-levers"]:
+            raise ParameterError("targets", ",".join(targets), "bed-levers with --reanalyze")
+        from dpmval.bench.bed_levers import reanalyze
+
+        result = reanalyze(args.out)
+        print(json.dumps(result, indent=2, default=str))
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     args.progress = False
     executor = get_executor(args)
