@@ -34,6 +34,17 @@ def test_frequency_picks_the_dominant_of_two_tones_and_ignores_drift():
     assert math.isnan(bm.dominant_frequency(t[:3], h[:3]))
 
 
+def test_dominant_frequency_of_a_trend_is_nan_never_negative():
+    """0.5 s of a collapsing bed (the long run's 0.5-1.0 s window) has no resolvable
+    period: the estimate must say so, not fit a parabola through the lobe's edge."""
+    t = np.arange(0.5, 1.0 + 1e-9, 0.01)
+    collapse = 0.16 - 0.08 * (t - 0.5) + 0.01 * (t - 0.5) ** 2
+    assert math.isnan(bm.dominant_frequency(t, collapse))
+    for f in (4.5, 6.0, 10.0):  # above the main lobe (2 / T = 4 Hz): still found
+        est = bm.dominant_frequency(t, 0.12 + 0.01 * np.sin(2 * np.pi * f * t))
+        assert est == pytest.approx(f, rel=0.03)
+
+
 def test_window_selects_the_last_seconds():
     t = np.arange(0, 20.001, 0.01)
     h = np.where(t < 15, 0.2, 0.1)

@@ -118,7 +118,10 @@ def dominant_frequency(t: np.ndarray, x: np.ndarray, pad: int = 16) -> float:
     A Hann-windowed periodogram, zero-padded ``pad`` times, with a parabolic fit through
     the peak bin: over a 5 s window the raw resolution is 0.2 Hz, too coarse for
     Table 4's 2.1 vs 2.6 Hz. Uneven samples are first interpolated onto an even grid.
-    The zero bin is excluded; NaN when fewer than 4 samples or a constant signal.
+    The zero bin is excluded; NaN when fewer than 4 samples, a constant signal, or no
+    peak above the main lobe (the power still rising towards f = 0 at the lobe's edge:
+    a trend, or a window shorter than ~2 periods - 0.5 s of a collapsing bed gave -0.29 Hz
+    before this rule, a parabola through a monotone edge).
     """
     t = np.asarray(t, float)
     x = np.asarray(x, float)
@@ -139,12 +142,16 @@ def dominant_frequency(t: np.ndarray, x: np.ndarray, pad: int = 16) -> float:
     freqs = np.fft.rfftfreq(nfft, dt)
     # skip the main lobe around f = 0 left by the mean removal and the window
     lobe = int(math.ceil(2 * nfft / len(y)))
+    if lobe >= len(power) - 1:
+        return math.nan
     k = lobe + int(np.argmax(power[lobe:]))
-    if 0 < k < len(power) - 1:
+    if power[k - 1] > power[k]:  # not a peak: the spectrum still rises below the lobe
+        return math.nan
+    if k < len(power) - 1:
         a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
         denom = a - 2 * b + c
-        shift = 0.5 * (a - c) / denom if denom != 0 else 0.0
-        return float((k + shift) * (freqs[1] - freqs[0]))
+        shift = 0.5 * (a - c) / denom if denom < 0 else 0.0
+        return float((k + min(max(shift, -0.5), 0.5)) * (freqs[1] - freqs[0]))
     return float(freqs[k])
 
 

@@ -112,7 +112,7 @@ class BedScene(Scene):
 
     name = "bed"
     spec = BED_SPEC
-    result_version = "2"  # reduced store + Sect. 4.2 metrics
+    result_version = "3"  # reduced store + Sect. 4.2 metrics; no frequency without a peak
     profiles = {
         # the paper's bed and material, 0.01 s (500 steps): the pipeline end to end,
         # ~2 min on 2 free cores (~0.17 s/step at E = 1e8: 3 collision sub-cycles)
