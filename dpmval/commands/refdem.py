@@ -270,6 +270,7 @@ def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     names = {"openfoam": "DPMFoam v1912", "refdem": "refdem"}
     styles = {"openfoam": {"lw": 2.2, "alpha": 0.6}, "refdem": {"lw": 1.0, "ls": "--"}}
@@ -281,6 +282,8 @@ def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
                     **styles.get(b, {}))
         ax.semilogy(curves["t_s"], curves[f"ke_rotational_{b}_J"], label="  rotational",
                     **styles.get(b, {}))
+    peak = max(float(np.nanmax(curves[f"ke_linear_{b}_J"])) for b in res)
+    ax.set_ylim(peak * 1e-9, peak * 3)  # rotational KE starts at 0: keep 9 decades
     n = next(iter(res.values()))["n"]
     ax.set_title(f"Pour of {n} spheres into a closed box (no fluid): kinetic energy",
                  fontsize=10)
