@@ -94,10 +94,12 @@ def test_smoke_profile_end_to_end(tmp_path):
     row = rows[0]
     assert row["paper_setup"] == "exact" and float(row["u_over_umf"]) == 2.0
     assert float(row["paper_DPMFoam_mean_bed_height_m"]) == 0.116
-    for col in ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz", "E_tot_J",
+    for col in ("mean_bed_height_m", "rms_bed_height_m", "E_tot_J",
                 "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct", "wall_s",
                 "simulated_s", "pressure_drop_mean_Pa"):
         assert math.isfinite(float(row[col])), col
+    # 5 samples over 0.01 s resolve nothing below 2 / T = 200 Hz: no frequency, not a guess
+    assert math.isnan(float(row["expansion_frequency_Hz"]))
     assert int(row["particles_lost"]) == 0 and int(row["n_particles"]) == 24750
     assert abs(float(row["mass_error_rel"])) < 1e-9
     assert float(row["simulated_s"]) == pytest.approx(0.01)

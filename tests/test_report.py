@@ -321,10 +321,23 @@ def test_bed_non_finite_metric_fails(tmp_path):
     results = copy_fixtures(tmp_path / "results")
     path = results / "bed" / "bed_summary.csv"
     df = pd.read_csv(path)
-    df.loc[1, "expansion_frequency_Hz"] = float("nan")
+    df.loc[1, "E_tot_J"] = float("nan")
     df.to_csv(path, index=False)
     c = _checks(results)["Bed metrics finite"]
-    assert c.status == "fail" and "expansion_frequency_Hz" in c.detail
+    assert c.status == "fail" and "E_tot_J" in c.detail
+
+
+@pytest.mark.parametrize(("window_s", "status"), [(0.5, "pass"), (5.0, "fail")])
+def test_bed_frequency_may_be_undefined_only_in_a_short_window(tmp_path, window_s, status):
+    """No frequency from 0.5 s (< 2 periods of ~2 Hz) is honest; from 5 s it is a fault."""
+    results = copy_fixtures(tmp_path / "results")
+    path = results / "bed" / "bed_summary.csv"
+    df = pd.read_csv(path)
+    df.loc[1, "expansion_frequency_Hz"] = float("nan")
+    df["window_start_s"], df["window_end_s"] = 1.0, 1.0 + window_s
+    df.to_csv(path, index=False)
+    c = _checks(results)["Bed metrics finite"]
+    assert c.status == status and "expansion_frequency_Hz" in c.detail
 
 
 # ---------------------------------------------------------------------------- staleness

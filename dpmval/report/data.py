@@ -478,6 +478,18 @@ BED_METRICS = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz"
                "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")
 
 
+# the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
+# a shorter averaging window leaves it undefined (NaN), which is not a failure
+FREQ_WINDOW_S = 2.0
+
+
+def _window_s(row: pd.Series) -> float | None:
+    """Length of a run's averaging window: window columns, else the simulated time."""
+    if is_num(row.get("window_start_s")) and is_num(row.get("window_end_s")):
+        return float(row["window_end_s"]) - float(row["window_start_s"])
+    return float(row["simulated_s"]) if is_num(row.get("simulated_s")) else None
+
+
 def _u_from_name(text: str) -> float | None:
     # "u1.5umf" (dpmval bed's label) or "u1.50" / "u_over_umf=1.5"; "U1.875" is in m/s
     m = re.search(r"(\d+(?:\.\d+)?)\s*_?umf", text, re.I) or re.search(
@@ -561,18 +573,27 @@ def bed_checks(data: SectionData) -> list[Check]:
     df = data.df
     have = [c for c in BED_METRICS if c in df.columns]
     missing_cols = [c for c in BED_METRICS if c not in df.columns]
-    bad = []
+    bad, unresolved = [], []
     for c in have:
         for i, v in df[c].items():
-            if not is_num(v):
-                bad.append(f"{c} at u/Umf={sig(df.at[i, 'u_over_umf'], 3)}"
-                           if "u_over_umf" in df else c)
+            if is_num(v):
+                continue
+            where = (f"{c} at u/Umf={sig(df.at[i, 'u_over_umf'], 3)}"
+                     if "u_over_umf" in df else c)
+            span = _window_s(df.loc[i])
+            if c == "expansion_frequency_Hz" and span is not None and span < FREQ_WINDOW_S:
+                unresolved.append(f"{where} ({sig(span, 2)} s window)")
+            else:
+                bad.append(where)
     status = "fail" if bad else "pass"
     if not have:
         status = "n/a"
     detail = f"{len(have)} metric(s) × {len(df)} run(s)"
     if bad:
         detail += "; not finite: " + ", ".join(bad[:6])
+    if unresolved:
+        detail += (f"; no frequency resolvable (windows < {FREQ_WINDOW_S:g} s cannot hold "
+                   "2 periods of the paper's 1.4-2.6 Hz): " + ", ".join(unresolved[:6]))
     if missing_cols:
         detail += "; columns absent: " + ", ".join(missing_cols)
     checks = [Check("bed", *n1, status, measured=f"{len(bad)} non-finite", detail=detail,
