@@ -147,16 +147,21 @@ def _summary(row: dict[str, Any]) -> dict[str, Any]:
     return {k: row.get(k) for k in keys}
 
 
-def tune_bed(max_error_pct: float, levers_csv: Path, *, confirm: bool = False,
+def tune_bed(max_error_pct: float, levers_csv: Path | list[Path], *, confirm: bool = False,
              work: Path | None = None, executor: Any = None) -> dict[str, Any]:
     """Fastest measured lever setting whose statistics stay within the budget of stock
-    (``confirm``: rerun with stock through ``executor``)."""
+    (``confirm``: rerun with stock through ``executor``). Several lever tables may be
+    given: each row's speedup and deviations are against the stock runs of its own
+    bench run, so rows of different runs compare."""
     from dpmval.errors import CheckFailed, HarnessError
 
-    if not levers_csv.is_file():
-        raise HarnessError(f"{levers_csv} not found: run `dpmval bench bed-levers` first")
-    with open(levers_csv, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    tables = [levers_csv] if isinstance(levers_csv, Path) else list(levers_csv)
+    rows = []
+    for table in tables:
+        if not table.is_file():
+            raise HarnessError(f"{table} not found: run `dpmval bench bed-levers` first")
+        with open(table, newline="") as fh:
+            rows += [dict(r, _source=str(table)) for r in csv.DictReader(fh)]
 
     def num(v: str | None) -> float:
         try:
@@ -170,7 +175,7 @@ def tune_bed(max_error_pct: float, levers_csv: Path, *, confirm: bool = False,
         raise CheckFailed(f"no measured bed setting stays within {max_error_pct:g}% of stock")
     best = max(ok, key=lambda r: num(r["speedup"]))
     out: dict[str, Any] = {"scene": "bed", "max_error_pct": max_error_pct,
-                           "source": str(levers_csv), "setting": best["setting"],
+                           "source": best["_source"], "setting": best["setting"],
                            "speedup": num(best["speedup"]),
                            "cpu_speedup": num(best.get("cpu_speedup")),
                            "max_dev_pct": num(best["max_dev_pct"]),

@@ -50,6 +50,15 @@ def test_tune_bed_picks_fastest_within_budget(tmp_path):
         w.writerows(rows)
     assert tune_bed(3.0, path)["setting"] == "np=2"
     assert tune_bed(5.0, path)["setting"] == "E=1e7"
+    # a second bench run's table: rows compare through their own stock-relative speedups
+    other = tmp_path / "levers2.csv"
+    with open(other, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(("setting", "status", "speedup", "cpu_speedup", "max_dev_pct"))
+        w.writerows([("stock", "stable", "1", "1", "0"),
+                     ("E=3e7+CRS=6+np=2", "stable", "4.0", "2.0", "0.6")])
+    best = tune_bed(3.0, [path, other])
+    assert best["setting"] == "E=3e7+CRS=6+np=2" and best["source"] == str(other)
     from dpmval.errors import CheckFailed
 
     with pytest.raises(CheckFailed):

@@ -25,9 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="collision: skip the DPMFoam confirmation")
     p.add_argument("--confirm", dest="bed_confirm", action="store_true",
                    help="bed: rerun the winner next to stock on DPMFoam")
-    p.add_argument("--levers", type=Path,
-                   default=Path("results/bench/bed_levers/levers.csv"),
-                   help="bed: the levers table of `dpmval bench bed-levers`")
+    p.add_argument("--levers", type=Path, action="append", default=None,
+                   help="bed: a levers table of `dpmval bench bed-levers` (repeatable; "
+                        "default results/bench/bed_levers/levers.csv)")
     p.add_argument("--out", type=Path, default=Path("results/tune"))
     from dpmval.executors import add_executor_options
 
@@ -62,8 +62,9 @@ def run(args: argparse.Namespace) -> int:
                   + (f" ({ratio:.3g}x faster than the finest)" if ratio else "")
                   + ("  confirmed" if result["confirmed"] else "  NOT confirmed"))
     else:
-        result = tune_bed(budget, args.levers, confirm=args.bed_confirm,
-                          work=args.out / "bed", executor=executor)
+        tables = args.levers or [Path("results/bench/bed_levers/levers.csv")]
+        result = tune_bed(budget, tables, confirm=args.bed_confirm, work=args.out / "bed",
+                          executor=executor)
         print(f"fastest bed setting within {budget:g}% of stock: {result['setting']}: "
               f"{result['speedup']:.3g}x wall ({result['cpu_speedup']:.3g}x CPU), max "
               f"deviation {result['max_dev_pct']:.3g}%")
