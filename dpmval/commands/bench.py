@@ -45,10 +45,11 @@ def run(args: argparse.Namespace) -> int:
     for target in targets:
         if target not in BENCHES:
             raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
-    if args.levers:  # a misspelt lever is refused before anything runs or is written
+    levers = [x.strip() for x in (args.levers or "").split(",") if x.strip()]
+    if levers:  # a misspelt lever is refused before anything runs or is written
         from dpmval.bench.bed_levers import select_settings
 
-        select_settings([x.strip() for x in args.levers.split(",") if x.strip()])
+        select_settings(levers)
     from dpmval.executors import get_executor
 
     if args.reanalyze:
@@ -68,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
         # benches of this machine itself (readers, the local suite) take no executor
         accepts = inspect.signature(bench).parameters
         kw = {"executor": executor} if "executor" in accepts else {}
-        if args.levers and "levers" in accepts:
-            kw["levers"] = [x.strip() for x in args.levers.split(",") if x.strip()]
+        if levers and "levers" in accepts:
+            kw["levers"] = levers
         if not kw and executor.name != "local":
             log.warning("bench %s measures this machine: it runs here", target)
         result = bench(args.out, **kw)
