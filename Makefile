@@ -20,7 +20,7 @@ setup: venv openfoam
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	PYTHON=$(PYTHON) tools/ensure-debian-packages py:ensurepip=python3-venv
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
@@ -56,4 +56,4 @@ lint: venv
 	$(BIN)/ruff check dpmval tests
 
 clean:
-	rm -rf runs $(RESULTS) .dpmval-cache .pytest_cache
+	rm -rf runs $(RESULTS) .pytest_cache  # the result cache: `dpmval cache prune`

@@ -21,33 +21,12 @@ in order; the first that matches wins. Change them here and nowhere else.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import dpmval
 
 REPO_ROOT = Path(dpmval.__file__).resolve().parents[1]
-
-
-def paper_dir() -> Path:
-    """The paper's text and tables: ``$DPMVAL_PAPER_DIR`` or ``<repo>/../shared/paper``.
-
-    In CI the repository is a fresh clone with ``shared/`` beside it.
-    """
-    env = os.environ.get("DPMVAL_PAPER_DIR")
-    if env:
-        return Path(env)
-    return REPO_ROOT.parent / "shared" / "paper"
-
-
-PAPER_FILES = {
-    "table1": "table1_normal_collision.csv",
-    "table2": "table2_tangential_collision.csv",
-    "table3": "table3_bed_parameters.csv",
-    "table4": "table4_bed_expansion.csv",
-    "table5": "table5_bed_energy.csv",
-}
 
 
 @dataclass(frozen=True)

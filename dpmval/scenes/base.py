@@ -14,6 +14,7 @@ import os
 import shutil
 import stat
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -21,7 +22,9 @@ import jinja2
 
 from dpmval.params import ParamSpec
 
-TEMPLATE_ROOT = Path(__file__).resolve().parents[2] / "case_templates"
+# case_templates/ of the repository, installed as the package dpmval._templates (setup.py):
+# found the same way in an editable install, a wheel or a plain install
+TEMPLATE_ROOT = Path(os.fspath(resources.files("dpmval._templates")))
 PROFILES = ("smoke", "quick", "paper")
 # initial fields live in case_templates/<scene>/0.orig (kept out of anything that looks
 # like solver output) and are rendered into the case's 0/

@@ -16,9 +16,9 @@ import pandas as pd
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE / "results"
-from dpmval.report.paths import paper_dir  # noqa: E402
+from dpmval import paper as paper_data  # noqa: E402
 
-PAPER = paper_dir()
+PAPER = paper_data.files()  # the packaged tables (a folder in every supported install)
 M = 2526.0 * math.pi / 6 * 0.0025**3
 THEORY = {1: 4.0758e-5, 2: 3.5298e-5}
 KEY = "{:064x}"

@@ -1,0 +1,46 @@
+"""Output folders: refuse one dpmval cannot write to before anything is rendered or run.
+
+A folder the user names (``--out``, ``--results``, ``--reports``) that cannot be written is
+bad input (exit 2, one line naming it), not a traceback after minutes of solver time. The
+check writes nothing that stays: it creates and removes an empty probe folder in the
+nearest existing ancestor, so even a folder that does not exist yet is checked where it
+would be created.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from dpmval.errors import ParameterError
+
+
+def check_writable(path: Path | str, option: str = "--out") -> Path:
+    """``path`` if dpmval can create it (or write into it); else a :class:`ParameterError`
+    naming ``option`` and the folder."""
+    _check(Path(path), option, shown=Path(path))
+    return Path(path)
+
+
+def check_parent_writable(path: Path | str, option: str = "--out") -> Path:
+    """For an option naming a file: its folder must be writable."""
+    _check(Path(path).parent, option, shown=Path(path))
+    return Path(path)
+
+
+def _check(folder: Path, option: str, shown: Path) -> None:
+    base = folder.absolute()
+    while not base.exists() and base != base.parent:  # nearest existing ancestor
+        base = base.parent
+
+    def refuse(why: str) -> ParameterError:
+        return ParameterError(option, str(shown), f"a place dpmval can write to ({why})")
+
+    if not base.is_dir():
+        raise refuse(f"{base} is not a folder")
+    try:
+        probe = tempfile.mkdtemp(prefix=".dpmval-write-probe-", dir=base)
+    except OSError as exc:
+        raise refuse(f"cannot create anything in {base}: {exc.strerror or exc}") from None
+    os.rmdir(probe)
