@@ -2,33 +2,59 @@
 
 The key hashes every file of the rendered case (path and bytes, in sorted order), the
 OpenFOAM build, and the scene's ``result_version``. An entry is a folder holding
-``result.json`` and any arrays; it is written to a temporary folder and renamed into
-place only after the run succeeded, so a failed or interrupted run leaves no entry.
+``result.json``, any arrays and ``manifest.json`` (size and SHA-256 of every other file).
+It is written to a temporary folder and renamed into place only after the run succeeded,
+so a failed or interrupted run leaves no entry, and two writers of one key each install
+a complete folder (the last rename wins). A read verifies the manifest on the very bytes
+it then parses: an entry that does not verify (a disk error, a truncated copy, a hand
+edit) is never served but moved to ``quarantine/`` with a warning, and counts as a miss.
+
+Where: ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
+(never inside the installed package). ``dpmval cache info|prune`` shows and trims it.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import io
 import json
+import logging
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterable
+import uuid
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+log = logging.getLogger(__name__)
+
 # Files a run writes into the case; they are not part of what defines it.
-_VOLATILE_PREFIXES = ("log.", "processor", "postProcessing", "dynamicCode", "reduced")
+_VOLATILE_PREFIXES = ("log.", "processor", "postProcessing", "dynamicCode", "reduced",
+                      "live.html", ".live.html")  # the live page (dpmval.live)
+MANIFEST = "manifest.json"
+QUARANTINE = "quarantine"
+# a temporary folder this old belongs to a writer that was killed, not a live one
+STALE_TEMP_S = 3600.0
 
 
 def default_cache_dir() -> Path:
+    """``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``.
+
+    A relative ``XDG_CACHE_HOME`` is ignored, as the XDG base-directory spec says.
+    """
     env = os.environ.get("DPMVAL_CACHE")
     if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1] / ".dpmval-cache"
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg and Path(xdg).is_absolute():
+        return Path(xdg) / "dpmval"
+    return Path.home() / ".cache" / "dpmval"
 
 
 def _case_files(case_dir: Path) -> Iterable[Path]:
@@ -61,6 +87,28 @@ def case_key(case_dir: Path | str, foam_build: str, extra: str = "") -> str:
     return h.hexdigest()
 
 
+class CorruptEntry(Exception):
+    """An entry whose files do not match its manifest (internal: a miss to the caller)."""
+
+
+@dataclass(frozen=True)
+class EntryInfo:
+    key: str
+    path: Path
+    bytes: int
+    used: float  # last read or write (mtime of the manifest), seconds since the epoch
+
+
+def _is_hex(name: str, length: int) -> bool:
+    return len(name) == length and all(c in "0123456789abcdef" for c in name)
+
+
+def _tree_bytes(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
 class ResultCache:
     """A folder of finished results keyed by :func:`case_key`."""
 
@@ -70,27 +118,104 @@ class ResultCache:
     def path(self, key: str) -> Path:
         return self.root / key[:2] / key
 
+    # -- reading -----------------------------------------------------------------------
     def get(self, key: str) -> dict[str, Any] | None:
-        """The stored result (with arrays under ``"arrays"``), or None on a miss."""
+        """The stored result (with arrays under ``"arrays"``), or None on a miss.
+
+        A corrupt entry is a miss: it is moved to ``quarantine/`` and a warning names it.
+        """
         entry = self.path(key)
-        meta = entry / "result.json"
-        if not meta.is_file():
-            return None
-        result = json.loads(meta.read_text())
-        arrays = entry / "arrays.npz"
-        if arrays.is_file():
-            with np.load(arrays) as npz:
-                result["arrays"] = {k: npz[k] for k in npz.files}
-        result["cached"] = True
+        for attempt in range(2):
+            try:
+                inode = entry.stat().st_ino
+            except FileNotFoundError:
+                return None
+            try:
+                result = self._read_verified(entry)
+            except CorruptEntry as exc:
+                try:
+                    replaced = entry.stat().st_ino != inode
+                except FileNotFoundError:
+                    return None
+                if replaced and attempt == 0:
+                    continue  # another writer renamed a new entry in meanwhile: read that
+                self.quarantine(key, str(exc))
+                return None
+            try:  # last use, for `dpmval cache prune --max-size` (least recent first)
+                os.utime(entry / MANIFEST)
+            except OSError:
+                pass  # a read-only cache is still a cache
+            result["cached"] = True
+            return result
+        return None  # pragma: no cover - the loop returns
+
+    @staticmethod
+    def _read_verified(entry: Path) -> dict[str, Any]:
+        """Read every file once, check it against the manifest, parse those same bytes."""
+        try:
+            manifest = json.loads((entry / MANIFEST).read_bytes())
+            listed = manifest["files"]
+        except FileNotFoundError:
+            raise CorruptEntry("no manifest.json (unverifiable)") from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise CorruptEntry(f"unreadable manifest.json ({exc})") from None
+        if "result.json" not in listed:
+            raise CorruptEntry("manifest.json does not list result.json")
+        data: dict[str, bytes] = {}
+        for name, want in listed.items():
+            try:
+                blob = (entry / name).read_bytes()
+            except OSError as exc:
+                raise CorruptEntry(f"{name}: {exc.strerror or exc}") from None
+            if len(blob) != want.get("size"):
+                raise CorruptEntry(f"{name}: {len(blob)} bytes, the manifest says "
+                                   f"{want.get('size')}")
+            if hashlib.sha256(blob).hexdigest() != want.get("sha256"):
+                raise CorruptEntry(f"{name}: SHA-256 differs from the manifest")
+            data[name] = blob
+        try:
+            result = json.loads(data["result.json"])
+            if "arrays.npz" in data:
+                with np.load(io.BytesIO(data["arrays.npz"])) as npz:
+                    result["arrays"] = {k: npz[k] for k in npz.files}
+        except Exception as exc:  # noqa: BLE001 - verified bytes that still do not parse
+            raise CorruptEntry(f"does not parse ({type(exc).__name__}: {exc})") from None
         return result
 
+    def verify(self, key: str) -> str | None:
+        """None if the entry verifies, else why not (nothing is moved)."""
+        try:
+            self._read_verified(self.path(key))
+        except CorruptEntry as exc:
+            return str(exc)
+        return None
+
+    def quarantine(self, key: str, reason: str) -> Path | None:
+        """Move a corrupt entry aside (never delete it silently); returns where it went."""
+        entry = self.path(key)
+        dest = self.root / QUARANTINE / f"{key}-{time.strftime('%Y%m%dT%H%M%S')}-" \
+                                        f"{uuid.uuid4().hex[:6]}"
+        try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.rename(entry, dest)
+        except FileNotFoundError:
+            return None  # another reader moved it first
+        try:
+            (dest / "QUARANTINED").write_text(reason + "\n")
+        except OSError:
+            pass  # the reason is in the warning too
+        log.warning("cache entry %s is corrupt (%s): moved to %s; the case is recomputed",
+                    entry, reason, dest)
+        return dest
+
+    # -- writing -----------------------------------------------------------------------
     def put(self, key: str, result: dict[str, Any],
             arrays: dict[str, np.ndarray] | None = None,
             files: dict[str, Path] | None = None) -> Path:
-        """Store atomically: write to a temp folder, then rename into place."""
+        """Store atomically: write and checksum in a temp folder, then rename into place."""
         entry = self.path(key)
         entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key[:12]}-", dir=entry.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{key[:12]}-", dir=entry.parent))
         try:
             meta = dict(result)
             meta.setdefault("key", key)
@@ -101,16 +226,143 @@ class ResultCache:
                 np.savez_compressed(tmp / "arrays.npz", **arrays)
             for name, src in (files or {}).items():
                 shutil.copyfile(src, tmp / name)
-            if entry.exists():
-                shutil.rmtree(entry)
-            os.replace(tmp, entry)
+            listed = {}
+            for path in sorted(tmp.iterdir()):
+                blob = path.read_bytes()  # what is on disk, not what we meant to write
+                listed[path.name] = {"size": len(blob),
+                                     "sha256": hashlib.sha256(blob).hexdigest()}
+                with open(path, "rb+") as fh:
+                    os.fsync(fh.fileno())
+            (tmp / MANIFEST).write_text(json.dumps({"key": key, "files": listed}, indent=1)
+                                        + "\n")
+            self._install(tmp, entry)
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if exc.filename is None:  # a failed write() names no file: say where it was
+                raise OSError(exc.errno, exc.strerror, str(tmp)) from exc
+            raise
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         return entry
 
+    @staticmethod
+    def _install(tmp: Path, entry: Path) -> None:
+        """Rename ``tmp`` to ``entry``; an entry already there (an older result, or a
+        concurrent writer of the same key) is renamed away first, then removed."""
+        for _ in range(20):
+            try:
+                os.rename(tmp, entry)
+                return
+            except OSError as exc:
+                if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+            old = entry.with_name(f".old-{entry.name[:12]}-{uuid.uuid4().hex[:8]}")
+            try:
+                os.rename(entry, old)
+            except FileNotFoundError:
+                continue  # another writer moved it: try again
+            shutil.rmtree(old, ignore_errors=True)
+        raise OSError(errno.EBUSY, "could not install the cache entry", str(entry))
+
     def drop(self, key: str) -> None:
         shutil.rmtree(self.path(key), ignore_errors=True)
+
+    # -- housekeeping (dpmval cache info|prune) ----------------------------------------
+    def _shards(self) -> Iterator[Path]:
+        if not self.root.is_dir():
+            return
+        for shard in sorted(self.root.iterdir()):
+            if shard.is_dir() and len(shard.name) == 2 and _is_hex(shard.name, 2):
+                yield shard
+
+    def entries(self) -> list[EntryInfo]:
+        out = []
+        for shard in self._shards():
+            for entry in shard.iterdir():
+                if entry.is_dir() and _is_hex(entry.name, 64):
+                    probe = entry / MANIFEST
+                    used = (probe if probe.exists() else entry).stat().st_mtime
+                    out.append(EntryInfo(entry.name, entry, _tree_bytes(entry), used))
+        return out
+
+    def temporaries(self) -> list[Path]:
+        """Half-written folders of writers that are still going or were killed."""
+        return [p for shard in self._shards() for p in shard.iterdir()
+                if p.name.startswith(".")]
+
+    def quarantined(self) -> list[Path]:
+        q = self.root / QUARANTINE
+        return sorted(q.iterdir()) if q.is_dir() else []
+
+    def info(self) -> dict[str, Any]:
+        entries = self.entries()
+        shards = set(self._shards())
+        other = [p for p in (sorted(self.root.iterdir()) if self.root.is_dir() else [])
+                 if p.name != QUARANTINE and p not in shards]
+        return {
+            "root": self.root,
+            "entries": len(entries),
+            "entries_bytes": sum(e.bytes for e in entries),
+            "oldest_use": min((e.used for e in entries), default=None),
+            "newest_use": max((e.used for e in entries), default=None),
+            "quarantined": len(self.quarantined()),
+            "quarantined_bytes": sum(_tree_bytes(p) for p in self.quarantined()),
+            "temporaries": len(self.temporaries()),
+            "other": {p.name: _tree_bytes(p) for p in other},
+        }
+
+    def prune(self, *, older_than_s: float | None = None, max_bytes: int | None = None,
+              corrupt: bool = False, dry_run: bool = False,
+              now: float | None = None) -> list[tuple[Path, int, str]]:
+        """Remove entries; returns ``(path, bytes, why)`` of each (``dry_run``: would).
+
+        Always removes temporaries older than :data:`STALE_TEMP_S` (killed writers).
+        ``older_than_s``: entries not used for that long. ``max_bytes``: least recently
+        used entries until the rest fit. ``corrupt``: verify every entry, then empty the
+        quarantine (what it held and what this check moved there).
+        """
+        now = time.time() if now is None else now
+        removed: list[tuple[Path, int, str]] = []
+
+        def remove(path: Path, why: str) -> None:
+            removed.append((path, _tree_bytes(path), why))
+            if not dry_run:
+                shutil.rmtree(path, ignore_errors=True)
+
+        for tmp in self.temporaries():
+            if now - tmp.stat().st_mtime > STALE_TEMP_S:
+                remove(tmp, "left by a killed writer")
+        if corrupt:
+            for e in self.entries():
+                reason = self.verify(e.key)
+                if reason is not None:
+                    if dry_run:
+                        removed.append((e.path, e.bytes, f"corrupt: {reason}"))
+                    else:
+                        self.quarantine(e.key, reason)
+            for q in self.quarantined():
+                remove(q, "quarantined")
+        entries = sorted((e for e in self.entries() if e.path.is_dir()),
+                         key=lambda e: e.used)
+        gone = {p for p, _, _ in removed}
+        entries = [e for e in entries if e.path not in gone]
+        if older_than_s is not None:
+            keep = []
+            for e in entries:
+                if now - e.used > older_than_s:
+                    remove(e.path, f"unused for {(now - e.used) / 86400:.1f} days")
+                else:
+                    keep.append(e)
+            entries = keep
+        if max_bytes is not None:
+            total = sum(e.bytes for e in entries)
+            for e in entries:  # least recently used first
+                if total <= max_bytes:
+                    break
+                remove(e.path, "over the size limit (least recently used)")
+                total -= e.bytes
+        return removed
 
 
 def _jsonable(obj: Any) -> Any:

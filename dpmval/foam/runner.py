@@ -5,6 +5,10 @@ Takes argument lists (never shell strings), writes ``log.<app>`` into the case, 
 process group on timeout, and turns failures - exit code, ``FOAM FATAL ERROR``, floating
 point exceptions, ``nan`` in residuals or cloud info - into :class:`SolverError` carrying
 a log excerpt.
+
+Every running application is registered here, so an interrupt (SIGINT, or the SIGTERM
+that ``kill`` and SLURM send) stops all of their process groups at once - also those
+started by worker threads of a concurrent sweep - and no new one starts after it.
 """
 
 from __future__ import annotations
@@ -38,6 +42,33 @@ NAN_CONTEXT_RE = re.compile(r"residual|Courant|continuity|momentum|energy|mass|"
                             r"Linear|Rotational|Time =", re.IGNORECASE)
 
 ProgressCallback = Callable[[float], None]
+
+_LIVE: set[subprocess.Popen] = set()  # applications running now, in any thread
+# re-entrant: stop_all() runs in a signal handler, maybe while this thread holds it
+_LIVE_LOCK = threading.RLock()
+STOPPING = threading.Event()  # set by stop_all(): no application starts, running ones end
+
+
+class Stopped(KeyboardInterrupt):
+    """An application was stopped by :func:`stop_all` (an interrupt), not by failing."""
+
+
+def stop_all(sig: int = signal.SIGTERM) -> int:
+    """Send ``sig`` to the process group of every running application (mpirun forwards
+    it to its ranks) and refuse new ones; returns how many groups were signalled.
+
+    Safe in a signal handler: it only sends signals. Each :func:`run_app` then reaps its
+    own group (SIGKILL after a grace period) and raises :class:`Stopped`.
+    """
+    STOPPING.set()
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    for proc in procs:
+        try:
+            os.killpg(proc.pid, sig)  # start_new_session: the group id is the leader's pid
+        except ProcessLookupError:
+            pass
+    return len(procs)
 
 
 @dataclass(frozen=True)
@@ -132,11 +163,12 @@ def _excerpt(log_path: Path, hit_line: int | None, context_after: int = 30,
 
 
 def _kill_group(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
-    """SIGTERM the whole process group (mpirun and its ranks), then SIGKILL."""
-    try:
-        pgid = os.getpgid(proc.pid)
-    except ProcessLookupError:
-        return
+    """SIGTERM the whole process group (mpirun and its ranks), then SIGKILL.
+
+    The group id is the leader's pid (``start_new_session``), so stragglers are found
+    even when the leader has already been reaped.
+    """
+    pgid = proc.pid
     for sig, wait in ((signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)):
         try:
             os.killpg(pgid, sig)
@@ -188,12 +220,27 @@ def run_app(
     nan_line: int | None = None
     timed_out = threading.Event()
     tmp_log = log_path.with_name(log_path.name + ".running")
+    if STOPPING.is_set():
+        raise Stopped(f"{app} not started: interrupted")
     with open(tmp_log, "w") as logf:
         env = dict(foam.env, PWD=str(case))  # else OpenFOAM warns "PWD is not the cwd()"
-        proc = subprocess.Popen(
-            cmd, cwd=case, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, text=True, errors="replace", bufsize=1,
-            start_new_session=True)
+        started: list[subprocess.Popen] = []
+        try:
+            with _LIVE_LOCK:  # checked and registered as one step: stop_all() sees it
+                if STOPPING.is_set():
+                    raise Stopped(f"{app} not started: interrupted")
+                started.append(subprocess.Popen(
+                    cmd, cwd=case, env=env, stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+                    errors="replace", bufsize=1, start_new_session=True))
+                _LIVE.add(started[0])
+        except BaseException:  # an interrupt between the start and the registration
+            for p in started:
+                _kill_group(p)
+                with _LIVE_LOCK:
+                    _LIVE.discard(p)
+            raise
+        proc = started[0]
 
         def on_timeout() -> None:
             timed_out.set()
@@ -206,7 +253,10 @@ def run_app(
         try:
             assert proc.stdout is not None
             for lineno, line in enumerate(proc.stdout):
-                logf.write(line)
+                try:
+                    logf.write(line)
+                except OSError as exc:  # a full disk: name the file the write was for
+                    raise OSError(exc.errno, exc.strerror, str(tmp_log)) from exc
                 match = TIME_RE.match(line)
                 if match:
                     last_time = float(match.group(1))
@@ -221,10 +271,18 @@ def run_app(
                     # a NaN never heals: stop burning CPU on it
                     _kill_group(proc)
             proc.wait()
+            if STOPPING.is_set():  # stop_all() ended it: reap stragglers, not a failure
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                raise Stopped(f"{app} stopped in {case}: interrupted")
         except BaseException:
             _kill_group(proc)
             raise
         finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
             if timer:
                 timer.cancel()
             bar.close()

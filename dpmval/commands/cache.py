@@ -1,0 +1,86 @@
+"""``dpmval cache info|prune``: where the result cache is, what it holds, trim it.
+
+The cache is ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
+(see :mod:`dpmval.cache`). Pruning only ever costs reruns: every entry can be recomputed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+
+from dpmval.cache import ResultCache
+from dpmval.errors import ParameterError
+
+_UNITS = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
+
+
+def parse_size(text: str) -> int:
+    """``500M``, ``2G``, ``1.5g``, ``800000`` (bytes; decimal units, B optional)."""
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([kKmMgGtT]?)[bB]?\s*", text)
+    if not match:
+        raise ParameterError("max-size", text, "a size such as 500M, 2G or 800000 (bytes)")
+    return int(float(match.group(1)) * _UNITS[match.group(2).lower()])
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000:
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("cache", help="show or trim the result cache")
+    csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
+    info = csub.add_parser("info", help="where the cache is and what it holds")
+    info.set_defaults(func=run_info)
+    prune = csub.add_parser("prune", help="remove entries (they are recomputed when "
+                                          "needed); needs at least one option")
+    prune.add_argument("--older-than", type=float, default=None, metavar="DAYS",
+                       help="entries not used for more than DAYS days")
+    prune.add_argument("--max-size", type=parse_size, default=None, metavar="SIZE",
+                       help="least recently used entries until the rest fit SIZE "
+                            "(e.g. 500M, 2G)")
+    prune.add_argument("--corrupt", action="store_true",
+                       help="verify every entry against its manifest; remove the corrupt "
+                            "ones and everything quarantined")
+    prune.add_argument("--dry-run", action="store_true", help="say what would go; keep it")
+    prune.set_defaults(func=run_prune)
+
+
+def run_info(args: argparse.Namespace) -> int:
+    cache = ResultCache()
+    info = cache.info()
+
+    def when(t: float | None) -> str:
+        return time.strftime("%Y-%m-%d %H:%M", time.localtime(t)) if t else "-"
+
+    print(f"cache       {info['root']}{'' if cache.root.exists() else ' (not created yet)'}")
+    print(f"entries     {info['entries']} ({_size(info['entries_bytes'])}); "
+          f"used {when(info['oldest_use'])} .. {when(info['newest_use'])}")
+    print(f"quarantine  {info['quarantined']} corrupt entries "
+          f"({_size(info['quarantined_bytes'])}) in {cache.root / 'quarantine'}")
+    print(f"temporary   {info['temporaries']} half-written (running or killed writers)")
+    for name, size in info["other"].items():
+        print(f"other       {name}/ ({_size(size)})")
+    return 0
+
+
+def run_prune(args: argparse.Namespace) -> int:
+    if args.older_than is None and args.max_size is None and not args.corrupt:
+        raise ParameterError("prune", "(no option)",
+                             "at least one of --older-than DAYS, --max-size SIZE, --corrupt")
+    if args.older_than is not None and args.older_than < 0:
+        raise ParameterError("older-than", args.older_than, "a number of days >= 0")
+    cache = ResultCache()
+    removed = cache.prune(
+        older_than_s=None if args.older_than is None else args.older_than * 86400.0,
+        max_bytes=args.max_size, corrupt=args.corrupt, dry_run=args.dry_run)
+    verb = "would remove" if args.dry_run else "removed"
+    for path, size, why in removed:
+        print(f"{verb} {path} ({_size(size)}): {why}")
+    print(f"{verb} {len(removed)} ({_size(sum(s for _, s, _ in removed))}) from {cache.root}")
+    return 0
