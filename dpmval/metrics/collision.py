@@ -15,7 +15,11 @@ record, so every number here is computed one way for both. Definitions (paper Se
   quantity the paper's theory m·Δv = m (1 + e) v cos 30° describes, and the one its
   Table 2 numbers match (``collision_inferences.md``). ``impulse_total_Ns`` = |∫ f1 dt|;
 - theoretical impulse m·Δv = m*·(1 + e)·v_n, the normal momentum change of particle 1 for
-  an impact with restitution e and normal approach speed v_n.
+  an impact with restitution e and normal approach speed v_n;
+- tangential quantities (:func:`tangential_metrics`, theory in :mod:`dpmval.metrics.oblique`)
+  are taken in the frame of the line of centres ``n`` at the deepest sample and the
+  initial slip direction ``t`` of the contact point, from the first and last samples
+  (momentum changes, so they do not depend on how finely the force was sampled).
 """
 
 from __future__ import annotations
@@ -152,6 +156,62 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
         "ke_after_J": float(ke[-1]),
     }
     return out
+
+
+def contact_point_velocity(trace: CollisionTrace, n: np.ndarray, k: int) -> np.ndarray:
+    """Slip velocity of 1's contact point relative to the other body's at sample k:
+    ``w + (r1 omega1 + r2 omega2) x n`` (OpenFOAM's USlip plus its normal part; wall:
+    ``u1 + r1 omega1 x n``)."""
+    w = trace.u1[k] - (0.0 if trace.is_wall else trace.u2[k])
+    s = 0.5 * trace.d1 * trace.omega1[k]
+    if not trace.is_wall:
+        s = s + 0.5 * trace.d2 * trace.omega2[k]
+    return w + np.cross(s, n)
+
+
+def tangential_metrics(trace: CollisionTrace) -> dict[str, float]:
+    """Tangential impulse, restitutions, spins and slip of one impact (first/last sample).
+
+    ``n`` is the line of centres 1 -> other at the deepest sample, ``t`` the unit initial
+    slip of the contact point perpendicular to ``n`` (the initial centre velocity's when
+    the contact point does not slip), ``a = t x n`` the spin axis friction drives.
+    ``jt_Ns`` = m1 (u1_0 - u1_end)·t (> 0 when friction opposes the slip);
+    ``et_centre`` = v_t'/v_t of the relative centre velocity; ``beta_contact`` =
+    -V_t'/V_t of the contact point (Walton's tangential restitution: -1 sliding without
+    loss of slip, 0 rolling, > 0 reversed); spins are along ``a``. NaN where undefined.
+    """
+    dist, _ = distances(trace)
+    kmin = int(np.argmin(dist))
+    n = -normal_on_1(trace)[kmin]
+    last = len(trace.t) - 1
+    vc0 = contact_point_velocity(trace, n, 0)
+    vc1 = contact_point_velocity(trace, n, last)
+    w0 = trace.u1[0] - (0 if trace.is_wall else trace.u2[0])
+    w1 = trace.u1[-1] - (0 if trace.is_wall else trace.u2[-1])
+    slip = vc0 - np.dot(vc0, n) * n
+    if np.linalg.norm(slip) < 1e-12 * max(np.linalg.norm(w0), 1e-300):
+        slip = w0 - np.dot(w0, n) * n
+    nan = float("nan")
+    if np.linalg.norm(slip) < 1e-12 * max(np.linalg.norm(w0), 1e-300):
+        jt = float(np.linalg.norm(trace.m1 * (trace.u1[0] - trace.u1[-1])
+                                  - trace.m1 * np.dot(trace.u1[0] - trace.u1[-1], n) * n))
+        return {"jt_Ns": jt, "vn_in_m_s": float(np.dot(w0, n)), "vt_in_m_s": 0.0,
+                "vt_out_m_s": 0.0, "slip_in_m_s": 0.0, "slip_out_m_s": 0.0,
+                "et_centre": nan, "beta_contact": nan, "spin1_axial_rad_s": nan,
+                "spin2_axial_rad_s": nan}
+    t = slip / np.linalg.norm(slip)
+    a = np.cross(t, n)
+    vt0, vt1 = float(np.dot(w0, t)), float(np.dot(w1, t))
+    s0, s1 = float(np.dot(vc0, t)), float(np.dot(vc1, t))
+    return {
+        "jt_Ns": float(trace.m1 * np.dot(trace.u1[0] - trace.u1[-1], t)),
+        "vn_in_m_s": float(np.dot(w0, n)),
+        "vt_in_m_s": vt0, "vt_out_m_s": vt1, "slip_in_m_s": s0, "slip_out_m_s": s1,
+        "et_centre": vt1 / vt0 if vt0 != 0 else nan,
+        "beta_contact": -s1 / s0 if s0 != 0 else nan,
+        "spin1_axial_rad_s": float(np.dot(trace.omega1[-1], a)),
+        "spin2_axial_rad_s": nan if trace.is_wall else float(np.dot(trace.omega2[-1], a)),
+    }
 
 
 def force_curve(trace: CollisionTrace) -> dict[str, np.ndarray]:

@@ -3,6 +3,10 @@
 The collision scene calls this for ``backend="refdem"``; the trace is sampled like
 DPMFoam's written fields, at the end of every fluid step after all sub-cycles, with
 index 0 the initial state (f = torque = 0, as for a freshly injected parcel).
+
+Backends: ``refdem`` is OpenFOAM's contact model as it is; ``refdem-kept`` the same with
+the one A/B change of :mod:`dpmval.refdem.contact` (the tangential spring kept at the
+Coulomb limit instead of reset to zero when the contact slides).
 """
 
 from __future__ import annotations
@@ -14,11 +18,14 @@ import numpy as np
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.refdem.scene import build_system, n_steps, resolve
 
+#: backend name -> keep the tangential history at the Coulomb limit
+BACKENDS = {"refdem": False, "refdem-kept": True}
 
-def run_collision(params: dict[str, Any]) -> CollisionTrace:
+
+def run_collision(params: dict[str, Any], backend: str = "refdem") -> CollisionTrace:
     """Run the two-body impact described by COLLISION_SPEC parameters on refdem."""
     p = resolve(params)
-    sysm, geo = build_system(p)
+    sysm, geo = build_system(p, keep_history=BACKENDS[backend])
     dt = p["dt"]
     k = n_steps(p) + 1
     n = sysm.n

@@ -24,6 +24,7 @@ from dpmval.refdem.contact import (
     CED,
     ESTAR,
     GSTAR,
+    KEEP,
     MU,
     VSMALL,
     B,
@@ -173,6 +174,8 @@ def collide(x, v, L, d, m, inertia, f, tq, dts, pp, wp, planes,
     b = pp[B]
     mu = pp[MU]
     ced = pp[CED]
+    keep = pp[KEEP] > 0.5
+    wkeep = wp[KEEP] > 0.5
     ncontact = 0
     for a in range(n):
         xa0 = x[a, 0]
@@ -199,7 +202,7 @@ def collide(x, v, L, d, m, inertia, f, tq, dts, pp, wp, planes,
                              v[a, 0] - v[bb, 0], v[a, 1] - v[bb, 1], v[a, 2] - v[bb, 2],
                              w[a, 0], w[a, 1], w[a, 2], w[bb, 0], w[bb, 1], w[bb, 2],
                              d[a], d[bb], m[a], m[bb], hx, hy, hz, dts,
-                             estar, gstar, alpha, b, mu, ced)
+                             estar, gstar, alpha, b, mu, ced, keep)
             f[a, 0] += res[0]
             f[a, 1] += res[1]
             f[a, 2] += res[2]
@@ -230,7 +233,7 @@ def collide(x, v, L, d, m, inertia, f, tq, dts, pp, wp, planes,
                                  v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2],
                                  r, m[i], hw[i, p, 0], hw[i, p, 1], hw[i, p, 2], dts,
                                  cohesion, wp[ESTAR], wp[GSTAR], wp[ALPHA], wp[B],
-                                 wp[MU], wp[CED])
+                                 wp[MU], wp[CED], wkeep)
                 f[i, 0] += res[0]
                 f[i, 1] += res[1]
                 f[i, 2] += res[2]

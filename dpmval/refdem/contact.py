@@ -11,7 +11,20 @@ reference DEM reproduces DPMFoam to round-off rather than to "the same physics":
   ``kT = 8 sqrt(R delta) G*``; if ``kT|xi| > mu|fN|`` the force is Coulomb
   ``-mu|fN| USlip/|USlip|`` and ``xi`` is reset to **zero** (not to the Coulomb limit),
   otherwise ``-kT xi - etaN USlip``; the tangential force is only evaluated when
-  ``|xi| > VSMALL``;
+  ``|xi| > VSMALL``. Source (v1912, Debian's 1912.200626 orig tarball):
+  PairSpringSliderDashpot.C lines 265-274 (``tangentialOverlap_AB = Zero;
+  tangentialOverlap_BA = Zero;`` at 272-273), WallSpringSliderDashpot.C lines 135-143
+  (``tangentialOverlap_PW = Zero;`` at 142). The test compares the *spring* part only
+  (lines 265 / 135), so the dashpot ``-etaN USlip`` of the other branch (277 / 146) is
+  never capped: after a reset it can exceed mu|fN| (grazing incidence). Measured
+  effects of both in docs/oblique.md;
+* the A/B switch (material entry ``KEEP``, :func:`pair_material` /
+  :func:`wall_material` ``keep_history=True``, the ``refdem-kept`` backend) changes only
+  that reset: the history is scaled back to the Coulomb limit, ``xi *= mu|fN|/(kT|xi|)``,
+  as Cundall & Strack's slider and most DEM codes do, so the next sub-step starts at
+  mu|fN| rather than at zero. Everything else (the Coulomb force itself, the test,
+  the dashpot) is OpenFOAM's. It is not an OpenFOAM option: it shows what the reset
+  costs (docs/oblique.md);
 * torque ``(r * -rHat) ^ fT`` on both bodies.
 
 The functions work on scalars and return tuples so numba keeps everything in registers.
@@ -25,12 +38,13 @@ from numba import njit
 
 VSMALL = 1.0e-300  # OpenFOAM's VSMALL for double precision
 
-# indices into the material vectors (pair and wall)
-ESTAR, GSTAR, ALPHA, B, MU, CED, CRS = range(7)
+# indices into the material vectors (pair and wall); KEEP is the A/B switch (0: reset
+# the tangential history to zero when sliding, as OpenFOAM; 1: keep it at the limit)
+ESTAR, GSTAR, ALPHA, B, MU, CED, CRS, KEEP = range(8)
 
 
 def pair_material(E: float, nu: float, alpha: float, b: float, mu: float, ced: float,
-                  crs: float) -> tuple[float, ...]:
+                  crs: float, keep_history: bool = False) -> tuple[float, ...]:
     """E* and G* exactly as PairSpringSliderDashpot's constructor defines them.
 
     ``E* = E/(2(1-nu^2))``, ``G* = G/(2(2-nu))`` with ``G = E/(2(1+nu))``: two identical
@@ -39,15 +53,16 @@ def pair_material(E: float, nu: float, alpha: float, b: float, mu: float, ced: f
     estar = E / (2.0 * (1.0 - nu * nu))
     g = E / (2.0 * (1.0 + nu))
     gstar = g / (2.0 * (2.0 - nu))
-    return (estar, gstar, alpha, b, mu, ced, crs)
+    return (estar, gstar, alpha, b, mu, ced, crs, float(keep_history))
 
 
 def wall_material(pE: float, pnu: float, E: float, nu: float, alpha: float, b: float,
-                  mu: float, ced: float, crs: float) -> tuple[float, ...]:
+                  mu: float, ced: float, crs: float, keep_history: bool = False
+                  ) -> tuple[float, ...]:
     """E* and G* as WallSpringSliderDashpot's constructor combines particle and wall."""
     estar = 1.0 / ((1.0 - pnu * pnu) / pE + (1.0 - nu * nu) / E)
     gstar = 1.0 / (2.0 * ((2.0 + pnu - pnu * pnu) / pE + (2.0 + nu - nu * nu) / E))
-    return (estar, gstar, alpha, b, mu, ced, crs)
+    return (estar, gstar, alpha, b, mu, ced, crs, float(keep_history))
 
 
 @njit(cache=True, inline="always")
@@ -60,12 +75,12 @@ def overlap_area(ra: float, rb: float, rab: float) -> float:
 @njit(cache=True, inline="always")
 def _tangential(hx: float, hy: float, hz: float, usx: float, usy: float, usz: float,
                 dt: float, R: float, delta: float, gstar: float, mu: float,
-                fnx: float, fny: float, fnz: float, etan: float):
+                fnx: float, fny: float, fnz: float, etan: float, keep: bool):
     """Tangential overlap history and force, shared by the pair and wall models exactly
     as OpenFOAM writes it in both: the history grows with the slip; when the spring part
     exceeds the Coulomb limit the force is -mu |fN| slip/|slip| and the history resets to
-    zero, otherwise spring plus dashpot. Returns (fT, history, whether there is a
-    tangential contact at all)."""
+    zero (``keep``: is scaled to the Coulomb limit instead), otherwise spring plus
+    dashpot. Returns (fT, history, whether there is a tangential contact at all)."""
     hx += usx * dt
     hy += usy * dt
     hz += usz * dt
@@ -82,7 +97,13 @@ def _tangential(hx: float, hy: float, hz: float, usx: float, usy: float, usz: fl
             ftx = c * usx
             fty = c * usy
             ftz = c * usz
-        hx = hy = hz = 0.0
+        if keep:
+            s = mu * fnmag / (kt * hmag)
+            hx *= s
+            hy *= s
+            hz *= s
+        else:
+            hx = hy = hz = 0.0
     else:
         ftx = -kt * hx - etan * usx
         fty = -kt * hy - etan * usy
@@ -96,7 +117,8 @@ def pair_force(rx: float, ry: float, rz: float, rmag: float,
                wax: float, way: float, waz: float, wbx: float, wby: float, wbz: float,
                da: float, db: float, ma: float, mb: float,
                hx: float, hy: float, hz: float, dt: float,
-               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float):
+               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float,
+               keep: bool = False):
     """Force on A (on B it is the negative), torques on A and B, new tangential overlap.
 
     ``r = xA - xB`` with ``|r| = rmag`` and ``delta = (dA+dB)/2 - rmag > 0`` (the caller
@@ -132,7 +154,7 @@ def pair_force(rx: float, ry: float, rz: float, rmag: float,
     usy = uy - un * ny - (sz * nx - sx * nz)
     usz = uz - un * nz - (sx * ny - sy * nx)
     ftx, fty, ftz, hx, hy, hz, sliding_or_stuck = _tangential(
-        hx, hy, hz, usx, usy, usz, dt, R, delta, gstar, mu, fnx, fny, fnz, etan)
+        hx, hy, hz, usx, usy, usz, dt, R, delta, gstar, mu, fnx, fny, fnz, etan, keep)
     tax = tay = taz = tbx = tby = tbz = 0.0
     if sliding_or_stuck:
         # torque on A: (rA * -n) ^ fT ; on B: (rB * n) ^ -fT (the same direction)
@@ -156,7 +178,8 @@ def wall_force(rx: float, ry: float, rz: float, rmag: float,
                ux: float, uy: float, uz: float, wx: float, wy: float, wz: float,
                r: float, m: float, hx: float, hy: float, hz: float, dt: float,
                cohesion: bool,
-               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float):
+               estar: float, gstar: float, alpha: float, b: float, mu: float, ced: float,
+               keep: bool = False):
     """WallSpringSliderDashpot::evaluateWall for one flat site.
 
     ``r_PW = x - site`` (from the wall to the particle centre), ``u`` is the particle
@@ -188,7 +211,7 @@ def wall_force(rx: float, ry: float, rz: float, rmag: float,
     usy = uy - un * ny + (wz * px - wx * pz)
     usz = uz - un * nz + (wx * py - wy * px)
     ftx, fty, ftz, hx, hy, hz, sliding_or_stuck = _tangential(
-        hx, hy, hz, usx, usy, usz, dt, r, delta, gstar, mu, fnx, fny, fnz, etan)
+        hx, hy, hz, usx, usy, usz, dt, r, delta, gstar, mu, fnx, fny, fnz, etan, keep)
     tx = ty = tz = 0.0
     if sliding_or_stuck:
         tx = py * ftz - pz * fty

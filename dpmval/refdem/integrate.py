@@ -136,8 +136,8 @@ def advance(n_steps: int, dt: float, x, v, L, f, tq, d, rho, m, inertia, pp, wp,
 class Material:
     """Pair and wall contact constants (OpenFOAM's model coefficients)."""
 
-    pair: np.ndarray  # (7,) ESTAR, GSTAR, ALPHA, B, MU, CED, CRS
-    wall: np.ndarray  # (7,)
+    pair: np.ndarray  # (8,) ESTAR, GSTAR, ALPHA, B, MU, CED, CRS, KEEP (contact.py)
+    wall: np.ndarray  # (8,)
 
 
 @dataclass

@@ -30,16 +30,17 @@ def resolve(params: dict[str, Any]) -> dict[str, Any]:
     return full
 
 
-def materials(p: dict[str, Any]) -> Material:
-    """OpenFOAM's pair and wall coefficients for the scene parameters."""
+def materials(p: dict[str, Any], keep_history: bool = False) -> Material:
+    """OpenFOAM's pair and wall coefficients for the scene parameters (``keep_history``:
+    the A/B switch of :mod:`dpmval.refdem.contact`, not an OpenFOAM option)."""
     crs = float(p["collision_resolution_steps"])
     wcrs = p["wall_collision_resolution_steps"]
     wcrs = crs if wcrs is None else float(wcrs)
     pair = pair_material(p["youngs_modulus"], p["poisson_ratio"], pair_alpha(p), p["b"],
-                         p["friction"], p["cohesion_energy_density"], crs)
+                         p["friction"], p["cohesion_energy_density"], crs, keep_history)
     wall = wall_material(p["youngs_modulus"], p["poisson_ratio"], p["wall_youngs_modulus"],
                          p["wall_poisson_ratio"], wall_alpha(p), p["b"], p["wall_friction"],
-                         p["wall_cohesion_energy_density"], wcrs)
+                         p["wall_cohesion_energy_density"], wcrs, keep_history)
     return Material(np.array(pair), np.array(wall))
 
 
@@ -60,11 +61,12 @@ def n_steps(p: dict[str, Any]) -> int:
     return int(CollisionScene().n_steps(p))
 
 
-def build_system(params: dict[str, Any]) -> tuple[DemSystem, dict[str, Any]]:
+def build_system(params: dict[str, Any], keep_history: bool = False
+                 ) -> tuple[DemSystem, dict[str, Any]]:
     """The DemSystem of the impact scene at t = 0, and the scene geometry."""
     p = resolve(params)
     geo = initial_geometry(p)
-    mat = materials(p)
+    mat = materials(p, keep_history)
     if p["target"] == "wall":
         wall_x = float(geo["wall_x"])
         sysm = DemSystem(x=np.array([geo["x1"]], float), v=np.array([p["u1"]], float),

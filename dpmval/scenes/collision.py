@@ -37,6 +37,7 @@ from dpmval.foam.writers import write_initial_cloud
 from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.scenes.base import Scene
+from dpmval.scenes.collision_oblique import oblique_fields
 from dpmval.scenes.collision_params import (
     COLLISION_SPEC,
     check_collision_params,
@@ -63,7 +64,7 @@ class CollisionScene(Scene):
     spec = COLLISION_SPEC
     #: "paper": Table 1 case 1's inferred set-up (see collision_inferences.md)
     profiles = {"smoke": {}, "quick": {"dt": 1e-6}, "paper": base_params()}
-    result_version = "1"
+    result_version = "2"  # 2: tangential fields (collision_oblique.oblique_fields)
 
     # -- parameters ----------------------------------------------------------------
     def check(self, params: dict[str, Any]) -> None:
@@ -134,8 +135,8 @@ class CollisionScene(Scene):
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
                  timeout: float | None = None, progress: bool = True,
                  backend: str = "openfoam") -> None:
-        if backend == "refdem":
-            trace = _refdem_trace(params)
+        if backend.startswith("refdem"):  # refdem, or refdem-kept (the A/B switch)
+            trace = _refdem_trace(params, backend)
             np_save_trace(case_dir / "trace.npz", trace)
             return
         if np != 1:
@@ -179,6 +180,8 @@ class CollisionScene(Scene):
         metrics.update(hertz_delta_max_m=h["delta_max_m"], hertz_f_max_N=h["f_max_N"],
                        hertz_t_contact_s=h["t_contact_s"], e_input=cc["e"],
                        alpha_input=cc["alpha"], samples=len(trace.t))
+        # tangential impulse, restitutions, spins, psi1/psi2 and their theory
+        metrics.update(oblique_fields(trace, params))
         return metrics, trace.to_arrays()
 
 
@@ -294,11 +297,11 @@ def load_trace(path: Path) -> CollisionTrace:
         return CollisionTrace.from_arrays({k: npz[k] for k in npz.files})
 
 
-def _refdem_trace(params: dict[str, Any]) -> CollisionTrace:
+def _refdem_trace(params: dict[str, Any], backend: str = "refdem") -> CollisionTrace:
     """The reference DEM's trace (its engineer provides ``simulate_collision``)."""
     try:
         from dpmval.refdem.collision import simulate_collision  # type: ignore[import-not-found]
     except ImportError as exc:
         raise HarnessError("the refdem backend needs dpmval.refdem.collision."
                            f"simulate_collision(params) -> CollisionTrace ({exc})") from None
-    return simulate_collision(params)
+    return simulate_collision(params, backend)

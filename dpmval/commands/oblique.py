@@ -1,0 +1,55 @@
+"""``dpmval oblique --profile smoke|quick|paper``: friction in oblique impacts.
+
+Incidence 0-85 deg x three decades of contact resolution, sphere-sphere and sphere-wall,
+a glass-like and an alumina-like material, on DPMFoam, refdem and refdem with the
+tangential spring kept at the Coulomb limit (:mod:`dpmval.suites.oblique`). Writes
+``DIR/oblique.csv``, ``oblique_summary.json``, ``fig_oblique_psi.png`` and
+``fig_oblique_convergence.png``. Exit 1 when a DPMFoam gross-sliding case misses
+rigid-body theory by more than 2 % (tangential impulse or spin).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from dpmval.executors import add_executor_options
+    from dpmval.lock import add_wait_option
+
+    p = sub.add_parser("oblique", help="oblique impacts with friction: tangential impulse, "
+                       "spin and rebound angle vs theory, dt-convergence")
+    p.add_argument("--profile", choices=("smoke", "quick", "paper"), default="quick")
+    p.add_argument("--out", type=Path, default=Path("results/oblique"))
+    p.add_argument("--force", action="store_true", help="rerun even if cached")
+    add_executor_options(p)
+    add_wait_option(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dpmval.errors import CheckFailed, ParameterError
+    from dpmval.executors import get_executor
+    from dpmval.lock import hold_folder
+    from dpmval.outdir import check_writable
+    from dpmval.suites.oblique import run_sweep, summary
+
+    if args.max_cores is not None and args.max_cores < 1:
+        raise ParameterError("max-cores", args.max_cores, "an integer >= 1")
+    check_writable(args.out)
+    hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
+    args.progress = False
+    result = run_sweep(args.profile, args.out, executor=get_executor(args), force=args.force)
+    print(summary(result))
+    print(f"{len(result['rows'])} runs; wrote {args.out / 'oblique.csv'}")
+    failed = [c for c in result["checks"] if c["backend"] == "openfoam" and not c["passed"]]
+    if failed:
+        worst = max(failed, key=lambda c: abs(c["value"]))
+        raise CheckFailed(
+            f"{len(failed)} DPMFoam gross-sliding checks outside {worst['tol_pct']:g} % of "
+            f"rigid-body theory (worst {worst['metric']} {worst['value']:+.2f} % at "
+            f"{worst['material']} {worst['target']} {worst['angle_deg']:g} deg, "
+            f"N = {worst['steps_per_contact']:.0f} steps per contact): the tangential "
+            "spring is reset to zero when the contact slides (docs/oblique.md)")
+    return 0

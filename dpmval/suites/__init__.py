@@ -1,0 +1,1 @@
+"""Sweeps of many small cases that make one validation (``oblique``)."""
