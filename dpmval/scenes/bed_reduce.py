@@ -7,16 +7,19 @@ complete (a later one was started, or the run ended), appends one row of scalars
 need (particle volume, count, velocity: a few tens of kB) and, every
 ``particle_store_interval``, float32 positions, velocities and angular velocities; then
 it deletes the raw time folder, keeping only the newest complete one so the run can be
-restarted (``startFrom latestTime``) with its fieldAverage state.
+restarted (``startFrom latestTime``) with its fieldAverage state. After a poll that
+reduced something the case's ``live.html`` is refreshed (:mod:`dpmval.live`).
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import logging
 import math
 import shutil
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -89,7 +92,7 @@ class BedReducer:
     """Turns the raw snapshots of one case into ``<case>/reduced`` and deletes them."""
 
     def __init__(self, case: Path | str, params: dict[str, Any], *,
-                 delete_raw: bool = True):
+                 delete_raw: bool = True, live: bool = True):
         self.case = Path(case)
         self.params = params
         self.grid = grid_of(params)
@@ -104,6 +107,9 @@ class BedReducer:
                 self.done = {time_name(float(r["time"])) for r in csv.DictReader(fh)}
         self.solver_time = -math.inf
         self._lock = threading.Lock()
+        # after each poll: (snapshots reduced, final) -> None; the live page by default
+        self.on_poll: Callable[[int, bool], None] | None = (
+            _live_hook(self.case, params) if live else None)
 
     # -- progress from the solver ------------------------------------------------------
     def on_time(self, t: float) -> None:
@@ -140,11 +146,19 @@ class BedReducer:
         np.savez_compressed(tmp, **payload)
         tmp.replace(self.snap_dir / f"{name}.npz")
         new = not self.series_path.is_file()
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        if new:
+            w.writerow(SERIES_COLUMNS)
+        w.writerow([name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
         with open(self.series_path, "a", newline="") as fh:
-            w = csv.writer(fh)
-            if new:
-                w.writerow(SERIES_COLUMNS)
-            w.writerow([name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
+            size = fh.tell()
+            try:
+                fh.write(buf.getvalue())
+                fh.flush()
+            except OSError:  # a full disk mid-row: no partial row for a resume to trip on
+                fh.truncate(size)
+                raise
         self.done.add(name)
 
     def _delete(self, t: float) -> None:
@@ -175,7 +189,12 @@ class BedReducer:
                     for t in times:
                         if t != keep:
                             self._delete(t)
-            return count
+        if self.on_poll is not None:
+            try:
+                self.on_poll(count, final)
+            except Exception as exc:  # a watcher must never stop the run
+                log.warning("bed reducer: live hook: %s", exc)
+        return count
 
     def prepare_resume(self) -> float:
         """Before a restart: drop raw folders newer than the newest reduced one.
@@ -193,6 +212,18 @@ class BedReducer:
             if t > restart + 1e-12:
                 self._delete(t)
         return restart
+
+
+def _live_hook(case: Path, params: dict[str, Any]) -> Callable[[int, bool], None] | None:
+    """``case/live.html`` refreshed as snapshots arrive (dpmval.live; off with DPMVAL_LIVE=0)."""
+    # imported here: dpmval.live reads this module's store (a top-level import is circular)
+    from dpmval.live.page import hook_from_env
+
+    try:
+        return hook_from_env(case, params)
+    except Exception as exc:  # no page rather than no run
+        log.warning("bed reducer: no live page: %s", exc)
+        return None
 
 
 def _is_time(name: str, t: float) -> bool:
