@@ -120,3 +120,22 @@ def test_ergun_deviation_recorded_with_both_voidages(sweep_out, foam):
     for c in checks.values():
         assert c["tolerance"] == TOL_ERGUN and math.isfinite(c["value"])
         assert "mean cell alpha" in c["detail"] and "layer by layer" in c["detail"]
+
+
+def test_wall_columns_against_core_from_the_solved_fields(sweep_out, foam):
+    """The superficial velocity alpha U_z of the wall columns and of the core, from the
+    end time's alpha.air and U.air over the bulk layers: the gas crosses each bulk layer
+    at about the inlet's superficial velocity (mass conservation through cell values),
+    and the looser wall columns carry more of it than the core (the narrow bed's
+    channelling)."""
+    out, summary = sweep_out
+    for r in [r for r in _rows(out) if r["mode"] == "fixed"]:
+        u = float(r["u_m_s"])
+        wall, core = float(r["u_s_wall"]), float(r["u_s_core"])
+        assert wall > 0 and core > 0
+        assert float(r["u_s_wall_over_core"]) == pytest.approx(wall / core, rel=1e-4)
+        assert float(r["u_s_layer_mean"]) == pytest.approx(u, rel=0.25)
+        assert float(r["alpha_wall"]) > float(r["alpha_core"])
+    for m in summary["mesh_sensitivity"]:
+        # a wall column on each side and a core between them need >= 3 columns
+        assert math.isfinite(m["u_s_wall_over_core"]) == (int(m["cells"].split("x")[1]) >= 3), m

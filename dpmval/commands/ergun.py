@@ -3,8 +3,11 @@
 Writes ``DIR/ergun.csv`` (one row per velocity; Eq. 41 at the geometric voidage and at
 DPMFoam's cell alpha, the bed weight, deviations), ``DIR/ergun.png`` (Fig. 12 analogue),
 ``DIR/fixed_vs_full.csv`` (the fixed-bed proof, wall and solver-CPU costs),
-``DIR/mesh_sensitivity.csv`` (the fixed bed on coarser meshes, same packing) and
-``DIR/ergun.json`` (the pre-settle, both voidages, Umf, checks).
+``DIR/mesh_sensitivity.csv`` (the fixed bed on other meshes, same packing, with the
+superficial velocity of the wall columns against the core), ``DIR/fluidized.csv`` (Δp
+against the bed weight over a window of each ``--fluidized`` bed run, with its SEM and
+the momentum-change correction) and ``DIR/ergun.json`` (the packing, the pre-settle if
+any, both voidages, Umf, checks).
 Exit 1 (check failed) when a check misses its tolerance; the files are written anyway.
 """
 
@@ -16,6 +19,9 @@ import json
 import logging
 import time
 from pathlib import Path
+
+from dpmval import paper
+from dpmval.outdir import check_writable
 
 log = logging.getLogger(__name__)
 
@@ -30,9 +36,16 @@ CSV_COLUMNS = ("u_m_s", "u_over_umf", "dp_Pa", "dp_std_Pa", "dp_ergun_Pa",
                # window mean less the particles' momentum change over the window
                "dp_inertia_corrected_Pa", "dev_weight_inertia_corrected",
                # solver CPU seconds of the run: the cost on an idle core
-               "solver_cpu_s")
-TOL_ERGUN, TOL_WEIGHT, TOL_PROOF = 0.05, 0.03, 0.02
-ERGUN_BELOW, WEIGHT_ABOVE = 0.6, 1.2  # in multiples of the nominal umf
+               "solver_cpu_s",
+               # the solved superficial velocity alpha U_z: wall columns against the core
+               "u_s_wall", "u_s_core", "u_s_wall_over_core", "u_s_layer_mean",
+               "alpha_wall", "alpha_core")
+# the checks' bounds and ranges (in multiples of the nominal umf): dpmval/paper/tolerances.csv
+TOL_ERGUN = paper.tolerance("ergun_pct") / 100
+TOL_WEIGHT = paper.tolerance("bed_weight_pct") / 100
+ERGUN_BELOW = paper.tolerance("ergun_below_umf")
+WEIGHT_ABOVE = paper.tolerance("bed_weight_above_umf")
+TOL_PROOF = 0.02  # the fixed-bed mode against the full model
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,10 +54,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="smoke = test: the small check the test suite runs")
     p.add_argument("--velocities", type=float, nargs="+", default=None, metavar="U",
                    help="superficial velocities [m/s] (default: the profile's sweep)")
-    p.add_argument("--mode", choices=("auto", "fixed", "full"), default="auto",
-                   help="fixed-bed or full model per point (auto: fixed below fluidization)")
+    p.add_argument("--mode", choices=("auto", "fixed", "full"), default=None,
+                   help="fixed-bed or full model per point (auto: fixed below "
+                        "fluidization; default: the profile's, fixed for quick)")
     p.add_argument("--no-proof", dest="proof", action="store_false",
                    help="skip the fixed-vs-full comparison")
+    p.add_argument("--fluidized", type=Path, action="append", default=[], metavar="PATH",
+                   help="bed runs for the fluidized half (a bed case, or a `dpmval bed` "
+                        "output folder: its */case); read-only, repeatable")
+    p.add_argument("--window", type=float, nargs=2, default=None, metavar=("START", "END"),
+                   help="their window [s] (default: from each run's average_start, or "
+                        "its second half, to its last snapshot)")
+    p.add_argument("--positions", type=Path, default=None, metavar="FILE",
+                   help="start every point from these particle centres (x y z lines) "
+                        "instead of the profile's packing")
     p.add_argument("--out", type=Path, default=Path("results/ergun"))
     p.add_argument("--runs", type=Path, default=None, help="case folders (default OUT/runs)")
     p.add_argument("--force", action="store_true", help="rerun cached points")
@@ -59,25 +82,37 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.errors import CheckFailed
     from dpmval.executors import get_executor
 
     args.progress = False  # points run side by side
     summary = sweep(args.profile, velocities=args.velocities, mode=args.mode,
                     out=args.out, runs=args.runs, force=args.force, timeout=args.timeout,
-                    proof=args.proof, jobs=args.jobs, executor=get_executor(args))
+                    proof=args.proof, jobs=args.jobs, executor=get_executor(args),
+                    fluidized=args.fluidized, window=args.window, positions=args.positions)
     failed = [c for c in summary["checks"] if not c["ok"]]
     for c in summary["checks"]:
         print(f"  {'ok  ' if c['ok'] else 'FAIL'} {c['name']}: {c['detail']}")
+    for w in summary["fluidized"]:
+        if w["startup"]:
+            print(f"  info bed run {w['case']}, start-up window {w['start']:.3g}-"
+                  f"{w['end']:.3g} s (before its average_start {w['average_start_s']:g} s; "
+                  f"not checked): dp/weight {w['dp_over_weight']:.3f} +- "
+                  f"{w['sem_over_weight']:.3f}, less the momentum change "
+                  f"{w['dp_corrected_over_weight']:.3f}")
+    print(f"  time: {summary['sweep_wall_s']:.0f} s wall for the sweep")
     print(f"wrote {args.out / 'ergun.csv'}, {args.out / 'ergun.png'}")
     if failed:
         raise CheckFailed("; ".join(f"{c['name']}: {c['detail']}" for c in failed))
     return 0
 
 
-def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
+def sweep(profile: str, *, velocities=None, mode: str | None = None, out: Path,
           runs: Path | None = None, force: bool = False, timeout: float | None = None,
-          proof: bool = True, jobs: int | None = None, executor=None) -> dict:
+          proof: bool = True, jobs: int | None = None, executor=None,
+          fluidized: list[Path] | None = None, window=None,
+          positions: Path | None = None) -> dict:
     """The refdem packing, its DPMFoam pre-settle, then every velocity (and the proof)
     from the settled bed, ``jobs`` points at a time (default 2; all at once on a cluster)
     through ``executor`` (default: in this process); writes the files, returns the
@@ -87,15 +122,20 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
     import numpy as np
 
     from dpmval.scenes import ergun as es
+    from dpmval.scenes import ergun_fluidized as ef
 
     t0 = time.monotonic()
     prof = es.PROFILES[profile]
+    mode = mode or prof.mode
+    proof = proof and prof.proof
+    # the fluidized runs are read before anything runs: a wrong path fails at once
+    fl_windows = ef.windows(fluidized or [], *(window or (None, None)))
     out.mkdir(parents=True, exist_ok=True)
     runs = runs or out / "runs"
-    setup = es.setup_sweep(prof, runs, force=force, timeout=timeout, executor=executor)
-    log.info("ergun: settled bed: voidage %.4f (geometric), %.4f (mean cell alpha), "
-             "v_rms %.3g m/s after %.3g s", setup.packed.voidage, setup.cells.alpha_mean,
-             setup.settle.v_rms_end_m_s, setup.settle.simulated_s)
+    setup = es.setup_sweep(prof, runs, force=force, timeout=timeout, executor=executor,
+                           positions=positions)
+    log.info("ergun: bed: voidage %.4f (geometric), %.4f (mean cell alpha); packing %s",
+             setup.packed.voidage, setup.cells.alpha_mean, setup.packing)
     us = list(velocities) if velocities else [round(f * prof.umf, 6) for f in prof.u_over_umf]
     remote = executor is not None and executor.name != "local"
     # a cluster queues what it cannot run yet: every point (and the proof's two) at once
@@ -141,7 +181,9 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
                          "cpu_ratio_full_over_fixed":
                              full.cpu_per_step_s / fixed.cpu_per_step_s,
                          "cached": fixed.cached or full.cached}
-    u_sens = [p.u for p in points if p.mode == "fixed" and p.u < ERGUN_BELOW * prof.umf]
+    u_sens = ([round(f * prof.umf, 6) for f in prof.mesh_u_over_umf]
+              if prof.mesh_u_over_umf is not None else
+              [p.u for p in points if p.mode == "fixed" and p.u < ERGUN_BELOW * prof.umf])
     n_mesh = len(u_sens) * (1 + len(prof.mesh_sensitivity))
     mesh_rows = (es.mesh_sensitivity(setup, u_sens, runs, jobs=n_mesh if remote else jobs,
                                      **kw)
@@ -151,14 +193,18 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
     umf = es.estimate_umf(setup, points)
     rows = [_row(setup, p) for p in points]
     write_csv(out / "ergun.csv", rows, CSV_COLUMNS)
+    fl_rows = [w.row() for w in fl_windows]
+    if fl_rows:
+        write_csv(out / "fluidized.csv", fl_rows, tuple(fl_rows[0]))
     if proof_row:
         write_csv(out / "fixed_vs_full.csv", [proof_row], tuple(proof_row))
-    checks = make_checks(setup, rows, proof_row)
-    figure(out / "ergun.png", setup, rows, umf)
+    checks = make_checks(setup, rows, proof_row, fl_rows)
+    figure(out / "ergun.png", setup, rows, umf, fl_rows)
     summary = {
         "profile": profile, "note": prof.note, "umf_nominal": prof.umf,
         "packing": setup.packed.as_dict(), "cell_voidage": setup.cells.as_dict(),
-        "settle": setup.settle.as_dict(),
+        "settle": setup.settle.as_dict() if setup.settle else None,
+        "packing_record": setup.packing, "fluidized": fl_rows,
         "voidage_definition": {
             "check": "geometric: gas fraction of the settled bed's bulk slab (exact sphere "
                      "caps over the W x D cross-section), Eq. 41's epsilon; Eq. 40 uses "
@@ -188,7 +234,7 @@ def sweep(profile: str, *, velocities=None, mode: str = "auto", out: Path,
 
 
 def _row(setup, p) -> dict:
-    from dpmval.scenes.ergun import regime
+    from dpmval.scenes.ergun import flow_columns, regime
 
     erg, erg_a, erg_l = (float(setup.ergun(p.u)), float(setup.ergun_alpha_mean(p.u)),
                          float(setup.ergun_alpha_layers(p.u)))
@@ -205,7 +251,7 @@ def _row(setup, p) -> dict:
             "dev_weight": p.dp / setup.dp_weight - 1,
             "dp_inertia_corrected_Pa": p.dp_corrected,
             "dev_weight_inertia_corrected": p.dp_corrected / setup.dp_weight - 1,
-            "solver_cpu_s": p.cpu_s}
+            "solver_cpu_s": p.cpu_s, **flow_columns(p.flow)}
 
 
 def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:
@@ -217,18 +263,22 @@ def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:
                         if k in columns})
 
 
-def make_checks(setup, rows: list[dict], proof_row: dict | None) -> list[dict]:
+def make_checks(setup, rows: list[dict], proof_row: dict | None,
+                fluidized: list[dict] | None = None) -> list[dict]:
     """Issue 6: Δp within 5 % of Eq. 41 (geometric voidage of the settled bed) below
-    0.6 Umf, within 3 % of the bed weight above 1.2 Umf, fixed bed within 2 % of the full
-    model; and the pre-settled bed at rest. Umf is the nominal (paper) one."""
+    0.6 Umf, within 3 % of the bed weight above 1.2 Umf (the sweep's points and the bed
+    runs' fluidized windows; a start-up window is reported, not checked), fixed bed
+    within 2 % of the full model; and the pre-settled bed at rest. Umf is the nominal
+    (paper) one."""
     umf = setup.profile.umf
     st = setup.settle
-    checks = [{"name": "pre-settled bed at rest", "value": st.v_rms_end_m_s,
-               "tolerance": st.v_rms_tol_m_s, "ok": st.at_rest,
-               "detail": f"rms particle speed {st.v_rms_end_m_s:.3g} m/s after "
-                         f"{st.simulated_s:g} s of DPMFoam with the gas off (peak kinetic "
-                         f"energy {st.ke_max_J:.3g} J, end {st.ke_end_J:.3g} J; tol "
-                         f"{st.v_rms_tol_m_s:g} m/s)"}]
+    checks = [] if st is None else [
+        {"name": "pre-settled bed at rest", "value": st.v_rms_end_m_s,
+         "tolerance": st.v_rms_tol_m_s, "ok": st.at_rest,
+         "detail": f"rms particle speed {st.v_rms_end_m_s:.3g} m/s after "
+                   f"{st.simulated_s:g} s of DPMFoam with the gas off (peak kinetic "
+                   f"energy {st.ke_max_J:.3g} J, end {st.ke_end_J:.3g} J; tol "
+                   f"{st.v_rms_tol_m_s:g} m/s)"}]
     for r in rows:
         if r["u_m_s"] < ERGUN_BELOW * umf:
             e = r["dev_ergun"]
@@ -252,6 +302,17 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None) -> list[dict]:
                                      f", tol {TOL_WEIGHT:.0%}); less the particles' momentum "
                                      f"change: {r['dp_inertia_corrected_Pa']:.1f} Pa "
                                      f"({r['dev_weight_inertia_corrected']:+.1%})"})
+    for w in fluidized or []:
+        if w["startup"] or w["u_over_umf"] <= WEIGHT_ABOVE:
+            continue
+        e = w["dp_over_weight"] - 1
+        checks.append({"name": f"bed weight, bed run {w['case']}", "value": e,
+                       "tolerance": TOL_WEIGHT, "ok": abs(e) <= TOL_WEIGHT,
+                       "detail": f"dp {w['dp_mean']:.1f} +- {w['dp_sem']:.1f} (sem) Pa over "
+                                 f"{w['start']:.3g}-{w['end']:.3g} s vs weight "
+                                 f"{w['weight']:.1f} Pa ({e:+.1%}, tol {TOL_WEIGHT:.0%}); "
+                                 f"less the particles' momentum change: "
+                                 f"{w['dp_corrected']:.1f} Pa"})
     if proof_row:
         e = proof_row["rel_diff"]
         checks.append({"name": f"fixed vs full at u = {proof_row['u_m_s']:.4g} m/s",
@@ -267,7 +328,8 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None) -> list[dict]:
     return checks
 
 
-def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
+def figure(path: Path, setup, rows: list[dict], umf: dict,
+           fluidized: list[dict] | None = None) -> None:
     import math
 
     import matplotlib
@@ -295,6 +357,13 @@ def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
                         yerr=[r["dp_sem_Pa"] for r in sel], fmt=mk, color=col, capsize=3,
                         label=f"DPMFoam, {mode} {'bed' if mode == 'fixed' else 'model'} "
                               "(± SEM)")
+    for startup, mk in ((False, "D"), (True, "d")):
+        sel = [r for r in fluidized or [] if bool(r["startup"]) == startup]
+        if sel:  # the bed runs' windows, against the bed weight of their own inventory
+            ax.errorbar([r["u_m_s"] for r in sel], [r["dp_mean"] for r in sel],
+                        yerr=[r["dp_sem"] for r in sel], fmt=mk, color="tab:green",
+                        mfc="none" if startup else "tab:green", capsize=3,
+                        label="bed run window (± SEM)" + (", start-up" if startup else ""))
     for key, ls, lab in (("umf_simulated", ":", "Umf simulated"),
                          ("umf_ergun", "-.", "Umf Ergun = weight"),
                          ("umf_paper", "--", "Umf paper (1.25 m/s)")):
@@ -303,7 +372,8 @@ def figure(path: Path, setup, rows: list[dict], umf: dict) -> None:
             ax.axvline(v, color="gray", ls=ls, lw=1, label=f"{lab}: {v:.3g} m/s")
     ax.set_xlabel("superficial gas velocity U [m/s]")
     ax.set_ylabel("pressure drop Δp [Pa]")
-    ax.set_ylim(0, 1.5 * setup.dp_weight)
+    ax.set_ylim(0, max([1.5 * setup.dp_weight]
+                       + [1.15 * (r["dp_mean"] + r["dp_sem"]) for r in fluidized or []]))
     ax.set_xlim(0, u_max * 1.05)
     ax.set_title("Pressure drop through the bed (cf. paper Fig. 12)")
     ax.legend(fontsize=7, loc="lower right")

@@ -35,6 +35,8 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
+from scipy.special import sph_harm_y
 
 G = 9.81
 
@@ -329,3 +331,145 @@ def ergun_layers_dp(u: float, alpha_layers: Sequence[float], dz: float, d: float
     a = np.asarray(alpha_layers, dtype=float)
     a = a[a < empty]
     return float(np.sum(ergun_wenyu_dp_per_height(u, a, d, mu, rho_f)) * dz) if a.size else 0.0
+
+
+# --------------------------------------------------------------------------- packing order
+
+
+def coordination(positions: np.ndarray, d: float, gap: float = 0.01) -> np.ndarray:
+    """Contacts per particle: neighbours closer than (1 + ``gap``) d (a settled packing's
+    contacts overlap by ~1e-3 d at E = 1e8; 1 % takes in the near-contacts too)."""
+    x = np.asarray(positions, dtype=float)
+    pairs = cKDTree(x).query_pairs((1 + gap) * d, output_type="ndarray")
+    return np.bincount(pairs.ravel(), minlength=len(x))
+
+
+def bond_order(positions: np.ndarray, d: float, degree: int = 6, cutoff: float = 1.2
+               ) -> float:
+    """Steinhardt's global bond-orientational order Q_l over every bond (centres closer
+    than ``cutoff`` d): Q_l = sqrt(4π/(2l+1) Σ_m |<Y_lm>|²), the harmonics averaged over
+    all bonds. Crystals keep it large (Q6: fcc 0.575, bcc 0.511, simple cubic 0.354)
+    whatever their size; a random packing's bonds point everywhere and Q6 falls towards
+    0 as 1/sqrt(bonds) (~0.02 for 10^4 bonds). Near-wall order (layers on flat walls)
+    adds a little: compare packings in the same box."""
+    x = np.asarray(positions, dtype=float)
+    pairs = cKDTree(x).query_pairs(cutoff * d, output_type="ndarray")
+    if not len(pairs):
+        return float("nan")
+    b = x[pairs[:, 1]] - x[pairs[:, 0]]
+    polar = np.arccos(np.clip(b[:, 2] / np.linalg.norm(b, axis=1), -1.0, 1.0))
+    azimuth = np.arctan2(b[:, 1], b[:, 0])
+    q2 = sum(abs(np.mean(sph_harm_y(degree, m, polar, azimuth))) ** 2
+             for m in range(-degree, degree + 1))
+    return float(math.sqrt(4 * math.pi / (2 * degree + 1) * q2))
+
+
+def packing_summary(positions: np.ndarray, d: float, area: float, bed_height: float
+                    ) -> dict[str, float]:
+    """What says how close a packing is to the paper's bed and that it is random: the
+    solid fraction over ``bed_height`` (the paper's 24750 particles in 150 mm: 0.600),
+    the bulk slab's (:func:`packed_bed`), the height that holds the bed at that bulk
+    fraction, the contacts per particle (mean and spread) and Q6 (:func:`bond_order`)."""
+    pb = packed_bed(positions, d, area)
+    z = coordination(positions, d)
+    return {"solid_fraction_over_bed_height": pb.solids_per_area / bed_height,
+            "bed_height_ref_m": bed_height,
+            "solid_fraction_bulk": 1 - pb.voidage, "equivalent_height_m": pb.height,
+            "coordination_mean": float(z.mean()), "coordination_std": float(z.std()),
+            "q6": bond_order(positions, d)}
+
+
+# --------------------------------------------------------------------------- wall channels
+
+
+@dataclass(frozen=True)
+class FlowSplit:
+    """The solved gas flux through the bed's columns: superficial velocity alpha U_z of
+    the wall columns (the cells touching the side walls) against the core's, averaged
+    over the bulk layers [layers_low, layers_high) and the depth."""
+
+    u_inlet: float
+    wall: float             # mean alpha U_z of the two wall columns [m/s]
+    core: float             # ... of every other column
+    wall_over_core: float
+    layer_mean: float       # alpha U_z over the whole layer (= u_inlet if the cell
+                            # values carry the face flux)
+    alpha_wall: float
+    alpha_core: float
+    columns: tuple[float, ...]  # alpha U_z per column across the width
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def flow_split(alpha: np.ndarray, u_z: np.ndarray, layers_low: int, layers_high: int,
+               u_inlet: float) -> FlowSplit:
+    """``alpha`` and ``u_z`` indexed [iz, iy, ix] (:func:`cell_alpha`'s order; blockMesh's
+    cell order reshaped). Needs at least 3 columns across the width."""
+    a = np.asarray(alpha, dtype=float)[layers_low:layers_high]
+    s = a * np.asarray(u_z, dtype=float)[layers_low:layers_high]
+    cols = s.mean(axis=(0, 2))
+    acols = a.mean(axis=(0, 2))
+    if len(cols) < 3:
+        raise ValueError(f"need >= 3 columns across the width, got {len(cols)}")
+    wall, core = float(cols[[0, -1]].mean()), float(cols[1:-1].mean())
+    return FlowSplit(u_inlet=float(u_inlet), wall=wall, core=core,
+                     wall_over_core=wall / core if core else float("nan"),
+                     layer_mean=float(cols.mean()), alpha_wall=float(acols[[0, -1]].mean()),
+                     alpha_core=float(acols[1:-1].mean()),
+                     columns=tuple(float(v) for v in cols))
+
+
+# --------------------------------------------------------------------------- fluidized window
+
+
+@dataclass(frozen=True)
+class WindowBalance:
+    """The vertical momentum balance of a bed over a window: the gas Δp (drag per area)
+    against the bed weight, with the particles' momentum change over the window removed
+    (Δp A = W + dP_z/dt, so ``dp_corrected`` = Δp - ΔP_z / (A T) is what a window long
+    enough for the bed's oscillations to average out would give)."""
+
+    start: float
+    end: float
+    n: int
+    dp_mean: float           # [Pa]
+    dp_std: float
+    dp_sem: float            # batch means
+    dp_inertia: float        # ΔP_z / (A T) [Pa]
+    dp_corrected: float
+    weight: float            # bed weight per area (Eq. 40 as DPMFoam balances it) [Pa]
+    dp_over_weight: float
+    dp_corrected_over_weight: float
+    sem_over_weight: float
+
+
+def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence[float],
+                   momentum_z: Sequence[float], area: float, weight: float, start: float,
+                   end: float, n_batches: int = 10) -> WindowBalance:
+    """Δp mean ± SEM (``n_batches`` batch means) over the samples in [start, end], and the
+    momentum-change correction from the particles' vertical momentum interpolated to the
+    window's ends (NaN without two momentum samples covering it)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(dp, dtype=float)
+    sel = (t >= start) & (t <= end)
+    if sel.sum() < 2 * n_batches:
+        raise ValueError(f"{int(sel.sum())} samples in {start:g}..{end:g} s; need "
+                         f">= {2 * n_batches}")
+    tw, xw = t[sel], x[sel]
+    tm = np.asarray(t_momentum, dtype=float)
+    pz = np.asarray(momentum_z, dtype=float)
+    t0, t1 = float(tw[0]), float(tw[-1])
+    inertia = float("nan")
+    if len(tm) >= 2 and tm[0] <= t0 + 1e-9 and tm[-1] >= t1 - 1e-9:
+        p0, p1 = np.interp([t0, t1], tm, pz)
+        inertia = float((p1 - p0) / (area * (t1 - t0)))
+    mean = float(xw.mean())
+    corrected = mean - inertia if math.isfinite(inertia) else float("nan")
+    sem = batch_sem(xw, n_batches)
+    return WindowBalance(start=t0, end=t1, n=int(len(xw)), dp_mean=mean,
+                         dp_std=float(xw.std(ddof=1)), dp_sem=sem, dp_inertia=inertia,
+                         dp_corrected=corrected, weight=weight,
+                         dp_over_weight=mean / weight,
+                         dp_corrected_over_weight=corrected / weight,
+                         sem_over_weight=sem / weight)

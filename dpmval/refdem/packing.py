@@ -18,6 +18,9 @@ of this module's source, so a packing is settled once and reused instantly.
 
 from __future__ import annotations
 
+import ast
+import hashlib
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,6 +32,7 @@ import numpy as np
 from dpmval.errors import ParameterError
 from dpmval.refdem.contact import pair_material, wall_material
 from dpmval.refdem.integrate import DemSystem, Material
+from dpmval.scenes import collision_params
 from dpmval.scenes.collision_params import alpha_from_restitution
 
 
@@ -43,6 +47,55 @@ def box_planes(box_min: Sequence[float], box_max: Sequence[float]) -> np.ndarray
         n[k] = -1.0
         rows.append(n + [-float(box_max[k])])
     return np.array(rows)
+
+
+def random_loose(n: int, d: float, box_min: Sequence[float], box_max: Sequence[float],
+                 solid_fraction: float = 0.25,
+                 rng: np.random.Generator | None = None) -> np.ndarray:
+    """n non-overlapping centres placed uniformly at random (random sequential addition,
+    linked cells of size d) in the box's x-y section, up to the height that holds them at
+    ``solid_fraction`` (it may extend above box_max[2]). A pour from this start has no
+    memory of a lattice: Ergun's constants are for random packings, and a compacted
+    jittered lattice keeps its layers (the floor-up order of :func:`lattice`).
+    ``solid_fraction`` must stay well below RSA's jamming limit (~0.38)."""
+    if not 0 < solid_fraction <= 0.3:
+        raise ParameterError("start_fraction", solid_fraction,
+                             "a loose start, 0 < solid fraction <= 0.3")
+    rng = rng or np.random.default_rng(0)
+    r = 0.5 * d
+    lo = np.asarray(box_min, float) + r * 1.001
+    hi = np.asarray(box_max, float) - r * 1.001
+    area = (box_max[0] - box_min[0]) * (box_max[1] - box_min[1])
+    if np.any(hi[:2] <= lo[:2]):
+        raise ParameterError("box_min", tuple(box_min), "a box wider than a diameter")
+    height = n * math.pi * d**3 / 6 / (area * solid_fraction)
+    top = lo[2] + height
+    grid: dict[tuple[int, int, int], list[int]] = {}
+    out = np.empty((n, 3))
+    offsets = [(i, j, m) for i in (-1, 0, 1) for j in (-1, 0, 1) for m in (-1, 0, 1)]
+
+    def free(c: np.ndarray, key: tuple[int, int, int]) -> bool:
+        for o in offsets:
+            near = grid.get((key[0] + o[0], key[1] + o[1], key[2] + o[2]))
+            if near and np.any(((out[near] - c) ** 2).sum(axis=1) < d * d):
+                return False
+        return True
+
+    k = tries = 0
+    while k < n:
+        if tries > 200 * n:
+            raise ParameterError("start_fraction", solid_fraction,
+                                 f"a fraction random addition reaches ({k} of {n} placed)")
+        for c in rng.uniform((lo[0], lo[1], lo[2]), (hi[0], hi[1], top), (4096, 3)):
+            tries += 1
+            key = (int(c[0] // d), int(c[1] // d), int(c[2] // d))
+            if free(c, key):
+                out[k] = c
+                grid.setdefault(key, []).append(k)
+                k += 1
+                if k == n:
+                    break
+    return out
 
 
 def lattice(n: int, d: float, box_min: Sequence[float], box_max: Sequence[float],
@@ -93,17 +146,29 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
                    dt: float = 1e-4, collision_resolution_steps: int = 10,
                    relax_resolution_steps: int = 40,
                    spacing: float = 1.1, jitter: float = 0.04,
+                   start: str = "lattice", start_fraction: float = 0.25,
+                   compaction_drag_tau: float = 0.03,
                    ke_tol: float = 1e-9, log: Callable[[str], None] | None = None,
                    return_log: bool = False):
     """Positions (n, 3) of n spheres settled under gravity (-z) in the box.
 
+    ``start``: ``lattice`` (the jittered body-centred lattice of :func:`lattice`) or
+    ``random`` (:func:`random_loose` at ``start_fraction``: a random pour; its final solid
+    fraction is set by the friction ``mu`` during the compaction).
+    ``compaction_drag_tau`` (s): the linear drag of the compaction stage (terminal speed
+    g tau; a taller random start needs a longer ``compaction_time`` or a larger tau).
     ``ke_tol`` (J per particle) ends the compaction early once the bed is quiet.
     With ``return_log`` also returns ``(system, [SettleLog, SettleLog])``.
     """
     import time
 
     rng = np.random.default_rng(seed)
-    x0 = lattice(n, d, box_min, box_max, spacing=spacing, jitter=jitter, rng=rng)
+    if start == "lattice":
+        x0 = lattice(n, d, box_min, box_max, spacing=spacing, jitter=jitter, rng=rng)
+    elif start == "random":
+        x0 = random_loose(n, d, box_min, box_max, start_fraction, rng=rng)
+    else:
+        raise ParameterError("start", start, "lattice or random")
     planes = box_planes(box_min, box_max)[:5]  # open top: the lattice may stick out
     crs = float(collision_resolution_steps)
     relax_steps = float(relax_resolution_steps)
@@ -116,7 +181,7 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     damp = alpha_from_restitution(0.3)
     sysm = DemSystem(x=x0, v=np.zeros((n, 3)), omega=np.zeros((n, 3)), d=np.full(n, d),
                      rho=np.full(n, rho), material=material(E / soft_factor, damp, damp),
-                     planes=planes, gravity=(0.0, 0.0, -g), drag_tau=0.03)
+                     planes=planes, gravity=(0.0, 0.0, -g), drag_tau=compaction_drag_tau)
     logs = []
     t0 = time.perf_counter()
     chunk = 50
@@ -171,17 +236,44 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     return relaxed.x.copy()
 
 
+def settle_sources() -> list[Path]:
+    """The source files a settle runs through: this module and, transitively, every
+    refdem module it imports (the integrator, the contact model, the cell lists, the
+    sub-cycle rule), plus ``scenes/collision_params.py`` (``alpha_from_restitution`` sets
+    the compaction's damping). Found from the import statements, so a new dependency is
+    covered without a list to keep up to date, and an edit to an unrelated refdem module
+    (the collision backend, the pour) does not throw away a packing that took minutes."""
+    refdem = Path(__file__).resolve().parent
+    extra = {"dpmval.scenes.collision_params": Path(collision_params.__file__).resolve()}
+    seen: dict[str, Path] = {}
+    todo = ["dpmval.refdem.packing"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        path = extra.get(name) or (refdem / "__init__.py" if name == "dpmval.refdem"
+                                   else refdem / f"{name.rsplit('.', 1)[1]}.py")
+        seen[name] = path
+        if name in extra:
+            continue  # its own imports (errors, params) compute nothing of the settle
+        for node in ast.walk(ast.parse(path.read_text())):
+            mods = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                    [node.module] if isinstance(node, ast.ImportFrom) and node.module
+                    else [])
+            for m in mods:
+                if m in extra or m == "dpmval.refdem" or m.startswith("dpmval.refdem."):
+                    todo.append(m)
+    return sorted(seen.values())
+
+
 def packing_key(kwargs: dict[str, Any]) -> str:
     """Content hash of a settle_packing call: its keyword arguments (as JSON) and the
-    source of every refdem module the settling runs through (a change to the integrator
-    or the contact model changes the packing, so it must change the key too)."""
-    import hashlib
-    import json
-
-    from dpmval.refdem import source_digest
-
+    source of every module the settling runs through (:func:`settle_sources`: a change
+    to the integrator or the contact model changes the packing, so it must change the
+    key too)."""
     h = hashlib.sha256(json.dumps(kwargs, sort_keys=True, default=list).encode())
-    h.update(source_digest().encode())
+    for path in settle_sources():
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
 
 
@@ -193,7 +285,6 @@ def cached_settle_packing(cache_dir: Path | None = None,
     Returns the positions and a record: ``key``, ``cached``, ``cpu_s`` / ``wall_s`` of
     the run that settled it, bed ``height_m`` and solid fraction ``phi``.
     """
-    import json
     import time
 
     from dpmval.cache import default_cache_dir

@@ -1,10 +1,19 @@
 """The Ergun sweep (paper Sect. 4.2.5, Fig. 12): steady pressure drop of a bed against the
 superficial gas velocity, from a packed bed to a fluidized one.
 
-The bed: a refdem packing (:func:`packing_for`), then brought to rest by DPMFoam itself
-with the gas off (:func:`dpm_settled_packing`, cached by content hash); every point, fixed
-or full, starts from those positions, and the voidages are measured on them. Each point is
-one DPMFoam run of the bed scene (``case_templates/bed``) in one of two modes:
+Profiles: ``quick`` (``make validate``) is the paper's own bed below Umf: 24 750 particles,
+2 x 30 x 90 cells, ``cellPoint``, a random pour settled by refdem between the six walls
+to the paper's solid fraction (0.60 over 150 mm), fixed-bed points 0.1-0.8 Umf and a
+mesh study; its fluidized half comes from the bed runs (:mod:`.ergun_fluidized`).
+``test``/``smoke`` is a narrow proxy bed that runs every mode in ~3 minutes (the test
+suite's). ``paper`` is the paper's whole sweep on its bed (a cluster). docs/ergun.md has
+the measured numbers.
+
+The bed: a refdem packing (:func:`packing_for`), then (profiles whose points move the
+bed) brought to rest by DPMFoam itself with the gas off (:func:`dpm_settled_packing`,
+cached by content hash); every point, fixed or full, starts from those positions, and the
+voidages are measured on them. Each point is one DPMFoam run of the bed scene
+(``case_templates/bed``) in one of two modes:
 
 - ``fixed``: particles held in place (``fixed_bed=true``: no collisions, no gravity force
   on the particles, rho0 = 1e12 kg/m^3). Only the gas solve and the drag run. This is
@@ -18,7 +27,8 @@ one DPMFoam run of the bed scene (``case_templates/bed``) in one of two modes:
 ``auto`` runs the cheap fixed bed first and keeps it when its Δp is below ``fixed_below``
 (0.9) of the bed weight (drag < weight: the full bed stays packed), else runs ``full``.
 
-Findings that shape the profiles (measured; numbers in ergun.json and the report):
+Findings on the narrow proxy bed (the ``test`` profile; measured, numbers in its
+ergun.json):
 
 - frontAndBack are ``symmetry`` patches (as in the OpenFOAM Goldschmidt tutorial), which
   DPMFoam's wall model does not see: particles rest with centres anywhere up to those
@@ -75,7 +85,7 @@ class ErgunPointScene(BedScene):
     """One point of the sweep: the bed scene, plain DPMFoam run, pressure trace collected."""
 
     name = "ergun"
-    result_version = "3"  # + the particles' momentum per step, solver CPU
+    result_version = "4"  # + the end time's gas fraction and velocity per cell
     profiles = {p: {} for p in ("smoke", "quick", "paper")}
 
     def check(self, params: dict[str, Any]) -> None:
@@ -88,7 +98,11 @@ class ErgunPointScene(BedScene):
         if not params["positions_file"] or not Path(params["positions_file"]).is_file():
             raise ParameterError("positions_file", params["positions_file"],
                                  "an existing file when packing=file")
-        check_dpm_packing(initial_positions(params), params)
+        # a fixed bed has no collisions: an overlap only counts a lens of both spheres
+        # twice in alpha (0.5 % of a sphere at 6 % d), so the refdem pour's unrelaxed
+        # bottom contacts (up to 6 % d at E = 1e8, docs/ergun.md) are admissible there
+        check_dpm_packing(initial_positions(params), params,
+                          FIXED_OVERLAP_TOLERANCE if params["fixed_bed"] else 0.02)
         super().check(dict(params, packing="lattice", n_particles=1))
 
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
@@ -111,6 +125,10 @@ class ErgunPointScene(BedScene):
             result["n_particles_end"] = int(len(xyz))
         except Exception as exc:  # noqa: BLE001 - the trace is what matters
             log.warning("ergun: no end cloud in %s (%s)", case_dir, exc)
+        try:  # the solved flux through the columns (wall columns against the core)
+            arrays.update(end_fields(case_dir, params))
+        except Exception as exc:  # noqa: BLE001
+            log.warning("ergun: no end gas fields in %s (%s)", case_dir, exc)
         try:  # the particles' vertical momentum per step: the inertia term of the balance
             from dpmval.foam.logs import read_solver_log
 
@@ -155,6 +173,9 @@ class ErgunSettleScene(ErgunPointScene):
         return result, {"xyz_end": np.asarray(cloud["xyz"], float), "t": t, "ke": ke}
 
 
+FIXED_OVERLAP_TOLERANCE = 0.1  # of d, for a fixed bed (no contact forces)
+
+
 def check_dpm_packing(positions: np.ndarray, params: dict[str, Any],
                       overlap_tolerance: float = 0.02) -> None:
     """Centres inside the box (a radius off the walls, floor and top, less the overlap
@@ -178,6 +199,37 @@ def check_dpm_packing(positions: np.ndarray, params: dict[str, Any],
         raise ParameterError("positions_file", params["positions_file"],
                              f"non-overlapping particles (centre distance >= "
                              f"{1 - overlap_tolerance:g} d); {len(pairs)} pairs overlap")
+
+
+def end_fields(case_dir: Path, params: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The last written time's ``alpha.air`` and vertical ``U.air`` per cell, indexed
+    [iz, iy, ix] (blockMesh's order for the one hex block: depth fastest, then width,
+    then height), float32. Serial cases only: a decomposed case's cells would need its
+    cellProcAddressing, and the fixed bed runs on one rank."""
+    from dpmval.foam.readers import read_vol_field
+
+    if any(case_dir.glob("processor[0-9]*")):
+        raise ValueError("a decomposed case")
+    times = sorted((float(p.name), p) for p in case_dir.iterdir()
+                   if p.is_dir() and _is_time(p.name) and float(p.name) > 0)
+    if not times:
+        raise FileNotFoundError(f"{case_dir}: no written time")
+    folder = times[-1][1]
+    shape = (params["cells_height"], params["cells_width"], params["cells_depth"])
+    u = np.asarray(read_vol_field(folder / "U.air").internal, float).reshape(*shape, 3)
+    out = {"uz_cells": u[..., 2].astype(np.float32)}
+    if (folder / "alpha.air").is_file():
+        a = np.asarray(read_vol_field(folder / "alpha.air").internal, float)
+        out["alpha_cells"] = a.reshape(shape).astype(np.float32)
+    return out
+
+
+def _is_time(name: str) -> bool:
+    try:
+        float(name)
+        return True
+    except ValueError:
+        return False
 
 
 def pressure_trace(case_dir: Path, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -227,12 +279,28 @@ class ErgunProfile:
     full_mser: bool = False
     np: int = 1
     note: str = ""
+    packing_box: str = "symmetry"       # packing_for's box: symmetry planes or six walls
+    dpm_settle: bool = True             # DPMFoam pre-settle (needed only if the bed moves)
+    mode: str = "auto"                  # default mode of every point (run_auto)
+    proof: bool = True                  # run the fixed-vs-full comparison
+    # the velocities (x umf) of the mesh study; None: every fixed point below 0.6 umf
+    mesh_u_over_umf: tuple[float, ...] | None = None
 
 
 _NARROW = dict(width=0.02, depth=0.015, height=0.12, cells_width=4, cells_depth=2,
                cells_height=24, n_particles=600, interpolation="cell",
                youngs_modulus=1e7, wall_youngs_modulus=1e7, collision_resolution_steps=10,
                write_interval=1.0, pressure_probes=True, field_average=False)
+
+# the paper's bed (BedScene's defaults: 24750 particles, 2 x 30 x 90 cells, cellPoint)
+_PAPER_BED = dict(write_interval=1.0, pressure_probes=True, field_average=False)
+# a random pour: a loose random start (solid fraction 0.25, ~360 mm tall) falls under a
+# drag with a 0.1 s time constant (terminal speed 1 m/s: on the floor within ~0.5 s);
+# with the paper's mu = 0.1 between walls 6 d apart it settles to a solid fraction of
+# 0.600 over the bed (150.8 mm for 24750 particles; docs/ergun.md), where the stock
+# jittered-lattice start gives 0.64
+_RANDOM_POUR = dict(start="random", start_fraction=0.25, compaction_drag_tau=0.1,
+                    compaction_time=0.7)
 
 PROFILES: dict[str, ErgunProfile] = {
     # what the test suite runs (<~3 min idle): 2 fixed points, the proof, 1 fluidized point
@@ -243,67 +311,90 @@ PROFILES: dict[str, ErgunProfile] = {
         mesh_sensitivity=((1, 2, 12), (1, 1, 6)),
         note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells as the paper's 2-3 d "
              "mesh, 600 particles), E = 1e7, interpolation=cell"),
-    # make validate (~5 min on 2 idle cores)
+    # make validate: the paper's own bed below Umf, fixed (nothing moves: no DPMFoam
+    # pre-settle, no full-model point; above Umf comes from the long paper-bed runs)
     "quick": ErgunProfile(
-        bed=_NARROW, u_over_umf=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5, 2.0),
-        fixed_end_time=0.01, fixed_min_start=0.002, full_end_time=0.5, full_min_start=0.15,
-        proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01, settle_time=0.04,
-        settle_v_rms=0.02, mesh_sensitivity=((1, 2, 12), (1, 1, 6)),
-        note="narrow shallow bed (W = 20 mm = 8 d, 4 x 2 x 24 cells, 600 particles), "
-             "E = 1e7, interpolation=cell"),
+        # the paper's gas step 2e-5 s: the fixed bed's steady Δp depends on it (measured
+        # at 0.5 Umf: 580.8 Pa at 1e-4 s, 588.5 at 5e-5 s, 597.2 at 2e-5; docs/ergun.md);
+        # 200 steps: the gas fills the bed with a ~0.5 ms time constant, Δp moves < 0.05 %
+        # after 3 ms
+        bed=_PAPER_BED, u_over_umf=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8),
+        fixed_end_time=0.004, fixed_min_start=0.002, full_end_time=0.5, full_min_start=0.15,
+        proof_u_over_umf=0.4, proof_end_time=0.04, proof_min_start=0.01,
+        settle=_RANDOM_POUR, packing_box="walls", dpm_settle=False, mode="fixed",
+        proof=False, mesh_sensitivity=((1, 15, 45), (2, 45, 135)),
+        mesh_u_over_umf=(0.2, 0.5),
+        note="the paper's bed (24750 particles, 150 x 15 x 450 mm, 2 x 30 x 90 cells, "
+             "cellPoint), a random pour (refdem, mu = 0.1) between the six walls, "
+             "fixed bed"),
     # the paper's bed and sweep (0.125 .. 2.5 m/s); hours: meant for a cluster
     "paper": ErgunProfile(
         bed=dict(write_interval=1.0, pressure_probes=True, field_average=False),
         u_over_umf=tuple(round(0.1 * k, 2) for k in range(1, 21)),
         fixed_end_time=0.05, fixed_min_start=0.01, full_end_time=5.0, full_min_start=1.0,
         proof_u_over_umf=0.4, proof_end_time=0.5, proof_min_start=0.1, settle_time=0.3,
-        settle_v_rms=0.01, np=2,
+        settle_v_rms=0.01, np=2, settle=_RANDOM_POUR, packing_box="walls",
+        mesh_sensitivity=((1, 15, 45), (2, 45, 135), (3, 50, 150)),
         note="the paper's bed: 24750 particles, 150 mm x 15 mm x 450 mm, E = 1e8, "
-             "cellPoint"),
+             "cellPoint, the quick profile's random pour, pre-settled in DPMFoam"),
 }
 
 
 # --------------------------------------------------------------------------- packing
 
 
-def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
-                cache_root: Path | None = None) -> Path:
-    """A refdem packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
-    its inputs; returns a positions text file.
+PACKING_BOXES = ("symmetry", "walls")
 
-    DPMFoam's geometry is matched: the frontAndBack patches are ``symmetry``, on which
-    DPMFoam has no wall contact, so its particles rest with centres anywhere up to those
-    planes. refdem therefore settles them in a box one radius deeper on each side, and
-    the centres are clipped onto the planes (by at most the wall overlap, ~1e-6 m). This
-    is only the start: :func:`dpm_settled_packing` lets DPMFoam itself bring it to rest."""
+
+def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
+                cache_root: Path | None = None, box: str = "symmetry"
+                ) -> tuple[Path, dict[str, Any]]:
+    """A refdem packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
+    its inputs; returns a positions text file and the settle record (``phi``, ``cpu_s``,
+    ``wall_s``, ``key``, ``cached``; :func:`dpmval.refdem.packing.cached_settle_packing`).
+    ``settle`` overrides settle_packing's options (``start``, ``mu``, ...).
+
+    ``box``: ``walls`` settles between the bed's own six walls (front and back as the
+    experiment's glass plates): the packing for a fixed bed, where DPMFoam moves nothing.
+    ``symmetry`` matches DPMFoam's geometry for a bed that will move: the frontAndBack
+    patches are ``symmetry``, on which DPMFoam has no wall contact, so its particles rest
+    with centres anywhere up to those planes. refdem then settles them in a box one
+    radius deeper on each side, and the centres are clipped onto the planes (by at most
+    the wall overlap, ~1e-6 m); :func:`dpm_settled_packing` lets DPMFoam itself bring
+    that to rest."""
     from dpmval.cache import default_cache_dir
     from dpmval.refdem.packing import cached_settle_packing, packing_key
 
+    if box not in PACKING_BOXES:
+        raise ParameterError("packing_box", box, " or ".join(PACKING_BOXES))
     p = BedScene().spec.resolve(bed)
     d = p["particle_diameter"]
     r = d / 2
-    lo = (-p["depth"] / 2 - r, -p["width"] / 2, 0.0)
-    hi = (p["depth"] / 2 + r, p["width"] / 2, p["height"])
-    settle_inputs = dict(n=p["n_particles"], d=d, rho=p["particle_density"], box_min=lo,
-                         box_max=hi, E=p["youngs_modulus"], nu=p["poisson_ratio"],
-                         mu=p["friction"], wall_E=p["wall_youngs_modulus"],
-                         wall_mu=p["wall_friction"], g=p["gravity"], **(settle or {}))
+    grow = r if box == "symmetry" else 0.0
+    lo = (-p["depth"] / 2 - grow, -p["width"] / 2, 0.0)
+    hi = (p["depth"] / 2 + grow, p["width"] / 2, p["height"])
+    settle_inputs = {**dict(n=p["n_particles"], d=d, rho=p["particle_density"], box_min=lo,
+                            box_max=hi, E=p["youngs_modulus"], nu=p["poisson_ratio"],
+                            mu=p["friction"], wall_E=p["wall_youngs_modulus"],
+                            wall_mu=p["wall_friction"], g=p["gravity"]), **(settle or {})}
     # the packing key covers the inputs and the reference DEM's source; "clip" the step below
     digest = packing_key({**settle_inputs, "clip": "symmetry-planes-v1"})[:20]
     root = (cache_root or default_cache_dir()) / "packings"
     path = root / f"ergun-{digest}.txt"
-    if path.is_file():
-        return path
-    log.info("ergun: settling %d particles with refdem (cached afterwards)", p["n_particles"])
-    x, _ = cached_settle_packing(cache_dir=cache_root, **settle_inputs)
-    eps = 1e-9  # inward, so the text round trip stays inside
-    x = np.clip(x, np.array([-p["depth"] / 2, -p["width"] / 2 + r, r]) + eps,
-                np.array([p["depth"] / 2, p["width"] / 2 - r, p["height"] - r]) - eps)
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    np.savetxt(tmp, x, fmt="%.9e")
-    tmp.replace(path)
-    return path
+    if not path.is_file():
+        log.info("ergun: settling %d particles with refdem (cached afterwards)",
+                 p["n_particles"])
+    x, rec = cached_settle_packing(cache_dir=cache_root, **settle_inputs)
+    if not path.is_file():
+        eps = 1e-9  # inward, so the text round trip stays inside
+        x = np.clip(x, np.array([-p["depth"] / 2, -p["width"] / 2 + r, r]) + eps,
+                    np.array([p["depth"] / 2, p["width"] / 2 - r, p["height"] - r]) - eps)
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        np.savetxt(tmp, x, fmt="%.9e")
+        tmp.replace(path)
+    info = {k: rec.get(k) for k in ("key", "cached", "cpu_s", "wall_s", "phi", "height_m")}
+    return path, {**info, "box": box, "settle": {k: v for k, v in (settle or {}).items()}}
 
 
 @dataclass
@@ -380,6 +471,7 @@ class PointResult:
     dp_inertia: float = float("nan")   # ΔP_z / (A T) over the window (full model)
     cpu_per_step_s: float = float("nan")  # solver CPU per time step (from its log)
     cpu_s: float = float("nan")           # solver CPU of the run (from its log)
+    flow: em.FlowSplit | None = None      # wall columns against the core (fixed bed)
 
     @property
     def dp_corrected(self) -> float:
@@ -392,7 +484,7 @@ class PointResult:
 class SweepSetup:
     profile: ErgunProfile
     bed: dict[str, Any]            # resolved common bed parameters (packing=file)
-    settle: SettleInfo             # the DPMFoam pre-settle every point starts from
+    settle: SettleInfo | None      # the DPMFoam pre-settle every point starts from (if any)
     packed: em.PackedBed           # geometric (sphere caps) voidage of the settled bed
     cells: em.CellVoidage          # DPMFoam's own alpha of the settled bed
     area: float
@@ -400,6 +492,12 @@ class SweepSetup:
     dp_weight_buoyant: float       # Eq. 40 with (rho_p - rho_f)
     umf_ergun: float               # Eq. 41 = Eq. 40 at the geometric voidage
     umf_ergun_alpha: float         # ... at the mean cell alpha
+    packing: dict[str, Any] = field(default_factory=dict)  # the refdem packing's record
+
+    @property
+    def positions_file(self) -> str:
+        """The positions every point starts from (pre-settled, or refdem's)."""
+        return self.bed["positions_file"]
 
     def _args(self) -> tuple[float, float, float]:
         b = self.bed
@@ -425,19 +523,31 @@ def bed_box(bed: dict[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
                 timeout: float | None = None, cache_root: Path | None = None,
-                executor: Any = None) -> SweepSetup:
-    """refdem packing (here) -> DPMFoam pre-settle (gas off, by ``executor``) ->
+                executor: Any = None, positions: Path | None = None) -> SweepSetup:
+    """refdem packing (here; or ``positions``, a positions text file, instead) ->
+    DPMFoam pre-settle (gas off, by ``executor``; profiles that move the bed) ->
     voidages, bed weight, Umf."""
-    refdem = packing_for(profile.bed, profile.settle, cache_root)
+    if positions is not None:
+        if not Path(positions).is_file():
+            raise ParameterError("positions", str(positions), "an existing positions file")
+        refdem, rec = Path(positions), {"source": str(positions)}
+    else:
+        refdem, rec = packing_for(profile.bed, profile.settle, cache_root,
+                                  profile.packing_box)
     bed0 = dict(profile.bed, np=profile.np)
-    st = dpm_settled_packing(bed0, refdem, profile.settle_time, runs,
-                             v_rms_tol=profile.settle_v_rms, force=force, timeout=timeout,
-                             cache_root=cache_root, executor=executor)
-    bed = BedScene().spec.resolve(dict(bed0, packing="file", positions_file=st.positions_file))
-    x = np.loadtxt(st.positions_file)
+    st = None
+    positions = refdem
+    if profile.dpm_settle:
+        st = dpm_settled_packing(bed0, refdem, profile.settle_time, runs,
+                                 v_rms_tol=profile.settle_v_rms, force=force,
+                                 timeout=timeout, cache_root=cache_root, executor=executor)
+        positions = Path(st.positions_file)
+    bed = BedScene().spec.resolve(dict(bed0, packing="file", positions_file=str(positions)))
+    x = np.loadtxt(positions)
     area = bed["width"] * bed["depth"]
     d = bed["particle_diameter"]
     packed = em.packed_bed(x, d, area)
+    rec = {**rec, **em.packing_summary(x, d, area, bed["bed_height"])}
     cells = (bed["cells_depth"], bed["cells_width"], bed["cells_height"])
     alpha = em.cell_alpha(x, d, *bed_box(bed), cells)
     cv = em.cell_voidage(alpha, bed["height"] / bed["cells_height"], packed.solids_per_area,
@@ -449,7 +559,7 @@ def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
                   rho_p=bed["particle_density"], g=bed["gravity"], buoyancy=False)
     return SweepSetup(profile, bed, st, packed, cv, area, w, wb,
                       em.umf_ergun(packed.voidage, **umf_kw),
-                      em.umf_ergun(cv.alpha_mean, **umf_kw))
+                      em.umf_ergun(cv.alpha_mean, **umf_kw), rec)
 
 
 def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
@@ -477,6 +587,18 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
     # MSER for the fixed bed and the proof's monotone start-up; not for a slugging bed
     sm = em.steady_mean(arr["t"], arr["dp"], min_start=start,
                         mser=fixed or min_start is not None or prof.full_mser)
+    flow = None
+    if "uz_cells" in arr:
+        cells = (params["cells_depth"], params["cells_width"], params["cells_height"])
+        cv = setup.cells if cells == (setup.bed["cells_depth"], setup.bed["cells_width"],
+                                      setup.bed["cells_height"]) else mesh_voidage(setup,
+                                                                                   cells)
+        alpha = arr.get("alpha_cells")
+        if alpha is None:  # DPMFoam's alpha of particles that do not move: from positions
+            alpha = em.cell_alpha(np.loadtxt(setup.positions_file),
+                                  params["particle_diameter"], *bed_box(params), cells)
+        if cells[1] >= 3:  # a wall column on each side and a core between them
+            flow = em.flow_split(alpha, arr["uz_cells"], cv.layers_low, cv.layers_high, u)
     inertia = float("nan")
     if not fixed and "pz" in arr and len(arr["pz"]) > 1:
         pz = np.interp([sm.start, sm.end], arr["t_log"], arr["pz"])
@@ -488,7 +610,16 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
                        dp_inertia=inertia,
                        cpu_per_step_s=float(res["solver_cpu_s"]) / res["steps"]
                        if res.get("steps") else float("nan"),
-                       cpu_s=float(res.get("solver_cpu_s", float("nan"))))
+                       cpu_s=float(res.get("solver_cpu_s", float("nan"))), flow=flow)
+
+
+def mesh_voidage(setup: SweepSetup, cells: tuple[int, int, int]) -> em.CellVoidage:
+    """DPMFoam's cell alpha of the sweep's packing on another (nx, ny, nz) mesh."""
+    b = setup.bed
+    d = b["particle_diameter"]
+    alpha = em.cell_alpha(np.loadtxt(setup.positions_file), d, *bed_box(b), cells)
+    return em.cell_voidage(alpha, b["height"] / cells[2], setup.packed.solids_per_area,
+                           setup.packed.slab_low, setup.packed.slab_high)
 
 
 def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, *, jobs: int = 1,
@@ -501,7 +632,6 @@ def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, *, jobs: in
 
     b = setup.bed
     d = b["particle_diameter"]
-    x = np.loadtxt(setup.settle.positions_file)
     args = (d, b["gas_viscosity"], b["gas_density"])
     meshes = [(b["cells_depth"], b["cells_width"], b["cells_height"]),
               *setup.profile.mesh_sensitivity]
@@ -517,9 +647,7 @@ def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, *, jobs: in
     for cells in meshes:
         nx, ny, nz = cells
         dz = b["height"] / nz
-        alpha = em.cell_alpha(x, d, *bed_box(b), (nx, ny, nz))
-        cv = em.cell_voidage(alpha, dz, setup.packed.solids_per_area, setup.packed.slab_low,
-                             setup.packed.slab_high)
+        cv = mesh_voidage(setup, cells)
         vcell = b["depth"] / nx * b["width"] / ny * dz
         for u in us:
             p = futs[(cells, u)].result()
@@ -534,8 +662,17 @@ def mesh_sensitivity(setup: SweepSetup, us: list[float], runs: Path, *, jobs: in
                          "u_m_s": u, "dp_Pa": p.dp, "dp_ergun_Pa": erg,
                          "dp_ergun_alpha_mean_Pa": erg_a, "dp_ergun_alpha_layers_Pa": erg_l,
                          "dev_ergun": p.dp / erg - 1, "dev_ergun_alpha_mean": p.dp / erg_a - 1,
-                         "dev_ergun_alpha_layers": p.dp / erg_l - 1, "wall_s": p.wall_s})
+                         "dev_ergun_alpha_layers": p.dp / erg_l - 1, "wall_s": p.wall_s,
+                         **flow_columns(p.flow)})
     return rows
+
+
+def flow_columns(flow: em.FlowSplit | None) -> dict[str, float]:
+    """The wall-column split as flat table columns (NaN without the end fields)."""
+    keys = ("wall", "core", "wall_over_core", "layer_mean", "alpha_wall", "alpha_core")
+    if flow is None:
+        return {f"u_s_{k}" if not k.startswith("alpha") else k: float("nan") for k in keys}
+    return {f"u_s_{k}" if not k.startswith("alpha") else k: getattr(flow, k) for k in keys}
 
 
 def run_auto(setup: SweepSetup, u: float, runs: Path, mode: str = "auto", **kw: Any

@@ -1,0 +1,123 @@
+"""The random packing the paper-bed Ergun points start from (refdem's random pour), its
+cache key, and the pure pieces of the paper-bed balance: the wall-column flow split and
+the fluidized window's momentum correction. Worked values, no solver (~30 s)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dpmval.metrics import ergun as em
+from dpmval.refdem import packing as rp
+from dpmval.scenes import ergun as es
+
+D = 2.5e-3
+# a small slice of the paper's bed: its 15 mm (6 d) depth, 20 mm wide, ~30 mm deep bed
+BOX = ((-0.0075, -0.01, 0.0), (0.0075, 0.01, 0.2))
+AREA = 0.015 * 0.02
+
+
+@pytest.fixture(scope="module")
+def pours():
+    """The same 600 spheres (paper material, mu = 0.1) settled from the quick profile's
+    random start and from refdem's stock jittered lattice."""
+    kw = dict(n=600, d=D, rho=2526.0, box_min=BOX[0], box_max=BOX[1], E=1e8, mu=0.1,
+              wall_mu=0.09)
+    rand = rp.settle_packing(**kw, **es.PROFILES["quick"].settle)
+    latt = rp.settle_packing(**kw)
+    return rand, latt
+
+
+def test_random_loose_start_is_random_and_overlap_free():
+    x = rp.random_loose(3000, D, BOX[0], BOX[1], 0.25, rng=np.random.default_rng(1))
+    d_min = min(np.linalg.norm(x[i] - np.delete(x, i, 0), axis=1).min() for i in range(0, 3000, 97))
+    assert d_min >= D
+    lo, hi = np.array(BOX[0]) + D / 2, np.array(BOX[1]) - D / 2
+    assert np.all(x[:, :2] >= lo[:2]) and np.all(x[:, :2] <= hi[:2]) and x[:, 2].min() >= D / 2
+    # filled uniformly to the height holding it at 0.25: every fifth of it holds ~a fifth
+    top = 3000 * em.sphere_volume(D) / (AREA * 0.25)
+    counts = np.histogram(x[:, 2], bins=5, range=(0, top))[0]
+    assert counts.min() > 0.15 * 3000 and counts.max() < 0.25 * 3000
+    with pytest.raises(Exception, match="start_fraction"):
+        rp.random_loose(10, D, BOX[0], BOX[1], 0.5)
+
+
+def test_random_pour_has_no_lattice_and_a_random_packings_solid_fraction(pours):
+    """Bond order Q6 (fcc 0.575, bcc 0.511, random -> 0): the stock lattice start keeps its
+    crystal through the compaction, the random pour does not. Its contact numbers spread
+    like a frictional random packing's (rattlers with < 3 contacts, mean ~5); its bulk
+    solid fraction lies in the random-packing range (random loose 0.55 .. random close
+    0.64; this slice, 8 d x 6 d between walls, is at the loose end: wall layers)."""
+    rand, latt = pours
+    q_rand, q_latt = em.bond_order(rand, D), em.bond_order(latt, D)
+    print(f"\nQ6: random pour {q_rand:.3f}, lattice start {q_latt:.3f}")
+    assert q_latt > 0.4 and q_rand < 0.2
+    z = em.coordination(rand, D)
+    s = em.packing_summary(rand, D, AREA, 0.15)
+    print(f"random pour: {s}")
+    assert 4.0 < z.mean() < 6.5 and z.std() > 1.0 and np.mean(z < 3) > 0.02
+    assert 0.54 < s["solid_fraction_bulk"] < 0.64
+    assert s["q6"] == pytest.approx(q_rand)
+
+
+def test_bond_order_of_an_fcc_crystal():
+    g = np.arange(5)
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    x = (np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 1, 3) + base).reshape(-1, 3)
+    x = x * math.sqrt(2) * D  # nearest neighbours 1 d apart
+    assert em.bond_order(x, D) == pytest.approx(0.5745, abs=2e-3)
+    assert em.coordination(x, D).max() == 12
+
+
+def test_packing_key_covers_collision_params(monkeypatch, tmp_path):
+    """settle_packing's damping comes from scenes/collision_params.py: a change there
+    must change the packing's key, as a change to refdem's own source does."""
+    from dpmval.scenes import collision_params
+
+    kw = {"n": 10, "d": D}
+    k0 = rp.packing_key(kw)
+    src = tmp_path / "collision_params.py"
+    src.write_bytes(open(collision_params.__file__, "rb").read() + b"\n# changed\n")
+    monkeypatch.setattr(collision_params, "__file__", str(src))
+    assert rp.packing_key(kw) != k0
+    assert rp.packing_key({**kw, "start": "random"}) != k0
+    names = {p.name for p in rp.settle_sources()}
+    # what the settle runs through, found from the imports; not the collision backend
+    assert {"packing.py", "integrate.py", "contact.py", "cells.py", "subcycles.py",
+            "collision_params.py"} <= names
+    assert not names & {"backend.py", "pour.py", "cases.py", "verify.py"}
+
+
+def test_flow_split_wall_columns_against_core():
+    # 2 layers x 4 columns x 1 deep: wall columns alpha 0.5 at 0.6 m/s, core 0.4 at 0.4
+    alpha = np.array([[[0.5], [0.4], [0.4], [0.5]]] * 2)
+    uz = np.array([[[0.6], [0.4], [0.4], [0.6]]] * 2)
+    f = em.flow_split(alpha, uz, 0, 2, u_inlet=0.23)
+    assert f.wall == pytest.approx(0.30) and f.core == pytest.approx(0.16)
+    assert f.wall_over_core == pytest.approx(0.30 / 0.16)
+    assert f.layer_mean == pytest.approx(0.23)
+    assert (f.alpha_wall, f.alpha_core) == pytest.approx((0.5, 0.4))
+    with pytest.raises(ValueError):
+        em.flow_split(alpha[:, :2], uz[:, :2], 0, 2, 0.2)
+
+
+def test_window_balance_removes_the_momentum_change():
+    """A bed accelerating upwards: Δp A = W + dP/dt, so the window mean exceeds the
+    weight by exactly the momentum change per area and time; batch-means SEM of white
+    noise ~ std / sqrt(n)."""
+    rng = np.random.default_rng(0)
+    area, weight, rate = 2.25e-3, 2230.0, 0.9      # dP/dt [N]: 400 Pa over the area
+    t = np.arange(0, 1, 1e-4)
+    dp = weight + rate / area + rng.normal(0, 50, len(t))
+    tm = np.arange(0, 1.0001, 0.01)
+    b = em.window_balance(t, dp, tm, rate * tm, area, weight, 0.5, 0.9)
+    assert b.dp_inertia == pytest.approx(400.0, rel=1e-9)
+    assert b.dp_corrected == pytest.approx(weight, abs=5)
+    assert b.dp_over_weight == pytest.approx((weight + 400) / weight, abs=3e-3)
+    assert b.dp_sem == pytest.approx(50 / math.sqrt(b.n), rel=0.6)
+    nan = em.window_balance(t, dp, tm[:50], rate * tm[:50], area, weight, 0.5, 0.9)
+    assert math.isnan(nan.dp_inertia) and math.isnan(nan.dp_corrected)
+    with pytest.raises(ValueError):
+        em.window_balance(t, dp, tm, tm, area, weight, 0.5, 0.5001)
