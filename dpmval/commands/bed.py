@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import shutil
 import tempfile
 import time
@@ -17,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.commands.run import add_case_options
+from dpmval.outdir import check_writable
+from dpmval.scenes.bed_state import find_state, restart_key, restore_state, state_roots
 
 log = logging.getLogger(__name__)
 
@@ -43,12 +46,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(e.g. of a run still going or interrupted); nothing is cached")
     add_case_options(p)
     from dpmval.executors import add_executor_options
+    from dpmval.lock import add_wait_option
 
     add_executor_options(p)
+    add_wait_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.params import parse_assignments
     from dpmval.scenes import get_scene
     from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
@@ -67,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
     for u in velocities:
         params = scene.resolve({**overrides, "u_over_umf": u}, profile=args.profile)
         runs.append((params, run_label(params)))
+    if not args.collect_only:  # --collect-only reads a run that may still be going
+        from dpmval.lock import hold_folder
+
+        hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
     if getattr(args, "executor", "local") == "slurm" and not args.collect_only:
         # the cluster runs every velocity at once, as one job array (chained with
         # --segments for long runs); results come back through the same cache
@@ -137,14 +147,24 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     cache = ResultCache()
     foam = find_foam()
     np_ranks = params["np"]
+    if resume and not case.exists():
+        # a fresh machine: continue from a committed state of this run, if there is one
+        found, misses = find_state(state_roots(), params)
+        if found is not None:
+            t = restore_state(found, case, scene, params)
+            log.info("bed: resuming from the saved state %s at t = %g s", found, t)
+        elif misses:
+            log.info("bed: no saved state with these settings (nearest differs in %s)",
+                     "; ".join(misses[:4]))
     existing = resume and (case / "case.json").is_file()
+    extra_key = restart_key(case) if existing else ""
     if existing:
         procs = processor_dirs(case)
         if procs and len(procs) != np_ranks:
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
         _refresh_case(scene, params, case)
-    extra = f"{scene.name}:{scene.result_version}:np={np_ranks}"
+    extra = f"{scene.name}:{scene.result_version}:np={np_ranks}{extra_key}"
     if not existing:
         # render beside the case first: a cache hit must not wipe a finished case
         case.parent.mkdir(parents=True, exist_ok=True)
@@ -168,13 +188,16 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     previous = (json.loads(wall_file.read_text())["wall_s"]
                 if existing and wall_file.is_file() else 0.0)
     t0 = time.monotonic()
+    wall_file.parent.mkdir(parents=True, exist_ok=True)
+    # while it runs, a saved state (dpmval bed-state save) adds the time since this start
+    write_json_atomic(wall_file, {"wall_s": previous, "running_since": time.time()})
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
                        resume=existing)
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)
-        wall_file.write_text(json.dumps({"wall_s": wall_total}))
+        write_json_atomic(wall_file, {"wall_s": wall_total})
     result, arrays = scene.collect(case, params)
     result = dict(result)
     result.update(key=key, wall_s=wall_total, scene=scene.name, np=np_ranks,
@@ -184,6 +207,16 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     result["cached"] = False
     result["arrays"] = arrays
     return result
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    """Write a small JSON file whole or not at all (a full disk leaves the old one)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str, Any]:

@@ -227,3 +227,109 @@ def mass_balance(n_initial: int, n: np.ndarray, mass: np.ndarray,
     return {"particles_lost": int(n_initial - last_n),
             "max_particles_lost": int(n_initial - int(n.min())) if len(n) else n_initial,
             "mass_error_rel": (last_m - mass_initial) / mass_initial if mass_initial else 0.0}
+
+
+# -- standard errors of window statistics (batch means) ------------------------------------
+# A bubbling bed's signals are correlated over a bubble period (0.4-0.7 s at the paper's
+# 1.4-2.6 Hz), so samples are not independent. Batch means: split the window into B equal
+# contiguous batches, take each batch's statistic; the spread of those B values over
+# sqrt(B) is the standard error of the window's statistic. Batches of BATCH_S = 0.5 s hold
+# about one bubble period, so their means are nearly independent, and the paper's 5 s
+# window still gives B = 10.
+BATCH_S = 0.5
+FREQ_BATCH_S = 1.0  # a frequency needs >= 2 periods of the slowest (1.4 Hz) bubbling
+
+
+def batches(t: np.ndarray, t_start: float, t_end: float, batch_s: float) -> list[np.ndarray]:
+    """Index arrays of the samples in each whole batch of ``batch_s`` from ``t_start``."""
+    t = np.asarray(t, float)
+    n = int(math.floor((t_end - t_start) / batch_s + 1e-6))
+    out = []
+    for k in range(n):
+        lo, hi = t_start + k * batch_s, t_start + (k + 1) * batch_s
+        idx = np.flatnonzero((t >= lo - 1e-12) & (t < hi - 1e-12 if k < n - 1 else
+                                                  t <= hi + 1e-12))
+        if len(idx):
+            out.append(idx)
+    return out
+
+
+def batch_se(values: list[float] | np.ndarray) -> float:
+    """Standard error of the mean of B batch values (NaN for fewer than 2)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) >= 2 else math.nan
+
+
+def mean_se(t: np.ndarray, x: np.ndarray, t_start: float, t_end: float,
+            batch_s: float = BATCH_S) -> dict[str, float]:
+    """Window mean of ``x(t)`` and its batch-means standard error."""
+    x = np.asarray(x, float)
+    sel = window(t, t_start, t_end)
+    groups = batches(t, t_start, t_end, batch_s)
+    return {"mean": float(x[sel].mean()) if sel.any() else math.nan,
+            "se": batch_se([x[g].mean() for g in groups]), "n_batches": len(groups)}
+
+
+def height_statistics_se(t: np.ndarray, h: np.ndarray, t_start: float, t_end: float,
+                         batch_s: float = BATCH_S,
+                         freq_batch_s: float = FREQ_BATCH_S) -> dict[str, float]:
+    """Table 4 with standard errors: the mean (batch means), the RMS about the window mean
+    (per-batch mean squares about it; SE by the delta method), the frequency (per batch of
+    ``freq_batch_s``, the spread of those estimates)."""
+    t, h = np.asarray(t, float), np.asarray(h, float)
+    base = height_statistics(t, h, t_start, t_end)
+    hbar = base["mean_bed_height_m"]
+    groups = batches(t, t_start, t_end, batch_s)
+    ms = [float(np.mean((h[g] - hbar) ** 2)) for g in groups]
+    rms = base["rms_bed_height_m"]
+    freqs = [dominant_frequency(t[g], h[g])
+             for g in batches(t, t_start, t_end, freq_batch_s)]
+    return {**base,
+            "mean_bed_height_se_m": batch_se([h[g].mean() for g in groups]),
+            "rms_bed_height_se_m": (batch_se(ms) / (2 * rms) if rms > 0 else math.nan),
+            "expansion_frequency_se_Hz": batch_se(freqs),
+            "n_batches": len(groups)}
+
+
+def energy_statistics_se(t: np.ndarray, energies: dict[str, np.ndarray], t_start: float,
+                         t_end: float, batch_s: float = BATCH_S) -> dict[str, float]:
+    """Table 5 with standard errors: E_tot's batch-means SE, and each share's (a ratio of
+    means per batch) SE over the batches."""
+    groups = batches(t, t_start, t_end, batch_s)
+    out: dict[str, float] = {}
+    e_tot = mean_se(t, energies["E_tot"], t_start, t_end, batch_s)
+    out["E_tot_J"], out["E_tot_se_J"] = e_tot["mean"], e_tot["se"]
+    sel = window(t, t_start, t_end)
+    for k in ENERGY_TERMS:
+        x, tot = np.asarray(energies[k], float), np.asarray(energies["E_tot"], float)
+        out[f"{k}_pct"] = (100 * float(x[sel].mean() / tot[sel].mean())
+                           if sel.any() else math.nan)
+        out[f"{k}_se_pct"] = batch_se([100 * x[g].mean() / tot[g].mean() for g in groups])
+    return out
+
+
+def momentum_balance(t_snap: np.ndarray, momentum_z: np.ndarray, t_dp: np.ndarray,
+                     dp: np.ndarray, weight_n: float, area: float) -> dict[str, np.ndarray]:
+    """The bed's vertical momentum balance over each interval between snapshots.
+
+    With no particle resting on a wall, what the gas pushes through the bed, Δp·A, must
+    carry the bed's weight less buoyancy and accelerate it: Δp·A = W + dP_z/dt (the gas's
+    own weight, inertia and wall shear are < 0.3 % of W for the Goldschmidt bed: its mass
+    is 1/400 of the particles'). Returns the interval midpoints, the mean Δp·A over each
+    interval, W + ΔP_z/Δt, and the residual (their difference) in % of W.
+    """
+    t_snap, momentum_z = np.asarray(t_snap, float), np.asarray(momentum_z, float)
+    t_dp, dp = np.asarray(t_dp, float), np.asarray(dp, float)
+    mids, gas, bed = [], [], []
+    for a, b, pa, pb in zip(t_snap[:-1], t_snap[1:], momentum_z[:-1], momentum_z[1:],
+                            strict=True):
+        sel = (t_dp > a + 1e-12) & (t_dp <= b + 1e-12)
+        if not sel.any():
+            continue
+        mids.append(0.5 * (a + b))
+        gas.append(float(dp[sel].mean()) * area)
+        bed.append(weight_n + (pb - pa) / (b - a))
+    gas_a, bed_a = np.array(gas), np.array(bed)
+    return {"time": np.array(mids), "dp_area_N": gas_a, "weight_plus_dPdt_N": bed_a,
+            "residual_pct": 100 * (gas_a - bed_a) / weight_n}

@@ -222,8 +222,13 @@ class BedScene(Scene):
                 seg_end = segment_end(params, restart)
                 set_end_time(case_dir, seg_end)
                 with ReducerThread(reducer) as watcher:
-                    run_solver(case_dir, "DPMFoam", np=np, timeout=timeout,
-                               progress=progress, resume=started, on_time=reducer.on_time)
+                    try:
+                        run_solver(case_dir, "DPMFoam", np=np, timeout=timeout,
+                                   progress=progress, resume=started,
+                                   on_time=reducer.on_time)
+                    except KeyboardInterrupt:  # SIGINT/SIGTERM: keep what is complete
+                        reducer.poll()
+                        raise
                 reducer.poll(final=True)
                 if watcher.error is not None:
                     raise watcher.error

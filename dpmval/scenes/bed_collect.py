@@ -17,7 +17,11 @@ from dpmval.scenes.bed_reduce import (
     read_series,
     snapshot_files,
 )
+from dpmval.scenes.bed_state import momentum_series
 
+# the paper bed's start-up at 2.0 Umf: the packed bed lifts as a plug, collapses (0.61 s)
+# and bubbles from ~0.6 s on (docs/bed.md); fluidized-state statistics start after it
+STARTUP_S = 1.0
 MAX_PRESSURE_SAMPLES = 200_000  # every step of 20 s is 1e6 rows: thin for the cache
 
 
@@ -119,12 +123,17 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     particle_times = []
     for ts, path in snaps:
         with np.load(path) as z:
-            planes.append(bm.solid_fraction_plane(z["volume"], grid).astype(np.float32))
-            if w0 - 1e-12 <= ts <= w1 + 1e-12:
-                vol_sum += z["volume"]
-                cnt_sum += z["count"]
-                vel_sum += z["velocity"]
-                n_win += 1
+            # a folded block of a saved state (dpmval.scenes.bed_state): the means of
+            # ``weight`` snapshots from ts to t_last, and its first snapshot for the planes
+            weight = float(z["weight"]) if "weight" in z.files else 1.0
+            t_end = float(z["t_last"]) if "t_last" in z.files else ts
+            first = z["snapshot_volume"] if "snapshot_volume" in z.files else z["volume"]
+            planes.append(bm.solid_fraction_plane(first, grid).astype(np.float32))
+            if w0 - 1e-12 <= ts and t_end <= w1 + 1e-12:
+                vol_sum += weight * z["volume"]
+                cnt_sum += weight * z["count"]
+                vel_sum += weight * z["velocity"]
+                n_win += weight
             if "xyz" in z.files:
                 particle_times.append(ts)
     arrays["snapshot_time"] = snap_t
@@ -133,7 +142,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     if n_win:
         arrays["solid_fraction_mean"] = bm.solid_fraction_plane(vol_sum, grid, n_win)
         arrays["particle_velocity_mean"] = bm.velocity_plane(vel_sum, cnt_sum, grid)
-    result["n_window_snapshots"] = n_win
+    result["n_window_snapshots"] = int(round(n_win))
     result["particle_store_times"] = len(particle_times)
     result["case_disk_MB"] = sum(f.stat().st_size for f in case.rglob("*")
                                  if f.is_file()) / 1e6
@@ -147,3 +156,42 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     if ugas is not None and ugas.shape == (grid.n_cells, 3):
         arrays["gas_velocity_mean_solver"] = bm.to_plane(ugas, grid) / grid.cells[0]
     return result, arrays
+
+
+def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: float,
+                       t_end: float) -> dict[str, Any]:
+    """Tables 4-5, Δp and its balance over [t_start, t_end], each with its batch-means SE.
+
+    Δp is also given less the particles' momentum change over the window (what the gas
+    carries beyond the bed's weight while the bed as a whole accelerates), next to the
+    bed weight less buoyancy per area (Fig. 12's plateau).
+    """
+    case = Path(case_dir)
+    series = read_series(case)
+    t = series["time"]
+    out: dict[str, Any] = {"window_start_s": t_start, "window_end_s": t_end,
+                           "window_s": t_end - t_start,
+                           "n_samples": int(bm.window(t, t_start, t_end).sum())}
+    out.update(bm.height_statistics_se(t, series["mean_height_m"], t_start, t_end))
+    out.update(bm.energy_statistics_se(
+        t, {k: series[f"{k}_J"] for k in ("E_pot", "E_conv", "E_gran", "E_rot", "E_tot")},
+        t_start, t_end))
+    m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
+    area = params["width"] * params["depth"]
+    weight = (params["n_particles"] * m_p * (1 - params["gas_density"]
+                                             / params["particle_density"])
+              * params["gravity"] / area)
+    out["bed_weight_pressure_Pa"] = weight
+    pressure = read_pressure(case)
+    if pressure:
+        dp = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], params["gas_density"])
+        s = bm.mean_se(pressure["time"], dp, t_start, t_end)
+        out["pressure_drop_Pa"], out["pressure_drop_se_Pa"] = s["mean"], s["se"]
+        tp, pz = momentum_series(case, params)
+        if len(tp) >= 2:
+            p0, p1 = np.interp([t_start, t_end], tp, pz)
+            out["momentum_rate_Pa"] = float((p1 - p0) / (t_end - t_start) / area)
+            out["pressure_drop_corrected_Pa"] = s["mean"] - out["momentum_rate_Pa"]
+            out["pressure_drop_vs_weight_pct"] = 100 * (out["pressure_drop_corrected_Pa"]
+                                                        / weight - 1)
+    return out

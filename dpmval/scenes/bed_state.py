@@ -1,0 +1,493 @@
+"""A long bed run's committable state: resume it on a machine that has only the repository.
+
+A reference run needs tens of hours of both cores, spread over sessions and machines; the
+machine it runs on is not kept. What lets another machine continue it is small:
+
+- ``restart.tar.xz``: the newest reduced time folder of every processor, exactly as the
+  solver wrote it (gas fields, ``uniform/`` time state, and the lagrangian cloud with its
+  collision records: the tangential overlaps of every contact, so the restart is the same
+  computation as an uninterrupted run, not an approximation). ~3 MB for the paper bed.
+- a case skeleton holding the reduced store so far, folded to stay a few MB however long
+  the run gets: ``reduced/series.csv`` (every snapshot's scalars, unchanged),
+  ``reduced/snap/<t>.npz`` where every full block of :data:`BLOCK_S` seconds of snapshots
+  is one file of per-cell means with a ``weight`` (the snapshots it holds) and the block's
+  first solid-fraction field for the snapshot figures, the pressure probes as
+  :data:`PRESSURE_BLOCK_S` means in the solver's own ``postProcessing`` layout, the
+  particles' vertical momentum per snapshot (the inertia term of the Δp balance), and
+  ``state.json`` with the provenance (settings, OpenFOAM build, commit, wall time).
+
+The skeleton reads like a case: :func:`dpmval.scenes.bed_collect.collect_bed` turns it into
+Tables 4-5 directly (the report does so), and :func:`restore_state` renders the case anew,
+meshes and decomposes it, then lays the skeleton and the restart folders into it, so that
+``dpmval bed --resume`` continues from the committed time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import os
+import shutil
+import subprocess
+import tarfile
+import tempfile
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.runner import run_app
+from dpmval.scenes.bed_reduce import (
+    REDUCED,
+    _raw_roots,
+    read_pressure,
+    read_series,
+    snapshot_files,
+    time_name,
+    written_times,
+)
+
+log = logging.getLogger(__name__)
+
+STATE_VERSION = 1
+STATE_FILE = "state.json"
+RESTART_FILE = "restart.tar.xz"
+BLOCK_S = 0.1  # snapshots [k BLOCK_S, (k+1) BLOCK_S) fold into one weighted file
+PRESSURE_BLOCK_S = 1e-3  # probe rows (every step) kept as 1 ms means: 50 steps of 2e-5 s
+PRESSURE_PATCHES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
+MOMENTUM_FILE = "momentum.csv"
+# settings that change what is written or averaged, not the dynamics: a state saved with
+# one value resumes a run asking for another
+NEUTRAL_PARAMS = frozenset({"end_time", "average_start", "segment_time", "purge_write",
+                            "keep_raw", "particle_store_interval", "field_average"})
+RESTORED_FILE = "restored_from.json"  # in a case built by restore_state
+
+
+def restart_key(case: Path) -> str:
+    """What a case's cache key must add for how it was started: nothing for a fresh or an
+    exactly restored case (the same computation as one uninterrupted run), the restart
+    time for an approximate restart (a different computation from there on)."""
+    path = case / RESTORED_FILE
+    if not path.is_file():
+        return ""
+    info = json.loads(path.read_text())
+    return "" if info.get("exact", True) else f":approximate-restart@{info['restart_time_s']}"
+
+
+# files about the run that a later save keeps (the quick bed's regression noise)
+KEPT_FILES = ("regression_noise.csv",)
+STATE_ENV = "DPMVAL_STATE_DIR"  # more saved states to resume from, searched first
+# the project's reference runs: their reduced stores ship in the package (the report reads
+# them); their restart archives only in the repository (a clone resumes them)
+REFERENCE_RUNS = "reference_runs"
+# collision records: the per-contact tangential overlap history an exact restart needs
+RECORD_PREFIX = "collisionRecords"
+
+
+def dynamics(params: dict[str, Any]) -> dict[str, Any]:
+    """The parameters that decide the computation (all but :data:`NEUTRAL_PARAMS`)."""
+    return {k: v for k, v in params.items() if k not in NEUTRAL_PARAMS}
+
+
+def mismatches(saved: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
+    """``name: saved -> wanted`` for every dynamics parameter that differs."""
+    a, b = dynamics(saved), dynamics(wanted)
+    return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in sorted(set(a) | set(b))
+            if a.get(k) != b.get(k)]
+
+
+def block_of(t: float) -> int:
+    return int(math.floor(t / BLOCK_S + 1e-6))
+
+
+def _git_commit(start: Path) -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=start, capture_output=True,
+                             text=True, timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
+# -- folding the reduced store ------------------------------------------------------------
+
+def fold_snapshots(snaps: list[tuple[float, Path]], t_last: float, dest: Path) -> int:
+    """Write ``snaps`` (reduced snapshot files, some maybe already folded) into ``dest``.
+
+    Every block before the one holding ``t_last`` becomes one file of weighted means; the
+    snapshots of that last block, which the run is still filling, are copied as they are
+    (a later save folds them). Returns the number of files written.
+    """
+    dest.mkdir(parents=True, exist_ok=True)
+    by_block: dict[int, list[tuple[float, Path]]] = {}
+    for ts, path in snaps:
+        if ts <= t_last + 1e-9:
+            by_block.setdefault(block_of(ts), []).append((ts, path))
+    last_block = block_of(t_last)  # still filling: folded by a later save
+    written = 0
+    for k, members in sorted(by_block.items()):
+        if k >= last_block or (len(members) == 1 and _weight(members[0][1]) > 1):
+            for _, path in members:  # an open block, or one already folded: as it is
+                shutil.copyfile(path, dest / path.name)
+                written += 1
+            continue
+        total = 0.0
+        acc: dict[str, np.ndarray] = {}
+        first_volume = None
+        t_first, t_end = members[0][0], members[-1][0]
+        for _, path in members:
+            with np.load(path) as z:
+                w = float(z["weight"]) if "weight" in z.files else 1.0
+                if first_volume is None:
+                    first_volume = np.asarray(z["snapshot_volume"] if "snapshot_volume"
+                                              in z.files else z["volume"], np.float32)
+                for name in ("volume", "count", "velocity"):
+                    acc[name] = acc.get(name, 0.0) + w * np.asarray(z[name], float)
+                total += w
+        payload = {name: (arr / total).astype(np.float32) for name, arr in acc.items()}
+        payload.update(time=np.array(t_first), t_last=np.array(t_end),
+                       weight=np.array(total), snapshot_volume=first_volume)
+        np.savez_compressed(dest / f"{time_name(t_first)}.npz", **payload)
+        written += 1
+    return written
+
+
+def _weight(path: Path) -> float:
+    with np.load(path) as z:
+        return float(z["weight"]) if "weight" in z.files else 1.0
+
+
+def snapshot_momentum(snaps: list[tuple[float, Path]], particle_mass: float
+                      ) -> list[tuple[float, float]]:
+    """(t, vertical particle momentum) of every unfolded snapshot: m_p * sum of v_z."""
+    out = []
+    for ts, path in snaps:
+        with np.load(path) as z:
+            if "weight" in z.files:
+                continue
+            out.append((ts, particle_mass * float(np.sum(z["velocity"][:, 2]))))
+    return out
+
+
+def block_means(t: np.ndarray, values: list[np.ndarray], width: float
+                ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Means over the time blocks ((k-1) width, k width] of samples at ``t``.
+
+    A write time is a block edge (``width`` divides the write interval), so every block of
+    a saved run is full and the mean of block means over a window starting on an edge is
+    the mean of the samples; a block's time is its samples' mean (a linear signal is kept
+    exactly).
+    """
+    t = np.asarray(t, float)
+    if len(t) == 0:
+        return t, values
+    k = np.ceil(t / width - 1e-6).astype(np.int64)
+    edges = np.flatnonzero(np.r_[True, np.diff(k) != 0])
+    counts = np.diff(np.append(edges, len(t)))
+    tm = np.add.reduceat(t, edges) / counts
+    return tm, [np.add.reduceat(np.asarray(v, float), edges) / counts for v in values]
+
+
+def _write_probe(path: Path, t: np.ndarray, p: np.ndarray, note: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write(f"# {note}\n# Time          \tareaAverage(p)\n")
+        for ti, pi in zip(t, p, strict=True):
+            fh.write(f"{ti:.9g}\t{pi:.9g}\n")
+
+
+# -- saving --------------------------------------------------------------------------------
+
+def restart_time(case: Path) -> float:
+    """The newest time that is reduced and present (complete) on every processor."""
+    series = read_series(case)
+    done = {time_name(float(t)) for t in series["time"]}
+    common: set[str] | None = None
+    for root in _raw_roots(case):
+        names = {time_name(t) for t in written_times(root)}
+        common = names if common is None else common & names
+    ok = sorted(float(n) for n in (common or set()) if n in done)
+    if not ok:
+        raise HarnessError(f"{case}: no reduced time folder to save a restart from")
+    return ok[-1]
+
+
+def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
+               note: str = "") -> dict[str, Any]:
+    """Write ``case``'s committable state to ``dest`` (replaced atomically); returns the
+    provenance written to ``dest/state.json``.
+
+    ``exact=False`` leaves the collision records out (an approximate restart: every
+    contact's tangential spring starts from zero), for measuring what they change.
+    """
+    case = Path(case).resolve()
+    dest = Path(dest).resolve()
+    params = json.loads((case / "case.json").read_text())
+    params = params.get("parameters", params)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.tmp-"))
+    tmp.chmod(0o755)  # mkdtemp's 0700 would reach the repository and the wheel
+    try:
+        roots = _raw_roots(case)
+        t_restart = _copy_restart(case, roots, tmp / "raw")
+        _write_skeleton(case, tmp, params, t_restart)
+        with tarfile.open(tmp / RESTART_FILE, "w:xz", preset=6) as tar:
+            for path in sorted((tmp / "raw").rglob("*")):
+                if not path.is_file():
+                    continue
+                if not exact and path.name.startswith(RECORD_PREFIX):
+                    empty_collision_records(path)
+                tar.add(path, arcname=str(path.relative_to(tmp / "raw")))
+        shutil.rmtree(tmp / "raw")
+        wall = _wall_s(case)
+        previous = _read_state(dest) if (dest / STATE_FILE).is_file() else {}
+        state = {
+            "state_version": STATE_VERSION,
+            "scene": "bed",
+            "restart_time_s": t_restart,
+            "exact": exact,
+            "n_ranks": len(roots) if roots != [case] else 1,
+            "wall_s": wall,
+            "saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "dpmval_commit": _git_commit(Path(__file__).parent),
+            "openfoam": _foam_build(case),
+            "parameters": params,
+            "sessions": previous.get("sessions", []) + [
+                {"saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                 "restart_time_s": t_restart, "wall_s": wall, "note": note}],
+            "restart_bytes": (tmp / RESTART_FILE).stat().st_size,
+        }
+        (tmp / STATE_FILE).write_text(json.dumps(state, indent=1, default=str) + "\n")
+        shutil.copyfile(case / "case.json", tmp / "case.json")
+        for name in KEPT_FILES:  # measured once about the run, not produced by a save
+            if (dest / name).is_file():
+                shutil.copyfile(dest / name, tmp / name)
+        old = None
+        if dest.exists():
+            old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+            dest.rename(old)
+        tmp.rename(dest)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    log.info("saved state of %s at t = %g s to %s (restart %.1f MB)", case, t_restart, dest,
+             state["restart_bytes"] / 1e6)
+    return state
+
+
+def _copy_restart(case: Path, roots: list[Path], out: Path, tries: int = 5) -> float:
+    """Copy the restart folders of every processor; returns their time.
+
+    The case may be running: its reducer deletes a restart folder once a newer snapshot is
+    complete, so a folder vanishing mid-copy means a newer one is there: take that.
+    """
+    for _ in range(tries):
+        t = restart_time(case)
+        try:
+            for root in roots:
+                base = root.name if root != case else "."
+                shutil.copytree(root / time_name(t), out / base / time_name(t))
+            return t
+        except (FileNotFoundError, shutil.Error):
+            shutil.rmtree(out, ignore_errors=True)
+            time.sleep(1.0)
+    raise HarnessError(f"{case}: its restart folders kept changing while being saved; "
+                       "pause the run (or let it finish a snapshot) and save again")
+
+
+def empty_collision_records(path: Path) -> None:
+    """Rewrite a binary ``*CompactField`` collision-record file with no record per particle.
+
+    DPMFoam must read the files (``MUST_READ``), so an approximate restart keeps them with
+    every particle's list empty: offsets all 0 and no data, as if no contact had history.
+    """
+    data = path.read_bytes()
+    start = data.index(b"\n", data.index(b"// * * *"))
+    body = data[start:]
+    k = body.index(b"(")
+    n = int(body[:k].split()[-1])  # particles + 1 offsets, int32 (label=32)
+    path.write_bytes(data[:start] + b"\n\n\n" + str(n).encode() + b"\n(" + b"\0" * (4 * n)
+                     + b")\n0()\n\n\n// " + b"*" * 73 + b" //\n")
+
+
+def _wall_s(case: Path) -> float:
+    """Wall time spent on the run so far, including a segment still running."""
+    path = case / REDUCED / "wall_s.json"
+    if not path.is_file():
+        return math.nan
+    data = json.loads(path.read_text())
+    running = data.get("running_since")
+    alive = (case / "log.DPMFoam.running").is_file()
+    return float(data["wall_s"]) + (time.time() - float(running) if running and alive
+                                    else 0.0)
+
+
+def _foam_build(case: Path) -> str:
+    for name in ("log.DPMFoam.running", "log.DPMFoam", "log.blockMesh"):
+        path = case / name
+        if path.is_file():
+            with open(path, errors="replace") as fh:
+                for line in fh:
+                    if line.lstrip().startswith("Build"):
+                        return line.split(":", 1)[1].strip()
+    return "unknown"
+
+
+def _read_state(dest: Path) -> dict[str, Any]:
+    return json.loads((dest / STATE_FILE).read_text())
+
+
+def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float) -> None:
+    red = out / REDUCED
+    red.mkdir(parents=True)
+    series = case / REDUCED / "series.csv"
+    with open(series) as fin, open(red / "series.csv", "w", newline="") as fout:
+        rows = csv.reader(fin)
+        w = csv.writer(fout)
+        w.writerow(next(rows))
+        for row in rows:
+            if row and float(row[0]) <= t_last + 1e-9:
+                w.writerow(row)
+    snaps = snapshot_files(case)
+    fold_snapshots(snaps, t_last, red / "snap")
+    (red / "wall_s.json").write_text(json.dumps({"wall_s": _wall_s(case)}))
+    # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
+    m_p = float(params["particle_density"] * math.pi / 6 * params["particle_diameter"] ** 3)
+    mom = dict(read_momentum(case))
+    mom.update(snapshot_momentum(snaps, m_p))
+    with open(red / MOMENTUM_FILE, "w") as fh:
+        fh.write("time,momentum_z_Ns\n")
+        for ts in sorted(mom):
+            if ts <= t_last + 1e-9:
+                fh.write(f"{time_name(ts)},{mom[ts]:.9g}\n")
+    pressure = read_pressure(case)
+    if pressure:
+        sel = pressure["time"] <= t_last + 1e-9
+        tm, (pb, pt) = block_means(pressure["time"][sel],
+                                   [pressure["p_bottom"][sel], pressure["p_top"][sel]],
+                                   PRESSURE_BLOCK_S)
+        for (name, _), p in zip(PRESSURE_PATCHES, (pb, pt), strict=True):
+            _write_probe(out / "postProcessing" / name / "0" / "surfaceFieldValue.dat", tm, p,
+                         f"dpmval state: means over {PRESSURE_BLOCK_S:g} s of solver steps")
+
+
+def read_momentum(case: Path | str) -> list[tuple[float, float]]:
+    """(t, vertical particle momentum) rows kept in ``reduced/momentum.csv`` (if any)."""
+    path = Path(case) / REDUCED / MOMENTUM_FILE
+    if not path.is_file():
+        return []
+    with open(path) as fh:
+        return [(float(r["time"]), float(r["momentum_z_Ns"])) for r in csv.DictReader(fh)]
+
+
+def momentum_series(case: Path | str, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The particles' vertical momentum at every snapshot of a case or a saved state."""
+    m_p = float(params["particle_density"] * math.pi / 6 * params["particle_diameter"] ** 3)
+    rows = dict(read_momentum(case))
+    rows.update(snapshot_momentum(snapshot_files(case), m_p))
+    t = np.array(sorted(rows))
+    return t, np.array([rows[k] for k in t])
+
+
+# -- restoring -----------------------------------------------------------------------------
+
+def reference_root() -> Path:
+    """The package's folder of reference-run states."""
+    return Path(str(resources.files("dpmval") / REFERENCE_RUNS))
+
+
+def state_roots() -> list[Path]:
+    """Where ``--resume`` looks for saved states: ``$DPMVAL_STATE_DIR``, then the
+    package's reference runs."""
+    extra = os.environ.get(STATE_ENV, "")
+    return [Path(p) for p in extra.split(os.pathsep) if p] + [reference_root()]
+
+
+def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, list[str]]:
+    """The saved state under ``roots`` whose dynamics match ``params`` (newest restart
+    time first), and for the nearest miss the parameters that differ."""
+    best: tuple[float, Path] | None = None
+    misses: list[str] = []
+    for root in roots:
+        if not root.is_dir():
+            continue
+        for sf in sorted(root.glob(f"*/{STATE_FILE}")):
+            try:
+                state = json.loads(sf.read_text())
+            except (OSError, ValueError):
+                continue
+            diff = mismatches(state.get("parameters", {}), params)
+            if diff:
+                if not misses or len(diff) < len(misses):
+                    misses = diff
+                continue
+            if not (sf.parent / RESTART_FILE).is_file():
+                continue
+            if best is None or state["restart_time_s"] > best[0]:
+                best = (float(state["restart_time_s"]), sf.parent)
+    return (best[1] if best else None), ([] if best else misses)
+
+
+def restore_state(state_dir: Path | str, case: Path | str, scene: Any,
+                  params: dict[str, Any]) -> float:
+    """Build ``case`` from a saved state so that a resumed run continues it.
+
+    Renders the case for ``params`` (which must match the state's dynamics), runs
+    blockMesh and decomposePar, then lays the reduced store and the restart folders in.
+    Built beside ``case`` and renamed into place: an interruption leaves no half case.
+    Returns the restart time.
+    """
+    state_dir, case = Path(state_dir), Path(case)
+    state = _read_state(state_dir)
+    diff = mismatches(state["parameters"], params)
+    if diff:
+        raise ParameterError("--resume", str(state_dir), "a state saved with the same "
+                             "settings; these differ: " + "; ".join(diff))
+    if state["n_ranks"] != params["np"]:
+        raise ParameterError("np", params["np"], f"{state['n_ranks']} to resume from "
+                             f"{state_dir} (its restart is decomposed that way)")
+    if case.exists():
+        raise HarnessError(f"{case} exists: restoring a saved state needs a new case folder")
+    case.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=case.parent, prefix=f".{case.name}.restore-"))
+    try:
+        built = scene.render(params, tmp / "case")
+        run_app(built, "blockMesh", progress=False)
+        if params["np"] > 1:
+            run_app(built, "decomposePar", ["-force"], progress=False)
+        for item in (REDUCED, "postProcessing"):
+            if (state_dir / item).is_dir():
+                shutil.copytree(state_dir / item, built / item, dirs_exist_ok=True)
+        with tarfile.open(state_dir / RESTART_FILE, "r:xz") as tar:
+            tar.extractall(built, filter="data")
+        (built / RESTORED_FILE).write_text(json.dumps(
+            {"state": str(state_dir), "restart_time_s": state["restart_time_s"],
+             "exact": state["exact"], "saved_at": state["saved_at"]}) + "\n")
+        built.rename(case)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    log.info("restored %s from %s at t = %g s", case, state_dir, state["restart_time_s"])
+    return float(state["restart_time_s"])
+
+
+def describe(state_dir: Path | str) -> str:
+    """One paragraph on a saved state: time, wall, size, settings that differ from stock."""
+    state = _read_state(Path(state_dir))
+    size = sum(f.stat().st_size for f in Path(state_dir).rglob("*") if f.is_file())
+    return (f"{state_dir}: t = {state['restart_time_s']:g} s "
+            f"({'exact' if state['exact'] else 'approximate'} restart, "
+            f"{state['n_ranks']} ranks), wall {state['wall_s'] / 3600:.2f} h, "
+            f"{size / 1e6:.1f} MB, saved {state['saved_at']} at commit "
+            f"{state['dpmval_commit'][:10]}, OpenFOAM {state['openfoam']}")
+
+
+__all__ = ["save_state", "restore_state", "find_state", "restart_key", "state_roots",
+           "reference_root", "describe", "fold_snapshots", "momentum_series", "dynamics",
+           "mismatches", "block_means"]

@@ -1,0 +1,122 @@
+"""A bed run's committed state: saved, restored on a "fresh machine", continued exactly."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from dpmval.cli import main
+from dpmval.scenes import bed_state, get_scene
+from dpmval.scenes.bed_collect import collect_bed
+from dpmval.scenes.bed_reduce import read_pressure, read_series
+from tests.test_bed_solver import SMALL as SMALL_BED
+
+pytestmark = pytest.mark.solver
+
+# test_bed_solver's small bed on two ranks at 2 Umf, 2 ms per write (later flags win)
+SMALL = [*SMALL_BED, "--set", "n_particles=300", "--set", "write_interval=0.002",
+         "--set", "particle_store_interval=0.004", "--set", "collision_resolution_steps=6",
+         "--set", "u_over_umf=2", "--np", "2"]
+
+
+def _bed(out, end: float, *extra: str) -> int:
+    return main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
+                 "--set", f"end_time={end}", "--set", "segment_time=0.01", *extra])
+
+
+def _params(case):
+    return json.loads((case / "case.json").read_text())["parameters"]
+
+
+def test_fold_keeps_the_window_means_and_the_snapshot_planes(tmp_path, monkeypatch):
+    grid_cells = 12
+    src = tmp_path / "snap"
+    src.mkdir()
+    rng = np.random.default_rng(0)
+    for k in range(1, 10):  # 9 snapshots at 1 ms
+        np.savez(src / f"{k * 0.001:.8g}.npz", time=np.array(k * 0.001),
+                 volume=rng.random(grid_cells).astype(np.float32),
+                 count=rng.integers(0, 5, grid_cells).astype(np.float32),
+                 velocity=rng.random((grid_cells, 3)).astype(np.float32))
+    snaps = sorted((float(p.stem), p) for p in src.glob("*.npz"))
+    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    out = tmp_path / "folded"
+    # blocks [0, 4), [4, 8) ms are complete; [8, 12) holds the newest snapshot: kept as is
+    assert bed_state.fold_snapshots(snaps, 0.009, out) == 1 + 1 + 2
+    with np.load(out / "0.004.npz") as z:
+        assert float(z["weight"]) == 4 and float(z["t_last"]) == pytest.approx(0.007)
+        raw = [np.load(p)["volume"] for t, p in snaps if 0.0035 < t < 0.0075]
+        np.testing.assert_allclose(z["volume"], np.mean(raw, axis=0), rtol=1e-6)
+        np.testing.assert_array_equal(z["snapshot_volume"], raw[0])
+    # folding a folded store again changes nothing already folded
+    again = tmp_path / "again"
+    assert bed_state.fold_snapshots(sorted((float(p.stem), p) for p in out.glob("*.npz")),
+                                    0.009, again) == 4
+    np.testing.assert_array_equal(np.load(again / "0.004.npz")["volume"],
+                                  np.load(out / "0.004.npz")["volume"])
+
+
+def test_block_means_keep_a_linear_signal():
+    t = np.arange(1, 121) * 2e-5  # 2.4 ms of steps: blocks (0, 1], (1, 2], (2, 3] ms
+    tm, (p,) = bed_state.block_means(t, [3.0 + 10 * t], 1e-3)
+    np.testing.assert_allclose(p, 3.0 + 10 * tm, rtol=1e-12)
+    assert len(tm) == 3
+    full = bed_state.block_means(t[:100], [t[:100] ** 2], 1e-3)[1][0]
+    assert full.mean() == pytest.approx(np.mean(t[:100] ** 2), rel=1e-12)
+
+
+def test_saved_state_resumes_on_a_fresh_machine_exactly(tmp_path, monkeypatch):
+    """Uninterrupted 0 -> 16 ms against 0 -> 8 ms, save, delete everything, resume to 16."""
+    whole, part, states = tmp_path / "whole", tmp_path / "part", tmp_path / "states"
+    assert _bed(whole, 0.016) == 0
+    assert _bed(part, 0.008) == 0
+    case = part / "u2umf" / "case"
+    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    assert main(["bed-state", "save", str(case), "--to", str(states / "small")]) == 0
+    state = json.loads((states / "small" / "state.json").read_text())
+    assert state["restart_time_s"] == pytest.approx(0.008) and state["exact"] is True
+    assert state["n_ranks"] == 2 and state["parameters"] == _params(case)
+    # the skeleton reads like a case: the same metrics as the case it came from
+    params = _params(case)
+    a, _ = collect_bed(case, params)
+    b, _ = collect_bed(states / "small", params)
+    for key in ("mean_bed_height_m", "E_tot_J", "simulated_s", "particles_lost"):
+        assert b[key] == pytest.approx(a[key], rel=1e-12), key
+    assert b["pressure_drop_mean_Pa"] == pytest.approx(a["pressure_drop_mean_Pa"], rel=1e-9)
+    # a new machine: no case, no cache; --resume finds the state and continues from 8 ms
+    shutil.rmtree(part)
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "fresh-cache"))
+    monkeypatch.setenv(bed_state.STATE_ENV, str(states))
+    assert _bed(part, 0.016, "--resume") == 0
+    log = (case / "log.DPMFoam").read_text()
+    assert "Time = 0.00805" in log and "Time = 0.00795" not in log
+    s_whole, s_part = read_series(whole / "u2umf" / "case"), read_series(case)
+    np.testing.assert_array_equal(s_part["time"], s_whole["time"])
+    # an exact restart (binary fields, collision records) is the same computation
+    for col in ("mean_height_m", "E_kin_J", "E_rot_J", "E_tot_J"):
+        np.testing.assert_allclose(s_part[col], s_whole[col], rtol=1e-9, atol=1e-15,
+                                   err_msg=col)
+    p_whole, p_part = read_pressure(whole / "u2umf" / "case"), read_pressure(case)
+    late = p_whole["time"] > 0.008 + 1e-9
+    np.testing.assert_allclose(p_part["p_bottom"][p_part["time"] > 0.008 + 1e-9],
+                               p_whole["p_bottom"][late], rtol=1e-9)
+
+
+def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
+    scene = get_scene("bed")
+    params = scene.resolve({"n_particles": 300, "np": 2}, profile="smoke")
+    states = tmp_path / "states" / "x"
+    states.mkdir(parents=True)
+    (states / "state.json").write_text(json.dumps({
+        "parameters": {**params, "youngs_modulus": 5e7, "end_time": 9.0},
+        "restart_time_s": 1.0, "n_ranks": 2}))
+    (states / bed_state.RESTART_FILE).write_bytes(b"")
+    found, misses = bed_state.find_state([tmp_path / "states"], params)
+    assert found is None and misses == ["youngs_modulus: 50000000.0 -> 100000000.0"]
+    # only the settings that decide the dynamics count: end_time may differ
+    (states / "state.json").write_text(json.dumps({
+        "parameters": {**params, "end_time": 9.0}, "restart_time_s": 1.0, "n_ranks": 2}))
+    assert bed_state.find_state([tmp_path / "states"], params)[0] == states

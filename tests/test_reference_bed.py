@@ -1,0 +1,95 @@
+"""The reference run's statistics (batch-means SE), its report checks, the quick-bed checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dpmval.metrics import bed as bm
+from dpmval.report import bed_quick, reference_bed
+from dpmval.scenes import bed_state
+
+
+def test_batch_means_se_of_white_noise_is_sigma_over_root_n():
+    rng = np.random.default_rng(1)
+    t = np.arange(1, 501) * 0.01  # 5 s at 100 Hz
+    ses = [bm.mean_se(t, rng.normal(0, 1, len(t)), 0.0, 5.0)["se"] for _ in range(200)]
+    # independent samples: SE = 1/sqrt(500); the batch estimate scatters around it
+    assert np.median(ses) == pytest.approx(1 / math.sqrt(500), rel=0.15)
+
+
+def test_batch_means_se_sees_correlation_that_naive_se_misses():
+    """A 2 Hz bubbling-like signal: samples are far from independent."""
+    rng = np.random.default_rng(2)
+    t = np.arange(1, 501) * 0.01
+    x = np.sin(2 * np.pi * 2.0 * t + 0.3) + 0.05 * rng.normal(size=len(t))
+    naive = np.std(x) / math.sqrt(len(x))
+    s = bm.mean_se(t, x, 0.0, 5.0)
+    assert s["n_batches"] == 10 and s["se"] < 5 * naive  # whole periods per batch: small
+    h = bm.height_statistics_se(t, 0.12 + 0.01 * x, 0.0, 5.0)
+    assert h["expansion_frequency_Hz"] == pytest.approx(2.0, rel=0.02)
+    assert h["expansion_frequency_se_Hz"] < 0.05
+    assert h["rms_bed_height_m"] == pytest.approx(0.01 / math.sqrt(2), rel=0.02)
+    assert 0 < h["rms_bed_height_se_m"] < 0.001
+
+
+def test_energy_shares_and_their_se():
+    t = np.arange(1, 301) * 0.01
+    e = {"E_pot": np.full(len(t), 0.9), "E_conv": 0.06 + 0.01 * np.sin(2 * np.pi * t),
+         "E_gran": np.full(len(t), 0.01), "E_rot": np.full(len(t), 0.001)}
+    e["E_tot"] = sum(e.values())
+    s = bm.energy_statistics_se(t, e, 0.0, 3.0)
+    assert s["E_pot_pct"] + s["E_conv_pct"] + s["E_gran_pct"] + s["E_rot_pct"] == \
+        pytest.approx(100)
+    # a constant E_gran moves its share only through E_tot: far less than E_conv's
+    assert 0 < s["E_gran_se_pct"] < 0.05 * s["E_conv_se_pct"]
+
+
+def test_window_rule():
+    assert reference_bed.window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
+    assert reference_bed.window(2.0) == (1.0, 2.0, False)
+    assert reference_bed.window(4.0) == (1.0, 4.0, True)
+    assert reference_bed.window(8.0) == (3.0, 8.0, True)  # the last 5 s
+
+
+def test_momentum_balance_closes_for_a_bed_in_free_flight():
+    t_snap = np.array([0.0, 0.01, 0.02])
+    pz = np.array([0.0, 0.02, 0.06])  # dP/dt = 2 N then 4 N
+    t_dp = np.arange(1, 1001) * 2e-5
+    area, weight = 0.00225, 5.0
+    dp = np.where(t_dp <= 0.01, (weight + 2) / area, (weight + 4) / area)
+    mb = bm.momentum_balance(t_snap, pz, t_dp, dp, weight, area)
+    np.testing.assert_allclose(mb["residual_pct"], 0, atol=1e-9)
+    np.testing.assert_allclose(mb["time"], [0.005, 0.015])
+
+
+def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
+    ref = reference_bed.load()
+    assert ref is not None, "dpmval/reference_runs/bed-u2umf must ship with the package"
+    state = ref["state"]
+    assert state["parameters"]["youngs_modulus"] == 1e7
+    assert state["parameters"]["collision_resolution_steps"] == 6 and state["n_ranks"] == 2
+    assert bed_state.dynamics(state["parameters"]) == bed_state.dynamics(
+        {**state["parameters"], "end_time": 99.0})
+    checks = reference_bed.checks(ref)
+    assert [c.name.split(":")[1].split(" vs")[0].strip() for c in checks] == ["⟨h_p⟩_t",
+                                                                              "E_tot"]
+    expected = "n/a" if ref["t_last"] < reference_bed.STARTUP_S + 3 else None
+    for c in checks:
+        assert c.status == expected if expected else c.status in ("pass", "fail")
+        assert "vs 0.116" in c.measured or "vs 0.627" in c.measured
+    assert ref["particles_lost"] == 0 and abs(ref["mass_error_rel"]) < 1e-9
+
+
+def test_quick_checks_against_itself(tmp_path):
+    """The shipped reference store compared with itself: no deviation, balances reported."""
+    ref = reference_bed.state_dir()
+    dev = bed_quick.compare(ref, ref, 0.1)
+    assert dev["n_times"] >= 5
+    for q in (*bed_quick.QUANTITIES, "pressure_drop"):
+        assert dev[q] == 0.0
+    bal = bed_quick.balances(ref)
+    assert bal["mass_error_rel"] < bed_quick.TOL_MASS_REL
+    assert len(bal["momentum"]["time"]) >= 4
