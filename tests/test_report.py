@@ -48,11 +48,14 @@ def test_formatting():
 
 # ---------------------------------------------------------------------------- paths
 
-def test_paper_dir_default_and_override(monkeypatch, tmp_path):
-    monkeypatch.delenv("DPMVAL_PAPER_DIR", raising=False)
-    assert paths.paper_dir() == paths.REPO_ROOT.parent / "shared" / "paper"
-    monkeypatch.setenv("DPMVAL_PAPER_DIR", str(tmp_path))
-    assert paths.paper_dir() == tmp_path
+def test_paper_tables_come_from_the_package():
+    """The report's Tables 1-5 are the packaged ones (dpmval/paper), nothing beside the repo."""
+    from dpmval import paper
+
+    tables = D.load_paper()
+    for name in paper.TABLES:
+        assert len(tables[name]) == len(paper.table(name)) > 0, name
+    assert len(tables["table1"]) + len(tables["table2"]) == 37
 
 
 def test_layout_finds_fixtures_and_skips_case_folders(tmp_path):
@@ -120,7 +123,7 @@ def test_collision_values_match_csv(built):
 
 def test_paper_parameters_joined(built):
     """Δt, E, CRS come from the paper's Table 1 for each case."""
-    t1 = pd.read_csv(paths.paper_dir() / "table1_normal_collision.csv").set_index("case")
+    t1 = D.load_paper()["table1"].set_index("case")
     for row in built["doc"].tables["table-collisions-1"]["body"]:
         case = int(row[0])
         assert _rel_close(as_float(row[1]), t1.at[case, "dt_s"], 1e-9)
@@ -131,7 +134,7 @@ def test_paper_parameters_joined(built):
 def test_bed_tables(built):
     summary = pd.read_csv(FIXTURES / "bed" / "bed_summary.csv")
     t4 = built["doc"].tables["table-bed-4"]["body"]
-    paper4 = pd.read_csv(paths.paper_dir() / "table4_bed_expansion.csv")
+    paper4 = D.load_paper()["table4"]
     sources = [r[0] for r in t4]
     assert sum(s.startswith("this run") for s in sources) == len(summary)
     for src in ("Experiment", "DPM", "DPMFoam (paper)", "TFM"):
@@ -169,10 +172,18 @@ def test_ergun_table(built):
             assert row[10].startswith("bed weight")
 
 
+# checks whose results the fixtures do not hold: the reference bed run ships in the package
+# (decided once it has 3 s of bubbling), the quick bed's case folder and the oblique sweep
+NOT_IN_FIXTURES = ("Reference run", "Quick bed", "Oblique")
+
+
 def test_summary_lines_with_tolerances(built):
-    rows = built["doc"].tables["table-checks"]["body"]
+    all_rows = built["doc"].tables["table-checks"]["body"]
+    rows = [r for r in all_rows if not r[1].startswith(NOT_IN_FIXTURES)]
     assert len(rows) == 8
     assert all(r[0].startswith("PASS") for r in rows), rows
+    reference = [r for r in all_rows if r[1].startswith("Reference run")]
+    assert len(reference) == 2 and all(r[0].upper().startswith("N/A") for r in reference)
     tolerances = " ".join(r[2] for r in rows)
     for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
         assert tol in tolerances
@@ -205,7 +216,11 @@ def test_no_results_at_all(tmp_path):
     summary = build_report(tmp_path / "empty", tmp_path / "out", pdf=False)
     html = (tmp_path / "out" / "index.html").read_text()
     assert summary["overall"] == "incomplete"
-    assert all(c.status == "missing" for c in summary["checks"])
+    # every check misses its results, but the reference bed run's: it ships in the package
+    assert all(c.status == "missing" for c in summary["checks"]
+               if not c.name.startswith("Reference run"))
+    assert [c.status for c in summary["checks"] if c.name.startswith("Reference run")] \
+        == ["n/a", "n/a"]
     for cmd in ("dpmval collisions", "dpmval bed --profile quick",
                 "dpmval ergun --profile quick", "dpmval bench"):
         assert cmd in html
@@ -379,7 +394,7 @@ def test_computed_at_from_cache(tmp_path, monkeypatch):
     key = pd.read_csv(results / "collisions" / "collisions.csv")["key"].iloc[0]
     ResultCache(tmp_path / "cache").put(key, {"stored_at": "2024-01-02T03:04:05+0000"})
     rows = D.provenance_rows({"collisions": D.load_collisions(paths.Layout(results),
-                                                              D.load_paper([]))})
+                                                              D.load_paper())})
     hit = [r for r in rows if r["key"] == key]
     assert hit and hit[0]["in_cache"] and hit[0]["run_at"] is not None
 

@@ -336,7 +336,8 @@ def test_stress_keeps_a_failed_case_as_a_row():
 
 # commands that run no case (they read results, inspect this machine, or are the node side)
 NO_CASES = {"collect", "doctor", "exec-case", "export", "report", "slurm status",
-            "slurm cancel", "refdem verify", "refdem pack", "refdem bench"}
+            "slurm cancel", "refdem verify", "refdem pack", "refdem bench",
+            "bed-state save", "bed-state show", "watch", "cache info", "cache prune"}
 
 
 def _commands(parser, prefix: str = "") -> dict[str, object]:
@@ -359,7 +360,8 @@ def test_every_command_that_runs_cases_takes_an_executor():
     commands = _commands(build_parser())
     runs_cases = set(commands) - NO_CASES
     assert {"run", "collision", "collisions", "bed", "ergun", "stress", "bench", "tune",
-            "validate", "slurm submit", "refdem pour", "refdem reference"} == runs_cases
+            "validate", "slurm submit", "refdem pour", "refdem reference",
+            "oblique"} == runs_cases
     for name in runs_cases:
         dests = {a.dest for a in commands[name]._actions}
         assert {"executor", "partition", "time_limit", "wait", "record_dir"} <= dests, name

@@ -9,6 +9,8 @@ import json
 import logging
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 log = logging.getLogger(__name__)
 
 # target -> "module:function(out_dir) -> dict"
@@ -39,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.errors import ParameterError
 
     targets = list(BENCHES) if args.targets == ["all"] else args.targets

@@ -10,6 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("collision", help="one two-body impact (particle-particle or wall)")
@@ -23,8 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--list", action="store_true", help="list the parameters and exit")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
     from dpmval.executors import add_executor_options
+    from dpmval.lock import add_wait_option
 
     add_executor_options(p)
+    add_wait_option(p)
     p.set_defaults(func=run)
 
 
@@ -32,11 +36,18 @@ SHOWN = ("impulse_Ns", "impulse_theory_Ns", "impulse_error_pct", "interp_max_m",
          "hertz_delta_max_m", "e_estimated", "e_input", "e_normal", "t_collision_s",
          "hertz_t_contact_s", "peak_force_N", "hertz_f_max_N", "impulse_tangential_Ns",
          "rebound_angle_deg", "spin1_rad_s", "spin2_rad_s", "samples", "wall_s", "cached",
-         "key")
+         "key",
+         # friction (collision_oblique.oblique_fields), against rigid-body theory
+         "regime", "psi1", "psi2", "jt_Ns", "jt_theory_Ns", "jt_error_pct",
+         "spin1_axial_rad_s", "spin1_theory_rad_s", "spin1_error_pct", "et_centre",
+         "et_centre_theory", "beta_contact", "beta_contact_theory",
+         "rebound_angle_theory_deg")
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.executors import CaseJob, get_executor
+    from dpmval.lock import hold_folder
     from dpmval.params import parse_assignments
     from dpmval.scenes.collision import CollisionScene
 
@@ -50,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     args.progress = False
     jobs = [CaseJob(scene.name, params, args.out / b, force=args.force, timeout=args.timeout,
                     backend=b) for b in backends]
+    hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
     for backend, result in zip(backends, get_executor(args).run(jobs), strict=True):
         if args.json:
             print(json.dumps({k: v for k, v in result.items() if k != "arrays"},

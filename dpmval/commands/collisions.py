@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from dpmval.outdir import check_writable
+
 log = logging.getLogger(__name__)
 
 ROW_FIELDS = (
@@ -26,7 +28,11 @@ ROW_FIELDS = (
     "e_estimated", "paper_e_estimated", "t_collision_s", "paper_t_collision_s",
     "peak_force_N", "impulse_total_Ns", "impulse_tangential_Ns", "impulse_momentum_Ns",
     "paper_impulse_error_pct", "e_normal",
-    "rebound_angle_deg", "spin1_rad_s", "contact_samples", "hertz_t_contact_s", "wall_s",
+    "rebound_angle_deg", "spin1_rad_s", "contact_samples",
+    # friction (collision_oblique.oblique_fields): J_t against rigid-body theory
+    "regime", "psi1", "psi2", "jt_Ns", "jt_theory_Ns", "jt_error_pct", "spin1_axial_rad_s",
+    "spin1_theory_rad_s", "et_centre", "beta_contact", "rebound_angle_theory_deg",
+    "vn_in_m_s", "slip_in_m_s", "hertz_t_contact_s", "wall_s",
     "cached", "checks_passed", "failed_checks",
 )
 
@@ -183,6 +189,7 @@ def summary(results: list[dict[str, Any]]) -> str:
 
 def register(sub: argparse._SubParsersAction) -> None:
     from dpmval.executors import add_executor_options
+    from dpmval.lock import add_wait_option
 
     p = sub.add_parser("collisions", help="paper cases 1-37 (Tables 1-2) with their checks")
     p.add_argument("--cases", default="1-37", help="case numbers/ranges, e.g. 1-37 or 1,14,26")
@@ -193,12 +200,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="speed of each sphere [m/s] (default 0.9932, what the paper's "
                    "numbers imply; 1 = as the paper states)")
     add_executor_options(p)
+    add_wait_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.errors import CheckFailed, ParameterError
     from dpmval.executors import get_executor
+    from dpmval.lock import hold_folder
     from dpmval.scenes.paper_cases import parse_case_list
 
     if args.max_cores is not None and args.max_cores < 1:
@@ -209,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
     if args.approach_speed is not None and not 0 < args.approach_speed < 1e3:
         raise ParameterError("approach-speed", args.approach_speed, "a speed > 0 [m/s]")
     args.progress = False
+    hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
     results = run_suite(numbers, args.out, backends=backends, force=args.force,
                         executor=get_executor(args), approach_speed=args.approach_speed)
     print(summary(results))

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="export a case's mesh, gas fields and particles")
@@ -20,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.out is not None:
+        check_writable(args.out)
     from dpmval.export.vtk import export_vtk
 
     info = export_vtk(args.case, args.out, args.times, binary=not args.ascii)

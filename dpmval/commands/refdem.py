@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dpmval.outdir import check_parent_writable, check_writable
+
 GOLDSCHMIDT = {"n": 24750, "box_min": (-0.0075, -0.075, 0.0), "box_max": (0.0075, 0.075, 0.45)}
 DPMFOAM_THROUGHPUT = 1.8e5  # particle-substeps/s, DPMFoam's collision cost on the bed
 
@@ -97,6 +99,7 @@ def run_verify(args: argparse.Namespace) -> int:
 def run_pack(args: argparse.Namespace) -> int:
     """Settle (or fetch from the cache) a packing; the keyword arguments are built as the
     bed scene's ``packing=settled`` builds them, so its default bed reuses this entry."""
+    check_parent_writable(args.out)
     from dpmval.refdem.packing import cached_settle_packing
     from dpmval.scenes.collision_params import alpha_from_restitution
 
@@ -187,6 +190,8 @@ def run_bench(args: argparse.Namespace) -> int:
 
 
 def run_reference(args: argparse.Namespace) -> int:
+    if args.out is not None:
+        check_parent_writable(args.out)
     from dpmval.executors import get_executor
     from dpmval.refdem.reference import REFERENCE_NPZ, write_reference
 
@@ -298,6 +303,7 @@ def _pour_figure(curves, res: dict[str, dict], path: Path) -> None:
 
 def run_pour(args: argparse.Namespace) -> int:
     """Pour on one or both backends; with both, exit 1 if height or fraction differ > 1 %."""
+    check_writable(args.out)
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
     from dpmval.executors import get_executor
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dpmval.errors import ParameterError
+from dpmval.outdir import check_writable
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="build reports/index.html and reports/validation.pdf "
@@ -19,7 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.report.build import build_report
+    if not args.results.is_dir():  # a typo would give an all-"missing" report that looks valid
+        raise ParameterError("--results", str(args.results),
+                             "an existing results folder (this one does not exist)")
+    check_writable(args.out)
+    from dpmval.report.build import build_report  # matplotlib, jinja2: only when building
 
     summary = build_report(args.results, args.out, pdf=not args.no_pdf)
     for c in summary["checks"]:

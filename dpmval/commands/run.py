@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 
 def add_case_options(p: argparse.ArgumentParser, *, default_np: int | None = None) -> None:
     """Options every case-running command shares."""
@@ -31,13 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the case (with its Allrun) and stop")
     add_case_options(p)
     from dpmval.executors import add_executor_options
+    from dpmval.lock import add_wait_option
 
     add_executor_options(p)
+    add_wait_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.executors import get_executor, run_case
+    from dpmval.lock import hold_folder
     from dpmval.params import parse_assignments
     from dpmval.scenes import get_scene
 
@@ -48,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     params = scene.resolve(overrides, profile=args.profile)
     np_ranks = int(params.get("np", 1))
     case_dir = args.out / f"{scene.name}-{args.profile or 'custom'}"
+    hold_folder(case_dir, wait=args.wait_lock)  # one dpmval per case, until we return
     if args.render_only:
         scene.render(params, case_dir)
         print(f"rendered {case_dir} (run it with {case_dir}/Allrun)")

@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from dpmval.commands.run import add_case_options
@@ -75,6 +77,7 @@ def _jobs(args: argparse.Namespace):
 
 
 def submit(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.commands.collect import summary
     from dpmval.executors import Pending, get_executor
 

@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.outdir import check_writable
+
 log = logging.getLogger(__name__)
 
 COLLISION_SWEEPS: dict[str, dict[str, Any]] = {
@@ -106,6 +108,7 @@ def parse_values(items: list[str]) -> dict[str, tuple[float, ...]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.errors import ParameterError
 
     scenes = ["collision", "bed"] if args.scenes == ["all"] else args.scenes

@@ -13,6 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tune", help="cheapest settings within an error budget")
@@ -36,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out)
     from dpmval.executors import get_executor
     from dpmval.params import parse_assignments
     from dpmval.tune import parse_budget, tune_bed, tune_collision

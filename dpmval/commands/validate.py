@@ -11,6 +11,8 @@ import logging
 import time
 from pathlib import Path
 
+from dpmval.outdir import check_writable
+
 log = logging.getLogger(__name__)
 
 
@@ -24,7 +26,12 @@ def steps(profile: str, results: Path, reports: Path, executor: list[str] | None
         ("collisions", ["collisions", "--backend", "both", "--out",
                         str(results / "collisions"), *ex]),
         ("bed", ["bed", "--profile", profile, "--out", str(results / "bed"), *ex]),
-        ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun"), *ex]),
+        # the paper-bed sub-Umf points; above Umf: the bed step's runs, read back
+        ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun"),
+                   "--fluidized", str(results / "bed"), *ex]),
+        # friction in oblique impacts, DPMFoam vs theory and the reset-vs-kept A/B
+        ("oblique", ["oblique", "--profile", profile, "--out", str(results / "oblique"),
+                     *ex]),
     ]
     out.append(("report", ["report", "--results", str(results), "--out", str(reports)]))
     return out
@@ -36,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--results", type=Path, default=Path("results"))
     p.add_argument("--reports", type=Path, default=Path("reports"))
     p.add_argument("--only", action="append", default=[],
-                   help="run only these steps (collisions, bed, ergun, report)")
+                   help="run only these steps (collisions, bed, ergun, oblique, report)")
     from dpmval.executors import add_executor_options
 
     add_executor_options(p)
@@ -44,6 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.results, "--results")
+    check_writable(args.reports, "--reports")
     from dpmval.cli import main
     from dpmval.executors import executor_argv
 

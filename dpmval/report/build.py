@@ -25,9 +25,14 @@ import numpy as np
 import pandas as pd
 
 import dpmval
+from dpmval import paper as paper_data
+from dpmval.report import bed_quick as BQ
 from dpmval.report import data as D
+from dpmval.report import ergun as RE
 from dpmval.report import figures as F
+from dpmval.report import oblique as RO
 from dpmval.report import paths
+from dpmval.report import reference_bed as RB
 from dpmval.report.fmt import fixed, is_num, pct, seconds, short_key, sig, when
 
 log = logging.getLogger(__name__)
@@ -246,6 +251,55 @@ def bed_tables(sec: D.SectionData, paper: dict[str, pd.DataFrame]) -> tuple[list
     return [t4, t5], {"rows4": rows4, "rows5": rows5}
 
 
+def reference_tables(ref: dict[str, Any]) -> list[Table]:
+    """Tables 4-5 of the reference run (± SE) under the paper's four rows at 2.0 Umf."""
+    st, rows = ref["stats"], RB.paper_rows()
+    label = f"this project's reference run ({ref['t_last']:.2f} s simulated)"
+    t4 = Table("table-bed-ref-4", "Reference run, Table 4 at 2.0 Umf: bed expansion",
+               ["source", "⟨h_p⟩_t (m)", "± SE", "dev.", "RMS⟨h_p⟩ (m)", "± SE", "dev.",
+                "frequency (Hz)", "± SE", "dev."])
+    t5 = Table("table-bed-ref-5", "Reference run, Table 5 at 2.0 Umf: particle-phase energy",
+               ["source", "E_tot (J)", "± SE", "dev.", "E_pot (%)", "± SE", "E_gran (%)",
+                "± SE", "E_conv (%)", "± SE", "E_rot (%)", "± SE"])
+    for src in ("Experiment", "DPM", "DPMFoam", "TFM"):
+        r = rows.get(src, {})
+        if "mean_bed_height_m" in r:
+            t4.add([cell(src if src != "DPMFoam" else "DPMFoam (paper)"),
+                    cell(r["mean_bed_height_m"], "num"), cell(""), cell(""),
+                    cell(r["rms_bed_height_m"], "num"), cell(""), cell(""),
+                    cell(r["expansion_frequency_Hz"], "num"), cell(""), cell("")])
+        if "E_tot_J" in r:
+            t5.add([cell(src if src != "DPMFoam" else "DPMFoam (paper)"),
+                    cell(r["E_tot_J"], "num"), cell(""), cell("")]
+                   + [c for k in ("E_pot", "E_gran", "E_conv", "E_rot")
+                      for c in (cell(r.get(f"{k}_pct") or "–", "num"), cell(""))])
+    foam = rows["DPMFoam"]
+
+    def dev(key: str) -> dict[str, Any]:
+        return dev_cell(RB.deviation(st[key], float(foam[key])), None, 1)
+
+    t4.add([cell(label), num(st["mean_bed_height_m"], 4), num(st["mean_bed_height_se_m"], 2),
+            dev("mean_bed_height_m"), num(st["rms_bed_height_m"], 3),
+            num(st["rms_bed_height_se_m"], 2), dev("rms_bed_height_m"),
+            num(st["expansion_frequency_Hz"], 3), num(st["expansion_frequency_se_Hz"], 2),
+            dev("expansion_frequency_Hz")], cls="run")
+    t5.add([cell(label), num(st["E_tot_J"], 4), num(st["E_tot_se_J"], 2), dev("E_tot_J")]
+           + [c for k in ("E_pot", "E_gran", "E_conv", "E_rot")
+              for c in (num(st[f"{k}_pct"], 3), num(st[f"{k}_se_pct"], 2))], cls="run")
+    note = (f"Window {st['window_start_s']:.2f}–{st['window_end_s']:.2f} s "
+            f"({st['window_s']:.2f} s; the paper averages 15–20 s). SE: batch means over "
+            f"{st['n_batches']} batches of 0.5 s (frequency: batches of 1 s). dev. = against "
+            "the paper's DPMFoam row.")
+    t4.note = note
+    t5.note = (f"Δp {sig(st.get('pressure_drop_Pa'), 4)} ± "
+               f"{sig(st.get('pressure_drop_se_Pa'), 2)} Pa; less the particles' momentum "
+               f"change {sig(st.get('pressure_drop_corrected_Pa'), 4)} Pa against the bed "
+               f"weight {sig(st['bed_weight_pressure_Pa'], 4)} Pa "
+               f"({pct(st.get('pressure_drop_vs_weight_pct'), 1)}). TFM has no rotational "
+               "energy.")
+    return [t4, t5]
+
+
 def _source_label(r: dict[str, Any]) -> str:
     if r["kind"] == "run":
         label = f"this run ({r['profile']})" if r.get("profile") else "this run (DPMFoam)"
@@ -434,7 +488,7 @@ def collect(results: Path, *, figures: bool = True) -> dict[str, Any]:
 def _collect(results: Path) -> dict[str, Any]:
     layout = paths.Layout(results)
     problems: list[str] = []
-    paper = D.load_paper(problems)
+    paper = D.load_paper()
     secs: dict[str, D.SectionData] = {}
     for name, loader in (("collisions", lambda: D.load_collisions(layout, paper)),
                          ("bed", lambda: D.load_bed(layout)),
@@ -462,6 +516,23 @@ def _collect(results: Path) -> dict[str, Any]:
             c.computed = when(secs[name].freshness.written_at) if c.status in (
                 "pass", "fail", "n/a") else ""
         checks.extend(new)
+
+    try:
+        reference = RB.load()
+    except Exception as exc:  # noqa: BLE001 - a broken state must not break the report
+        log.exception("loading the reference bed run failed")
+        problems.append(f"reference bed run: {type(exc).__name__}: {exc}")
+        reference = None
+    checks.extend(RB.checks(reference))
+    try:
+        checks.extend(BQ.checks(results))
+    except Exception as exc:  # noqa: BLE001 - a broken check must not break the report
+        log.exception("quick bed checks failed")
+        checks.append(D.Check("bed", "quick bed checks", "–", "fail",
+                              detail=f"evaluating them raised {type(exc).__name__}: {exc}",
+                              anchor="bed"))
+    oblique = RO.load(results)  # dpmval oblique (friction), Table 2's tangential impulse
+    checks.extend(RO.checks(oblique, secs["collisions"]))
 
     ctx: dict[str, Any] = {"checks": checks, "problems": problems, "sections": {}}
     counts = {s: sum(1 for c in checks if c.status == s) for s in ("pass", "fail", "missing",
@@ -520,6 +591,8 @@ def _collect(results: Path) -> dict[str, Any]:
         cv["figures"] = [f for f in (_safe_fig("fig-force", "Force–time curves.",
                                                F.force_curves, c.extra["curves"], {}),) if f]
     ctx["sections"]["collisions"] = cv
+    ctx["sections"]["oblique"] = RO.view(oblique, secs["collisions"], Table, num, cell,
+                                         dev_cell)
 
     # bed
     b = secs["bed"]
@@ -550,6 +623,15 @@ def _collect(results: Path) -> dict[str, Any]:
                   "against time, log scale so granular and rotational parts are visible.",
                   F.bed_energies, b.extra.get("energies", [])),
     ) if f]
+    if reference is not None:
+        bv["reference"] = {
+            "tables": reference_tables(reference),
+            "figures": [f for f in (_safe_fig(
+                "fig-bed-ref", "Reference run at 2.0 Umf: ⟨h_p⟩ against time with the "
+                "averaging window, and the window's time-averaged solid fraction and vertical "
+                "particle velocity (Figs. 8–10 analogues).", RB.figure, reference),) if f],
+            "state": reference["state"], "dir": reference["dir"],
+            "t_last": reference["t_last"], "decided": reference["decided"]}
     ctx["sections"]["bed"] = bv
 
     # ergun
@@ -557,7 +639,8 @@ def _collect(results: Path) -> dict[str, Any]:
     ev: dict[str, Any] = {"data": e, "fresh": freshness_view(e, results), "tables": [],
                           "figures": [], "images": _embedded(e.images, results, "erg")}
     if e.present:
-        ev["tables"] = [ergun_table(e)]
+        ev["tables"] = [ergun_table(e)] + RE.tables(e, Table, num, cell, dev_cell, seconds,
+                                                    D.TOL_ERGUN_PCT)
         ev["figures"] = [f for f in (_safe_fig(
             "fig-ergun", "Fig. 12 analogue: bed pressure drop against superficial velocity, "
             "with Ergun's correlation and the bed weight per unit area.", F.ergun, e.df,
@@ -588,7 +671,7 @@ def _collect(results: Path) -> dict[str, Any]:
     ctx["provenance"] = D.provenance_rows(secs)
     ctx["git"] = D.git_info()
     ctx["foam"] = D.foam_info()
-    ctx["paper_dir"] = str(paths.paper_dir())
+    ctx["paper_dir"] = paper_data.location()
     ctx["results_dir"] = str(results.resolve())
     ctx["version"] = dpmval.__version__
     ctx["generated"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")

@@ -6,6 +6,7 @@ empty list) and records why in ``problems``, so the report can say so.
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import math
@@ -20,27 +21,28 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from dpmval import paper as paper_data
+from dpmval.report import ergun as report_ergun
 from dpmval.report import paths
 from dpmval.report.fmt import is_num, pct, sig
 
 log = logging.getLogger(__name__)
 
-# Paper constants (Sect. 4.1) used only when a results table does not carry them.
-THEORY_IMPULSE_NORMAL = 4.0758e-5
-THEORY_IMPULSE_TANGENTIAL = 3.5298e-5
+# Paper constants (Sect. 4.1) used only when a results table does not carry them, and the
+# checks' tolerances (shown next to every pass/fail line): all from the packaged paper data
+THEORY_IMPULSE_NORMAL = paper_data.setup("impulse_theory_normal")
+THEORY_IMPULSE_TANGENTIAL = paper_data.setup("impulse_theory_tangential")
 NORMAL_CASES = range(1, 26)
 TANGENTIAL_CASES = range(26, 38)
-IMPULSE_EXEMPT = (8, 9, 10)  # the paper: impulse not accurate for high E and large dt
-
-# Tolerances of the checks (the numbers shown next to every pass/fail line).
-TOL_IMPULSE_THEORY_PCT = 2.0
-TOL_IMPULSE_PAPER_PCT = 1.0
-TOL_INTERP_PAPER_PCT = 2.0
-TOL_REFDEM_REL = 1e-6
-TOL_ERGUN_PCT = 5.0
-ERGUN_BELOW_UMF = 0.6
-TOL_BED_WEIGHT_PCT = 3.0
-BED_WEIGHT_ABOVE_UMF = 1.2
+IMPULSE_EXEMPT = paper_data.setup_cases("large_error_cases")  # impulse inaccurate: high E, large dt
+TOL_IMPULSE_THEORY_PCT = paper_data.tolerance("impulse_vs_theory_pct")
+TOL_IMPULSE_PAPER_PCT = paper_data.tolerance("impulse_vs_paper_pct")
+TOL_INTERP_PAPER_PCT = paper_data.tolerance("interp_vs_paper_pct")
+TOL_REFDEM_REL = paper_data.tolerance("refdem_vs_dpmfoam_rel")
+TOL_ERGUN_PCT = paper_data.tolerance("ergun_pct")
+ERGUN_BELOW_UMF = paper_data.tolerance("ergun_below_umf")
+TOL_BED_WEIGHT_PCT = paper_data.tolerance("bed_weight_pct")
+BED_WEIGHT_ABOVE_UMF = paper_data.tolerance("bed_weight_above_umf")
 
 BACKEND_MAIN = ("openfoam", "dpmfoam")
 COLLISION_METRICS = ("impulse_Ns", "interp_max_m", "e_estimated", "t_collision_s",
@@ -217,19 +219,16 @@ def _time_col(df: pd.DataFrame) -> str | None:
 
 # ---------------------------------------------------------------------------- paper
 
-def load_paper(problems: list[str]) -> dict[str, pd.DataFrame]:
+def load_paper() -> dict[str, pd.DataFrame]:
+    """The paper's Tables 1-5 (packaged with dpmval, :mod:`dpmval.paper`) as frames, and
+    each as printed (``<name>_raw``: 0.0020 keeps its trailing zero)."""
     out: dict[str, pd.DataFrame] = {}
-    base = paths.paper_dir()
-    for name, fname in paths.PAPER_FILES.items():
-        p = base / fname
-        if p.is_file():
-            df = read_csv(p, problems)
-            if df is not None:
-                out[name] = df
-                # the paper's numbers as printed (0.0020 keeps its trailing zero)
-                out[f"{name}_raw"] = pd.read_csv(p, dtype=str, keep_default_na=False)
-        else:
-            problems.append(f"paper table {fname} not found in {base} (set DPMVAL_PAPER_DIR)")
+    for name, fname in paper_data.TABLES.items():
+        text = paper_data.read_text(fname)
+        df = pd.read_csv(io.StringIO(text))
+        df.columns = [str(c).strip() for c in df.columns]
+        out[name] = df
+        out[f"{name}_raw"] = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
     return out
 
 
@@ -694,6 +693,7 @@ def load_ergun(layout: paths.Layout) -> SectionData:
     df["check"] = np.where(u < ERGUN_BELOW_UMF, "ergun",
                            np.where(u > BED_WEIGHT_ABOVE_UMF, "weight", ""))
     data.df = df
+    data.extra["ergun"] = report_ergun.load_extra(data.table_path)
     return data
 
 
@@ -722,6 +722,7 @@ def ergun_checks(data: SectionData) -> list[Check]:
                          measured=pct(vals[i]),
                          detail=f"worst at u/Umf = {sig(sub.at[i, 'u_over_umf'], 3)}; "
                          f"{len(vals)} point(s), {n_bad} outside", anchor="ergun"))
+    out.extend(report_ergun.fluidized_checks(data, Check, TOL_BED_WEIGHT_PCT))
     return out
 
 

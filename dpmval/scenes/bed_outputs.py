@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from dpmval import paper
+
 SUMMARY_COLUMNS = (
     "u_over_umf", "mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",
     "E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct", "wall_s",
@@ -48,21 +50,15 @@ def paper_setup(params: dict[str, Any]) -> str:
 
 def paper_values(u_over_umf: float) -> dict[str, float]:
     """Tables 4-5 rows (DPMFoam, and the experiment for Table 4) at this velocity."""
-    from dpmval.report.paths import paper_dir
-
     out: dict[str, float] = {}
-    for name, cols in (("table4_bed_expansion.csv", TABLE4), ("table5_bed_energy.csv", TABLE5)):
-        path = paper_dir() / name
-        if not path.is_file():
-            continue
-        with open(path) as fh:
-            for row in csv.DictReader(fh):
-                if not math.isclose(float(row["u_over_umf"]), u_over_umf):
-                    continue
-                if row["source"] in ("DPMFoam", "Experiment"):
-                    for c in cols:
-                        if row.get(c):
-                            out[f"paper_{row['source']}_{c}"] = float(row[c])
+    for name, cols in (("table4", TABLE4), ("table5", TABLE5)):
+        for row in paper.table(name):
+            if not math.isclose(float(row["u_over_umf"]), u_over_umf):
+                continue
+            if row["source"] in ("DPMFoam", "Experiment"):
+                for c in cols:
+                    if row.get(c):
+                        out[f"paper_{row['source']}_{c}"] = float(row[c])
     return out
 
 
