@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpmval.scenes.bed_reduce import _numeric
+from dpmval.scenes.bed_reduce import _numeric, pair_probes, stitch_restarts
 
 PROBES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 
@@ -107,22 +107,8 @@ class PressureTail:
     def _stitch(self, listing: list) -> dict[str, np.ndarray]:
         cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for key, files in listing:
-            t_all = np.zeros(0)
-            p_all = np.zeros(0)
-            for _, _, path, _ in files:
-                t, pv = self._read(path)
-                if not len(t):
-                    continue
-                keep = t_all < t[0] - 1e-12
-                t_all = np.concatenate([t_all[keep], t])
-                p_all = np.concatenate([p_all[keep], pv])
-            if len(t_all):
-                cols[key] = (np.round(t_all, 9), p_all)
-        if len(cols) < 2:
-            return {}
-        (tb, pb), (tt, pt) = cols["p_bottom"], cols["p_top"]
-        if np.array_equal(tb, tt) and (len(tb) < 2 or np.all(np.diff(tb) > 0)):
-            return {"time": tb, "p_bottom": pb, "p_top": pt}  # the usual case: same steps
-        common, ib, it = np.intersect1d(tb, tt, return_indices=True)
-        return {"time": common, "p_bottom": pb[ib], "p_top": pt[it]}
+            stitched = stitch_restarts([self._read(path) for _, _, path, _ in files])
+            if stitched is not None:
+                cols[key] = stitched
+        return pair_probes(cols)
 

@@ -296,22 +296,40 @@ def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
                 if folder.is_dir() and _numeric(folder.name):
                     files += [(float(folder.name), f.stat().st_mtime, f)
                               for f in folder.glob("*.dat")]
-        t_all = np.zeros(0)
-        p_all = np.zeros(0)
+        chunks = []
         for _, _, path in sorted(files, key=lambda x: (x[0], x[1])):
             frame = read_postprocessing(path)
-            if frame.shape[1] < 2 or not len(frame):
-                continue
-            t = frame.iloc[:, 0].to_numpy(float)
-            pv = frame.iloc[:, 1].to_numpy(float)
-            keep = t_all < t[0] - 1e-12  # a restart rewrites everything from its start
-            t_all = np.concatenate([t_all[keep], t])
-            p_all = np.concatenate([p_all[keep], pv])
-        if len(t_all):
-            cols[key] = (np.round(t_all, 9), p_all)
+            if frame.shape[1] >= 2 and len(frame):
+                chunks.append((frame.iloc[:, 0].to_numpy(float),
+                               frame.iloc[:, 1].to_numpy(float)))
+        stitched = stitch_restarts(chunks)
+        if stitched is not None:
+            cols[key] = stitched
+    return pair_probes(cols)
+
+
+def stitch_restarts(chunks: list[tuple[np.ndarray, np.ndarray]]
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """One probe's (t, p) files in start order as one series: a restart rewrites
+    everything from its start time, so a later file replaces what it overlaps."""
+    t_all = np.zeros(0)
+    p_all = np.zeros(0)
+    for t, pv in chunks:
+        if not len(t):
+            continue
+        keep = t_all < t[0] - 1e-12
+        t_all = np.concatenate([t_all[keep], t])
+        p_all = np.concatenate([p_all[keep], pv])
+    return (np.round(t_all, 9), p_all) if len(t_all) else None
+
+
+def pair_probes(cols: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The inlet and outlet probes on the steps both hold ({} unless both are there)."""
     if len(cols) < 2:
         return {}
     (tb, pb), (tt, pt) = cols["p_bottom"], cols["p_top"]
+    if np.array_equal(tb, tt) and (len(tb) < 2 or np.all(np.diff(tb) > 0)):
+        return {"time": tb, "p_bottom": pb, "p_top": pt}  # the usual case: same steps
     common, ib, it = np.intersect1d(tb, tt, return_indices=True)
     return {"time": common, "p_bottom": pb[ib], "p_top": pt[it]}
 
