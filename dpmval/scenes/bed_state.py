@@ -61,6 +61,7 @@ BLOCK_S = 0.1  # snapshots [k BLOCK_S, (k+1) BLOCK_S) fold into one weighted fil
 PRESSURE_BLOCK_S = 1e-3  # probe rows (every step) kept as 1 ms means: 50 steps of 2e-5 s
 PRESSURE_PATCHES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 MOMENTUM_FILE = "momentum.csv"
+PARTICLE_ARRAYS = ("xyz", "U", "omega")  # a snapshot's particles: not kept in a state
 # settings that change what is written or averaged, not the dynamics: a state saved with
 # one value resumes a run asking for another
 NEUTRAL_PARAMS = frozenset({"end_time", "average_start", "segment_time", "purge_write",
@@ -132,8 +133,13 @@ def fold_snapshots(snaps: list[tuple[float, Path]], t_last: float, dest: Path) -
     written = 0
     for k, members in sorted(by_block.items()):
         if k >= last_block or (len(members) == 1 and _weight(members[0][1]) > 1):
-            for _, path in members:  # an open block, or one already folded: as it is
-                shutil.copyfile(path, dest / path.name)
+            for _, path in members:  # an open block, or one already folded: as it is,
+                with np.load(path) as z:  # less particle arrays (the restart has them)
+                    kept = {k: z[k] for k in z.files if k not in PARTICLE_ARRAYS}
+                    if len(kept) == len(z.files):
+                        shutil.copyfile(path, dest / path.name)
+                    else:
+                        np.savez_compressed(dest / path.name, **kept)
                 written += 1
             continue
         total = 0.0
