@@ -119,4 +119,7 @@ def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
     # only the settings that decide the dynamics count: end_time may differ
     (states / "state.json").write_text(json.dumps({
         "parameters": {**params, "end_time": 9.0}, "restart_time_s": 1.0, "n_ranks": 2}))
-    assert bed_state.find_state([tmp_path / "states"], params)[0] == states
+    assert bed_state.find_state([tmp_path / "states"], {**params, "end_time": 2.0})[0] \
+        == states
+    # but a state past the end asked for is not resumed (0.01 s here)
+    assert bed_state.find_state([tmp_path / "states"], params)[0] is None

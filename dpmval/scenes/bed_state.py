@@ -436,6 +436,8 @@ def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, 
                 continue
             if not (sf.parent / RESTART_FILE).is_file():
                 continue
+            if float(state["restart_time_s"]) > params["end_time"] + 1e-9:
+                continue  # it is past the end asked for: a run from the start is what fits
             if best is None or state["restart_time_s"] > best[0]:
                 best = (float(state["restart_time_s"]), sf.parent)
     return (best[1] if best else None), ([] if best else misses)
