@@ -113,7 +113,7 @@ def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
     (states / "state.json").write_text(json.dumps({
         "parameters": {**params, "youngs_modulus": 5e7, "end_time": 9.0},
         "restart_time_s": 1.0, "n_ranks": 2}))
-    (states / bed_state.RESTART_FILE).write_bytes(b"")
+    (states / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
     found, misses = bed_state.find_state([tmp_path / "states"], params)
     assert found is None and misses == ["youngs_modulus: 50000000.0 -> 100000000.0"]
     # only the settings that decide the dynamics count: end_time may differ

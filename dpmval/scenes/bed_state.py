@@ -3,7 +3,7 @@
 A reference run needs tens of hours of both cores, spread over sessions and machines; the
 machine it runs on is not kept. What lets another machine continue it is small:
 
-- ``restart.tar.xz``: the newest reduced time folder of every processor, exactly as the
+- ``restart-<processor>.tar.xz``: the newest reduced time folder of each processor, as the
   solver wrote it (gas fields, ``uniform/`` time state, and the lagrangian cloud with its
   collision records: the tangential overlaps of every contact, so the restart is the same
   computation as an uninterrupted run, not an approximation). ~3 MB for the paper bed.
@@ -56,7 +56,16 @@ log = logging.getLogger(__name__)
 
 STATE_VERSION = 1
 STATE_FILE = "state.json"
-RESTART_FILE = "restart.tar.xz"
+# one archive per processor folder (restart-processor0.tar.xz, ...; restart-case.tar.xz for
+# a serial case): each stays under 2 MB for the paper bed on 2 ranks
+RESTART_PREFIX = "restart-"
+
+
+def restart_archives(state_dir: Path) -> list[Path]:
+    """A saved state's restart archives (none: not a resumable state)."""
+    return sorted(Path(state_dir).glob(f"{RESTART_PREFIX}*.tar.xz"))
+
+
 BLOCK_S = 0.1  # snapshots [k BLOCK_S, (k+1) BLOCK_S) fold into one weighted file
 PRESSURE_BLOCK_S = 1e-3  # probe rows (every step) kept as 1 ms means: 50 steps of 2e-5 s
 PRESSURE_PATCHES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
@@ -242,13 +251,15 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
         roots = _raw_roots(case)
         t_restart = _copy_restart(case, roots, tmp / "raw")
         _write_skeleton(case, tmp, params, t_restart)
-        with tarfile.open(tmp / RESTART_FILE, "w:xz", preset=6) as tar:
-            for path in sorted((tmp / "raw").rglob("*")):
-                if not path.is_file():
-                    continue
-                if not exact and path.name.startswith(RECORD_PREFIX):
-                    empty_collision_records(path)
-                tar.add(path, arcname=str(path.relative_to(tmp / "raw")))
+        for folder in sorted((tmp / "raw").iterdir()):
+            name = folder.name if folder.name != "." else "case"
+            with tarfile.open(tmp / f"{RESTART_PREFIX}{name}.tar.xz", "w:xz", preset=6) as tar:
+                for path in sorted(folder.rglob("*")):
+                    if not path.is_file():
+                        continue
+                    if not exact and path.name.startswith(RECORD_PREFIX):
+                        empty_collision_records(path)
+                    tar.add(path, arcname=str(path.relative_to(tmp / "raw")))
         shutil.rmtree(tmp / "raw")
         wall = _wall_s(case)
         previous = _read_state(dest) if (dest / STATE_FILE).is_file() else {}
@@ -266,7 +277,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
             "sessions": previous.get("sessions", []) + [
                 {"saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                  "restart_time_s": t_restart, "wall_s": wall, "note": note}],
-            "restart_bytes": (tmp / RESTART_FILE).stat().st_size,
+            "restart_bytes": sum(a.stat().st_size for a in restart_archives(tmp)),
         }
         (tmp / STATE_FILE).write_text(json.dumps(state, indent=1, default=str) + "\n")
         shutil.copyfile(case / "case.json", tmp / "case.json")
@@ -434,7 +445,7 @@ def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, 
                 if not misses or len(diff) < len(misses):
                     misses = diff
                 continue
-            if not (sf.parent / RESTART_FILE).is_file():
+            if not restart_archives(sf.parent):
                 continue
             if float(state["restart_time_s"]) > params["end_time"] + 1e-9:
                 continue  # it is past the end asked for: a run from the start is what fits
@@ -473,8 +484,9 @@ def restore_state(state_dir: Path | str, case: Path | str, scene: Any,
         for item in (REDUCED, "postProcessing"):
             if (state_dir / item).is_dir():
                 shutil.copytree(state_dir / item, built / item, dirs_exist_ok=True)
-        with tarfile.open(state_dir / RESTART_FILE, "r:xz") as tar:
-            tar.extractall(built, filter="data")
+        for archive in restart_archives(state_dir):
+            with tarfile.open(archive, "r:xz") as tar:
+                tar.extractall(built, filter="data")
         (built / RESTORED_FILE).write_text(json.dumps(
             {"state": str(state_dir), "restart_time_s": state["restart_time_s"],
              "exact": state["exact"], "saved_at": state["saved_at"]}) + "\n")
