@@ -42,7 +42,7 @@ def bench_collisions(out_dir: Path | str, cases: str = "1-37",
     """Run the suite cold, then warm; returns timings, disk use and per-case walls."""
     from dpmval.cache import ResultCache
     from dpmval.commands.collisions import run_suite
-    from dpmval.executors.local import LocalExecutor
+    from dpmval.execution.local import LocalExecutor
     from dpmval.foam.env import usable_cores
     from dpmval.scenes.paper_cases import parse_case_list
 

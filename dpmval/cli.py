@@ -23,7 +23,7 @@ from pathlib import Path
 
 from dpmval import __version__
 from dpmval.errors import CheckFailed, DpmvalError, HarnessError, ParameterError
-from dpmval.executors.base import Pending
+from dpmval.execution import Pending
 from dpmval.foam import runner
 from dpmval.lock import FolderInUse, command_scope
 

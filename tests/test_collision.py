@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dpmval.errors import ParameterError
-from dpmval.execute import execute
+from dpmval.execution import execute
 from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.scenes.collision import CollisionScene

@@ -11,7 +11,7 @@ import pytest
 
 from dpmval.cache import ResultCache
 from dpmval.cli import main
-from dpmval.execute import execute
+from dpmval.execution import execute
 from dpmval.export.vtk import hexahedra, read_polymesh
 from dpmval.scenes import get_scene
 

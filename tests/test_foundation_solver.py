@@ -12,7 +12,7 @@ import pytest
 
 from dpmval.cli import main
 from dpmval.errors import SolverError, SolverTimeout
-from dpmval.execute import execute
+from dpmval.execution import execute
 from dpmval.foam.readers import read_case_cloud
 from dpmval.foam.runner import run_app, run_solver
 from dpmval.scenes import get_scene

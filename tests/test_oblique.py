@@ -103,7 +103,7 @@ def test_tangential_numbers_dpmfoam_vs_refdem(tmp_path: Path) -> None:
     every tangential number of refdem equals DPMFoam's to round-off; refdem-kept meets
     rigid-body theory in gross sliding where the reset misses it."""
     from dpmval.cache import ResultCache
-    from dpmval.execute import execute
+    from dpmval.execution import execute
     from dpmval.scenes.collision import CollisionScene
     from dpmval.suites.oblique import AGREE_FIELDS, SLIP_SCALE, case_params, rel_diff
 

@@ -37,7 +37,7 @@ def test_pour_dpmfoam_vs_refdem(tmp_path: Path) -> None:
     """
     import numpy as np
 
-    from dpmval.execute import execute
+    from dpmval.execution import execute
     from dpmval.refdem.pour import pour, pour_initial
     from dpmval.scenes.pour import PourScene, pour_measures
 

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import signal
+import threading
 import time
 
 import pytest
 
 from dpmval.errors import SolverError
-from dpmval.foam.runner import _Progress, run_app
+from dpmval.foam.runner import _Progress, run_app, signal_app
 
 
 def _fake_app(tmp_path, foam, name: str, body: str):
@@ -71,3 +73,20 @@ def test_progress_lines_when_not_a_terminal(caplog):
     messages = [r.getMessage() for r in caplog.records]
     assert any("t=0.5/2" in m and "25.0%" in m for m in messages)
     assert any("50.0%" in m and "ETA" in m for m in messages)
+
+
+def test_signal_app_reaches_the_running_solver(tmp_path, foam):
+    """A chained segment's "write now and stop" (SIGUSR1) goes to the solver this process
+    started, through the runner's registry of running applications."""
+    case, fake = _fake_app(tmp_path, foam, "segFoam", """
+trap 'echo "Time = 2"; echo "End"; exit 0' USR1
+echo "Time = 1"
+for i in $(seq 1 600); do sleep 0.1; done
+""")
+    sent: list[int] = []
+    timer = threading.Timer(1.0, lambda: sent.append(signal_app("segFoam", signal.SIGUSR1)))
+    timer.start()
+    t0 = time.monotonic()
+    result = run_app(case, "segFoam", foam=fake, progress=False)
+    assert sent == [1] and result.last_time == 2.0
+    assert time.monotonic() - t0 < 30  # stopped by the signal, not after the loop

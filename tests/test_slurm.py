@@ -18,9 +18,9 @@ import pytest
 
 from dpmval.cache import ResultCache
 from dpmval.cli import main
-from dpmval.executors import CaseJob, Pending, get_executor
-from dpmval.executors.local import LocalExecutor
-from dpmval.executors.slurm import (
+from dpmval.execution import CaseJob, Pending, get_executor
+from dpmval.execution.local import LocalExecutor
+from dpmval.execution.slurm import (
     SlurmError,
     SlurmExecutor,
     SlurmOptions,
@@ -199,7 +199,7 @@ def test_long_run_splits_into_chained_jobs_that_resume(tmp_path, slurm):
 def test_get_executor_defaults_to_local_and_reads_options(tmp_path):
     import argparse
 
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     p = argparse.ArgumentParser()
     add_executor_options(p)
@@ -378,7 +378,7 @@ def _positional(name: str) -> list[str]:
 def test_validate_forwards_the_executor_to_its_steps():
     from dpmval.cli import build_parser
     from dpmval.commands.validate import steps
-    from dpmval.executors import executor_argv
+    from dpmval.execution import executor_argv
 
     commands = _commands(build_parser())
     args = commands["validate"].parse_args([

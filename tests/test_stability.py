@@ -198,7 +198,7 @@ def test_bed_statistics_outside_tolerance_are_inaccurate():
 
 def test_dpmfoam_case8_is_flagged_inaccurate(foam, cases, scene, tmp_path, cache):
     """Paper case 8 (E = 5e10, dt = 1e-5): predicted and measured inaccurate, not unstable."""
-    from dpmval.execute import execute
+    from dpmval.execution import execute
 
     params = scene.resolve(cases[8].params)
     assert worst(predict("collision", params)) == "inaccurate"
@@ -226,7 +226,7 @@ def test_stress_boundary_and_overlapping_start():
 
 def test_execute_refuses_predicted_inaccurate_settings_when_strict(tmp_path):
     """Paper case 8's settings (E = 5e10, dt = 1e-5) never reach the solver with strict."""
-    from dpmval.execute import execute
+    from dpmval.execution import execute
     from dpmval.scenes.collision import CollisionScene
     from dpmval.stability import PredictedUnstable
 

@@ -47,7 +47,7 @@ def iter_timed(jobs: Sequence[Any], executor: Any = None, cache: Any = None,
     not compete (whatever ``--max-cores`` says); on a cluster (``executor`` not local)
     all at once as one array, except the jobs ``here`` keeps on this machine (refdem's
     milliseconds would be a fresh process's JIT compilation on a node)."""
-    from dpmval.executors.local import LocalExecutor
+    from dpmval.execution.local import LocalExecutor
 
     jobs = list(jobs)
     remote = executor is not None and executor.name != "local"

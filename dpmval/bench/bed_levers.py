@@ -100,7 +100,7 @@ def step_costs(df: Any, skip: int = 5) -> dict[str, float]:
 def setting_job(label: str, overrides: dict[str, Any], work: Path,
                 window_s: float = WINDOW_S) -> tuple[dict[str, Any], Any]:
     """One bed run's row and its case, forced (its timing must be this run's)."""
-    from dpmval.executors import CaseJob
+    from dpmval.execution import CaseJob
     from dpmval.scenes import get_scene
     from dpmval.stability import predict, worst
 

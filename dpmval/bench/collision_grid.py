@@ -52,7 +52,7 @@ def base_params() -> dict[str, Any]:
 def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: bool = True,
               base: dict[str, Any] | None = None) -> tuple[dict[str, Any], Any]:
     """One impact on ``base`` (default: case 1) + ``overrides``: its row and its case."""
-    from dpmval.executors import CaseJob
+    from dpmval.execution import CaseJob
     from dpmval.scenes.collision import CollisionScene
     from dpmval.stability import predict, worst
 

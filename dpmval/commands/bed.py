@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
     add_case_options(p)
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
     from dpmval.lock import add_wait_option
 
     add_executor_options(p)
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "executor", "local") == "slurm" and not args.collect_only:
         # the cluster runs every velocity at once, as one job array (chained with
         # --segments for long runs); results come back through the same cache
-        from dpmval.executors import CaseJob, get_executor
+        from dpmval.execution import CaseJob, get_executor
 
         jobs = [CaseJob("bed", params, args.out / label / "case", np=params["np"],
                         force=args.force, timeout=args.timeout, label=label)
@@ -136,7 +136,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             progress: bool = True) -> dict[str, Any]:
     """Render (or refresh, with ``resume``), look up the cache, run with reduction, store.
 
-    Like :func:`dpmval.execute.execute` but an interrupted case is continued instead of
+    Like :func:`dpmval.execution.execute` but an interrupted case is continued instead of
     rendered afresh; a finished run is stored in the result cache under the case's key.
     """
     from dpmval.cache import ResultCache, case_key

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reanalyze", action="store_true",
                    help="bed-levers: rebuild levers.csv/png from the finished bench's "
                         "cases in OUT (no solver run)")
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     # collision-grid, bed-levers: here one case at a time (timings must not compete),
     # with --executor slurm as one job array timed by the nodes
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         from dpmval.bench.bed_levers import select_settings
 
         select_settings(levers)
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
 
     if args.reanalyze:
         if targets != ["bed-levers"]:

@@ -26,8 +26,8 @@ def summary(result: dict) -> dict:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from dpmval.executors.base import Pending
-    from dpmval.executors.slurm import collect
+    from dpmval.execution import Pending
+    from dpmval.execution.slurm import collect
 
     try:
         results = collect(args.record, wait=args.wait, progress=args.progress,

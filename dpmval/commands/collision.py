@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout", type=float, default=None, help="seconds before a run is killed")
     p.add_argument("--list", action="store_true", help="list the parameters and exit")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
     from dpmval.lock import add_wait_option
 
     add_executor_options(p)
@@ -46,7 +46,7 @@ SHOWN = ("impulse_Ns", "impulse_theory_Ns", "impulse_error_pct", "interp_max_m",
 
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
-    from dpmval.executors import CaseJob, get_executor
+    from dpmval.execution import CaseJob, get_executor
     from dpmval.lock import hold_folder
     from dpmval.params import parse_assignments
     from dpmval.scenes.collision import CollisionScene

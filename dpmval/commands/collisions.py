@@ -3,7 +3,7 @@
 Writes ``DIR/collisions.csv`` (one row per case and backend), ``DIR/checks.csv``,
 ``DIR/force_time.csv`` and the Fig. 5 analogues ``DIR/fig5a_no_cohesion.png`` /
 ``DIR/fig5b_cohesion.png``. Cases run concurrently (each is a separate small DPMFoam)
-and go through :func:`dpmval.execute.execute`, so an unchanged case is a cache hit.
+and go through :func:`dpmval.execution.execute`, so an unchanged case is a cache hit.
 """
 
 from __future__ import annotations
@@ -68,8 +68,8 @@ def run_suite(numbers: list[int], out_dir: Path, *, backends: tuple[str, ...] = 
     digest is kept in ``DIR/.outputs-digest``): redrawing two figures would otherwise
     dominate a warm run.
     """
-    from dpmval.executors import CaseJob
-    from dpmval.executors.local import LocalExecutor
+    from dpmval.execution import CaseJob
+    from dpmval.execution.local import LocalExecutor
     from dpmval.scenes.collision import CollisionScene
     from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
 
@@ -188,7 +188,7 @@ def summary(results: list[dict[str, Any]]) -> str:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
     from dpmval.lock import add_wait_option
 
     p = sub.add_parser("collisions", help="paper cases 1-37 (Tables 1-2) with their checks")
@@ -207,7 +207,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
     from dpmval.errors import CheckFailed, ParameterError
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
     from dpmval.lock import hold_folder
     from dpmval.scenes.paper_cases import parse_case_list
 

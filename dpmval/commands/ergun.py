@@ -75,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=None,
                    help="points run at once (default 2: the cores of a laptop; with "
                         "--executor slurm every point at once)")
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     add_executor_options(p)
     p.set_defaults(func=run)
@@ -84,7 +84,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
     from dpmval.errors import CheckFailed
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
 
     args.progress = False  # points run side by side
     summary = sweep(args.profile, velocities=args.velocities, mode=args.mode,

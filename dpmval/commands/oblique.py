@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
     from dpmval.lock import add_wait_option
 
     p = sub.add_parser("oblique", help="oblique impacts with friction: tangential impulse, "
@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dpmval.errors import CheckFailed, ParameterError
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
     from dpmval.lock import hold_folder
     from dpmval.outdir import check_writable
     from dpmval.suites.oblique import run_sweep, summary

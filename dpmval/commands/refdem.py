@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "(the refdem agreement test's data; runs the collision scene)")
     f.add_argument("--out", type=Path, default=None,
                    help="npz to write (default: tests/data/refdem_dpmfoam_traces.npz)")
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     add_executor_options(f)
     f.set_defaults(func=run_reference)
@@ -192,7 +192,7 @@ def run_bench(args: argparse.Namespace) -> int:
 def run_reference(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_parent_writable(args.out)
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
     from dpmval.refdem.reference import REFERENCE_NPZ, write_reference
 
     args.progress = False
@@ -213,8 +213,8 @@ def pour_both(n: int, out: Path, *, end_time: float | None = None,
     side) and ke_decay.png (the overlaid curves)."""
     import pandas as pd
 
-    from dpmval.executors import CaseJob
-    from dpmval.executors.local import LocalExecutor
+    from dpmval.execution import CaseJob
+    from dpmval.execution.local import LocalExecutor
     from dpmval.scenes.pour import PourScene, pour_measures
 
     scene = PourScene()
@@ -305,7 +305,7 @@ def run_pour(args: argparse.Namespace) -> int:
     """Pour on one or both backends; with both, exit 1 if height or fraction differ > 1 %."""
     check_writable(args.out)
     backends = ("openfoam", "refdem") if args.backend == "both" else (args.backend,)
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
 
     args.progress = False
     res = pour_both(args.n, args.out, end_time=args.end_time, backends=backends,

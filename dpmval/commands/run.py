@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--render-only", action="store_true",
                    help="write the case (with its Allrun) and stop")
     add_case_options(p)
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
     from dpmval.lock import add_wait_option
 
     add_executor_options(p)
@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
-    from dpmval.executors import get_executor, run_case
+    from dpmval.execution import get_executor, run_case
     from dpmval.lock import hold_folder
     from dpmval.params import parse_assignments
     from dpmval.scenes import get_scene

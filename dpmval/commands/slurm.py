@@ -18,7 +18,7 @@ from dpmval.outdir import check_writable
 
 def register(sub: argparse._SubParsersAction) -> None:
     from dpmval.commands.run import add_case_options
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     p = sub.add_parser("slurm", help="submit scene cases to SLURM, watch or cancel them")
     ssub = p.add_subparsers(dest="slurm_command", metavar="ACTION", required=True)
@@ -57,7 +57,7 @@ def sweep_points(items: list[str]) -> list[dict[str, str]]:
 
 
 def _jobs(args: argparse.Namespace):
-    from dpmval.executors import CaseJob
+    from dpmval.execution import CaseJob
     from dpmval.params import parse_assignments
     from dpmval.scenes import get_scene
 
@@ -79,7 +79,7 @@ def _jobs(args: argparse.Namespace):
 def submit(args: argparse.Namespace) -> int:
     check_writable(args.out)
     from dpmval.commands.collect import summary
-    from dpmval.executors import Pending, get_executor
+    from dpmval.execution import Pending, get_executor
 
     args.executor = "slurm"
     executor = get_executor(args)
@@ -95,7 +95,7 @@ def submit(args: argparse.Namespace) -> int:
 
 def status(args: argparse.Namespace) -> int:
     from dpmval.cache import ResultCache
-    from dpmval.executors.slurm import case_states, load_record
+    from dpmval.execution.slurm import case_states, load_record
 
     record, data = load_record(args.record)
     for s in case_states(record, data, ResultCache(data["cache"])):
@@ -105,7 +105,7 @@ def status(args: argparse.Namespace) -> int:
 
 
 def cancel(args: argparse.Namespace) -> int:
-    from dpmval.executors.slurm import cancel as cancel_record
+    from dpmval.execution.slurm import cancel as cancel_record
 
     ids = cancel_record(args.record)
     print("cancelled " + (", ".join(ids) if ids else "nothing"))

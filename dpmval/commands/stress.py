@@ -79,7 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sweep only these values of a swept parameter (repeatable), e.g. "
                         "--values youngs_modulus=5e10 --values collision_resolution_steps=1,12")
     p.add_argument("--out", type=Path, default=Path("results/stress"))
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     add_executor_options(p)
     p.set_defaults(func=run)
@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     values = parse_values(args.values)
     args.out.mkdir(parents=True, exist_ok=True)
     args.progress = False
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
 
     executor = get_executor(args)
     rows: list[dict[str, Any]] = []
@@ -154,7 +154,7 @@ def collision_job(values: dict[str, Any], backend: str, work: Path
     None for a setting refused before running (e.g. too many steps)."""
     from dpmval.bench.collision_grid import base_params
     from dpmval.errors import HarnessError
-    from dpmval.executors import CaseJob
+    from dpmval.execution import CaseJob
     from dpmval.scenes.collision import CollisionScene
     from dpmval.stability import predict, worst
 
@@ -220,7 +220,7 @@ def _run_rows(items: list[tuple[dict[str, Any], Any]], executor: Any,
     cache hits, which leave no log, run again."""
     from dataclasses import replace
 
-    from dpmval.executors.local import LocalExecutor
+    from dpmval.execution.local import LocalExecutor
 
     executor = executor or LocalExecutor(progress=False)
     todo = [(row, job) for row, job in items if job is not None]
@@ -279,7 +279,7 @@ def overlapping_positions(params: dict[str, Any], overlap: float) -> np.ndarray:
 def bed_job(values: dict[str, Any], work: Path) -> tuple[dict[str, Any], Any]:
     """One small-bed run of the stress sweeps: its row and its case. Overlapping starts
     run as the ``bed-overlap`` scene (the bed without its start-overlap refusal)."""
-    from dpmval.executors import CaseJob
+    from dpmval.execution import CaseJob
     from dpmval.scenes.bed import OverlapBedScene
     from dpmval.stability import predict, worst
 

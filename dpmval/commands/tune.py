@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="bed: a levers table of `dpmval bench bed-levers` (repeatable; "
                         "default results/bench/bed_levers/levers.csv)")
     p.add_argument("--out", type=Path, default=Path("results/tune"))
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     add_executor_options(p)  # the DPMFoam confirmation runs; the refdem search stays here
     p.set_defaults(func=run)
@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
-    from dpmval.executors import get_executor
+    from dpmval.execution import get_executor
     from dpmval.params import parse_assignments
     from dpmval.tune import parse_budget, tune_bed, tune_collision
 

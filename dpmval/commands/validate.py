@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reports", type=Path, default=Path("reports"))
     p.add_argument("--only", action="append", default=[],
                    help="run only these steps (collisions, bed, ergun, oblique, report)")
-    from dpmval.executors import add_executor_options
+    from dpmval.execution import add_executor_options
 
     add_executor_options(p)
     p.set_defaults(func=run)
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.results, "--results")
     check_writable(args.reports, "--reports")
     from dpmval.cli import main
-    from dpmval.executors import executor_argv
+    from dpmval.execution import executor_argv
 
     worst = 0
     summary = []

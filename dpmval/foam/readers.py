@@ -19,6 +19,7 @@ import numpy as np
 _HEADER_RE = re.compile(rb"FoamFile\s*\{(.*?)\}", re.DOTALL)
 _ENTRY_RE = re.compile(rb"^\s*(\w+)\s+(.*?);\s*$", re.MULTILINE)
 _COMMENT_RE = re.compile(rb"//[^\n]*|/\*.*?\*/", re.DOTALL)
+_COUNT_RE = re.compile(rb"(\d+)")
 
 # number of scalar components per element, by OpenFOAM primitive type
 _NCOMP = {"scalar": 1, "vector": 3, "sphericalTensor": 1, "symmTensor": 6, "tensor": 9,
@@ -95,16 +96,21 @@ def _ascii_numbers(text: bytes, dtype: np.dtype) -> np.ndarray:
     return arr.astype(dtype) if dtype.kind == "i" else arr
 
 
+def _read_count(data: bytes, pos: int, error: str) -> tuple[int, int]:
+    """The list size at ``pos`` (after blanks and comments) and where its body starts;
+    ``ValueError(error)`` when there is none."""
+    pos = _skip_ws_comments(data, pos)
+    m = _COUNT_RE.match(data, pos)
+    if not m:
+        raise ValueError(error)
+    return int(m.group(1)), _skip_ws_comments(data, m.end())
+
+
 def _read_list(data: bytes, pos: int, header: Header, prim: str) -> tuple[np.ndarray, int]:
     """Parse an OpenFOAM list at ``pos`` (ascii, binary, inline, or ``N{v}``)."""
     ncomp = _NCOMP[prim]
     dtype = header.dtype(prim)
-    pos = _skip_ws_comments(data, pos)
-    m = re.compile(rb"(\d+)").match(data, pos)
-    if not m:
-        raise ValueError(f"expected a list size at byte {pos}")
-    count = int(m.group(1))
-    pos = _skip_ws_comments(data, m.end())
+    count, pos = _read_count(data, pos, f"expected a list size at byte {pos}")
     shape = (count,) if ncomp == 1 else (count, ncomp)
     if data[pos:pos + 1] == b"{":  # uniform list N{value}
         end = data.index(b"}", pos)
@@ -152,63 +158,46 @@ def _prim_from_class(cls: str) -> str:
 
 # -- lagrangian ------------------------------------------------------------------------
 
-def read_positions(path: Path | str) -> tuple[np.ndarray, np.ndarray]:
-    """Read a v1912 ``positions`` file: returns (xyz (N,3) float64, celli (N,) int)."""
+def _read_records(path: Path | str, n_float: int, n_label: int, what: str
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """A lagrangian list of ``(floats... labels...)`` records, ascii or binary: (N, n_float)
+    float64 and (N, n_label) int64 (``positions`` and ``coordinates`` share this layout)."""
     data = Path(path).read_bytes()
     header, pos = _parse_header(data)
-    pos = _skip_ws_comments(data, pos)
-    m = re.compile(rb"(\d+)").match(data, pos)
-    if not m:
-        raise ValueError(f"{path}: expected the particle count")
-    count = int(m.group(1))
-    pos = _skip_ws_comments(data, m.end())
+    count, pos = _read_count(data, pos, f"{path}: expected the particle count")
     if data[pos:pos + 1] != b"(":
         raise ValueError(f"{path}: expected '(' after the particle count")
     pos += 1
     if count == 0:
-        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        return np.zeros((0, n_float)), np.zeros((0, n_label), dtype=np.int64)
     if header.binary:
         sb, lb = header.scalar_bytes, header.label_bytes
         pos = _skip_ws_comments(data, pos)
-        rec = np.dtype([("o", "S1"), ("xyz", f"<f{sb}", 3), ("cell", f"<i{lb}"),
-                        ("c", "S1"), ("nl", "S1")])
+        rec = np.dtype([("o", "S1"), ("f", f"<f{sb}", (n_float,)),
+                        ("i", f"<i{lb}", (n_label,)), ("c", "S1"), ("nl", "S1")])
         arr = np.frombuffer(data, dtype=rec, count=count, offset=pos)
         if not (np.all(arr["o"] == b"(") and np.all(arr["c"] == b")")):
-            raise ValueError(f"{path}: unexpected binary positions layout")
-        return arr["xyz"].astype(np.float64), arr["cell"].astype(np.int64)
+            raise ValueError(f"{path}: unexpected binary {what} layout")
+        return arr["f"].astype(np.float64), arr["i"].astype(np.int64)
     # ascii: "(x y z) celli" per line (v1912), or "(x y z celli)" (older layouts)
     end = data.rindex(b")")
     nums = _ascii_numbers(data[pos:end], np.dtype(np.float64))
-    if nums.size != 4 * count:
+    width = n_float + n_label
+    if nums.size != width * count:
         raise ValueError(f"{path}: {count} particles but {nums.size} numbers")
-    nums = nums.reshape(count, 4)
-    return nums[:, :3].copy(), nums[:, 3].astype(np.int64)
+    nums = nums.reshape(count, width)
+    return nums[:, :n_float].copy(), nums[:, n_float:].astype(np.int64)
+
+
+def read_positions(path: Path | str) -> tuple[np.ndarray, np.ndarray]:
+    """Read a v1912 ``positions`` file: returns (xyz (N,3) float64, celli (N,) int)."""
+    xyz, celli = _read_records(path, 3, 1, "positions")
+    return xyz, celli[:, 0].copy()
 
 
 def read_coordinates(path: Path | str) -> tuple[np.ndarray, np.ndarray]:
     """Read barycentric ``coordinates``: (N,4) coordinates and (N,3) celli/tetFacei/tetPti."""
-    data = Path(path).read_bytes()
-    header, pos = _parse_header(data)
-    pos = _skip_ws_comments(data, pos)
-    m = re.compile(rb"(\d+)").match(data, pos)
-    if not m:
-        raise ValueError(f"{path}: expected the particle count")
-    count = int(m.group(1))
-    pos = _skip_ws_comments(data, m.end()) + 1
-    if count == 0:
-        return np.zeros((0, 4)), np.zeros((0, 3), dtype=np.int64)
-    if header.binary:
-        sb, lb = header.scalar_bytes, header.label_bytes
-        pos = _skip_ws_comments(data, pos)
-        rec = np.dtype([("o", "S1"), ("b", f"<f{sb}", 4), ("ids", f"<i{lb}", 3),
-                        ("c", "S1"), ("nl", "S1")])
-        arr = np.frombuffer(data, dtype=rec, count=count, offset=pos)
-        if not (np.all(arr["o"] == b"(") and np.all(arr["c"] == b")")):
-            raise ValueError(f"{path}: unexpected binary coordinates layout")
-        return arr["b"].astype(np.float64), arr["ids"].astype(np.int64)
-    end = data.rindex(b")")
-    nums = _ascii_numbers(data[pos:end], np.dtype(np.float64)).reshape(count, 7)
-    return nums[:, :4].copy(), nums[:, 4:].astype(np.int64)
+    return _read_records(path, 4, 3, "coordinates")
 
 
 def read_cloud_field(path: Path | str) -> np.ndarray:
@@ -322,7 +311,7 @@ def read_vol_field(path: Path | str) -> VolField:
 
 def read_postprocessing(path: Path | str):
     """Read a function-object ``.dat`` table (``# Time  col ...`` header) into pandas."""
-    import pandas as pd
+    import pandas as pd  # heavy (~0.6 s): only for callers that want the table
 
     path = Path(path)
     columns: list[str] | None = None
@@ -350,7 +339,7 @@ def read_postprocessing(path: Path | str):
 
 def read_dict(path: Path | str) -> dict:
     """Parse an OpenFOAM dictionary with PyFoam (returns plain nested dict-like data)."""
-    from PyFoam.RunDictionary.ParsedParameterFile import ParsedParameterFile
+    from PyFoam.RunDictionary.ParsedParameterFile import ParsedParameterFile  # heavy, rare
 
     return ParsedParameterFile(str(path), noHeader=False).content
 

@@ -1,4 +1,4 @@
-"""One runner for every OpenFOAM application dpmval launches.
+"""One runner for every process dpmval launches: OpenFOAM applications and short commands.
 
 Takes argument lists (never shell strings), writes ``log.<app>`` into the case, streams
 ``Time =`` progress (a bar on a terminal, periodic log lines otherwise), kills the whole
@@ -9,6 +9,9 @@ a log excerpt.
 Every running application is registered here, so an interrupt (SIGINT, or the SIGTERM
 that ``kill`` and SLURM send) stops all of their process groups at once - also those
 started by worker threads of a concurrent sweep - and no new one starts after it.
+:func:`signal_app` reaches a running solver through the same registry (a chained segment's
+"write now and stop"), and :func:`run_command` runs the short commands whose output is
+read (``sbatch``, ``squeue``, ``sinfo``), so no other module starts processes itself.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,6 +74,37 @@ def stop_all(sig: int = signal.SIGTERM) -> int:
     return len(procs)
 
 
+def signal_app(app: str, sig: int) -> int:
+    """Send ``sig`` to every running ``app`` started here (to mpirun for a parallel run,
+    which forwards it to its ranks); returns how many were signalled.
+
+    For asking a solver to do something rather than to end (SIGUSR1 with
+    ``stopAtWriteNowSignal``: write the current time step and stop cleanly), so unlike
+    :func:`stop_all` it signals the leader only and does not mark the process as stopping.
+    """
+    with _LIVE_LOCK:
+        procs = [p for p in _LIVE if any(Path(str(a)).name == app for a in p.args)]
+    for proc in procs:
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            pass
+    return len(procs)
+
+
+def run_command(cmd: Sequence[str], *, timeout: float = 60.0,
+                env: Mapping[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """Run a short command whose output dpmval reads: an argument list (never a shell
+    string), no stdin, stdout and stderr captured as text.
+
+    Raises :class:`OSError` when it cannot start and :class:`subprocess.TimeoutExpired`
+    once ``timeout`` is over (the command is killed); the exit code is the caller's to
+    judge.
+    """
+    return subprocess.run(list(cmd), capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL, env=None if env is None else dict(env))
+
+
 @dataclass(frozen=True)
 class RunResult:
     """What a finished application run left behind."""
@@ -83,23 +117,25 @@ class RunResult:
     np: int
 
 
-def read_end_time(case: Path) -> float | None:
-    """endTime from system/controlDict, for progress and ETA (None if unreadable)."""
+def _control_number(case: Path, entry: str) -> float | None:
+    """A number entry of system/controlDict (None if unreadable or absent)."""
     try:
         text = (case / "system" / "controlDict").read_text()
     except OSError:
         return None
-    match = re.search(r"^\s*endTime\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
+    match = re.search(rf"^\s*{entry}\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
     return float(match.group(1)) if match else None
 
 
+def read_end_time(case: Path) -> float | None:
+    """endTime from system/controlDict, for progress and ETA (None if unreadable)."""
+    return _control_number(case, "endTime")
+
+
 def read_start_time(case: Path) -> float:
-    try:
-        text = (case / "system" / "controlDict").read_text()
-    except OSError:
-        return 0.0
-    match = re.search(r"^\s*startTime\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
-    return float(match.group(1)) if match else 0.0
+    """startTime from system/controlDict (0 if unreadable)."""
+    start = _control_number(case, "startTime")
+    return 0.0 if start is None else start
 
 
 class _Progress:

@@ -424,10 +424,10 @@ def dpm_settled_packing(bed: dict[str, Any], refdem_file: Path, settle_time: flo
                         executor: Any = None) -> SettleInfo:
     """Bring the refdem packing to rest in DPMFoam itself (gas off), so that every point,
     fixed and full, starts from a bed that the full model holds still. Cached through
-    :func:`dpmval.execute.execute` by the case's content hash (run by ``executor``, by
+    :func:`dpmval.execution.execute` by the case's content hash (run by ``executor``, by
     default in this thread); the end positions go to ``packings/ergun-dpm-<key>.txt``."""
     from dpmval.cache import default_cache_dir
-    from dpmval.executors import run_case
+    from dpmval.execution import run_case
 
     scene = ErgunSettleScene()
     params = scene.resolve(dict(bed, packing="file", positions_file=str(refdem_file),
@@ -569,7 +569,7 @@ def run_point(setup: SweepSetup, u: float, mode: str, runs: Path, *,
               ) -> PointResult:
     """One velocity in one mode (``fixed`` or ``full``), from the pre-settled bed; run by
     ``executor`` (default: in this thread)."""
-    from dpmval.executors import run_case
+    from dpmval.execution import run_case
 
     prof = setup.profile
     fixed = mode == "fixed"

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import ParameterError
-from dpmval.executors import CaseJob
-from dpmval.executors.local import LocalExecutor
+from dpmval.execution import CaseJob
+from dpmval.execution.local import LocalExecutor
 from dpmval.metrics.collision import hertz
 from dpmval.metrics.oblique import (
     chi,

@@ -1,7 +1,7 @@
 """Run case jobs on a SLURM cluster: one job array per rank count, results in the cache.
 
 Cases are rendered here (on the login node, into a folder the compute nodes share), keyed
-as :func:`dpmval.execute.execute` keys them, and cases already in the cache are not
+as a local run keys them (:mod:`dpmval.execution.key`), and cases already in the cache are not
 submitted at all. Each array task runs ``python -m dpmval exec-case CASE_DIR`` which stores
 its result in the same :class:`~dpmval.cache.ResultCache` (which must be on a shared
 file system), so ``collect`` only reads the cache. Long runs split into ``segments``
@@ -20,21 +20,22 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import re
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from subprocess import CompletedProcess, TimeoutExpired
 from typing import Any
 
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError
-from dpmval.executors.base import CaseJob, Executor, Pending, dump_json
-from dpmval.executors.node import rendered_key
+from dpmval.execution.jobs import CaseJob, Executor, Pending, dump_json
+from dpmval.execution.key import rendered_key
+from dpmval.foam.runner import run_command
+from dpmval.scenes import get_scene
 
 log = logging.getLogger(__name__)
 
@@ -88,10 +89,9 @@ def time_to_seconds(text: str) -> int:
     return ((days * 24 + h) * 60 + m) * 60 + s
 
 
-def _run(cmd: Sequence[str], check: bool = True) -> subprocess.CompletedProcess:
+def _run(cmd: Sequence[str], check: bool = True) -> CompletedProcess[str]:
     try:
-        proc = subprocess.run(list(cmd), capture_output=True, text=True, timeout=60,
-                              stdin=subprocess.DEVNULL)
+        proc = run_command(cmd, timeout=60)
     except FileNotFoundError as exc:
         raise SlurmError(f"{cmd[0]} not found: is this a SLURM login node? "
                          "(tools/slurm-single-node starts a one-node SLURM here)") from exc
@@ -159,8 +159,6 @@ class SlurmExecutor(Executor):
     # -- submission --------------------------------------------------------------------
     def submit(self, jobs: Sequence[CaseJob]) -> Path:
         """Render, key, skip cached cases, sbatch the rest; returns the record folder."""
-        from dpmval.scenes import get_scene
-
         jobs = list(jobs)
         self.check_jobs(jobs)
         opt = self.options
@@ -172,8 +170,7 @@ class SlurmExecutor(Executor):
         for i, job in enumerate(jobs):
             scene = get_scene(job.scene)
             scene.render(job.params, job.case_dir)
-            key = rendered_key(job.case_dir, scene.name, scene.result_version, job.np,
-                               job.backend)
+            key = rendered_key(job.case_dir, scene, job.np, job.backend)
             cached = not job.force and self.cache.get(key) is not None
             cases.append({**job.to_json(), "index": i, "key": key, "cached": cached,
                           "job_ids": [], "task": None})
@@ -478,7 +475,6 @@ def cancel(record: Path | str, wait_s: float = 60.0) -> list[str]:
 def slurm_available() -> bool:
     """True when sinfo answers (a SLURM controller is reachable)."""
     try:
-        return subprocess.run(["sinfo", "-h"], capture_output=True, timeout=20,
-                              env=os.environ).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
+        return run_command(["sinfo", "-h"], timeout=20).returncode == 0
+    except (OSError, TimeoutExpired):
         return False

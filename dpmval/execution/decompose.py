@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.scenes.bed import initial_positions
+
 MIN_CELLS_PER_CUT = 3  # a subdomain thinner than this is mostly processor boundary
 
 
@@ -32,8 +34,6 @@ def choose_decomposition(params: dict[str, Any], n: int | None = None) -> tuple[
 def decomposition_report(params: dict[str, Any], split: tuple[int, int, int] | None = None,
                          positions: np.ndarray | None = None) -> dict[str, Any]:
     """Cells and initial particles per subdomain of a ``simple`` split, and the imbalance."""
-    from dpmval.scenes.bed import initial_positions
-
     split = split or choose_decomposition(params)
     nx, ny, nz = split
     pos = initial_positions(params) if positions is None else positions

@@ -1,22 +1,45 @@
-"""Run an already-rendered case on a compute node with :func:`dpmval.execute.execute`'s rules.
+"""Run an already-rendered case on a compute node, by the rules a local run follows.
 
-A batch job cannot call ``execute()`` directly: that re-renders the case, which would wipe
-the processor folders a chained (resumed) bed run continues from. This module keys the
-rendered case exactly as ``execute()`` does (same :func:`~dpmval.cache.case_key` inputs),
+A batch job cannot call :func:`~dpmval.execution.case.execute` directly: that re-renders
+the case, which would wipe the processor folders a chained (resumed) bed run continues
+from. This module keys the rendered case as a local run does (:mod:`dpmval.execution.key`),
 returns a cache hit untouched, otherwise runs/resumes the solver, collects, and stores the
-result under that key - so a SLURM result is indistinguishable from a local one.
+result under that key (:mod:`dpmval.execution.result`) - so a SLURM result is
+indistinguishable from a local one. :func:`run_batch_task` is what ``dpmval exec-case``
+runs: the same plus the status file the submitting side watches.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import logging
+import os
+import signal
+import socket
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
-from dpmval.cache import ResultCache, case_key
+from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError, SolverTimeout
+from dpmval.execution.jobs import dump_json
+from dpmval.execution.key import rendered_key
+from dpmval.execution.result import cached_result, collect_and_store
+from dpmval.foam.runner import (
+    TIME_RE,
+    latest_time,
+    processor_dirs,
+    read_end_time,
+    read_start_time,
+    run_app,
+    run_solver,
+    signal_app,
+)
+from dpmval.scenes import get_scene
+from dpmval.scenes.base import Scene
+from dpmval.stability import predict
 
 log = logging.getLogger(__name__)
 
@@ -32,20 +55,8 @@ def read_case_meta(case_dir: Path) -> dict[str, Any]:
     return json.loads(meta_path.read_text())
 
 
-def rendered_key(case_dir: Path, scene_name: str, result_version: str, np: int,
-                 backend: str = "openfoam") -> str:
-    """The key ``execute()`` would compute for this case right after rendering it."""
-
-    from dpmval.execute import producer_id
-
-    build = producer_id(backend)
-    return case_key(case_dir, build, extra=f"{scene_name}:{result_version}:np={np}")
-
-
 def _has_output(case_dir: Path) -> bool:
     """True when a previous segment wrote a time later than the start."""
-    from dpmval.foam.runner import latest_time, read_start_time
-
     try:
         return latest_time(case_dir) > read_start_time(case_dir)
     except OSError:
@@ -54,22 +65,16 @@ def _has_output(case_dir: Path) -> bool:
 
 def _default_run_case(scene: Any) -> bool:
     """Segmenting replays blockMesh + DPMFoam itself: only for scenes that run just that."""
-    from dpmval.scenes.base import Scene
-
     return type(scene).run_case is Scene.run_case
 
 
 def _supports_resume(scene: Any) -> bool:
     """Scenes whose run_case takes ``resume`` restart interrupted runs themselves."""
-    import inspect
-
     return "resume" in inspect.signature(scene.run_case).parameters
 
 
 def _reached(case_dir: Path) -> float:
     """Latest simulated time of a case, from its solver log (time folders may be reduced)."""
-    from dpmval.foam.runner import TIME_RE, latest_time
-
     last = latest_time(case_dir)
     log_path = case_dir / "log.DPMFoam"
     if log_path.is_file():
@@ -78,18 +83,6 @@ def _reached(case_dir: Path) -> float:
             if m:
                 last = max(last, float(m.group(1)))
     return last
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
 
 
 def _run_segment(case_dir: Path, *, np: int, resume: bool, segment_s: float,
@@ -101,17 +94,6 @@ def _run_segment(case_dir: Path, *, np: int, resume: bool, segment_s: float,
     exits cleanly, so the next segment resumes from a complete time - a hard kill could
     leave a half-written time folder behind.
     """
-    import os
-    import signal
-    import threading
-
-    from dpmval.foam.runner import (
-        latest_time,
-        processor_dirs,
-        read_end_time,
-        run_app,
-    )
-
     if not resume:
         run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
     if np > 1 and not (resume and len(processor_dirs(case_dir)) == np):
@@ -122,13 +104,7 @@ def _run_segment(case_dir: Path, *, np: int, resume: bool, segment_s: float,
 
     def stop() -> None:
         stopped.set()
-        for child in _children(os.getpid()):
-            try:
-                cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
-            except OSError:
-                continue
-            if b"DPMFoam" in cmdline:
-                os.kill(child, signal.SIGUSR1)
+        signal_app("DPMFoam", signal.SIGUSR1)
 
     timer = threading.Timer(segment_s, stop)
     timer.daemon = True
@@ -154,10 +130,6 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
     controlDict starts from ``latestTime``). Only the call that reaches the end collects
     and stores the result.
     """
-    from dpmval.foam.env import find_foam
-    from dpmval.foam.runner import run_solver
-    from dpmval.scenes import get_scene
-
     case_dir = Path(case_dir).resolve()
     cache = cache or ResultCache()
     meta = read_case_meta(case_dir)
@@ -173,13 +145,10 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
     # a resumed case keeps the key of its first segment, whatever the scene did to the
     # case files while running (the cache key is that of the rendered case)
     resume = bool(state) and backend == "openfoam"
-    key = state["key"] if resume else rendered_key(case_dir, scene.name,
-                                                   scene.result_version, np, backend)
-    if not force:
-        hit = cache.get(key)
-        if hit is not None:
-            log.info("%s: cached result %s", case_dir.name, key[:12])
-            return hit
+    key = state["key"] if resume else rendered_key(case_dir, scene, np, backend)
+    hit = cached_result(cache, key, force=force, label=case_dir.name)
+    if hit is not None:
+        return hit
     segments: list[dict[str, float]] = state["segments"] if resume else []
     if segment_s:
         seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n")
@@ -211,19 +180,54 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
         return {"state": "segment", "key": key, "reached": segments[-1]["reached"],
                 "segments": len(segments)}
     wall = time.monotonic() - t0 + sum(s["wall_s"] for s in segments)
-    result, arrays = scene.collect(case_dir, params, backend=backend)
-    foam = find_foam() if backend == "openfoam" else None
-    result = dict(result)
-    from dpmval.stability import predict
+    return collect_and_store(scene, case_dir, params, key=key, wall_s=wall, np=np,
+                             backend=backend, predicted=predict(scene.name, params),
+                             cache=cache,
+                             extra={"segments": len(segments) + 1} if segments else None)
 
-    result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
-                  openfoam=foam.version if foam else None, parameters=params,
-                  case_dir=str(case_dir),
-                  predicted=[w.as_dict() for w in predict(scene.name, params)])
-    if segments:
-        result["segments"] = len(segments) + 1
-    cache.put(key, result, arrays)
-    result["cached"] = False
-    if arrays:
-        result["arrays"] = arrays
+
+def _status(path: Path | None, **data: Any) -> None:
+    """Keep the task's status file: its state, and where and as which SLURM task it runs."""
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data.update(host=socket.gethostname(), pid=os.getpid(), at=time.time(),
+                slurm_job=os.environ.get("SLURM_JOB_ID"),
+                slurm_array=os.environ.get("SLURM_ARRAY_JOB_ID"),
+                slurm_task=os.environ.get("SLURM_ARRAY_TASK_ID"))
+    dump_json(path, data)
+
+
+def _terminate(signum: int, frame: object) -> None:
+    # scancel/time limit: unwind so the runner kills the solver's process group
+    raise SystemExit(128 + signum)
+
+
+def run_batch_task(case_dir: Path, *, status: Path | None = None,
+                   cache: ResultCache | None = None, np: int | None = None,
+                   force: bool = False, timeout: float | None = None,
+                   segment_s: float | None = None, backend: str = "openfoam",
+                   progress: bool = False) -> dict[str, Any]:
+    """:func:`execute_rendered` as one batch task: SIGTERM (scancel, the time limit)
+    unwinds it, and ``status`` says how it is doing (running, then segment, done or
+    failed with the error) to the side that submitted it."""
+    signal.signal(signal.SIGTERM, _terminate)
+    _status(status, state="running", case_dir=str(case_dir))
+    t0 = time.monotonic()
+    try:
+        result = execute_rendered(case_dir, np=np, cache=cache, force=force,
+                                  timeout=timeout, segment_s=segment_s, backend=backend,
+                                  progress=progress)
+    except BaseException as exc:
+        # "message" as a local run would raise it: stress classifies failures by it
+        _status(status, state="failed", error=f"{type(exc).__name__}: {exc}"[:4000],
+                message=(str(exc) or type(exc).__name__)[:4000], case_dir=str(case_dir))
+        raise
+    if result.get("state") == "segment":
+        _status(status, state="segment", reached=result["reached"],
+                segments=result["segments"], key=result["key"], case_dir=str(case_dir))
+    else:
+        _status(status, state="done", key=result["key"], cached=result.get("cached"),
+                wall_s=result.get("wall_s"), elapsed_s=time.monotonic() - t0,
+                case_dir=str(case_dir))
     return result

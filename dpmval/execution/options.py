@@ -1,4 +1,4 @@
-"""Where cases run: this machine (default) or a SLURM cluster, behind one interface.
+"""Where cases run, as command-line options: this machine (default) or a SLURM cluster.
 
 Integrating a command is two lines::
 
@@ -8,7 +8,8 @@ Integrating a command is two lines::
 ``dpmval <command> --executor slurm --partition P --time-limit 2:00:00`` then sends the same
 cases to SLURM; results come back through the same result cache either way. Sweeps that
 expect failures take ``run_each(jobs)`` (each job's result or its exception); code that
-runs one case at a time calls :func:`run_case` (``executor=None``: in this thread).
+runs one case at a time calls :func:`dpmval.execution.case.run_case` (``executor=None``:
+in this thread).
 """
 
 from __future__ import annotations
@@ -16,12 +17,11 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
-from typing import Any
 
-from dpmval.executors.base import CaseJob, Executor, Pending
-
-__all__ = ["CaseJob", "Executor", "Pending", "add_executor_options", "executor_argv",
-           "get_executor", "run_case"]
+from dpmval.errors import ParameterError
+from dpmval.execution.jobs import Executor
+from dpmval.execution.local import LocalExecutor
+from dpmval.execution.slurm import SlurmExecutor, SlurmOptions
 
 EXECUTORS = ("local", "slurm")
 
@@ -60,13 +60,9 @@ def get_executor(args: argparse.Namespace, cache=None) -> Executor:
     kind = getattr(args, "executor", None) or "local"
     progress = bool(getattr(args, "progress", True))
     if kind == "local":
-        from dpmval.executors.local import LocalExecutor
-
         return LocalExecutor(cache=cache, progress=progress,
                              max_cores=getattr(args, "max_cores", None))
     if kind == "slurm":
-        from dpmval.executors.slurm import SlurmExecutor, SlurmOptions
-
         opts = SlurmOptions(
             partition=getattr(args, "partition", None),
             time_limit=getattr(args, "time_limit", None),
@@ -80,8 +76,6 @@ def get_executor(args: argparse.Namespace, cache=None) -> Executor:
             job_name=f"dpmval-{getattr(args, 'command', None) or 'run'}",
         )
         return SlurmExecutor(cache=cache, progress=progress, options=opts)
-    from dpmval.errors import ParameterError
-
     raise ParameterError("executor", kind, "one of " + ", ".join(EXECUTORS))
 
 
@@ -101,31 +95,3 @@ def executor_argv(args: argparse.Namespace) -> list[str]:
     if not getattr(args, "wait", True):
         out.append("--no-wait")
     return out
-
-
-def run_case(executor: Executor | None, scene: Any, params: dict[str, Any],
-             case_dir: Path | str, *, np: int = 1, force: bool = False,
-             timeout: float | None = None, backend: str = "openfoam", progress: bool = False,
-             cache: Any = None, strict: bool = False) -> dict[str, Any]:
-    """One case through ``executor``; with None straight through :func:`execute` in this
-    thread (what the commands did before executors, ``cache`` included).
-
-    ``scene`` is a scene object or a registered name; an executor needs it registered
-    (:data:`dpmval.scenes.SCENES`): a SLURM node builds it from its name.
-    """
-    from dpmval.scenes import get_scene
-
-    if isinstance(scene, str):
-        scene = get_scene(scene)
-    if executor is None:
-        from dpmval.execute import execute
-
-        return execute(scene, params, case_dir, np=np, force=force, cache=cache,
-                       timeout=timeout, progress=progress, backend=backend, strict=strict)
-    if strict:  # refuse here, before anything is queued
-        from dpmval.stability import enforce, predict
-
-        enforce(predict(scene.name, params), strict=True)
-    return executor.using(cache).run_one(CaseJob(scene.name, params, case_dir, np=np,
-                                                 force=force, timeout=timeout,
-                                                 backend=backend))

@@ -1,10 +1,10 @@
-"""The Executor interface: run a list of case jobs, get their result dicts back in order.
+"""Case jobs and the Executor interface: run a list of jobs, get their results in order.
 
 Commands (collisions, bed, ergun sweeps) build :class:`CaseJob` s and hand them to
-whatever :func:`dpmval.executors.get_executor` returns, so the same sweep runs on this
+whatever :func:`dpmval.execution.get_executor` returns, so the same sweep runs on this
 machine or on a SLURM cluster without the command knowing which. Every executor ends in
-the same :class:`~dpmval.cache.ResultCache`, keyed exactly as :func:`dpmval.execute.execute`
-keys a local run, so results are interchangeable.
+the same :class:`~dpmval.cache.ResultCache`, keyed by :mod:`dpmval.execution.key` as a
+local run is, so results are interchangeable.
 """
 
 from __future__ import annotations

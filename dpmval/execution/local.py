@@ -15,24 +15,24 @@ from typing import Any
 
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError
-from dpmval.executors.base import CaseJob, Executor
+from dpmval.execution.case import execute
+from dpmval.execution.jobs import CaseJob, Executor
+from dpmval.foam.env import usable_cores
+from dpmval.scenes import get_scene
 
 log = logging.getLogger(__name__)
 
 
 class LocalExecutor(Executor):
-    """Threads around :func:`dpmval.execute.execute`; the solvers are separate processes."""
+    """Threads around :func:`~dpmval.execution.case.execute`; the solvers are separate
+    processes."""
 
     name = "local"
 
     def __init__(self, cache: ResultCache | None = None, progress: bool = True,
                  max_cores: int | None = None):
         super().__init__(cache, progress)
-        if max_cores is None:
-            from dpmval.foam.env import usable_cores
-
-            max_cores = usable_cores()
-        self.max_cores = max(int(max_cores), 1)
+        self.max_cores = max(int(usable_cores() if max_cores is None else max_cores), 1)
 
     def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
         """All results, or the first failure (no new case starts after one failed)."""
@@ -54,9 +54,6 @@ class LocalExecutor(Executor):
     def _run(self, jobs: list[CaseJob], stop_on_error: bool
              ) -> list[dict[str, Any] | BaseException | None]:
         """Start jobs in order as their ranks fit the free cores; None: never started."""
-        from dpmval.execute import execute
-        from dpmval.scenes import get_scene
-
         self.check_jobs(jobs)
         outcomes: list[dict[str, Any] | BaseException | None] = [None] * len(jobs)
         failed = [False]
