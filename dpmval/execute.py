@@ -19,7 +19,7 @@ def producer_id(backend: str) -> str:
     reference DEM a digest of its own source."""
     if backend == "openfoam":
         return find_foam().build
-    from dpmval.refdem import source_digest
+    from dpmval.execution.refdem import source_digest
 
     return f"backend={backend}:{source_digest()}"
 
@@ -44,7 +44,8 @@ def execute(
     stability warnings). Settings predicted unstable or inaccurate are logged before the
     run; with ``strict`` they raise :class:`~dpmval.stability.PredictedUnstable` instead.
     """
-    from dpmval.stability import enforce, predict
+    from dpmval.scenes.predict import predict
+    from dpmval.stability import enforce
 
     warnings = enforce(predict(scene.name, params), strict=strict, logger=log)
     cache = cache or ResultCache()

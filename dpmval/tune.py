@@ -65,7 +65,7 @@ def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, A
     from dpmval.bench.collision_grid import classify_rows
 
     if "_result" in row and reference is not None:
-        from dpmval.metrics.stability import classify_collision, collision_errors
+        from dpmval.stability.classify import classify_collision, collision_errors
 
         res = row["_result"]
         errs = collision_errors(res, e_input=res.get("e_input"), reference=reference)

@@ -14,15 +14,14 @@ import pytest
 
 from dpmval.errors import ParameterError
 from dpmval.execute import execute
-from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
+from dpmval.metrics.collision import collision_metrics, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
+from dpmval.physics import alpha_from_restitution, hertz_impact, restitution_from_alpha
 from dpmval.scenes.collision import CollisionScene
 from dpmval.scenes.collision_params import (
     PAPER_MASS,
-    alpha_from_restitution,
     contact_constants,
     initial_geometry,
-    restitution_from_alpha,
 )
 
 pytestmark = pytest.mark.solver
@@ -47,20 +46,20 @@ def test_hertz_closed_form_by_hand():
     assert cc["e_star"] == pytest.approx(1e8 / (2 * (1 - 0.35**2)))  # PairSpringSliderDashpot
     assert cc["r_star"] == pytest.approx(0.00125 / 2)
     assert cc["m_star"] == pytest.approx(PAPER_MASS / 2)
-    h = hertz(cc["e_star"], cc["r_star"], cc["m_star"], 2.0)
+    h = hertz_impact(cc["e_star"], cc["r_star"], cc["m_star"], 2.0)
     k = 4 / 3 * cc["e_star"] * math.sqrt(cc["r_star"])
     # energy: 1/2 m* v^2 = 2/5 k delta^(5/2)
-    assert 0.4 * k * h["delta_max_m"] ** 2.5 == pytest.approx(0.5 * cc["m_star"] * 4.0)
+    assert 0.4 * k * h.delta_max_m ** 2.5 == pytest.approx(0.5 * cc["m_star"] * 4.0)
     tc_formula = 2.868 * (cc["m_star"] ** 2 / (cc["r_star"] * cc["e_star"] ** 2 * 2.0)) ** 0.2
-    assert h["t_contact_s"] == pytest.approx(tc_formula, rel=1e-3)
+    assert h.t_contact_s == pytest.approx(tc_formula, rel=1e-3)
     # tc by direct integration of delta'' = -k/m* delta^1.5
     m, d, v, t, dt = cc["m_star"], 0.0, 2.0, 0.0, 1e-9
     while d >= 0:
         v -= k / m * max(d, 0) ** 1.5 * dt
         d += v * dt
         t += dt
-    assert t == pytest.approx(h["t_contact_s"], rel=1e-3)
-    assert h["delta_max_m"] == pytest.approx(5.94e-5, rel=1e-3)  # README: "≈ 5.9e-5 m"
+    assert t == pytest.approx(h.t_contact_s, rel=1e-3)
+    assert h.delta_max_m == pytest.approx(5.94e-5, rel=1e-3)  # README: "≈ 5.9e-5 m"
 
 
 def test_alpha_restitution_roundtrip():

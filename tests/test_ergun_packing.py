@@ -5,6 +5,8 @@ the fluidized window's momentum correction. Worked values, no solver (~30 s)."""
 from __future__ import annotations
 
 import math
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,23 +73,70 @@ def test_bond_order_of_an_fcc_crystal():
     assert em.coordination(x, D).max() == 12
 
 
-def test_packing_key_covers_collision_params(monkeypatch, tmp_path):
-    """settle_packing's damping comes from scenes/collision_params.py: a change there
-    must change the packing's key, as a change to refdem's own source does."""
-    from dpmval.scenes import collision_params
+def _py_tree(src: Path, dst: Path) -> Path:
+    """A copy of the package's .py files (nothing else: the data folders are large)."""
+    shutil.copytree(src, dst, ignore=lambda d, names: [
+        n for n in names if n == "__pycache__" or not (n.endswith(".py") or Path(d, n).is_dir())])
+    return dst
+
+
+def test_packing_key_covers_every_module_the_settle_imports(monkeypatch, tmp_path):
+    """settle_packing's damping comes from dpmval.physics (restitution -> alpha) and its
+    integrator compiles physics' sub-cycle rule: a change to any module the settle
+    imports, transitively, must change the packing's key, as a change to refdem's own
+    source does; a module it does not import must not; and a new import is covered
+    without a list to keep up to date."""
+    from dpmval.refdem import sources
 
     kw = {"n": 10, "d": D}
     k0 = rp.packing_key(kw)
-    src = tmp_path / "collision_params.py"
-    src.write_bytes(open(collision_params.__file__, "rb").read() + b"\n# changed\n")
-    monkeypatch.setattr(collision_params, "__file__", str(src))
-    assert rp.packing_key(kw) != k0
     assert rp.packing_key({**kw, "start": "random"}) != k0
-    names = {p.name for p in rp.settle_sources()}
+    names = {p.relative_to(sources.PACKAGE_ROOT).as_posix() for p in rp.settle_sources()}
     # what the settle runs through, found from the imports; not the collision backend
-    assert {"packing.py", "integrate.py", "contact.py", "cells.py", "subcycles.py",
-            "collision_params.py"} <= names
-    assert not names & {"backend.py", "pour.py", "cases.py", "verify.py"}
+    assert {"refdem/packing.py", "refdem/integrate.py", "refdem/contact.py", "refdem/cells.py",
+            "physics/__init__.py", "physics/contact.py"} <= names
+    assert not names & {"execution/refdem.py", "refdem/pour.py", "refdem/verify.py",
+                        "scenes/collision_params.py", "scenes/collision.py"}
+    copy = _py_tree(sources.PACKAGE_ROOT, tmp_path / "dpmval")
+    monkeypatch.setattr(sources, "PACKAGE_ROOT", copy)
+    assert rp.packing_key(kw) == k0  # the same sources give the same key
+
+    def edited(rel: str, text: bytes = b"\n# changed\n") -> str:
+        path = copy / rel
+        old = path.read_bytes()
+        path.write_bytes(old + text)
+        try:
+            return rp.packing_key(kw)
+        finally:
+            path.write_bytes(old)
+
+    for rel in ("physics/contact.py", "refdem/cells.py", "refdem/packing.py"):
+        assert edited(rel) != k0, rel
+    assert edited("refdem/pour.py") == k0  # not imported by the settle
+    # a new dependency (here: outdir.py) is covered as soon as it is imported
+    (copy / "refdem" / "integrate.py").write_bytes(
+        (copy / "refdem" / "integrate.py").read_bytes() + b"\nfrom dpmval import outdir\n")
+    k1 = rp.packing_key(kw)
+    assert k1 != k0 and edited("outdir.py") != k1
+
+
+def test_jit_cache_folder_follows_the_compiled_sources(monkeypatch, tmp_path):
+    """numba keys its cache by each file's own timestamp, yet compiles physics' sub-cycle
+    rule and contact.py's laws into the integrator: refdem's JIT cache folder is named
+    after every source the jitted modules run through, so an edit to physics compiles
+    afresh (a settle cannot run a stale kernel under a fresh packing key)."""
+    from dpmval.refdem import sources
+    from dpmval.refdem.jit import jit_cache_dir
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    d0 = jit_cache_dir()
+    copy = _py_tree(sources.PACKAGE_ROOT, tmp_path / "dpmval")
+    monkeypatch.setattr(sources, "PACKAGE_ROOT", copy)
+    assert jit_cache_dir() == d0
+    path = copy / "physics" / "contact.py"
+    path.write_bytes(path.read_bytes() + b"\n# changed\n")
+    assert jit_cache_dir() != d0
+    assert jit_cache_dir().parent == d0.parent
 
 
 def test_flow_split_wall_columns_against_core():

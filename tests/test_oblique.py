@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dpmval.metrics import oblique as th
-from dpmval.scenes.collision_oblique import g_star
+from dpmval.scenes.collision_params import g_star
 
 # -- theory, by hand -------------------------------------------------------------------
 
@@ -63,7 +63,7 @@ def test_stiffness_ratio_and_chi_by_hand() -> None:
 
 
 def test_g_star_is_refdem_s() -> None:
-    """The scene's G* copy is the refdem (OpenFOAM-transcribed) value, pair and wall."""
+    """The scene's G* (collision_params.g_star) is refdem's material value, pair and wall."""
     from dpmval.refdem.contact import GSTAR, pair_material, wall_material
 
     p = {"youngs_modulus": 5e10, "poisson_ratio": 0.3, "wall_youngs_modulus": 2e11,

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from dpmval import paper
-from dpmval.refdem.cases import paper_cases
+from dpmval.execution.refdem import paper_cases
 from dpmval.report import data as report_data
 from dpmval.scenes.bed import BED_SPEC
 from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases

@@ -8,14 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dpmval.execution.refdem import build_system, paper_cases, resolve, run_collision
 from dpmval.metrics.collision import collision_metrics
 from dpmval.refdem import verify
-from dpmval.refdem.backend import run_collision
-from dpmval.refdem.cases import paper_cases
 from dpmval.refdem.contact import pair_force, pair_material, wall_force, wall_material
 from dpmval.refdem.integrate import DemSystem, n_sub_cycles
 from dpmval.refdem.packing import bed_height, lattice, packing_fraction
-from dpmval.refdem.scene import build_system, resolve
 
 DATA = Path(__file__).parent / "data" / "refdem_dpmfoam_traces.npz"
 METRICS = ("impulse_Ns", "peak_force_N", "interp_max_m", "e_estimated", "t_collision_s")
@@ -142,6 +140,19 @@ def test_paper_table_values_reproduced() -> None:
         assert m["e_estimated"] == pytest.approx(cases[c]["paper"]["e_estimated"], abs=2e-4)
         assert m["t_collision_s"] == pytest.approx(cases[c]["paper"]["t_collision_s"],
                                                    rel=0.02)
+
+
+def test_refdem_result_key_covers_the_code_it_runs() -> None:
+    """A refdem result's cache key hashes the adapter, the whole refdem core and, through
+    their imports, the physics and the scene geometry they run with (not DPMFoam's
+    scene code)."""
+    from dpmval.execution.refdem import result_sources
+    from dpmval.refdem.sources import PACKAGE_ROOT
+
+    names = {p.relative_to(PACKAGE_ROOT).as_posix() for p in result_sources()}
+    assert {"execution/refdem.py", "refdem/pour.py", "refdem/contact.py", "refdem/integrate.py",
+            "physics/contact.py", "scenes/collision_params.py"} <= names
+    assert not names & {"scenes/collision.py", "scenes/base.py", "foam/runner.py"}
 
 
 def test_analytic_checks() -> None:

@@ -323,7 +323,7 @@ def test_stress_sweep_on_slurm_classifies_as_local(tmp_path, slurm, monkeypatch)
 
 def test_stress_keeps_a_failed_case_as_a_row():
     """What a SLURM case without a result comes back as: a classified row, not a crash."""
-    from dpmval.commands.stress import classify_collision_row, collision_job
+    from dpmval.suites.stress import classify_collision_row, collision_job
 
     row, job = collision_job({"dt": 1e-5}, "openfoam", Path("/nonexistent"))
     err = SlurmError("/x/case: no contact by end_time=0.0002 s\n  [SLURM task x, log y]")

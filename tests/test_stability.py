@@ -1,4 +1,5 @@
-"""Pre-run predictions (dpmval.stability) and the run classifier (dpmval.metrics.stability).
+"""Pre-run predictions (dpmval.stability.predict through dpmval.scenes.predict) and the run
+classifier (dpmval.stability.classify).
 
 Classifier tests use runs built to fail: a clean reference-DEM trace of paper case 1,
 then broken on purpose (NaN, a 50% overlap, a particle through the wall or its partner,
@@ -14,9 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dpmval.metrics import stability as ms
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.stability import PredictedUnstable, enforce, predict, worst
+from dpmval.scenes.predict import predict
+from dpmval.stability import PredictedUnstable, enforce, worst
+from dpmval.stability import classify as ms
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +37,7 @@ def scene():
 
 @pytest.fixture(scope="module")
 def case1_trace(cases, scene) -> CollisionTrace:
-    from dpmval.refdem.backend import run_collision
+    from dpmval.execution.refdem import run_collision
 
     return run_collision(scene.resolve(cases[1].params))
 
@@ -95,13 +97,13 @@ def test_bed_predictions():
 
 def test_openfoam_substeps_matches_dpmfoam_log(cases, scene):
     """Case 1 logs 3 move-collide sub-cycles and case 8 logs 27 (v1912)."""
-    from dpmval.stability import openfoam_substeps, pair_e_star
+    from dpmval.physics import pair_e_star, sub_cycles
 
     for n, expected in ((1, 3), (8, 27)):
         p = scene.resolve(cases[n].params)
         es = pair_e_star(p["youngs_modulus"], p["poisson_ratio"])
-        assert openfoam_substeps(p["dt"], p["d1"] / 4, p["rho1"], es, 2.0,
-                                 p["collision_resolution_steps"]) == expected
+        assert sub_cycles(p["dt"], p["d1"] / 4, p["rho1"], es, 2.0,
+                          p["collision_resolution_steps"]) == expected
 
 
 # -- classifier on runs built to fail -----------------------------------------------------
@@ -210,8 +212,8 @@ def test_dpmfoam_case8_is_flagged_inaccurate(foam, cases, scene, tmp_path, cache
 
 
 def test_stress_boundary_and_overlapping_start():
-    from dpmval.commands.stress import boundary, overlapping_positions
     from dpmval.stability import positions_overlap_fraction
+    from dpmval.suites.stress import boundary, overlapping_positions
 
     rows = [{"sweep": "collision_dt_E", "youngs_modulus": 1e8, "dt": dt, "status": s}
             for dt, s in ((1e-6, "stable"), (1e-5, "stable"), (2e-5, "inaccurate"),

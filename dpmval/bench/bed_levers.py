@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.metrics.stability import BED_TOL_PCT, bed_deviations, classify_bed
+from dpmval.stability.classify import BED_TOL_PCT, bed_deviations, classify_bed
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +102,8 @@ def setting_job(label: str, overrides: dict[str, Any], work: Path,
     """One bed run's row and its case, forced (its timing must be this run's)."""
     from dpmval.executors import CaseJob
     from dpmval.scenes import get_scene
-    from dpmval.stability import predict, worst
+    from dpmval.scenes.predict import predict
+    from dpmval.stability import worst
 
     params = get_scene("bed").resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
                                       profile="quick")
@@ -242,7 +243,7 @@ def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str
 
 def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
     from dpmval.metrics.bed import sphere_mass
-    from dpmval.stability import bed_particle_speed
+    from dpmval.scenes.predict import bed_particle_speed
 
     stock = [r for r in rows if r["setting"].startswith("stock") and r.get("cpu_s")]
     if not stock:

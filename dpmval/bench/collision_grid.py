@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from dpmval.metrics.stability import classify_collision, collision_errors
+from dpmval.stability.classify import classify_collision, collision_errors
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +54,8 @@ def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: boo
     """One impact on ``base`` (default: case 1) + ``overrides``: its row and its case."""
     from dpmval.executors import CaseJob
     from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import predict, worst
+    from dpmval.scenes.predict import predict
+    from dpmval.stability import worst
 
     params = CollisionScene().resolve({**(base_params() if base is None else base),
                                        **overrides})
@@ -120,8 +121,8 @@ def run_point(overrides: dict[str, Any], backend: str, work: Path, *,
 
 def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
     """Total move-collide sub-steps of the run: the deterministic part of the cost."""
+    from dpmval.physics import pair_e_star, sub_cycles
     from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import openfoam_substeps, pair_e_star
 
     n = CollisionScene().n_steps(params)
     log_path = case_dir / "log.DPMFoam"
@@ -133,8 +134,8 @@ def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
             return float(df["subcycles"].fillna(1).sum())
         return float(len(df))
     es = pair_e_star(params["youngs_modulus"], params["poisson_ratio"])
-    return float(n * openfoam_substeps(params["dt"], params["d1"] / 4, params["rho1"], es,
-                                       2.0, params["collision_resolution_steps"]))
+    return float(n * sub_cycles(params["dt"], params["d1"] / 4, params["rho1"], es,
+                                2.0, params["collision_resolution_steps"]))
 
 
 def classify_rows(rows: list[dict[str, Any]], tol_pct: float = 2.0) -> None:
@@ -242,7 +243,8 @@ def _num(v: Any) -> bool:
 def summarize(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     """Fronts per (cost, backend, E), the CSVs, the plot and the cheapest <= 1% settings."""
     from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import predict, worst
+    from dpmval.scenes.predict import predict
+    from dpmval.stability import worst
 
     scene = CollisionScene()
     for r in rows:  # the prediction as the current thresholds make it

@@ -100,8 +100,8 @@ def run_pack(args: argparse.Namespace) -> int:
     """Settle (or fetch from the cache) a packing; the keyword arguments are built as the
     bed scene's ``packing=settled`` builds them, so its default bed reuses this entry."""
     check_parent_writable(args.out)
+    from dpmval.physics import alpha_from_restitution
     from dpmval.refdem.packing import cached_settle_packing
-    from dpmval.scenes.collision_params import alpha_from_restitution
 
     kwargs = {"n": args.n, "d": args.d, "rho": args.rho, "box_min": tuple(args.box_min),
               "box_max": tuple(args.box_max), "E": args.E, "nu": args.nu,
@@ -127,8 +127,7 @@ def run_pack(args: argparse.Namespace) -> int:
 
 def bench_collisions(repeat: int = 3) -> float:
     """Best wall time of all 37 paper cases (JIT warmed first)."""
-    from dpmval.refdem.backend import run_collision
-    from dpmval.refdem.cases import paper_cases
+    from dpmval.execution.refdem import paper_cases, run_collision
 
     cases = paper_cases()
     run_collision(cases[1]["params"])
@@ -193,7 +192,8 @@ def run_reference(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_parent_writable(args.out)
     from dpmval.executors import get_executor
-    from dpmval.refdem.reference import REFERENCE_NPZ, write_reference
+    from dpmval.refdem.reference import REFERENCE_NPZ
+    from dpmval.suites.refdem_reference import write_reference
 
     args.progress = False
     res = write_reference(args.out or REFERENCE_NPZ, executor=get_executor(args))

@@ -123,7 +123,8 @@ def run_case(executor: Executor | None, scene: Any, params: dict[str, Any],
         return execute(scene, params, case_dir, np=np, force=force, cache=cache,
                        timeout=timeout, progress=progress, backend=backend, strict=strict)
     if strict:  # refuse here, before anything is queued
-        from dpmval.stability import enforce, predict
+        from dpmval.scenes.predict import predict
+        from dpmval.stability import enforce
 
         enforce(predict(scene.name, params), strict=True)
     return executor.using(cache).run_one(CaseJob(scene.name, params, case_dir, np=np,

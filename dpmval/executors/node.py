@@ -214,7 +214,7 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
     result, arrays = scene.collect(case_dir, params, backend=backend)
     foam = find_foam() if backend == "openfoam" else None
     result = dict(result)
-    from dpmval.stability import predict
+    from dpmval.scenes.predict import predict
 
     result.update(key=key, wall_s=wall, scene=scene.name, np=np, backend=backend,
                   openfoam=foam.version if foam else None, parameters=params,

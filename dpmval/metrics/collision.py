@@ -15,7 +15,8 @@ record, so every number here is computed one way for both. Definitions (paper Se
   quantity the paper's theory m·Δv = m (1 + e) v cos 30° describes, and the one its
   Table 2 numbers match (``collision_inferences.md``). ``impulse_total_Ns`` = |∫ f1 dt|;
 - theoretical impulse m·Δv = m*·(1 + e)·v_n, the normal momentum change of particle 1 for
-  an impact with restitution e and normal approach speed v_n;
+  an impact with restitution e and normal approach speed v_n (the closed-form Hertz
+  numbers each result carries come from :func:`dpmval.physics.hertz_impact`);
 - tangential quantities (:func:`tangential_metrics`, theory in :mod:`dpmval.metrics.oblique`)
   are taken in the frame of the line of centres ``n`` at the deepest sample and the
   initial slip direction ``t`` of the contact point, from the first and last samples
@@ -29,22 +30,6 @@ import math
 import numpy as np
 
 from dpmval.metrics.trace import CollisionTrace
-
-HERTZ_TC = 2.0 * 1.4715628  # 2 * int_0^1 dx / sqrt(1 - x^(5/2)): tc = HERTZ_TC * delta_max / v
-
-
-def hertz(e_star: float, r_star: float, m_star: float, v: float) -> dict[str, float]:
-    """Closed-form elastic Hertz impact at normal approach speed ``v``.
-
-    Energy balance 1/2 m* v^2 = 2/5 k delta^(5/2) with F = k delta^(3/2),
-    k = 4/3 E* sqrt(R*), gives delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5),
-    F_max = k delta_max^(3/2) and tc = 2.9431 delta_max / v
-    (= 2.868 (m*^2 / (R* E*^2 v))^(1/5)).
-    """
-    k = 4.0 / 3.0 * e_star * math.sqrt(r_star)
-    delta_max = (15.0 * m_star * v**2 / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
-    return {"delta_max_m": delta_max, "f_max_N": k * delta_max**1.5,
-            "t_contact_s": HERTZ_TC * delta_max / v, "k": k}
 
 
 def theoretical_impulse(m_star: float, v_n: float, e: float) -> float:

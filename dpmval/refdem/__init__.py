@@ -1,23 +1,14 @@
 """refdem: a soft-sphere DEM that reproduces OpenFOAM v1912's collision models exactly.
 
-pairSpringSliderDashpot / wallSpringSliderDashpot (:mod:`.contact`), the move-collide
-leapfrog with nSubCycles (:mod:`.integrate`; the rule itself in :mod:`.subcycles`, shared
-with the collision scene's geometry), linked cells + Verlet list (:mod:`.cells`), the
-impact scene backend (:mod:`.backend`, :mod:`.scene`, :mod:`.cases`; DPMFoam's stored
-traces for the agreement test in :mod:`.reference`), settled packings (:mod:`.packing`),
-a no-fluid pour (:mod:`.pour`; its DPMFoam twin is the ``pour`` scene) and analytic
-checks (:mod:`.verify`). No CFD: optional gravity and a linear drag towards a uniform
-gas velocity are the only body forces.
+pairSpringSliderDashpot / wallSpringSliderDashpot (:mod:`.contact`, with the moduli and
+the sub-cycle rule from :mod:`dpmval.physics`), the move-collide leapfrog with
+nSubCycles (:mod:`.integrate`), linked cells + Verlet list (:mod:`.cells`), settled
+packings (:mod:`.packing`), a no-fluid pour (:mod:`.pour`; its DPMFoam twin is the
+``pour`` scene), analytic checks (:mod:`.verify`), DPMFoam's stored impact traces for
+the agreement test (:mod:`.reference`) and the source sets of its cache keys
+(:mod:`.sources`). No CFD: optional gravity and a linear drag towards a uniform gas
+velocity are the only body forces.
+
+The core knows no scene: the collision scene runs on it through the execution layer's
+adapter, :mod:`dpmval.execution.refdem`.
 """
-
-
-def source_digest() -> str:
-    """SHA-256 of the reference DEM's source: part of every cache key of a refdem result,
-    so a change to the contact model or the integrator invalidates what it computed."""
-    import hashlib
-    from pathlib import Path
-
-    h = hashlib.sha256()
-    for module in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        h.update(module.name.encode() + b"\0" + module.read_bytes())
-    return h.hexdigest()

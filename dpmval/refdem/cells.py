@@ -17,8 +17,8 @@ are summed differs from OpenFOAM (round-off).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from dpmval.physics import VSMALL
 from dpmval.refdem.contact import (
     ALPHA,
     CED,
@@ -26,11 +26,11 @@ from dpmval.refdem.contact import (
     GSTAR,
     KEEP,
     MU,
-    VSMALL,
     B,
     pair_force,
     wall_force,
 )
+from dpmval.refdem.jit import njit
 
 _FORWARD = np.array([(dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1)
                      for dx in (-1, 0, 1)

@@ -34,9 +34,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-VSMALL = 1.0e-300  # OpenFOAM's VSMALL for double precision
+from dpmval.physics import VSMALL, pair_e_star, pair_g_star, wall_e_star, wall_g_star
+from dpmval.refdem.jit import njit
 
 # indices into the material vectors (pair and wall); KEEP is the A/B switch (0: reset
 # the tangential history to zero when sliding, as OpenFOAM; 1: keep it at the limit)
@@ -45,24 +44,19 @@ ESTAR, GSTAR, ALPHA, B, MU, CED, CRS, KEEP = range(8)
 
 def pair_material(E: float, nu: float, alpha: float, b: float, mu: float, ced: float,
                   crs: float, keep_history: bool = False) -> tuple[float, ...]:
-    """E* and G* exactly as PairSpringSliderDashpot's constructor defines them.
-
-    ``E* = E/(2(1-nu^2))``, ``G* = G/(2(2-nu))`` with ``G = E/(2(1+nu))``: two identical
-    bodies, since E and nu are cloud-wide constant properties.
-    """
-    estar = E / (2.0 * (1.0 - nu * nu))
-    g = E / (2.0 * (1.0 + nu))
-    gstar = g / (2.0 * (2.0 - nu))
-    return (estar, gstar, alpha, b, mu, ced, crs, float(keep_history))
+    """The pair model's coefficient vector: E* and G* as PairSpringSliderDashpot's
+    constructor defines them (:func:`dpmval.physics.pair_e_star`, ``pair_g_star``)."""
+    return (pair_e_star(E, nu), pair_g_star(E, nu), alpha, b, mu, ced, crs,
+            float(keep_history))
 
 
 def wall_material(pE: float, pnu: float, E: float, nu: float, alpha: float, b: float,
                   mu: float, ced: float, crs: float, keep_history: bool = False
                   ) -> tuple[float, ...]:
-    """E* and G* as WallSpringSliderDashpot's constructor combines particle and wall."""
-    estar = 1.0 / ((1.0 - pnu * pnu) / pE + (1.0 - nu * nu) / E)
-    gstar = 1.0 / (2.0 * ((2.0 + pnu - pnu * pnu) / pE + (2.0 + nu - nu * nu) / E))
-    return (estar, gstar, alpha, b, mu, ced, crs, float(keep_history))
+    """The wall model's coefficient vector: E* and G* as WallSpringSliderDashpot's
+    constructor combines particle and wall (:func:`dpmval.physics.wall_e_star`, ...)."""
+    return (wall_e_star(pE, pnu, E, nu), wall_g_star(pE, pnu, E, nu), alpha, b, mu, ced, crs,
+            float(keep_history))
 
 
 @njit(cache=True, inline="always")

@@ -21,26 +21,48 @@ irrelevant without body forces): the extra splitting of a track at cell faces.
 from __future__ import annotations
 
 import math
+import types
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from numba import njit
 
+from dpmval.physics import contact as physics
 from dpmval.refdem.cells import build_list, collide
 from dpmval.refdem.contact import CRS, ESTAR
-from dpmval.refdem.subcycles import sub_cycle_count
+from dpmval.refdem.jit import njit
 
 MAX_CO = 0.3  # cloudSolution's default maxCo
 SKIN_FRACTION = 0.1  # Verlet skin as a fraction of the largest diameter
 
 
-_sub_cycle_count = njit(cache=True)(sub_cycle_count)
+def numba_twins(module: types.ModuleType, *names: str) -> list[Callable[..., Any]]:
+    """``njit`` versions of the plain-Python functions ``names`` of ``module``, calling
+    each other's compiled versions.
+
+    Numba calls compiled functions only, so a physics function that calls another one
+    (``sub_cycle_count`` -> ``pair_sub_cycles`` -> ``sub_cycles``) cannot be compiled as
+    it is; its twin is the same code with the module's globals copied and those names
+    bound to their twins. One formula, in :mod:`dpmval.physics`, runs in the plain
+    Python of the scenes and compiled here.
+    """
+    ns = dict(vars(module))
+    for name in names:
+        f = getattr(module, name)
+        ns[name] = njit(cache=True)(types.FunctionType(f.__code__, ns, name, f.__defaults__,
+                                                       f.__closure__))
+    return [ns[name] for name in names]
+
+
+_sub_cycle_count, *_ = numba_twins(physics, "sub_cycle_count", "pair_sub_cycles",
+                                   "wall_sub_cycles", "sub_cycles")
 
 
 @njit(cache=True)
 def n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt: float) -> int:
     """PairSpringSliderDashpot::nSubCycles and WallSpringSliderDashpot's, maximised
-    (the rule itself is :func:`dpmval.refdem.subcycles.sub_cycle_count`)."""
+    (the rule itself is :func:`dpmval.physics.sub_cycle_count`)."""
     n = v.shape[0]
     if n == 0:
         return 1

@@ -13,15 +13,16 @@ minutes of CPU in stages, because only the final positions matter:
 
 The box is a set of six walls (wallSpringSliderDashpot with the wall material).
 :func:`cached_settle_packing` stores each result under a content hash of its inputs and
-of this module's source, so a packing is settled once and reused instantly.
+of the source of every module the settle runs through (:func:`settle_sources`), so a
+packing is settled once and reused instantly until that code changes.
 """
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import json
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,11 +30,12 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.cache import default_cache_dir
 from dpmval.errors import ParameterError
+from dpmval.physics import alpha_from_restitution
 from dpmval.refdem.contact import pair_material, wall_material
 from dpmval.refdem.integrate import DemSystem, Material
-from dpmval.scenes import collision_params
-from dpmval.scenes.collision_params import alpha_from_restitution
+from dpmval.refdem.sources import module_sources, sources_digest
 
 
 def box_planes(box_min: Sequence[float], box_max: Sequence[float]) -> np.ndarray:
@@ -160,8 +162,6 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     ``ke_tol`` (J per particle) ends the compaction early once the bed is quiet.
     With ``return_log`` also returns ``(system, [SettleLog, SettleLog])``.
     """
-    import time
-
     rng = np.random.default_rng(seed)
     if start == "lattice":
         x0 = lattice(n, d, box_min, box_max, spacing=spacing, jitter=jitter, rng=rng)
@@ -237,33 +237,14 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
 
 
 def settle_sources() -> list[Path]:
-    """The source files a settle runs through: this module and, transitively, every
-    refdem module it imports (the integrator, the contact model, the cell lists, the
-    sub-cycle rule), plus ``scenes/collision_params.py`` (``alpha_from_restitution`` sets
-    the compaction's damping). Found from the import statements, so a new dependency is
-    covered without a list to keep up to date, and an edit to an unrelated refdem module
-    (the collision backend, the pour) does not throw away a packing that took minutes."""
-    refdem = Path(__file__).resolve().parent
-    extra = {"dpmval.scenes.collision_params": Path(collision_params.__file__).resolve()}
-    seen: dict[str, Path] = {}
-    todo = ["dpmval.refdem.packing"]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        path = extra.get(name) or (refdem / "__init__.py" if name == "dpmval.refdem"
-                                   else refdem / f"{name.rsplit('.', 1)[1]}.py")
-        seen[name] = path
-        if name in extra:
-            continue  # its own imports (errors, params) compute nothing of the settle
-        for node in ast.walk(ast.parse(path.read_text())):
-            mods = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                    [node.module] if isinstance(node, ast.ImportFrom) and node.module
-                    else [])
-            for m in mods:
-                if m in extra or m == "dpmval.refdem" or m.startswith("dpmval.refdem."):
-                    todo.append(m)
-    return sorted(seen.values())
+    """The source files a settle runs through: this module and every dpmval module it
+    imports, transitively (:func:`dpmval.refdem.sources.module_sources`: the integrator,
+    the contact model, the cell lists, :mod:`dpmval.physics` whose restitution rule sets
+    the compaction's damping and whose sub-cycle rule the integrator compiles, ...).
+    Read from the import statements, so a new dependency is covered without a list to
+    keep up to date, and an edit to a module the settle does not use (the collision
+    backend, the pour) does not throw away a packing that took minutes."""
+    return module_sources(__name__)
 
 
 def packing_key(kwargs: dict[str, Any]) -> str:
@@ -272,8 +253,7 @@ def packing_key(kwargs: dict[str, Any]) -> str:
     to the integrator or the contact model changes the packing, so it must change the
     key too)."""
     h = hashlib.sha256(json.dumps(kwargs, sort_keys=True, default=list).encode())
-    for path in settle_sources():
-        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    h.update(sources_digest(settle_sources()).encode())
     return h.hexdigest()
 
 
@@ -285,10 +265,6 @@ def cached_settle_packing(cache_dir: Path | None = None,
     Returns the positions and a record: ``key``, ``cached``, ``cpu_s`` / ``wall_s`` of
     the run that settled it, bed ``height_m`` and solid fraction ``phi``.
     """
-    import time
-
-    from dpmval.cache import default_cache_dir
-
     key = packing_key(kwargs)
     root = Path(cache_dir or default_cache_dir()) / "packings"
     path, meta_path = root / f"{key}.npy", root / f"{key}.json"

@@ -17,11 +17,12 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numba import njit
 
-from dpmval.refdem.contact import pair_material, wall_material
+from dpmval import physics
+from dpmval.physics import alpha_from_restitution, restitution_from_alpha
+from dpmval.refdem.contact import ESTAR, pair_material, wall_material
 from dpmval.refdem.integrate import DemSystem, Material
-from dpmval.scenes.collision_params import alpha_from_restitution, restitution_from_alpha
+from dpmval.refdem.jit import njit
 
 D, RHO, E, NU = 0.0025, 2526.0, 1e8, 0.35
 MASS = RHO * math.pi / 6.0 * D**3
@@ -101,15 +102,10 @@ def hertz_impact(v: float = 1.0, dt: float = 1e-8) -> list[Check]:
             fmax = max(fmax, abs(sysm.f[0, 0]))
         elif started:
             break
-    estar = mat.pair[0]
-    reff, meff, vrel = r / 2, MASS / 2, 2 * v
-    kn = 4.0 / 3.0 * math.sqrt(reff) * estar
-    d_an = (1.25 * meff * vrel**2 / kn) ** 0.4
-    f_an = kn * d_an**1.5
-    t_an = 2.943193 * d_an / vrel  # 2 int_0^1 dx / sqrt(1 - x^2.5) = 2.943193
-    return [Check("Hertz impact", "max overlap [m]", dmax, d_an, 1e-5),
-            Check("Hertz impact", "peak force [N]", fmax, f_an, 1e-5),
-            Check("Hertz impact", "contact time [s]", steps_in * dt, t_an, 2e-4)]
+    h = physics.hertz_impact(mat.pair[ESTAR], r / 2, MASS / 2, 2 * v)
+    return [Check("Hertz impact", "max overlap [m]", dmax, h.delta_max_m, 1e-5),
+            Check("Hertz impact", "peak force [N]", fmax, h.f_max_N, 1e-5),
+            Check("Hertz impact", "contact time [s]", steps_in * dt, h.t_contact_s, 2e-4)]
 
 
 @njit(cache=True)
@@ -168,8 +164,7 @@ def slide_to_roll(v0: float = 0.5, mu: float = 0.3, dt: float = 2e-5,
     """
     g = 9.81
     mat = _mat(wall_alpha=wall_alpha, wall_mu=mu)
-    kn = 4.0 / 3.0 * math.sqrt(D / 2) * mat.wall[0]
-    z0 = D / 2 - (MASS * g / kn) ** (2.0 / 3.0)
+    z0 = D / 2 - physics.hertz_overlap(MASS * g, mat.wall[ESTAR], D / 2)
     sysm = _one((0.0, 0.0, z0), (v0, 0.0, 0.0), material=mat,
                 planes=np.array([[0.0, 0.0, 1.0, 0.0]]), gravity=(0.0, 0.0, -g))
     t_star = 2 * v0 / (7 * mu * g)

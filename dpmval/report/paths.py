@@ -51,14 +51,16 @@ SECTIONS: dict[str, Section] = {
         series=("force_time.csv", "*force*.csv", "*curve*.csv", "curves/*.csv"),
         extra=("*refdem*.csv", "*refdem*.json", "*agreement*.csv", "*agreement*.json"),
         producers=("dpmval/commands/collisions.py", "dpmval/scenes/collision*.py",
-                   "dpmval/refdem/**/*.py", "case_templates/collision*/**/*"),
+                   "dpmval/refdem/**/*.py", "dpmval/execution/refdem.py",
+                   "dpmval/physics/**/*.py", "case_templates/collision*/**/*"),
     ),
     "bed": Section(
         name="bed", subdir="bed", command="dpmval bed --profile quick",
         table=("bed_summary.csv", "*/bed_summary.csv"),
         series=("*/series.csv", "*series*.csv", "*/*timeseries*.csv"),
         producers=("dpmval/commands/bed.py", "dpmval/scenes/bed*.py",
-                   "dpmval/metrics/**/*.py", "case_templates/bed*/**/*"),
+                   "dpmval/metrics/**/*.py", "dpmval/physics/**/*.py",
+                   "case_templates/bed*/**/*"),
     ),
     "ergun": Section(
         name="ergun", subdir="ergun", command="dpmval ergun --profile quick",

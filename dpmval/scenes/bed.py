@@ -16,8 +16,8 @@ import numpy as np
 
 from dpmval.errors import ParameterError
 from dpmval.params import Param, ParamSpec
+from dpmval.physics import alpha_from_restitution
 from dpmval.scenes.base import Scene
-from dpmval.scenes.collision_params import alpha_from_restitution
 
 UMF_PAPER = 1.25  # m/s, Goldschmidt's minimum fluidization velocity
 
@@ -479,8 +479,8 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
 def settled_packing(params: dict[str, Any]) -> np.ndarray:
     """Positions from the reference DEM's settling (``packing=settled``), cached by the
     inputs and the reference DEM's source (``refdem.packing.cached_settle_packing``)."""
+    from dpmval.physics import alpha_from_restitution
     from dpmval.refdem.packing import cached_settle_packing
-    from dpmval.scenes.collision_params import alpha_from_restitution
 
     r = (params["depth"] / 2, params["width"] / 2)
     pts, _ = cached_settle_packing(

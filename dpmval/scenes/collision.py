@@ -20,6 +20,10 @@ by hand with ``./Allrun`` keeps its files until :meth:`CollisionScene.collect` r
 (``particleTracks`` does not work here: in v1912 it samples on face hits, ``postFace``,
 not per step; ``vtkCloud`` writes float32 and rewrites its ``.series`` index every step,
 2.5x slower.)
+
+``backend="refdem"`` (or ``refdem-kept``) runs the same impact on the reference DEM
+instead: a runner registered in :mod:`.collision_backends` by the execution layer writes
+the same ``trace.npz``, and :meth:`CollisionScene.collect` reads either alike.
 """
 
 from __future__ import annotations
@@ -33,10 +37,14 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.runner import run_app, run_solver
 from dpmval.foam.writers import write_initial_cloud
-from dpmval.metrics.collision import collision_metrics, hertz, theoretical_impulse
+from dpmval.metrics.collision import collision_metrics, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
+from dpmval.physics import hertz_impact, restitution_from_alpha
+from dpmval.scenes import collision_params
 from dpmval.scenes.base import Scene
+from dpmval.scenes.collision_backends import get_runner
 from dpmval.scenes.collision_oblique import oblique_fields
 from dpmval.scenes.collision_params import (
     COLLISION_SPEC,
@@ -44,16 +52,12 @@ from dpmval.scenes.collision_params import (
     contact_constants,
     initial_geometry,
     pair_alpha,
-    restitution_from_alpha,
     wall_alpha,
 )
 from dpmval.scenes.paper_cases import base_params
 
 TRACE_DIR = "postProcessing/trace"
-TC_FACTOR = 1.3            # run this many Hertz contact times after first contact
-TC_FACTOR_COHESION = 2.0   # cohesion lengthens the contact (paper case 23: 1.3x Hertz)
 TRACE_FIELDS = ("U", "f", "angularMomentum", "torque")
-TAIL_STEPS = 3             # samples after the expected separation
 MAX_STEPS = 200_000        # a typo in dt should not start a day-long run
 
 
@@ -77,21 +81,11 @@ class CollisionScene(Scene):
 
     def timing(self, params: dict[str, Any]) -> dict[str, float]:
         """Hertz contact time and the first-contact time that size the run."""
-        cc = contact_constants(params)
-        tc = hertz(cc["e_star"], cc["r_star"], cc["m_star"], max(cc["v_n"], 1e-12))
-        geo = initial_geometry(params)
-        return {"tc_hertz": tc["t_contact_s"], "t_contact": geo["t_contact"]}
+        return collision_params.timing(params)
 
     def n_steps(self, params: dict[str, Any]) -> int:
-        dt = params["dt"]
-        if params["end_time"] is not None:
-            return max(1, math.ceil(params["end_time"] / dt - 1e-9))
-        tim = self.timing(params)
-        cohesive = (params["cohesion_energy_density"] > 0
-                    if params["target"] == "particle"
-                    else params["wall_cohesion_energy_density"] > 0)
-        factor = TC_FACTOR_COHESION if cohesive else TC_FACTOR
-        return math.ceil((tim["t_contact"] + factor * tim["tc_hertz"]) / dt) + TAIL_STEPS
+        """Fluid steps of the run (:func:`dpmval.scenes.collision_params.n_steps`)."""
+        return collision_params.n_steps(params)
 
     # -- rendering -------------------------------------------------------------------
     def context(self, params: dict[str, Any]) -> dict[str, Any]:
@@ -135,14 +129,12 @@ class CollisionScene(Scene):
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
                  timeout: float | None = None, progress: bool = True,
                  backend: str = "openfoam") -> None:
-        if backend.startswith("refdem"):  # refdem, or refdem-kept (the A/B switch)
-            trace = _refdem_trace(params, backend)
-            np_save_trace(case_dir / "trace.npz", trace)
+        if backend != "openfoam":  # refdem, refdem-kept (the A/B switch): a registered runner
+            trace = get_runner(backend)(params, backend)
+            np_save_trace(Path(case_dir) / "trace.npz", trace)
             return
         if np != 1:
             raise ParameterError("np", np, "1: a two-particle impact on one cell is serial")
-        from dpmval.foam.runner import run_app, run_solver
-
         run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
         # read and delete each step's trace files while DPMFoam runs: a fine-dt case
         # never holds more than a step or two of them on disk
@@ -176,9 +168,9 @@ class CollisionScene(Scene):
             if float(np.dot(w0, w1)) > 0.999 * float(np.dot(w0, w0)):
                 raise HarnessError(f"{case_dir}: no contact by end_time={trace.t[-1]:.6g} s; "
                                    "set a larger end_time or a smaller gap")
-        h = hertz(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
-        metrics.update(hertz_delta_max_m=h["delta_max_m"], hertz_f_max_N=h["f_max_N"],
-                       hertz_t_contact_s=h["t_contact_s"], e_input=cc["e"],
+        h = hertz_impact(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
+        metrics.update(hertz_delta_max_m=h.delta_max_m, hertz_f_max_N=h.f_max_N,
+                       hertz_t_contact_s=h.t_contact_s, e_input=cc["e"],
                        alpha_input=cc["alpha"], samples=len(trace.t))
         # tangential impulse, restitutions, spins, psi1/psi2 and their theory
         metrics.update(oblique_fields(trace, params))
@@ -295,13 +287,3 @@ def np_save_trace(path: Path, trace: CollisionTrace) -> None:
 def load_trace(path: Path) -> CollisionTrace:
     with np.load(path) as npz:
         return CollisionTrace.from_arrays({k: npz[k] for k in npz.files})
-
-
-def _refdem_trace(params: dict[str, Any], backend: str = "refdem") -> CollisionTrace:
-    """The reference DEM's trace (its engineer provides ``simulate_collision``)."""
-    try:
-        from dpmval.refdem.collision import simulate_collision  # type: ignore[import-not-found]
-    except ImportError as exc:
-        raise HarnessError("the refdem backend needs dpmval.refdem.collision."
-                           f"simulate_collision(params) -> CollisionTrace ({exc})") from None
-    return simulate_collision(params, backend)

@@ -36,25 +36,9 @@ from dpmval.metrics.oblique import (
     stiffness_ratio,
 )
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.scenes.collision_params import contact_constants
+from dpmval.scenes.collision_params import contact_constants, g_star
 
 NAN = float("nan")
-
-
-def g_star(params: dict[str, Any]) -> float:
-    """OpenFOAM's G* of the scene's contact.
-
-    PairSpringSliderDashpot.C (constructor): ``G = E/(2(1 + nu))``, ``Gstar_ =
-    G/(2(2 - nu))``; WallSpringSliderDashpot.C lines 196-198: ``Gstar_ = 1/(2((2 + pNu -
-    pNu^2)/pE + (2 + nu - nu^2)/E))``. (The same numbers as
-    :func:`dpmval.refdem.contact.pair_material` / ``wall_material``; a test holds them
-    equal, this copy keeps numba out of the scene's import.)
-    """
-    E, nu = params["youngs_modulus"], params["poisson_ratio"]
-    if params["target"] == "wall":
-        Ew, nuw = params["wall_youngs_modulus"], params["wall_poisson_ratio"]
-        return 1.0 / (2.0 * ((2.0 + nu - nu * nu) / E + (2.0 + nuw - nuw * nuw) / Ew))
-    return E / (2.0 * (1.0 + nu)) / (2.0 * (2.0 - nu))
 
 
 def friction(params: dict[str, Any]) -> float:

@@ -9,11 +9,15 @@ along the approach path at t = 0 (default: about 2.5 time steps of approach, rou
 that first contact falls in the middle of a collision sub-cycle: :func:`default_gap`).
 :func:`initial_geometry` computes the start positions; both backends use it.
 
-Restitution is given as ``restitution`` (e) or ``alpha`` (OpenFOAM's damping parameter);
-``alpha = -sqrt(5)·ln e / sqrt(ln²e + π²)`` converts between them. At most one may be
-set; with neither, the tutorial's alpha (0.02 pair, 0.01 wall) is used.
+Restitution is given as ``restitution`` (e) or ``alpha`` (OpenFOAM's damping parameter;
+:func:`dpmval.physics.alpha_from_restitution` converts). At most one may be set; with
+neither, the tutorial's alpha (0.02 pair, 0.01 wall) is used.
 Young's modulus and Poisson ratio are cloud-wide in OpenFOAM (``constantProperties``),
 so both particles share them; the wall has its own.
+
+The run length (:func:`n_steps`: first contact plus ~1.3 Hertz contact times) is here
+too, with the geometry: the DPMFoam scene renders its case from both, and the reference
+DEM's adapter (:mod:`dpmval.execution.refdem`) runs the same steps from the same start.
 """
 
 from __future__ import annotations
@@ -23,27 +27,23 @@ from typing import Any
 
 from dpmval.errors import ParameterError
 from dpmval.params import Param, ParamSpec
+from dpmval.physics import (
+    alpha_from_restitution,
+    hertz_impact,
+    pair_e_star,
+    pair_g_star,
+    restitution_from_alpha,
+    sub_cycle_count,
+    wall_e_star,
+    wall_g_star,
+)
 
 DEFAULT_PAIR_ALPHA = 0.02
 DEFAULT_WALL_ALPHA = 0.01
 PAPER_MASS = 2526.0 * math.pi / 6 * 0.0025**3  # 2.0666e-5 kg
-
-
-def alpha_from_restitution(e: float) -> float:
-    """OpenFOAM's Hertzian dashpot ``alpha`` for a coefficient of restitution e."""
-    if e >= 1.0:
-        return 0.0
-    ln_e = math.log(e)
-    return -math.sqrt(5.0) * ln_e / math.sqrt(ln_e**2 + math.pi**2)
-
-
-def restitution_from_alpha(alpha: float) -> float:
-    """Inverse of :func:`alpha_from_restitution` (0 <= alpha < sqrt(5))."""
-    if alpha <= 0.0:
-        return 1.0
-    # alpha^2 (ln²e + π²) = 5 ln²e  ->  ln²e = alpha² π² / (5 - alpha²)
-    ln_e = -math.pi * alpha / math.sqrt(5.0 - alpha**2)
-    return math.exp(ln_e)
+TC_FACTOR = 1.3            # run this many Hertz contact times after first contact
+TC_FACTOR_COHESION = 2.0   # cohesion lengthens the contact (paper case 23: 1.3x Hertz)
+TAIL_STEPS = 3             # samples after the expected separation
 
 
 def _p(name: str, default: Any, unit: str = "", doc: str = "", **kw: Any) -> Param:
@@ -141,8 +141,6 @@ DEFAULT_GAP_STEPS = 2.5  # contact starts mid-step: no sample sits exactly on fi
 def initial_sub_cycles(params: dict[str, Any]) -> int:
     """DPMFoam's collision sub-cycles per step at t = 0 (constant until first contact:
     no body forces act), from the rule both backends share."""
-    from dpmval.refdem.subcycles import sub_cycle_count
-
     wall = params["target"] == "wall"
     idx = ("1",) if wall else ("1", "2")
     dmin = min(params["d" + i] for i in idx)
@@ -154,10 +152,9 @@ def initial_sub_cycles(params: dict[str, Any]) -> int:
     crs = float(params["collision_resolution_steps"])
     wcrs = params["wall_collision_resolution_steps"]
     wcrs = crs if wcrs is None else float(wcrs)
-    pair_estar = E / (2.0 * (1.0 - nu * nu))
-    wall_estar = 1.0 / ((1.0 - nu * nu) / E + (1.0 - params["wall_poisson_ratio"] ** 2)
-                        / params["wall_youngs_modulus"])
-    return sub_cycle_count(dmin, rhomax, umax, pair_estar, crs, wall_estar, wcrs,
+    wall_estar = wall_e_star(E, nu, params["wall_youngs_modulus"],
+                             params["wall_poisson_ratio"])
+    return sub_cycle_count(dmin, rhomax, umax, pair_e_star(E, nu), crs, wall_estar, wcrs,
                            params["dt"])
 
 
@@ -229,9 +226,9 @@ def particle_mass(d: float, rho: float) -> float:
 def contact_constants(params: dict[str, Any]) -> dict[str, float]:
     """OpenFOAM's Hertz constants of the scene's contact (E*, R*, m*, normal speed, e).
 
-    Pair (PairSpringSliderDashpot.C): E* = E / (2 (1 - nu^2)) for the cloud-wide E, nu;
-    R* = r1 r2 / (r1 + r2); m* = m1 m2 / (m1 + m2). Wall (WallSpringSliderDashpot.C):
-    1/E* = (1 - nu_p^2)/E_p + (1 - nu_w^2)/E_w; R* = r1; m* = m1.
+    Pair: E* of the cloud-wide E, nu (:func:`dpmval.physics.pair_e_star`);
+    R* = r1 r2 / (r1 + r2); m* = m1 m2 / (m1 + m2). Wall: E* of particle and wall
+    (:func:`dpmval.physics.wall_e_star`); R* = r1; m* = m1.
     """
     r1, r2 = params["d1"] / 2, params["d2"] / 2
     m1 = particle_mass(params["d1"], params["rho1"])
@@ -239,17 +236,47 @@ def contact_constants(params: dict[str, Any]) -> dict[str, float]:
     w = relative_velocity(params)
     speed = math.sqrt(sum(c * c for c in w))
     if params["target"] == "wall":
-        e_star = 1.0 / ((1 - nu**2) / E
-                        + (1 - params["wall_poisson_ratio"]**2) / params["wall_youngs_modulus"])
+        e_star = wall_e_star(E, nu, params["wall_youngs_modulus"],
+                             params["wall_poisson_ratio"])
         r_star, m_star = r1, m1
         v_n = w[0]
         alpha = wall_alpha(params)
     else:
         m2 = particle_mass(params["d2"], params["rho2"])
-        e_star = E / (2.0 * (1.0 - nu**2))
+        e_star = pair_e_star(E, nu)
         r_star = r1 * r2 / (r1 + r2)
         m_star = m1 * m2 / (m1 + m2)
         v_n = speed * math.cos(math.radians(params["impact_angle_deg"]))
         alpha = pair_alpha(params)
     return {"e_star": e_star, "r_star": r_star, "m_star": m_star, "v_n": v_n,
             "speed": speed, "alpha": alpha, "e": restitution_from_alpha(alpha), "m1": m1}
+
+
+def g_star(params: dict[str, Any]) -> float:
+    """OpenFOAM's G* of the scene's contact (:func:`dpmval.physics.pair_g_star` for the
+    cloud-wide E, nu; :func:`~dpmval.physics.wall_g_star` with the wall's own)."""
+    E, nu = params["youngs_modulus"], params["poisson_ratio"]
+    if params["target"] == "wall":
+        return wall_g_star(E, nu, params["wall_youngs_modulus"], params["wall_poisson_ratio"])
+    return pair_g_star(E, nu)
+
+
+def timing(params: dict[str, Any]) -> dict[str, float]:
+    """Hertz contact time and the first-contact time that size the run."""
+    cc = contact_constants(params)
+    tc = hertz_impact(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
+    return {"tc_hertz": tc.t_contact_s, "t_contact": initial_geometry(params)["t_contact"]}
+
+
+def n_steps(params: dict[str, Any]) -> int:
+    """Fluid steps to run: ``end_time``, or first contact + TC_FACTOR Hertz contact times
+    (TC_FACTOR_COHESION with cohesion) + TAIL_STEPS samples after the separation."""
+    dt = params["dt"]
+    if params["end_time"] is not None:
+        return max(1, math.ceil(params["end_time"] / dt - 1e-9))
+    tim = timing(params)
+    cohesive = (params["cohesion_energy_density"] > 0
+                if params["target"] == "particle"
+                else params["wall_cohesion_energy_density"] > 0)
+    factor = TC_FACTOR_COHESION if cohesive else TC_FACTOR
+    return math.ceil((tim["t_contact"] + factor * tim["tc_hertz"]) / dt) + TAIL_STEPS

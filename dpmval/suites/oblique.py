@@ -35,7 +35,6 @@ import numpy as np
 from dpmval.errors import ParameterError
 from dpmval.executors import CaseJob
 from dpmval.executors.local import LocalExecutor
-from dpmval.metrics.collision import hertz
 from dpmval.metrics.oblique import (
     chi,
     compliant_impact,
@@ -44,12 +43,12 @@ from dpmval.metrics.oblique import (
     spin_after,
     stiffness_ratio,
 )
+from dpmval.physics import alpha_from_restitution, hertz_impact
 from dpmval.scenes.collision import CollisionScene
-from dpmval.scenes.collision_oblique import g_star
 from dpmval.scenes.collision_params import (
     COLLISION_SPEC,
-    alpha_from_restitution,
     contact_constants,
+    g_star,
     initial_sub_cycles,
 )
 from dpmval.suites.oblique_figures import convergence_figure, psi_figure
@@ -124,7 +123,7 @@ def fluid_step(p: dict[str, Any]) -> float:
     3 digits."""
     full = COLLISION_SPEC.resolve({**p, "dt": 1.0})
     cc = contact_constants(full)
-    tc = hertz(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])["t_contact_s"]
+    tc = hertz_impact(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"]).t_contact_s
     dt = tc / STEPS_PER_CONTACT_FLUID
     return float(f"{dt:.3g}")
 

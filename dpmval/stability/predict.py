@@ -1,21 +1,25 @@
 """Pre-run stability and accuracy predictions: warn before a run that cannot be trusted.
 
-:func:`predict` looks only at the resolved parameters (nothing is rendered or run) and
-returns :class:`StabilityWarning` records. The estimates follow what DPMFoam itself does:
+The rules judge numbers, not parameter sets: :func:`collision_warnings` and
+:func:`bed_warnings` take the contact's constants and the values only a scene can derive
+(the inlet velocity, the start positions' overlap), and return
+:class:`StabilityWarning` records. Each scene's parameters are mapped to them by
+:func:`dpmval.scenes.predict.predict` (the scenes sit above this package). The
+estimates follow what DPMFoam itself does:
 
 - **contact resolution**: OpenFOAM sub-cycles the particle step with
   ``nSubCycles = ceil(dt / (5.429675 R_min (rho_max / (E* sqrt(U_max)))^0.4 / CRS))``
-  (``PairSpringSliderDashpot::nSubCycles``; the wall model uses r_min = d/2 and U_max
-  not doubled). That estimate is ~0.61x the true Hertz contact time, so the sub-step
-  count per real contact is ``tc_hertz / (dt / nSubCycles)``; below
-  :data:`SUBSTEPS_UNSTABLE` the explicit spring gains energy, below
-  :data:`SUBSTEPS_INACCURATE` the force history is coarse.
+  (:func:`dpmval.physics.pair_sub_cycles` / ``wall_sub_cycles``). That estimate is
+  ~0.61x the true Hertz contact time, so the sub-step count per real contact is
+  ``tc_hertz / (dt / nSubCycles)``; below :data:`SUBSTEPS_UNSTABLE` the explicit spring
+  gains energy, below :data:`SUBSTEPS_INACCURATE` the force history is coarse.
 - **sampling** (collision scene): the trace and its metrics are sampled once per fluid
   step, so a contact shorter than :data:`SAMPLES_INACCURATE` fluid steps gives a wrong
   impulse and peak force (paper cases 8-10: E = 5e10, dt = 1e-5, tc = 7 us < dt).
 - **overlap**: the Hertz maximum overlap at the fastest expected contact (and the static
   overlap under the bed's weight) against :data:`OVERLAP_INACCURATE` /
-  :data:`OVERLAP_UNSTABLE` of the diameter.
+  :data:`~dpmval.stability.classify.OVERLAP_UNSTABLE` of the diameter (the limit the
+  post-run classifier measures against).
 - **gas Courant** (bed): interstitial inlet velocity in the packed bed, times a jet
   factor, times dt over the smallest cell size; > 0.5 inaccurate, > 1 unstable.
 - **elutriation** (bed): inlet velocity above the single-particle terminal velocity
@@ -32,24 +36,32 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import numpy as np
+from scipy.spatial import cKDTree
+
 from dpmval.errors import ParameterError
+from dpmval.physics import (
+    hertz_impact,
+    hertz_overlap,
+    pair_e_star,
+    pair_sub_cycles,
+    wall_e_star,
+    wall_sub_cycles,
+)
+from dpmval.stability.classify import COURANT_UNSTABLE, OVERLAP_UNSTABLE
 
 log = logging.getLogger(__name__)
 
-OF_TC_COEFF = 5.429675          # pi^(7/5) (5/4)^(2/5), PairSpringSliderDashpot.C
-HERTZ_TC = 2.9431256            # tc = HERTZ_TC * delta_max / v
 SUBSTEPS_UNSTABLE = 2.5         # sub-steps per real contact (calibrated on the grid bench)
 SUBSTEPS_INACCURATE = 6.0
 SAMPLES_INACCURATE = 6.0        # fluid steps (trace samples) per contact, collision scene
 SAMPLES_UNSTABLE = 0.5          # the run may end before the sampled contact does
-OVERLAP_INACCURATE = 0.10       # max overlap / diameter
-OVERLAP_UNSTABLE = 0.25
-COURANT_INACCURATE = 0.5
-COURANT_UNSTABLE = 1.0
+OVERLAP_INACCURATE = 0.10       # max overlap / diameter (OVERLAP_UNSTABLE: classify)
+COURANT_INACCURATE = 0.5        # (COURANT_UNSTABLE: classify)
 JET_FACTOR = 2.0                # local gas speed over the mean interstitial one (bubbles)
 PACKED_VOIDAGE = 0.4            # gas fraction of the packed bed
 INITIAL_OVERLAP_UNSTABLE = 0.05  # initial overlap / diameter released as a spring kick
@@ -83,33 +95,6 @@ class PredictedUnstable(ParameterError):
                          f"settings predicted stable (--strict): {text}")
 
 
-# -- physics helpers -------------------------------------------------------------------
-
-def hertz_contact(e_star: float, r_star: float, m_star: float, v: float
-                  ) -> dict[str, float]:
-    """Elastic Hertz impact at normal speed v: max overlap, peak force and duration."""
-    v = max(v, 1e-12)
-    k = 4.0 / 3.0 * e_star * math.sqrt(r_star)
-    delta = (15.0 * m_star * v**2 / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
-    return {"delta_max_m": delta, "f_max_N": k * delta**1.5,
-            "t_contact_s": HERTZ_TC * delta / v, "k": k}
-
-
-def openfoam_substeps(dt: float, r_min: float, rho_max: float, e_star: float,
-                      u_max: float, crs: float) -> int:
-    """DPMFoam's move-collide sub-cycle count (PairSpringSliderDashpot::nSubCycles)."""
-    t_min = OF_TC_COEFF * r_min * (rho_max / (e_star * math.sqrt(u_max) + 1e-300)) ** 0.4
-    return max(1, math.ceil(dt / (t_min / crs) - 1e-12))
-
-
-def pair_e_star(e: float, nu: float) -> float:
-    return e / (2.0 * (1.0 - nu**2))
-
-
-def wall_e_star(e: float, nu: float, e_w: float, nu_w: float) -> float:
-    return 1.0 / ((1.0 - nu**2) / e + (1.0 - nu_w**2) / e_w)
-
-
 def terminal_velocity(d: float, rho_p: float, rho_g: float, mu_g: float, g: float
                       ) -> float:
     """Single-sphere terminal velocity (Schiller-Naumann drag; 0.44 above Re = 1000)."""
@@ -126,10 +111,27 @@ def terminal_velocity(d: float, rho_p: float, rho_g: float, mu_g: float, g: floa
     return u
 
 
-# -- per-scene predictions -----------------------------------------------------------
+def positions_overlap_fraction(pts: Any, d: float) -> float:
+    """Deepest overlap of equal spheres of diameter d at ``pts`` (N x 3), as a fraction of d."""
+    pts = np.asarray(pts, dtype=float)
+    if len(pts) < 2:
+        return 0.0
+    dist, _ = cKDTree(pts).query(pts, k=2)
+    return float(max(0.0, (d - float(np.min(dist[:, 1]))) / d))
 
-def _contact_warnings(dt: float, crs: float, n_sub: int, tc: float, delta: float,
-                      d_min: float, what: str) -> list[StabilityWarning]:
+
+def bed_speed(inlet_velocity: float, gravity: float, bed_height: float) -> float:
+    """Fastest particle speed expected in a bed: the gas speed or a free fall of the bed
+    (at least 0.1 m/s)."""
+    fall = math.sqrt(2.0 * gravity * max(bed_height, 0.0))
+    return max(inlet_velocity, fall, 0.1)
+
+
+# -- the rules ---------------------------------------------------------------------------
+
+def contact_warnings(dt: float, crs: float, n_sub: int, tc: float, delta: float,
+                     d_min: float, what: str) -> list[StabilityWarning]:
+    """Sub-steps per contact and overlap of one contact kind (``what``: pair or wall)."""
     out: list[StabilityWarning] = []
     substeps = tc / (dt / n_sub)
     if substeps < SUBSTEPS_INACCURATE:
@@ -153,33 +155,22 @@ def _contact_warnings(dt: float, crs: float, n_sub: int, tc: float, delta: float
     return out
 
 
-def predict_collision(params: dict[str, Any]) -> list[StabilityWarning]:
-    """The impact scene: contact sub-steps, trace samples per contact, overlap."""
-    from dpmval.scenes.collision_params import contact_constants
+def collision_warnings(*, wall: bool, dt: float, crs: float, e_star: float, r_star: float,
+                       m_star: float, v_n: float, d_min: float, rho_max: float,
+                       u_max: float) -> list[StabilityWarning]:
+    """One impact: contact sub-steps, trace samples per contact, overlap.
 
-    cc = contact_constants(params)
-    h = hertz_contact(cc["e_star"], cc["r_star"], cc["m_star"], cc["v_n"])
-    tc = h["t_contact_s"]
-    dt = params["dt"]
-    wall = params["target"] == "wall"
-    d_min = params["d1"] if wall else min(params["d1"], params["d2"])
-    rho_max = params["rho1"] if wall else max(params["rho1"], params["rho2"])
-
-    def umag(i: str) -> float:
-        u = math.sqrt(sum(c * c for c in params["u" + i]))
-        w = math.sqrt(sum(c * c for c in params["omega" + i]))
-        return u + w * params["d" + i] / 2
-
-    if wall:
-        crs = params["wall_collision_resolution_steps"] or params["collision_resolution_steps"]
-        n_sub = openfoam_substeps(dt, params["d1"] / 2, rho_max, cc["e_star"], umag("1"),
-                                  crs)
-    else:
-        crs = params["collision_resolution_steps"]
-        n_sub = openfoam_substeps(dt, d_min / 4, rho_max, cc["e_star"],
-                                  2 * max(umag("1"), umag("2")), crs)
-    what = "wall" if wall else "pair"
-    out = _contact_warnings(dt, crs, n_sub, tc, h["delta_max_m"], d_min, what)
+    ``e_star``, ``r_star``, ``m_star``, ``v_n``: the contact's Hertz constants and normal
+    approach speed; ``d_min``, ``rho_max``, ``u_max``: the smallest diameter, densest
+    body and fastest surface speed the sub-cycle rule sees; ``crs`` the model's
+    collisionResolutionSteps.
+    """
+    h = hertz_impact(e_star, r_star, m_star, v_n)
+    tc = h.t_contact_s
+    rule = wall_sub_cycles if wall else pair_sub_cycles
+    n_sub = rule(dt, d_min, rho_max, e_star, u_max, crs)
+    out = contact_warnings(dt, crs, n_sub, tc, h.delta_max_m, d_min,
+                           "wall" if wall else "pair")
     samples = tc / dt
     if samples < SAMPLES_INACCURATE:
         sev = "unstable" if samples < SAMPLES_UNSTABLE else "inaccurate"
@@ -192,24 +183,16 @@ def predict_collision(params: dict[str, Any]) -> list[StabilityWarning]:
     return out
 
 
-def bed_particle_speed(params: dict[str, Any]) -> float:
-    """Fastest particle speed expected in the bed: the gas speed or a free fall of the bed."""
-    from dpmval.scenes.bed import inlet_velocity
-
-    u_in = inlet_velocity(params)
-    fall = math.sqrt(2.0 * params["gravity"] * max(params["bed_height"], 0.0))
-    return max(u_in, fall, 0.1)
-
-
-def predict_bed(params: dict[str, Any], check_initial: bool = True
-                ) -> list[StabilityWarning]:
-    """The fluidized bed: contacts (pair and wall), gas Courant, elutriation, start overlap."""
-    from dpmval.scenes.bed import inlet_velocity
-
+def bed_warnings(params: Mapping[str, Any], *, inlet_velocity: float,
+                 initial_overlap: float | None = None) -> list[StabilityWarning]:
+    """The fluidized bed: contacts (pair and wall), gas Courant, elutriation, start
+    overlap. ``params``: the bed scene's resolved parameters; ``inlet_velocity`` the
+    superficial gas velocity they give; ``initial_overlap`` the start positions' deepest
+    overlap / d (None: not checked)."""
     out: list[StabilityWarning] = []
     d, rho, dt = params["particle_diameter"], params["particle_density"], params["dt"]
     m = rho * math.pi / 6 * d**3
-    v = bed_particle_speed(params)
+    v = bed_speed(inlet_velocity, params["gravity"], params["bed_height"])
     if params["collisions"]:
         crs = params["collision_resolution_steps"]
         es_p = pair_e_star(params["youngs_modulus"], params["poisson_ratio"])
@@ -219,14 +202,13 @@ def predict_bed(params: dict[str, Any], check_initial: bool = True
         f_static = (rho * (1 - PACKED_VOIDAGE) * params["gravity"] * params["bed_height"]
                     * d * d)
         for what, es, r_star, m_star, v_rel, n_sub in (
-                ("pair", es_p, d / 4, m / 2, 2 * v,
-                 openfoam_substeps(dt, d / 4, rho, es_p, 2 * v, crs)),
-                ("wall", es_w, d / 2, m, v, openfoam_substeps(dt, d / 2, rho, es_w, v, crs))):
-            h = hertz_contact(es, r_star, m_star, v_rel)
-            delta_static = (f_static / h["k"]) ** (2.0 / 3.0) if f_static > 0 else 0.0
-            out += _contact_warnings(dt, crs, n_sub, h["t_contact_s"],
-                                     max(h["delta_max_m"], delta_static), d, what)
-    u_in = inlet_velocity(params)
+                ("pair", es_p, d / 4, m / 2, 2 * v, pair_sub_cycles(dt, d, rho, es_p, v, crs)),
+                ("wall", es_w, d / 2, m, v, wall_sub_cycles(dt, d, rho, es_w, v, crs))):
+            h = hertz_impact(es, r_star, m_star, v_rel)
+            delta_static = hertz_overlap(f_static, es, r_star)
+            out += contact_warnings(dt, crs, n_sub, h.t_contact_s,
+                                    max(h.delta_max_m, delta_static), d, what)
+    u_in = inlet_velocity
     dx = min(params["depth"] / params["cells_depth"], params["width"] / params["cells_width"],
              params["height"] / params["cells_height"])
     co = JET_FACTOR * u_in / PACKED_VOIDAGE * dt / dx
@@ -246,53 +228,16 @@ def predict_bed(params: dict[str, Any], check_initial: bool = True
                 f"inlet velocity {u_in:.3g} m/s exceeds the particles' terminal velocity "
                 f"{ut:.3g} m/s: the bed is blown out of the column",
                 u_in, ut, "inlet_velocity"))
-    if check_initial:
-        frac = initial_overlap_fraction(params)
-        if frac is not None and frac > INITIAL_OVERLAP_UNSTABLE:
-            out.append(StabilityWarning(
-                "initial-overlap", "unstable",
-                f"start positions overlap by up to {100 * frac:.3g}% of the diameter: the "
-                "springs release that energy in the first steps",
-                frac, INITIAL_OVERLAP_UNSTABLE, "positions_file"))
+    if initial_overlap is not None and initial_overlap > INITIAL_OVERLAP_UNSTABLE:
+        out.append(StabilityWarning(
+            "initial-overlap", "unstable",
+            f"start positions overlap by up to {100 * initial_overlap:.3g}% of the diameter: "
+            "the springs release that energy in the first steps",
+            initial_overlap, INITIAL_OVERLAP_UNSTABLE, "positions_file"))
     return out
 
 
-def initial_overlap_fraction(params: dict[str, Any]) -> float | None:
-    """Deepest pair overlap of a positions file's spheres / d (None if not applicable)."""
-    try:
-        import numpy as np
-
-        from dpmval.scenes.bed import initial_positions
-
-        if params.get("packing") != "file":
-            return None  # dense and lattice packings do not overlap by construction
-        pts = np.asarray(initial_positions(params))
-    except Exception as exc:  # noqa: BLE001 - a prediction must not break a run
-        log.debug("initial overlap not computed: %s", exc)
-        return None
-    return positions_overlap_fraction(pts, params["particle_diameter"])
-
-
-def positions_overlap_fraction(pts: Any, d: float) -> float:
-    """Deepest overlap of equal spheres of diameter d at ``pts`` (N x 3), as a fraction of d."""
-    import numpy as np
-    from scipy.spatial import cKDTree
-
-    pts = np.asarray(pts, dtype=float)
-    if len(pts) < 2:
-        return 0.0
-    dist, _ = cKDTree(pts).query(pts, k=2)
-    return float(max(0.0, (d - float(np.min(dist[:, 1]))) / d))
-
-
-PREDICTORS = {"collision": predict_collision, "bed": predict_bed, "bed-overlap": predict_bed}
-
-
-def predict(scene_name: str, params: dict[str, Any]) -> list[StabilityWarning]:
-    """Predicted problems of running ``scene_name`` with resolved ``params`` (may be [])."""
-    func = PREDICTORS.get(scene_name)
-    return [] if func is None else func(params)
-
+# -- using the warnings ------------------------------------------------------------------
 
 def format_warning(w: StabilityWarning) -> str:
     return f"predicted {w.severity} [{w.code}]: {w.message}"

@@ -1,4 +1,7 @@
-"""Classify a finished (or failed) run as stable, inaccurate or unstable: pure functions.
+"""Post-run: classify a finished (or failed) run as stable, inaccurate or unstable.
+
+Pure functions (the pre-run side is :mod:`dpmval.stability.predict`; both judge against
+the same :data:`OVERLAP_UNSTABLE` and :data:`COURANT_UNSTABLE`, defined here once).
 
 *Unstable* means the run cannot be trusted at all: a solver failure, NaN, kinetic energy
 growing without an energy input, particles escaping (lost parcels, a sphere through the
@@ -20,14 +23,15 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.metrics.collision import contact_window, distances, kinetic_energy
 from dpmval.metrics.trace import CollisionTrace
 
 STABLE, INACCURATE, UNSTABLE = "stable", "inaccurate", "unstable"
 _RANK = {STABLE: 0, INACCURATE: 1, UNSTABLE: 2}
 
-OVERLAP_UNSTABLE = 0.25       # max overlap / diameter
+OVERLAP_UNSTABLE = 0.25       # max overlap / diameter (measured here, predicted there)
 ENERGY_GROWTH = 0.01          # relative KE growth tolerated in a scene without input
-COURANT_UNSTABLE = 1.0
+COURANT_UNSTABLE = 1.0        # gas Courant number (measured here, predicted there)
 TOL_PCT = 2.0                 # collision: impulse, restitution, peak force, overlap
 BED_TOL_PCT = 3.0             # bed statistics vs the stock settings
 SPEED_FACTOR = 3.0            # bed: rms particle speed above 3x what gas and gravity give
@@ -110,8 +114,6 @@ def log_problems(log: Any, *, energy_input: bool, n_expected: int | None = None
 
 def trace_problems(trace: CollisionTrace) -> list[str]:
     """Unstable signs visible in the per-step trace of a two-body impact."""
-    from dpmval.metrics.collision import contact_window, distances, kinetic_energy
-
     out: list[str] = []
     arrays = [trace.t, trace.x1, trace.u1, trace.f1]
     if not trace.is_wall:
@@ -193,7 +195,7 @@ def bed_problems(log: Any, *, n_particles: int, particle_mass: float,
     """Unstable signs of a bed run: the log's checks, lost particles, overlap, runaway KE.
 
     ``speed_limit`` is the largest rms particle speed the gas and gravity can explain
-    (:func:`dpmval.stability.bed_particle_speed`); the bed's KE above
+    (:func:`dpmval.scenes.predict.bed_particle_speed`); the bed's KE above
     ``SPEED_FACTOR`` times that is energy growth the input does not account for.
     ``mean_height_fraction`` (largest mean particle height / column height) above
     :data:`BLOWN_OUT` is a bed blown to the outlet: the column's top patch rebounds the
