@@ -18,7 +18,8 @@ from dpmval.execution.key import rendered_key
 from dpmval.execution.result import cached_result, collect_and_store
 from dpmval.scenes import get_scene
 from dpmval.scenes.base import Scene
-from dpmval.stability import enforce, predict
+from dpmval.scenes.predict import predict
+from dpmval.stability import enforce
 
 log = logging.getLogger(__name__)
 

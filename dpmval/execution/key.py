@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.cache import case_key
+from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
-from dpmval.refdem import source_digest
 
 
 def producer_id(backend: str) -> str:

@@ -39,7 +39,7 @@ from dpmval.foam.runner import (
 )
 from dpmval.scenes import get_scene
 from dpmval.scenes.base import Scene
-from dpmval.stability import predict
+from dpmval.scenes.predict import predict
 
 log = logging.getLogger(__name__)
 
