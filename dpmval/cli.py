@@ -1,8 +1,9 @@
 """The ``dpmval`` command line: ``main(argv=None) -> int``, testable in-process.
 
-Each subcommand lives in its own module under :mod:`dpmval.commands` and exposes
-``register(subparsers)``; that function adds its parser and sets ``func`` (taking the
-parsed namespace and returning an exit code). Modules are discovered automatically.
+Each subcommand is one short module under :mod:`dpmval.commands`: ``add_args(parser)``
+and a handler ``run(args) -> exit code`` that calls the library. :data:`COMMANDS` wires
+them here, explicitly; this module maps the library's errors to exit codes and turns
+SIGINT/SIGTERM into a clean stop.
 """
 
 from __future__ import annotations
@@ -10,10 +11,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
-import importlib
 import logging
 import os
-import pkgutil
 import shlex
 import signal
 import sys
@@ -22,6 +21,29 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from dpmval import __version__
+from dpmval.commands import (
+    bed,
+    bed_state,
+    bench,
+    cache,
+    collect,
+    collision,
+    collisions,
+    doctor,
+    ergun,
+    exec_case,
+    export,
+    oblique,
+    refdem,
+    report,
+    run,
+    slurm,
+    stress,
+    tune,
+    validate,
+    watch,
+)
+from dpmval.commands.common import size_text
 from dpmval.errors import CheckFailed, DpmvalError, HarnessError, ParameterError
 from dpmval.executors.base import Pending
 from dpmval.foam import runner
@@ -39,19 +61,51 @@ class Terminated(KeyboardInterrupt):
     ``finally`` and interrupt path runs, but exits 143."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    import dpmval.commands as commands
+# name, module (add_args + run), one-line help: in the order `dpmval -h` lists them
+COMMANDS = (
+    ("bed", bed, "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
+    ("bed-state", bed_state, "save or list the committable state of a long bed run "
+     "(resumed by `dpmval bed --resume` on another machine)"),
+    ("bench", bench, "benchmarks (run time, ratios)"),
+    ("cache", cache, "show or trim the result cache"),
+    ("collect", collect, "wait for a SLURM job record and print its results"),
+    ("collision", collision, "one two-body impact (particle-particle or wall)"),
+    ("collisions", collisions, "paper cases 1-37 (Tables 1-2) with their checks"),
+    ("doctor", doctor, "report the OpenFOAM installation dpmval will drive"),
+    ("ergun", ergun, "pressure drop vs gas velocity (paper Fig. 12)"),
+    ("exec-case", exec_case, None),
+    ("export", export, "export a case's mesh, gas fields and particles"),
+    ("oblique", oblique, "oblique impacts with friction: tangential impulse, spin and "
+     "rebound angle vs theory, dt-convergence"),
+    ("refdem", refdem, "the reference soft-sphere DEM (OpenFOAM's contact models, no CFD)"),
+    ("report", report, "build reports/index.html and reports/validation.pdf from the "
+     "results that exist"),
+    ("run", run, "render, run and store one case of a scene"),
+    ("slurm", slurm, "submit scene cases to SLURM, watch or cancel them"),
+    ("stress", stress, None),
+    ("tune", tune, "cheapest settings within an error budget"),
+    ("validate", validate, "run every validation at a profile, then the report"),
+    ("watch", watch, "live page / table of a running, stopped or finished bed case "
+     "(reads its reduced store; starts nothing)"),
+)
 
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dpmval", description="Validate OpenFOAM's DPMFoam against Fernandes et al. 2018")
     parser.add_argument("--version", action="version", version=f"dpmval {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"dpmval.commands.{info.name}")
-        register = getattr(module, "register", None)
-        if register is not None:
-            register(sub)
+    for name, module, help_text in COMMANDS:
+        if help_text is None:  # a module still on the older register(subparsers) form
+            module.register(sub)
+            continue
+        p = sub.add_parser(name, help=help_text)
+        module.add_args(p)
+        p.set_defaults(func=module.run)
+    # validate runs its steps through this same entry point (handed down: no command
+    # imports the CLI), so each step's exit code and interrupts are the typed command's
+    sub.choices["validate"].set_defaults(main=main)
     return parser
 
 
@@ -174,21 +228,13 @@ def _disk_full_message(exc: OSError, args: argparse.Namespace, argv: list[str]) 
             mount = probe
             while mount != mount.parent and os.stat(mount.parent).st_dev == os.stat(probe).st_dev:
                 mount = mount.parent
-            space = (f" (file system {mount}: {_size(st.f_bavail * st.f_frsize)} free of "
-                     f"{_size(st.f_blocks * st.f_frsize)})")
+            space = (f" (file system {mount}: {size_text(st.f_bavail * st.f_frsize)} free "
+                     f"of {size_text(st.f_blocks * st.f_frsize)})")
         except OSError:
             pass
     what = "quota exceeded" if exc.errno == errno.EDQUOT else "no space left on device"
     hint = _continue_hint(args, argv, when="once space is freed, ")
     return f"dpmval: {what}{where}{space}; the unfinished run was not cached; {hint}"
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} TB"  # pragma: no cover
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -190,9 +190,9 @@ def test_warm_rerun_is_a_cache_hit(scene, tmp_path, cache):
 
 def test_paper_cases_within_bounds(tmp_path):
     """Cases 1, 14, 26 meet every bound; case 8 shows the paper's large error."""
-    from dpmval.commands.collisions import run_suite
+    from dpmval.suites.collisions import run_collisions
 
-    results = {r["case"]: r for r in run_suite([1, 8, 14, 26], tmp_path)}
+    results = {r["case"]: r for r in run_collisions([1, 8, 14, 26], tmp_path)}
     for n in (1, 14, 26):
         r = results[n]
         assert r["checks_passed"], (n, r["check_results"])

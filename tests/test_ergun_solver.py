@@ -3,7 +3,7 @@ the report reads, the DPMFoam pre-settle, the fixed-bed proof, the bed-weight pl
 the Ergun deviation recorded with both voidage definitions (issue 6).
 
 What is asserted is what the narrow test bed shows robustly (see the sweep's README in
-``dpmval/scenes/ergun.py`` and ergun.json): the fixed bed reproduces the full model within
+``dpmval/suites/ergun.py`` and ergun.json): the fixed bed reproduces the full model within
 2 %; the fluidized point carries most of the bed weight but, in an 8 d wide slugging bed,
 not all of it (the floor and walls take ~10-20 %); below Umf the drag sits below Eq. 41
 by 12-33 % depending on the voidage used, which is recorded, not hidden."""
@@ -17,20 +17,20 @@ import os
 
 import pytest
 
-from dpmval.commands.ergun import CSV_COLUMNS, TOL_ERGUN, TOL_PROOF, TOL_WEIGHT
+from dpmval.suites.ergun import CSV_COLUMNS, TOL_ERGUN, TOL_PROOF, TOL_WEIGHT
 
 pytestmark = pytest.mark.solver
 
 
 @pytest.fixture(scope="module")
 def sweep_out(tmp_path_factory):
-    from dpmval.commands.ergun import sweep
+    from dpmval.suites.ergun import run_ergun
 
     root = tmp_path_factory.mktemp("ergun")
     old = os.environ.get("DPMVAL_CACHE")
     os.environ["DPMVAL_CACHE"] = str(root / "cache")
     try:
-        summary = sweep("test", out=root / "out")
+        summary = run_ergun("test", out=root / "out")
     finally:
         if old is None:
             os.environ.pop("DPMVAL_CACHE", None)

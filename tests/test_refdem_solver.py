@@ -14,9 +14,9 @@ METRICS = ("impulse_Ns", "peak_force_N", "interp_max_m", "e_estimated", "t_colli
 def test_scene_backends_agree(tmp_path: Path) -> None:
     """Cases 1 (head-on), 5 (contact on a sub-cycle boundary) and 26 (oblique, friction):
     every metric of `dpmval collisions --backend both` agrees to <= 1e-6 relative."""
-    from dpmval.commands.collisions import run_suite
+    from dpmval.suites.collisions import run_collisions
 
-    rows = run_suite([1, 5, 26], tmp_path, backends=("openfoam", "refdem"), force=True)
+    rows = run_collisions([1, 5, 26], tmp_path, backends=("openfoam", "refdem"), force=True)
     by = {(r["case"], r["backend"]): r for r in rows}
     for case in (1, 5, 26):
         foam, ref = by[(case, "openfoam")], by[(case, "refdem")]
@@ -62,3 +62,31 @@ def test_pour_dpmfoam_vs_refdem(tmp_path: Path) -> None:
         lo = min(m[k] for m in members)
         hi = max(m[k] for m in members)
         assert 0.99 * lo <= foam[k] <= 1.01 * hi, (k, foam[k], lo, hi)
+
+
+def test_refdem_bench_measures_dpmfoam_on_the_same_bed(tmp_path: Path, capsys) -> None:
+    """`dpmval refdem bench`: both codes' collision throughput on the same positions
+    (here 3000 touching spheres of the bed scene's dense packing), in the same run, and
+    their ratio; both codes sub-cycle by the same rule (a step at its threshold may
+    differ: the particles start at rest). What is asserted is that the numbers are
+    measured and printed, not how fast either code is."""
+    import math
+    import re
+
+    import numpy as np
+
+    from dpmval.cli import main
+    from dpmval.scenes.bed import BedScene, dense_packing
+
+    packing = tmp_path / "bed.npy"
+    np.save(packing, dense_packing(BedScene().spec.resolve({"n_particles": 3000})))
+    assert main(["refdem", "bench", "--packing", str(packing), "--steps", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "37 paper collision cases on refdem" in out
+    subs = re.findall(r"(\d+) sub-cycles \(mean", out)
+    assert len(subs) == 2 and float(subs[0]) == pytest.approx(float(subs[1]), rel=0.1), out
+    line = next(ln for ln in out.splitlines() if ln.startswith("refdem / DPMFoam"))
+    ratio, ours, theirs = (float(v) for v in re.findall(
+        r"throughput: (\S+)x \((\S+) / (\S+),", line)[0])
+    assert all(math.isfinite(v) and v > 0 for v in (ratio, ours, theirs)), line
+    assert ratio == pytest.approx(ours / theirs, rel=0.01)

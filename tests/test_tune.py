@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from dpmval.bench.collision_grid import pareto
-from dpmval.tune import parse_budget, tune_bed, tune_collision
+from dpmval.bench.tune import parse_budget, tune_bed, tune_collision
 
 
 def test_parse_budget():

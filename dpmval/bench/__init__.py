@@ -1,4 +1,5 @@
-"""Benchmarks: commands that print measured ratios, never timed assertions."""
+"""Benchmarks (each target: :mod:`.targets`): measured figures and ratios, never timed
+assertions; the helpers every one of them times its cases with."""
 
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from dpmval.executors.local import LocalExecutor
+from dpmval.foam.logs import read_solver_log
 
 
 def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]) -> None:
@@ -47,8 +51,6 @@ def iter_timed(jobs: Sequence[Any], executor: Any = None, cache: Any = None,
     not compete (whatever ``--max-cores`` says); on a cluster (``executor`` not local)
     all at once as one array, except the jobs ``here`` keeps on this machine (refdem's
     milliseconds would be a fresh process's JIT compilation on a node)."""
-    from dpmval.executors.local import LocalExecutor
-
     jobs = list(jobs)
     remote = executor is not None and executor.name != "local"
     far = [i for i, job in enumerate(jobs) if remote and not here(job)]
@@ -71,8 +73,6 @@ def iter_timed(jobs: Sequence[Any], executor: Any = None, cache: Any = None,
 def node_cpu_s(case_dir: Path, np: int = 1) -> float | None:
     """Solver CPU seconds from a case's log (rank 0's ExecutionTime, times the ranks):
     the cost of a run measured on whichever node ran it."""
-    from dpmval.foam.logs import read_solver_log
-
     path = Path(case_dir) / "log.DPMFoam"
     if not path.is_file():
         return None

@@ -22,6 +22,8 @@ run finishes, so an interrupted bench keeps what it measured.
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import logging
 import math
 import time
@@ -30,8 +32,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
+from dpmval.bench import iter_timed, node_cpu_s, write_rows
+from dpmval.cache import ResultCache
+from dpmval.errors import HarnessError, ParameterError
+from dpmval.executors import CaseJob
+from dpmval.foam.logs import read_solver_log
+from dpmval.metrics.bed import sphere_mass, time_average
 from dpmval.metrics.stability import BED_TOL_PCT, bed_deviations, classify_bed
+from dpmval.plotting import pyplot
+from dpmval.scenes import get_scene
+from dpmval.stability import bed_particle_speed, predict, worst
 
 log = logging.getLogger(__name__)
 
@@ -100,10 +112,6 @@ def step_costs(df: Any, skip: int = 5) -> dict[str, float]:
 def setting_job(label: str, overrides: dict[str, Any], work: Path,
                 window_s: float = WINDOW_S) -> tuple[dict[str, Any], Any]:
     """One bed run's row and its case, forced (its timing must be this run's)."""
-    from dpmval.executors import CaseJob
-    from dpmval.scenes import get_scene
-    from dpmval.stability import predict, worst
-
     params = get_scene("bed").resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
                                       profile="quick")
     row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params))}
@@ -114,10 +122,6 @@ def setting_job(label: str, overrides: dict[str, Any], work: Path,
 def setting_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
     """The row of one bed run with the log's per-step summary; the cost measured here,
     or on a cluster the node's (solver wall, the log's CPU times the ranks)."""
-    from dpmval.bench import node_cpu_s
-    from dpmval.errors import HarnessError
-    from dpmval.foam.logs import read_solver_log
-
     outcome = timed.outcome
     row["load_avg"] = timed.load_avg
     if isinstance(outcome, BaseException):
@@ -161,8 +165,6 @@ def on_shared_times(row: dict[str, Any], stock: dict[str, Any]
     every other comparison (E_gran of E=1e7+CRS=6+np=2: +3.19 % on 10 samples, +1.45 % on
     the 2 a global intersection kept).
     """
-    from dpmval.metrics.bed import time_average
-
     stats = {k: row[k] for k in STATS if row.get(k) is not None}
     ref = {k: stock[k] for k in STATS if stock.get(k) is not None}
     mine, theirs = row.get("_series") or {}, stock.get("_series") or {}
@@ -185,9 +187,6 @@ def iter_settings(settings: Sequence[tuple[str, dict[str, Any]]], work: Path,
                   window_s: float = WINDOW_S, executor: Any = None
                   ) -> Iterator[dict[str, Any]]:
     """Each setting's row as it finishes: here one at a time, on a cluster all at once."""
-    from dpmval.bench import iter_timed
-    from dpmval.cache import ResultCache
-
     pairs = [setting_job(label, over, work, window_s) for label, over in settings]
     timed = iter_timed([job for _, job in pairs], executor, ResultCache(work / "cache"))
     for (row, job), t in zip(pairs, timed, strict=True):
@@ -205,8 +204,6 @@ def series_from_case(case_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]
     path = Path(case_dir) / "reduced" / "series.csv"
     if not path.is_file():
         return {}
-    import pandas as pd
-
     df = pd.read_csv(path)
     return {stat: (df["time"].to_numpy(), df[col].to_numpy())
             for stat, col in SNAPSHOT_STATS.items() if col in df}
@@ -214,8 +211,6 @@ def series_from_case(case_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]
 
 def packing_tag(case_dir: Path) -> str:
     """Short hash of the start positions: rows compare only with stock of the same start."""
-    import hashlib
-
     path = Path(case_dir) / "constant" / "kinematicCloudPositions"
     return hashlib.md5(path.read_bytes()).hexdigest()[:8] if path.is_file() else ""
 
@@ -241,9 +236,6 @@ def finish(rows: list[dict[str, Any]], tol_pct: float = BED_TOL_PCT) -> dict[str
 
 
 def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
-    from dpmval.metrics.bed import sphere_mass
-    from dpmval.stability import bed_particle_speed
-
     stock = [r for r in rows if r["setting"].startswith("stock") and r.get("cpu_s")]
     if not stock:
         return {}
@@ -279,16 +271,11 @@ def _finish_group(rows: list[dict[str, Any]], tol_pct: float) -> dict[str, Any]:
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    from dpmval.bench import write_rows
-
     write_rows(path, rows, FIELDS)
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     done = [r for r in rows if r.get("speedup") is not None]
     fig, axes = plt.subplots(1, len(STATS), figsize=(16, 4.2), sharex=True)
@@ -322,8 +309,6 @@ def select_settings(labels: Sequence[str] | None,
     known = dict(settings)
     unknown = [x for x in labels if x not in known]
     if unknown:
-        from dpmval.errors import ParameterError
-
         raise ParameterError("levers", ",".join(unknown),
                              "names from: " + ", ".join(known))
     chosen = [x for x in labels if not x.startswith("stock")]
@@ -358,10 +343,6 @@ def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], 
 
 def reanalyze(out_dir: Path) -> dict[str, Any]:
     """Rebuild levers.csv/png from a finished bench's cases (logs, case.json), no rerun."""
-    import json
-
-    from dpmval.foam.logs import read_solver_log
-
     out = Path(out_dir) / "bed_levers"
     with open(out / "levers.csv", newline="") as fh:
         raw = list(csv.DictReader(fh))

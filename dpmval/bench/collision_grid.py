@@ -24,7 +24,17 @@ import time
 from pathlib import Path
 from typing import Any
 
+from dpmval.bench import iter_timed, node_cpu_s
+from dpmval.cache import ResultCache
+from dpmval.errors import HarnessError
+from dpmval.executors import CaseJob
+from dpmval.foam.logs import read_solver_log
 from dpmval.metrics.stability import classify_collision, collision_errors
+from dpmval.metrics.trace import CollisionTrace
+from dpmval.plotting import pyplot
+from dpmval.scenes.collision import CollisionScene
+from dpmval.scenes.paper_cases import base_params as paper_base
+from dpmval.stability import openfoam_substeps, pair_e_star, predict, worst
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +52,6 @@ FIELDS = ("backend", "youngs_modulus", "dt", "collision_resolution_steps", "stat
 
 def base_params() -> dict[str, Any]:
     """Paper case 1's inferred set-up (head-on, 1 m/s each, alpha 0.02)."""
-    from dpmval.scenes.paper_cases import base_params as paper_base
-
     p = paper_base()
     p.update(cohesion_energy_density=0.0)
     return p
@@ -52,10 +60,6 @@ def base_params() -> dict[str, Any]:
 def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: bool = True,
               base: dict[str, Any] | None = None) -> tuple[dict[str, Any], Any]:
     """One impact on ``base`` (default: case 1) + ``overrides``: its row and its case."""
-    from dpmval.executors import CaseJob
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import predict, worst
-
     params = CollisionScene().resolve({**(base_params() if base is None else base),
                                        **overrides})
     tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}"
@@ -71,9 +75,6 @@ def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: boo
 def point_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
     """The row of one impact from its outcome; a failure is a row too. The cost is the
     one measured here, or on a cluster the node's (solver wall and the log's CPU)."""
-    from dpmval.bench import node_cpu_s
-    from dpmval.errors import HarnessError
-
     outcome = timed.outcome
     if isinstance(outcome, BaseException):
         if not isinstance(outcome, HarnessError):
@@ -102,8 +103,6 @@ def run_points(points: list[tuple[dict[str, Any], str]], work: Path, *, force: b
                executor: Any = None) -> list[dict[str, Any]]:
     """Rows of ``(overrides, backend)`` impacts: here one at a time (timings must not
     compete), DPMFoam's all at once on a cluster; refdem always here."""
-    from dpmval.bench import iter_timed
-
     pairs = [point_job(o, b, work, force=force, base=base) for o, b in points]
     timed = iter_timed([job for _, job in pairs], executor, cache,
                        here=lambda job: job.backend == "refdem")
@@ -120,14 +119,9 @@ def run_point(overrides: dict[str, Any], backend: str, work: Path, *,
 
 def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
     """Total move-collide sub-steps of the run: the deterministic part of the cost."""
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import openfoam_substeps, pair_e_star
-
     n = CollisionScene().n_steps(params)
     log_path = case_dir / "log.DPMFoam"
     if backend == "openfoam" and log_path.is_file():
-        from dpmval.foam.logs import read_solver_log
-
         df = read_solver_log(log_path)
         if "subcycles" in df:
             return float(df["subcycles"].fillna(1).sum())
@@ -139,8 +133,6 @@ def _substeps(case_dir: Path, params: dict[str, Any], backend: str) -> float:
 
 def classify_rows(rows: list[dict[str, Any]], tol_pct: float = 2.0) -> None:
     """Errors vs the finest run of each (backend, E), then the stability class."""
-    from dpmval.metrics.collision import CollisionTrace
-
     groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["backend"], r["youngs_modulus"]), []).append(r)
@@ -198,10 +190,7 @@ COSTS = (("cpu_s", "solver CPU time per impact [s]"),
 def plot(rows: list[dict[str, Any]],
          fronts: dict[tuple[str, str, float], list[dict[str, Any]]], path: Path) -> None:
     """Error against each cost, one panel per backend and cost, fronts as lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(len(COSTS), len(BACKENDS), figsize=(12, 9), sharey=True)
     colors = dict(zip(ES, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=True))
@@ -241,9 +230,6 @@ def _num(v: Any) -> bool:
 
 def summarize(rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     """Fronts per (cost, backend, E), the CSVs, the plot and the cheapest <= 1% settings."""
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.stability import predict, worst
-
     scene = CollisionScene()
     for r in rows:  # the prediction as the current thresholds make it
         params = scene.resolve({**base_params(), **{k: r[k] for k in (
@@ -314,8 +300,6 @@ def run_grid(out: Path, *, dts: tuple[float, ...] = DTS, crss: tuple[int, ...] =
              executor: Any = None) -> list[dict[str, Any]]:
     """Run every grid point (here sequentially: timings must not compete with each
     other; on a cluster DPMFoam's points as one job array, timed by the nodes)."""
-    from dpmval.cache import ResultCache
-
     work = out / "cases"
     cache = ResultCache(out / "cache")  # private: timings of this run only
     if "refdem" in backends:  # pay numba's compilation before timing anything

@@ -8,13 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.foam.readers import cloud_times, read_cloud
+from dpmval.foam.runner import run_app, run_solver
+from dpmval.scenes import get_scene
 
 
 def make_snapshot(work: Path) -> Path:
     """Run the paper's bed for two steps (binary output) and return the written time folder."""
-    from dpmval.foam.runner import run_app, run_solver
-    from dpmval.scenes import get_scene
-
     case = work / "bed-snapshot"
     times = cloud_times(case) if case.is_dir() else []
     if times:

@@ -1,1 +1,2 @@
-"""Subcommands of the ``dpmval`` CLI; each module defines ``register(subparsers)``."""
+"""Subcommands of the ``dpmval`` CLI: one module each, ``add_args(parser)`` and
+``run(args) -> exit code`` (wired in :data:`dpmval.cli.COMMANDS`)."""

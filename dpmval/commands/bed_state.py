@@ -14,9 +14,7 @@ from dpmval.errors import ParameterError
 from dpmval.scenes.bed_state import describe, reference_root, save_state, state_roots
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bed-state", help="save or list the committable state of a long "
-                       "bed run (resumed by `dpmval bed --resume` on another machine)")
+def add_args(p: argparse.ArgumentParser) -> None:
     verbs = p.add_subparsers(dest="verb", metavar="VERB", required=True)
     s = verbs.add_parser("save", help="write CASE's restart and folded reduced store")
     s.add_argument("case", type=Path, help="a bed case folder (…/<label>/case)")
@@ -25,10 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--approximate", action="store_true",
                    help="leave the collision records out (for measuring what they change)")
     s.add_argument("--note", default="", help="a line kept in the state's session log")
-    s.set_defaults(func=run_save)
     w = verbs.add_parser("show", help="the saved states --resume would find")
     w.add_argument("dirs", nargs="*", type=Path, help="state folders (default: all found)")
-    w.set_defaults(func=run_show)
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"save": run_save, "show": run_show}[args.verb](args)
 
 
 def run_save(args: argparse.Namespace) -> int:

@@ -11,6 +11,7 @@ import re
 import time
 
 from dpmval.cache import ResultCache
+from dpmval.commands.common import size_text
 from dpmval.errors import ParameterError
 
 _UNITS = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
@@ -24,19 +25,9 @@ def parse_size(text: str) -> int:
     return int(float(match.group(1)) * _UNITS[match.group(2).lower()])
 
 
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB"):
-        if n < 1000:
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1000
-    return f"{n:.1f} TB"
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("cache", help="show or trim the result cache")
+def add_args(p: argparse.ArgumentParser) -> None:
     csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
-    info = csub.add_parser("info", help="where the cache is and what it holds")
-    info.set_defaults(func=run_info)
+    csub.add_parser("info", help="where the cache is and what it holds")
     prune = csub.add_parser("prune", help="remove entries (they are recomputed when "
                                           "needed); needs at least one option")
     prune.add_argument("--older-than", type=float, default=None, metavar="DAYS",
@@ -48,7 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="verify every entry against its manifest; remove the corrupt "
                             "ones and everything quarantined")
     prune.add_argument("--dry-run", action="store_true", help="say what would go; keep it")
-    prune.set_defaults(func=run_prune)
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"info": run_info, "prune": run_prune}[args.cache_command](args)
 
 
 def run_info(args: argparse.Namespace) -> int:
@@ -59,13 +53,13 @@ def run_info(args: argparse.Namespace) -> int:
         return time.strftime("%Y-%m-%d %H:%M", time.localtime(t)) if t else "-"
 
     print(f"cache       {info['root']}{'' if cache.root.exists() else ' (not created yet)'}")
-    print(f"entries     {info['entries']} ({_size(info['entries_bytes'])}); "
+    print(f"entries     {info['entries']} ({size_text(info['entries_bytes'])}); "
           f"used {when(info['oldest_use'])} .. {when(info['newest_use'])}")
     print(f"quarantine  {info['quarantined']} corrupt entries "
-          f"({_size(info['quarantined_bytes'])}) in {cache.root / 'quarantine'}")
+          f"({size_text(info['quarantined_bytes'])}) in {cache.root / 'quarantine'}")
     print(f"temporary   {info['temporaries']} half-written (running or killed writers)")
     for name, size in info["other"].items():
-        print(f"other       {name}/ ({_size(size)})")
+        print(f"other       {name}/ ({size_text(size)})")
     return 0
 
 
@@ -81,6 +75,6 @@ def run_prune(args: argparse.Namespace) -> int:
         max_bytes=args.max_size, corrupt=args.corrupt, dry_run=args.dry_run)
     verb = "would remove" if args.dry_run else "removed"
     for path, size, why in removed:
-        print(f"{verb} {path} ({_size(size)}): {why}")
-    print(f"{verb} {len(removed)} ({_size(sum(s for _, s, _ in removed))}) from {cache.root}")
+        print(f"{verb} {path} ({size_text(size)}): {why}")
+    print(f"{verb} {len(removed)} ({size_text(sum(s for _, s, _ in removed))}) from {cache.root}")
     return 0

@@ -4,38 +4,31 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
+from dpmval.commands.common import readable
+from dpmval.executors.base import Pending
+from dpmval.executors.slurm import collect
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("collect", help="wait for a SLURM job record and print its results")
+
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("record", type=Path, help="job record folder (or its record.json)")
     p.add_argument("--no-wait", dest="wait", action="store_false",
                    help="do not wait: exit 4 if some case is still queued or running")
     p.add_argument("--timeout", type=float, default=None, help="stop waiting after S s")
     p.add_argument("--json", type=Path, default=None, help="also write the results here")
     p.add_argument("--no-progress", dest="progress", action="store_false")
-    p.set_defaults(func=run)
-
-
-def summary(result: dict) -> dict:
-    """A result without its arrays and parameters: what a person wants to read."""
-    return {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
-    from dpmval.executors.base import Pending
-    from dpmval.executors.slurm import collect
-
     try:
         results = collect(args.record, wait=args.wait, progress=args.progress,
                           timeout=args.timeout)
     except Pending as exc:
         print(str(exc), file=sys.stderr)
         return 4
-    shown = [summary(r) for r in results]
+    shown = [readable(r) for r in results]
     if args.json:
         args.json.write_text(json.dumps(shown, indent=2, default=str) + "\n")
     print(json.dumps(shown, indent=2, default=str))

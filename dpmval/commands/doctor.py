@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 
+from dpmval.foam.env import find_foam
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("doctor", help="report the OpenFOAM installation dpmval will drive")
+
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.foam.env import find_foam
-
     foam = find_foam()
     info = foam.describe()
     if args.json:

@@ -13,43 +13,29 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dpmval.errors import ParameterError
+from dpmval.executors import add_executor_options, get_executor
+from dpmval.lock import add_wait_option, hold_folder
+from dpmval.outdir import check_writable
+from dpmval.suites.oblique import check_gross_sliding, run_oblique, summary
 
-def register(sub: argparse._SubParsersAction) -> None:
-    from dpmval.executors import add_executor_options
-    from dpmval.lock import add_wait_option
 
-    p = sub.add_parser("oblique", help="oblique impacts with friction: tangential impulse, "
-                       "spin and rebound angle vs theory, dt-convergence")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", choices=("smoke", "quick", "paper"), default="quick")
     p.add_argument("--out", type=Path, default=Path("results/oblique"))
     p.add_argument("--force", action="store_true", help="rerun even if cached")
     add_executor_options(p)
     add_wait_option(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.errors import CheckFailed, ParameterError
-    from dpmval.executors import get_executor
-    from dpmval.lock import hold_folder
-    from dpmval.outdir import check_writable
-    from dpmval.suites.oblique import run_sweep, summary
-
     if args.max_cores is not None and args.max_cores < 1:
         raise ParameterError("max-cores", args.max_cores, "an integer >= 1")
     check_writable(args.out)
     hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
     args.progress = False
-    result = run_sweep(args.profile, args.out, executor=get_executor(args), force=args.force)
+    result = run_oblique(args.profile, args.out, executor=get_executor(args), force=args.force)
     print(summary(result))
     print(f"{len(result['rows'])} runs; wrote {args.out / 'oblique.csv'}")
-    failed = [c for c in result["checks"] if c["backend"] == "openfoam" and not c["passed"]]
-    if failed:
-        worst = max(failed, key=lambda c: abs(c["value"]))
-        raise CheckFailed(
-            f"{len(failed)} DPMFoam gross-sliding checks outside {worst['tol_pct']:g} % of "
-            f"rigid-body theory (worst {worst['metric']} {worst['value']:+.2f} % at "
-            f"{worst['material']} {worst['target']} {worst['angle_deg']:g} deg, "
-            f"N = {worst['steps_per_contact']:.0f} steps per contact): the tangential "
-            "spring is reset to zero when the contact slides (docs/oblique.md)")
+    check_gross_sliding(result)
     return 0

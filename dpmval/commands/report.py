@@ -7,18 +7,16 @@ from pathlib import Path
 
 from dpmval.errors import ParameterError
 from dpmval.outdir import check_writable
+from dpmval.report.build import build_report
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="build reports/index.html and reports/validation.pdf "
-                       "from the results that exist")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", type=Path, default=Path("results"),
                    help="results root (collisions/, bed/, ergun/, bench/ under it)")
     p.add_argument("--out", type=Path, default=Path("reports"), help="output folder")
     p.add_argument("--no-pdf", action="store_true", help="write only index.html")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a check fails (default: 0 whenever the report was built)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,8 +24,6 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--results", str(args.results),
                              "an existing results folder (this one does not exist)")
     check_writable(args.out)
-    from dpmval.report.build import build_report  # matplotlib, jinja2: only when building
-
     summary = build_report(args.results, args.out, pdf=not args.no_pdf)
     for c in summary["checks"]:
         tag = " (stale?)" if c.stale else ""

@@ -4,20 +4,21 @@
 physics given with ``--set`` (default: paper case 1), confirms the winner on DPMFoam and
 prints both errors and costs. ``bed``: the fastest setting of the bed-levers benchmark
 whose statistics stay within the budget of the stock settings (``--confirm`` reruns it
-next to stock). See :mod:`dpmval.tune`.
+next to stock; ``--tables``: the benchmark's levers tables). See :mod:`dpmval.bench.tune`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
+from dpmval.bench.tune import LEVERS_TABLE, run_tune
+from dpmval.executors import add_executor_options, get_executor
 from dpmval.outdir import check_writable
+from dpmval.params import parse_assignments
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("tune", help="cheapest settings within an error budget")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", choices=("collision", "bed"))
     p.add_argument("--max-error", dest="max_error", default="1%",
                    help="error budget in percent, e.g. 1%% (default)")
@@ -27,29 +28,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="collision: skip the DPMFoam confirmation")
     p.add_argument("--confirm", dest="bed_confirm", action="store_true",
                    help="bed: rerun the winner next to stock on DPMFoam")
-    p.add_argument("--levers", type=Path, action="append", default=None,
+    p.add_argument("--tables", type=Path, action="append", default=None, metavar="CSV",
                    help="bed: a levers table of `dpmval bench bed-levers` (repeatable; "
-                        "default results/bench/bed_levers/levers.csv)")
+                        f"default {LEVERS_TABLE})")
+    # the option's first name, kept for existing scripts; in `bench` --levers means names
+    p.add_argument("--levers", dest="tables", type=Path, action="append",
+                   help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, default=Path("results/tune"))
-    from dpmval.executors import add_executor_options
-
     add_executor_options(p)  # the DPMFoam confirmation runs; the refdem search stays here
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
-    from dpmval.executors import get_executor
-    from dpmval.params import parse_assignments
-    from dpmval.tune import parse_budget, tune_bed, tune_collision
-
-    budget = parse_budget(args.max_error)
     args.progress = False
-    executor = get_executor(args)
+    result, path = run_tune(args.scene, args.max_error, args.out,
+                            overrides=parse_assignments(args.assignments),
+                            confirm=args.confirm, bed_confirm=args.bed_confirm,
+                            tables=args.tables, executor=get_executor(args))
+    budget = result["max_error_pct"]
     if args.scene == "collision":
-        result = tune_collision(parse_assignments(args.assignments), budget,
-                                args.out / "collision", confirm=args.confirm,
-                                executor=executor)
         s, r = result["settings"], result["refdem"]
         print(f"cheapest within {budget:g}%: dt = {s['dt']:g} s, "
               f"collision_resolution_steps = {s['collision_resolution_steps']}")
@@ -65,14 +62,8 @@ def run(args: argparse.Namespace) -> int:
                   + (f" ({ratio:.3g}x faster than the finest)" if ratio else "")
                   + ("  confirmed" if result["confirmed"] else "  NOT confirmed"))
     else:
-        tables = args.levers or [Path("results/bench/bed_levers/levers.csv")]
-        result = tune_bed(budget, tables, confirm=args.bed_confirm, work=args.out / "bed",
-                          executor=executor)
         print(f"fastest bed setting within {budget:g}% of stock: {result['setting']}: "
               f"{result['speedup']:.3g}x wall ({result['cpu_speedup']:.3g}x CPU), max "
               f"deviation {result['max_dev_pct']:.3g}%")
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"tune_{args.scene}.json"
-    path.write_text(json.dumps(result, indent=2, default=str))
     print(f"wrote {path}")
     return 0

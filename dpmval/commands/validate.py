@@ -11,6 +11,7 @@ import logging
 import time
 from pathlib import Path
 
+from dpmval.executors import add_executor_options, executor_argv
 from dpmval.outdir import check_writable
 
 log = logging.getLogger(__name__)
@@ -37,25 +38,21 @@ def steps(profile: str, results: Path, reports: Path, executor: list[str] | None
     return out
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("validate", help="run every validation at a profile, then the report")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", choices=("smoke", "quick", "paper"), default="quick")
     p.add_argument("--results", type=Path, default=Path("results"))
     p.add_argument("--reports", type=Path, default=Path("reports"))
     p.add_argument("--only", action="append", default=[],
                    help="run only these steps (collisions, bed, ergun, oblique, report)")
-    from dpmval.executors import add_executor_options
-
     add_executor_options(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Each step through ``args.main``: the CLI's own entry point, handed down by
+    :func:`dpmval.cli.build_parser` (a step's exit code and interrupt are then exactly the
+    typed command's, and no command imports the CLI above it)."""
     check_writable(args.results, "--results")
     check_writable(args.reports, "--reports")
-    from dpmval.cli import main
-    from dpmval.executors import executor_argv
-
     worst = 0
     summary = []
     for name, argv in steps(args.profile, args.results, args.reports, executor_argv(args)):
@@ -63,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         log.info("validate: %s (%s)", name, " ".join(argv))
         t0 = time.monotonic()
-        code = main(argv)
+        code = args.main(argv)
         summary.append((name, code, time.monotonic() - t0))
         worst = max(worst, code)
     print("\nvalidation summary")

@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dpmval.live.watch import watch
 from dpmval.outdir import check_parent_writable
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("watch", help="live page / table of a running, stopped or finished "
-                       "bed case (reads its reduced store; starts nothing)")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("case", type=Path, metavar="DIR",
                    help="the case folder (or a bed output folder holding one case)")
     p.add_argument("--out", type=Path, default=None,
@@ -21,12 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--interval", type=float, default=None, metavar="S",
                    help="seconds between refreshes (terminal: default 10; the page is "
                    "written once unless --interval is given)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dpmval.live.watch import watch
-
     if args.out is not None:
         check_parent_writable(args.out)
     return watch(args.case, out=args.out, terminal=args.terminal, once=args.once,

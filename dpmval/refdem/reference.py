@@ -1,6 +1,6 @@
 """DPMFoam's traces of the 37 paper cases, stored for the refdem agreement test.
 
-The traces come from the collision scene itself (``run_suite`` -> ``execute`` ->
+The traces come from the collision scene itself (``run_collisions`` -> ``execute`` ->
 DPMFoam; a cache hit when ``dpmval collisions`` already ran them), so the stored data is
 exactly what ``dpmval collisions --backend openfoam`` computes, and the test can run the
 refdem side live without DPMFoam. ``meta_json`` records each case's scene parameters and
@@ -29,14 +29,14 @@ def write_reference(out: Path = REFERENCE_NPZ, work_dir: Path | None = None,
     default on this machine's cores) and store their traces."""
     import tempfile
 
-    from dpmval.commands.collisions import run_suite
+    from dpmval.suites.collisions import run_collisions
 
     numbers = cases or list(range(1, 38))
     if work_dir is None and executor is not None and executor.name != "local":
         work_dir = Path("runs") / "refdem-reference"  # the nodes cannot see our /tmp
     with tempfile.TemporaryDirectory(prefix="refdem-ref-") as tmp:
-        rows = run_suite(numbers, Path(work_dir or tmp), backends=("openfoam",), cache=cache,
-                         executor=executor.using(cache) if executor else None)
+        rows = run_collisions(numbers, Path(work_dir or tmp), backends=("openfoam",),
+                              cache=cache, executor=executor.using(cache) if executor else None)
     arrays: dict[str, np.ndarray] = {}
     meta: dict[str, Any] = {"cases": {}, "openfoam": None}
     for r in rows:

@@ -50,27 +50,29 @@ SECTIONS: dict[str, Section] = {
         table=("collisions.csv", "*/collisions.csv"),
         series=("force_time.csv", "*force*.csv", "*curve*.csv", "curves/*.csv"),
         extra=("*refdem*.csv", "*refdem*.json", "*agreement*.csv", "*agreement*.json"),
-        producers=("dpmval/commands/collisions.py", "dpmval/scenes/collision*.py",
+        producers=("dpmval/commands/collisions.py", "dpmval/suites/collisions.py",
+                   "dpmval/scenes/collision*.py",
                    "dpmval/refdem/**/*.py", "case_templates/collision*/**/*"),
     ),
     "bed": Section(
         name="bed", subdir="bed", command="dpmval bed --profile quick",
         table=("bed_summary.csv", "*/bed_summary.csv"),
         series=("*/series.csv", "*series*.csv", "*/*timeseries*.csv"),
-        producers=("dpmval/commands/bed.py", "dpmval/scenes/bed*.py",
+        producers=("dpmval/commands/bed.py", "dpmval/suites/bed.py", "dpmval/scenes/bed*.py",
                    "dpmval/metrics/**/*.py", "case_templates/bed*/**/*"),
     ),
     "ergun": Section(
         name="ergun", subdir="ergun", command="dpmval ergun --profile quick",
         table=("ergun.csv", "*/ergun.csv"),
-        producers=("dpmval/commands/ergun.py", "dpmval/scenes/ergun*.py",
+        producers=("dpmval/commands/ergun.py", "dpmval/suites/ergun.py",
+                   "dpmval/scenes/ergun*.py",
                    "dpmval/scenes/bed*.py", "case_templates/bed*/**/*",
                    "case_templates/ergun*/**/*"),
     ),
     "bench": Section(
         name="bench", subdir="bench", command="dpmval bench all",
         table=("*.json", "*/*.json"), series=("*.csv", "*/*.csv"),
-        producers=("dpmval/bench/**/*.py", "dpmval/bench*.py", "dpmval/commands/bench.py"),
+        producers=("dpmval/bench/**/*.py", "dpmval/commands/bench.py"),
     ),
 }
 

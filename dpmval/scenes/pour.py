@@ -26,9 +26,20 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.logs import read_solver_log
+from dpmval.foam.readers import read_case_cloud
 from dpmval.foam.writers import write_initial_cloud
 from dpmval.params import Param, ParamSpec
-from dpmval.refdem.pour import POUR_BOX_MAX, POUR_BOX_MIN, RHO, TUTORIAL, D, pour_initial
+from dpmval.refdem.packing import bed_height, packing_fraction
+from dpmval.refdem.pour import (
+    POUR_BOX_MAX,
+    POUR_BOX_MIN,
+    RHO,
+    TUTORIAL,
+    D,
+    pour,
+    pour_initial,
+)
 from dpmval.scenes.base import Scene
 
 RESULT_FILE = "pour.npz"
@@ -68,8 +79,6 @@ def cell_index(x: np.ndarray, cells: list[int]) -> np.ndarray:
 def pour_measures(x: np.ndarray) -> dict[str, float]:
     """Bed height and solid fraction, refdem's definitions (:mod:`dpmval.refdem.packing`),
     and the mean centre height: a bulk measure, less sensitive to the few top spheres."""
-    from dpmval.refdem.packing import bed_height, packing_fraction
-
     return {"height_m": bed_height(x, D),
             "phi": packing_fraction(x, D, POUR_BOX_MIN, POUR_BOX_MAX),
             "z_mean_m": float(np.mean(x[:, 2]))}
@@ -113,8 +122,6 @@ class PourScene(Scene):
         """Run, then reduce to ``pour.npz`` (KE curve, final positions, timing)."""
         case_dir = Path(case_dir)
         if backend == "refdem":
-            from dpmval.refdem.pour import pour
-
             res = pour(params["n"], params["end_time"], params["dt"], params["seed"])
             c = res["curve"]
             _save(case_dir, t=c["t_s"].to_numpy(), ke_linear=c["ke_trans_J"].to_numpy(),
@@ -123,9 +130,6 @@ class PourScene(Scene):
             return
         if backend != "openfoam":
             raise ParameterError("backend", backend, "'openfoam' or 'refdem'")
-        from dpmval.foam.logs import read_solver_log
-        from dpmval.foam.readers import read_case_cloud
-
         super().run_case(case_dir, params, np=np, timeout=timeout, progress=progress)
         log = case_dir / "log.DPMFoam"
         df = read_solver_log(log)

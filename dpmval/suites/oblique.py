@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.errors import ParameterError
+from dpmval.errors import CheckFailed, ParameterError
 from dpmval.executors import CaseJob
 from dpmval.executors.local import LocalExecutor
 from dpmval.metrics.collision import hertz
@@ -145,8 +145,8 @@ def label(entry: dict[str, Any], backend: str) -> str:
             f"-crs{entry['crs']}-{backend}")
 
 
-def run_sweep(profile: str, out_dir: Path, *, executor: Any = None, force: bool = False,
-              backends: tuple[str, ...] = BACKENDS) -> dict[str, Any]:
+def run_oblique(profile: str, out_dir: Path, *, executor: Any = None, force: bool = False,
+                backends: tuple[str, ...] = BACKENDS) -> dict[str, Any]:
     """Run (or fetch from the cache) the sweep and write every output; returns the rows,
     checks, verdicts and the A/B table."""
     entries = plan(profile)
@@ -447,3 +447,17 @@ def summary(result: dict[str, Any]) -> str:
     lines.append(f"gross-sliding checks (DPMFoam, within {TOL_PCT:g} %): "
                  f"{total - len(failed)}/{total} passed")
     return "\n".join(lines)
+
+
+def check_gross_sliding(result: dict[str, Any]) -> None:
+    """:class:`CheckFailed` when a DPMFoam gross-sliding case misses rigid-body theory
+    (tangential impulse or spin), naming the worst."""
+    failed = [c for c in result["checks"] if c["backend"] == "openfoam" and not c["passed"]]
+    if failed:
+        worst = max(failed, key=lambda c: abs(c["value"]))
+        raise CheckFailed(
+            f"{len(failed)} DPMFoam gross-sliding checks outside {worst['tol_pct']:g} % of "
+            f"rigid-body theory (worst {worst['metric']} {worst['value']:+.2f} % at "
+            f"{worst['material']} {worst['target']} {worst['angle_deg']:g} deg, "
+            f"N = {worst['steps_per_contact']:.0f} steps per contact): the tangential "
+            "spring is reset to zero when the contact slides (docs/oblique.md)")

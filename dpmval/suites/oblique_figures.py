@@ -1,8 +1,4 @@
-"""The two figures of the oblique-impact sweep: psi2 against psi1, and dt-convergence.
-
-matplotlib is imported inside the functions (optional and heavy: nothing else of the
-suite needs it).
-"""
+"""The two figures of the oblique-impact sweep: psi2 against psi1, and dt-convergence."""
 
 from __future__ import annotations
 
@@ -12,18 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.plotting import pyplot
+
 STYLE = {"openfoam": ("C0", "o", "DPMFoam v1912"),
          "refdem": ("C1", "x", "refdem (OpenFOAM's reset)"),
          "refdem-kept": ("C2", "+", "refdem, spring kept at the Coulomb limit")}
-
-
-def _plt():
-    import matplotlib  # optional and heavy: only the figures need it
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _groups(rows: list[dict[str, Any]]) -> list[tuple[str, str]]:
@@ -39,7 +28,7 @@ def psi_figure(rows: list[dict[str, Any]], curves: dict[tuple, dict[str, np.ndar
                path: Path) -> None:
     """psi2 vs psi1 per material and target: the continuous-time theory, the
     gross-sliding line, and each backend at the coarsest and finest resolution."""
-    plt = _plt()
+    plt = pyplot()
     groups = _groups(rows)
     ncol = min(2, len(groups))
     nrow = math.ceil(len(groups) / ncol)
@@ -84,7 +73,7 @@ def psi_figure(rows: list[dict[str, Any]], curves: dict[tuple, dict[str, np.ndar
 def convergence_figure(rows: list[dict[str, Any]], path: Path) -> None:
     """Tangential impulse error against the continuous-time theory vs steps per
     contact: one line per incidence, per regime and backend."""
-    plt = _plt()
+    plt = pyplot()
     regimes = ("sliding", "sticking")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.3), squeeze=False, sharey=False)
     for ax, regime in zip(axes[0], regimes, strict=True):

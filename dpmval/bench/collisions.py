@@ -18,6 +18,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from dpmval.cache import ResultCache
+from dpmval.executors.local import LocalExecutor
+from dpmval.foam.env import usable_cores
+from dpmval.scenes.paper_cases import parse_case_list
+from dpmval.suites.collisions import run_collisions
+
 
 def _du(path: Path) -> int:
     """Bytes allocated on disk under ``path`` (blocks, as ``du`` counts them)."""
@@ -40,12 +46,6 @@ def _cpu_s() -> float:
 def bench_collisions(out_dir: Path | str, cases: str = "1-37",
                      jobs: int | None = None) -> dict[str, Any]:
     """Run the suite cold, then warm; returns timings, disk use and per-case walls."""
-    from dpmval.cache import ResultCache
-    from dpmval.commands.collisions import run_suite
-    from dpmval.executors.local import LocalExecutor
-    from dpmval.foam.env import usable_cores
-    from dpmval.scenes.paper_cases import parse_case_list
-
     out_dir = Path(out_dir) / "collisions-bench"
     shutil.rmtree(out_dir, ignore_errors=True)
     cache = ResultCache(out_dir / "cache")
@@ -54,12 +54,12 @@ def bench_collisions(out_dir: Path | str, cases: str = "1-37",
     executor = LocalExecutor(cache=cache, progress=False, max_cores=jobs)
     load_before = os.getloadavg()[0]
     c0, t0 = _cpu_s(), time.monotonic()
-    cold = run_suite(numbers, out_dir, executor=executor, cache=cache)
+    cold = run_collisions(numbers, out_dir, executor=executor, cache=cache)
     cold_s, cold_cpu = time.monotonic() - t0, _cpu_s() - c0
     # disk as the cold run left it (a warm rerun re-renders the case folders)
     disk = [_du(d) for d in sorted((out_dir / "cases").iterdir())]
     c1, t1 = _cpu_s(), time.monotonic()
-    warm = run_suite(numbers, out_dir, executor=executor, cache=cache)
+    warm = run_collisions(numbers, out_dir, executor=executor, cache=cache)
     warm_s, warm_cpu = time.monotonic() - t1, _cpu_s() - c1
     walls = [r["wall_s"] for r in cold]
     errors = [abs(r["impulse_error_pct"]) for r in cold if r["case"] not in (8, 9, 10)]

@@ -12,16 +12,26 @@ Bed (:func:`tune_bed`): there is no reference DEM for a fluidized bed, so the se
 space is the lever table measured by ``dpmval bench bed-levers`` (statistics vs the
 stock settings in the same run); with ``confirm`` the winner and the stock settings are
 rerun side by side on DPMFoam.
+
+It lives with the benchmarks because it is built of them: the collision search runs the
+collision-grid bench's timed points, the bed search reads the bed-levers bench's tables.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import math
 import time
 from pathlib import Path
 from typing import Any
+
+from dpmval.bench import bed_levers as bl
+from dpmval.bench import collision_grid as cg
+from dpmval.errors import CheckFailed, HarnessError, ParameterError
+from dpmval.metrics.stability import classify_collision, collision_errors
+from dpmval.scenes.collision import CollisionScene
 
 log = logging.getLogger(__name__)
 
@@ -30,12 +40,11 @@ DT_FRACTIONS = (1.5, 1, 1 / 2, 1 / 3, 1 / 4, 1 / 6, 1 / 8, 1 / 12, 1 / 16, 1 / 2
 CRS_CHOICES = (1, 2, 3, 6, 12, 25, 50, 100)
 FINEST_DT_FRACTION = 1 / 500
 FINEST_CRS = 1000
+LEVERS_TABLE = Path("results/bench/bed_levers/levers.csv")  # `dpmval bench bed-levers`
 
 
 def parse_budget(text: str | float) -> float:
     """"1%" or "1" -> 1.0 (percent)."""
-    from dpmval.errors import ParameterError
-
     try:
         value = float(str(text).strip().rstrip("%"))
     except ValueError:
@@ -53,20 +62,14 @@ def _nice(x: float) -> float:
 def _evaluate(params: dict[str, Any], backend: str, work: Path,
               reference: dict[str, Any] | None) -> dict[str, Any]:
     """Run one candidate here; its errors against ``reference`` (the finest refdem run)."""
-    from dpmval.bench.collision_grid import run_point
-
     over = {k: params[k] for k in ("dt", "collision_resolution_steps")}
-    return _score(run_point(over, backend, work, force=backend == "openfoam", base=params),
+    return _score(cg.run_point(over, backend, work, force=backend == "openfoam", base=params),
                   reference)
 
 
 def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, Any]:
     """A candidate's errors against ``reference`` and its stability class."""
-    from dpmval.bench.collision_grid import classify_rows
-
     if "_result" in row and reference is not None:
-        from dpmval.metrics.stability import classify_collision, collision_errors
-
         res = row["_result"]
         errs = collision_errors(res, e_input=res.get("e_input"), reference=reference)
         row.update(errs)
@@ -75,7 +78,7 @@ def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, A
         v = classify_collision(None, res, e_input=res.get("e_input"), reference=reference)
         row["status"] = v.status
     elif "_result" in row:
-        classify_rows([row])
+        cg.classify_rows([row])
     return row
 
 
@@ -83,10 +86,6 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
                    confirm: bool = True, executor: Any = None) -> dict[str, Any]:
     """Cheapest (dt, CRS) within ``max_error_pct`` on refdem (here, in-process), confirmed
     on DPMFoam (the winner and the finest setting, through ``executor``)."""
-    import dpmval.bench.collision_grid as cg
-    from dpmval.errors import CheckFailed
-    from dpmval.scenes.collision import CollisionScene
-
     scene = CollisionScene()
     base = {**cg.base_params(), **overrides}
     params0 = scene.resolve(base)
@@ -153,8 +152,6 @@ def tune_bed(max_error_pct: float, levers_csv: Path | list[Path], *, confirm: bo
     (``confirm``: rerun with stock through ``executor``). Several lever tables may be
     given: each row's speedup and deviations are against the stock runs of its own
     bench run, so rows of different runs compare."""
-    from dpmval.errors import CheckFailed, HarnessError
-
     tables = [levers_csv] if isinstance(levers_csv, Path) else list(levers_csv)
     rows = []
     for table in tables:
@@ -182,8 +179,6 @@ def tune_bed(max_error_pct: float, levers_csv: Path | list[Path], *, confirm: bo
                            "deviations_pct": {k: num(v) for k, v in best.items()
                                               if k.endswith("_dev_pct")}}
     if confirm:
-        from dpmval.bench import bed_levers as bl
-
         overrides = dict(bl.SETTINGS)[best["setting"]]
         work = work or Path("results/tune/bed")
         rows2 = list(bl.iter_settings([("stock", {}), (best["setting"], overrides)], work,
@@ -191,3 +186,23 @@ def tune_bed(max_error_pct: float, levers_csv: Path | list[Path], *, confirm: bo
         bl.finish(rows2, tol_pct=max_error_pct)
         out["confirm"] = {k: rows2[1].get(k) for k in ("status", "speedup", "max_dev_pct")}
     return out
+
+
+def run_tune(scene: str, max_error: str | float, out: Path, *,
+             overrides: dict[str, Any] | None = None, confirm: bool = True,
+             bed_confirm: bool = False, tables: list[Path] | None = None,
+             executor: Any = None) -> tuple[dict[str, Any], Path]:
+    """``dpmval tune SCENE``: :func:`tune_collision` (in ``out/collision``) or
+    :func:`tune_bed` (``tables``, default :data:`LEVERS_TABLE`); the result also goes to
+    ``out/tune_<scene>.json``, whose path is returned with it."""
+    budget = parse_budget(max_error)
+    if scene == "collision":
+        result = tune_collision(overrides or {}, budget, out / "collision", confirm=confirm,
+                                executor=executor)
+    else:
+        result = tune_bed(budget, tables or [LEVERS_TABLE], confirm=bed_confirm,
+                          work=out / "bed", executor=executor)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"tune_{scene}.json"
+    path.write_text(json.dumps(result, indent=2, default=str))
+    return result, path

@@ -1,0 +1,65 @@
+"""Every benchmark ``dpmval bench TARGET`` runs, and what each one takes.
+
+A benchmark of this machine itself (the readers, the local collision suite) takes no
+executor: with ``--executor slurm`` it still runs here, and says so. The cluster-capable
+ones send their cases through the executor; bed-levers also takes a subset of levers.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dpmval.bench.bed_levers import bench_bed_levers
+from dpmval.bench.collision_grid import bench_collision_grid
+from dpmval.bench.collisions import bench_collisions
+from dpmval.bench.readers import bench_readers
+from dpmval.errors import ParameterError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Target:
+    run: Callable[..., dict[str, Any]]   # run(out_dir, **kw) -> the summary
+    executor: bool = False               # takes ``executor`` (its cases may run remotely)
+    levers: bool = False                 # takes ``levers`` (a subset of its settings)
+
+
+BENCHES: dict[str, Target] = {
+    "readers": Target(bench_readers),
+    "collisions": Target(bench_collisions),
+    "collision-grid": Target(bench_collision_grid, executor=True),
+    "bed-levers": Target(bench_bed_levers, executor=True, levers=True),
+}
+
+
+def select_targets(names: Sequence[str]) -> list[str]:
+    """``names`` checked (``all``: every benchmark), in the order given."""
+    targets = list(BENCHES) if list(names) == ["all"] else list(names)
+    for target in targets:
+        if target not in BENCHES:
+            raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
+    return targets
+
+
+def run_bench(target: str, out_dir: Path, *, executor: Any = None,
+              levers: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run one benchmark into ``out_dir`` and write its summary to ``<target>.json``."""
+    spec = BENCHES[target]
+    kw: dict[str, Any] = {}
+    if spec.executor:
+        kw["executor"] = executor
+    elif executor is not None and executor.name != "local":
+        log.warning("bench %s measures this machine: it runs here", target)
+    if levers and spec.levers:
+        kw["levers"] = levers
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result = spec.run(out_dir, **kw)
+    (out_dir / f"{target}.json").write_text(json.dumps(result, indent=2, default=str))
+    return result

@@ -1,0 +1,205 @@
+"""The fluidized bed of paper Sect. 4.2 at one or more inlet velocities (``dpmval bed``).
+
+:func:`plan` resolves each velocity's parameters (refusing bad ones before anything is
+written); :func:`run_velocities` runs them - on a cluster all at once as one job array,
+here one after the other through :func:`run_bed`, which continues an interrupted case
+(``resume``) instead of rendering it afresh - or, with ``collect_only``, reads what the
+cases reduced so far. It writes ``DIR/bed_summary.csv`` (one row per velocity, the paper's
+Table 4/5 values side by side when the run is the paper's preset) and, per velocity,
+``DIR/<label>/`` with the time series, maps and figures (see ``docs/bed.md``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from dpmval.cache import ResultCache, case_key
+from dpmval.errors import HarnessError, ParameterError
+from dpmval.executors import CaseJob
+from dpmval.foam.env import find_foam
+from dpmval.foam.runner import processor_dirs
+from dpmval.scenes.bed import BedScene, inlet_velocity
+from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
+from dpmval.scenes.bed_state import find_state, restart_key, restore_state, state_roots
+
+log = logging.getLogger(__name__)
+
+PROFILE_VELOCITIES = {"smoke": [2.0], "quick": [2.0], "paper": [1.25, 1.5, 2.0]}
+
+
+def run_label(params: dict[str, Any]) -> str:
+    """A velocity's folder name: ``U<m/s>`` when set directly, else ``u<x>umf``."""
+    if params["inlet_velocity"] is not None:
+        return f"U{inlet_velocity(params):g}"
+    return f"u{params['u_over_umf']:g}umf"
+
+
+def plan(profile: str, velocities: list[float] | None = None,
+         overrides: dict[str, Any] | None = None, np: int | None = None
+         ) -> list[tuple[dict[str, Any], str]]:
+    """Each velocity's resolved parameters and label (``velocities`` in multiples of Umf,
+    default the profile's)."""
+    scene = BedScene()
+    overrides = dict(overrides or {})
+    if np is not None:
+        overrides["np"] = np
+    velocities = velocities or PROFILE_VELOCITIES[profile]
+    if overrides.get("inlet_velocity") not in (None, "", "none") and len(velocities) > 1:
+        raise ParameterError("--u-umf", ",".join(map(str, velocities)),
+                             "a single value when inlet_velocity is set (it overrides it)")
+    runs = []
+    for u in velocities:
+        params = scene.resolve({**overrides, "u_over_umf": u}, profile=profile)
+        runs.append((params, run_label(params)))
+    return runs
+
+
+def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile: str,
+                   resume: bool = False, collect_only: bool = False, force: bool = False,
+                   timeout: float | None = None, progress: bool = True,
+                   executor: Any = None) -> Path:
+    """Run (or, ``collect_only``, read) every planned velocity into ``out/<label>/case``,
+    write each one's outputs and the summary table; returns the table's path."""
+    scene = BedScene()
+    if executor is not None and executor.name != "local" and not collect_only:
+        # the cluster runs every velocity at once, as one job array (chained with
+        # --segments for long runs); results come back through the same cache
+        jobs = [CaseJob("bed", params, out / label / "case", np=params["np"],
+                        force=force, timeout=timeout, label=label)
+                for params, label in runs]
+        results = executor.run(jobs)
+    else:
+        results = [collect_partial(scene, params, out / label / "case")
+                   if collect_only else
+                   run_bed(scene, params, out / label / "case", resume=resume,
+                           force=force, timeout=timeout, progress=progress)
+                   for params, label in runs]
+    rows = []
+    for (_, label), result in zip(runs, results, strict=True):
+        rows.append(write_run_outputs(result, out / label, label=label, profile=profile))
+        shown = {k: v for k, v in result.items() if k not in ("arrays", "parameters")}
+        log.info("bed %s: %s", label, json.dumps(shown, default=str))
+    return write_summary(rows, out / "bed_summary.csv")
+
+
+def _refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
+    """Re-render the dictionaries into an existing case without touching its results.
+
+    The initial positions stay as they were: they describe how this run started.
+    """
+    keep = {Path("constant") / "kinematicCloudPositions"}
+    with tempfile.TemporaryDirectory(dir=case.parent) as tmp:
+        fresh = scene.render(params, Path(tmp) / "case")
+        for src in fresh.rglob("*"):
+            rel = src.relative_to(fresh)
+            if src.is_file() and not (rel in keep and (case / rel).is_file()):
+                dest = case / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(src, dest)
+                shutil.copymode(src, dest)
+
+
+def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = False,
+            force: bool = False, timeout: float | None = None,
+            progress: bool = True) -> dict[str, Any]:
+    """Render (or refresh, with ``resume``), look up the cache, run with reduction, store.
+
+    Like the executors' one case (``dpmval.execute.execute``) but an interrupted case is
+    continued instead of rendered afresh (from its own folder, or on a fresh machine from a
+    committed state, :mod:`dpmval.scenes.bed_state`); its wall time adds up over the
+    interrupted segments; a finished run is stored in the result cache under the case's
+    key.
+    """
+    cache = ResultCache()
+    foam = find_foam()
+    np_ranks = params["np"]
+    if resume and not case.exists():
+        # a fresh machine: continue from a committed state of this run, if there is one
+        found, misses = find_state(state_roots(), params)
+        if found is not None:
+            t = restore_state(found, case, scene, params)
+            log.info("bed: resuming from the saved state %s at t = %g s", found, t)
+        elif misses:
+            log.info("bed: no saved state with these settings (nearest differs in %s)",
+                     "; ".join(misses[:4]))
+    existing = resume and (case / "case.json").is_file()
+    extra_key = restart_key(case) if existing else ""
+    if existing:
+        procs = processor_dirs(case)
+        if procs and len(procs) != np_ranks:
+            raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
+                                 "decomposed that way); or drop --resume to start afresh")
+        _refresh_case(scene, params, case)
+    extra = f"{scene.name}:{scene.result_version}:np={np_ranks}{extra_key}"
+    if not existing:
+        # render beside the case first: a cache hit must not wipe a finished case
+        case.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=case.parent, prefix=".render-") as tmp:
+            fresh = scene.render(params, Path(tmp) / "case")
+            key = case_key(fresh, foam.build, extra=extra)
+            hit = None if force else cache.get(key)
+            if hit is not None:
+                log.info("bed: cached result %s (case %s left as it is)", key[:12], case)
+                return hit
+            if case.exists():
+                shutil.rmtree(case)
+            fresh.rename(case)
+    key = case_key(case, foam.build, extra=extra)
+    if existing and not force:
+        hit = cache.get(key)
+        if hit is not None:
+            log.info("bed: cached result %s", key[:12])
+            return hit
+    wall_file = case / "reduced" / "wall_s.json"
+    previous = (json.loads(wall_file.read_text())["wall_s"]
+                if existing and wall_file.is_file() else 0.0)
+    t0 = time.monotonic()
+    wall_file.parent.mkdir(parents=True, exist_ok=True)
+    # while it runs, a saved state (dpmval bed-state save) adds the time since this start
+    write_json_atomic(wall_file, {"wall_s": previous, "running_since": time.time()})
+    try:
+        scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
+                       resume=existing)
+    finally:  # an interrupted run's cost still counts when it is resumed
+        wall_total = previous + time.monotonic() - t0
+        wall_file.parent.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(wall_file, {"wall_s": wall_total})
+    result, arrays = scene.collect(case, params)
+    result = dict(result)
+    result.update(key=key, wall_s=wall_total, scene=scene.name, np=np_ranks,
+                  backend="openfoam", openfoam=foam.version, parameters=params,
+                  case_dir=str(case.resolve()))
+    cache.put(key, result, arrays)
+    result["cached"] = False
+    result["arrays"] = arrays
+    return result
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    """Write a small JSON file whole or not at all (a full disk leaves the old one)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str, Any]:
+    """The result of a case as far as it got, from its reduced store (no run, no cache)."""
+    if not (case / "reduced" / "series.csv").is_file():
+        raise HarnessError(f"{case}: nothing reduced yet (no reduced/series.csv)")
+    wall_file = case / "reduced" / "wall_s.json"
+    result, arrays = scene.collect(case, params)
+    result = dict(result)
+    wall = json.loads(wall_file.read_text())["wall_s"] if wall_file.is_file() else None
+    result.update(wall_s=wall, scene=scene.name, np=params["np"], parameters=params,
+                  case_dir=str(case.resolve()), partial=True, cached=False, arrays=arrays)
+    return result
