@@ -11,7 +11,7 @@ import pytest
 
 from dpmval.metrics import ergun as em
 from dpmval.refdem import packing as rp
-from dpmval.suites import ergun as es
+from dpmval.suites import ergun_points as es
 
 D = 2.5e-3
 # a small slice of the paper's bed: its 15 mm (6 d) depth, 20 mm wide, ~30 mm deep bed

@@ -265,7 +265,7 @@ def test_run_each_returns_results_and_failures_in_order(tmp_path, slurm):
 def test_ergun_settle_and_point_on_slurm_match_local(tmp_path, slurm):
     """The ergun test profile's first pieces: the DPMFoam pre-settle and one fixed-bed
     point, here and on SLURM from the same refdem packing: same keys, same Δp."""
-    from dpmval.suites import ergun as es
+    from dpmval.suites import ergun_points as es
 
     prof = es.PROFILES["test"]
     packings = tmp_path / "packings"  # the refdem packing (settled here once) for both

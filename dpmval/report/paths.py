@@ -64,7 +64,7 @@ SECTIONS: dict[str, Section] = {
     "ergun": Section(
         name="ergun", subdir="ergun", command="dpmval ergun --profile quick",
         table=("ergun.csv", "*/ergun.csv"),
-        producers=("dpmval/commands/ergun.py", "dpmval/suites/ergun.py",
+        producers=("dpmval/commands/ergun.py", "dpmval/suites/ergun*.py",
                    "dpmval/scenes/ergun*.py",
                    "dpmval/scenes/bed*.py", "case_templates/bed*/**/*",
                    "case_templates/ergun*/**/*"),
