@@ -1,6 +1,6 @@
 """Write DPMFoam's traces of the 37 paper cases for the refdem agreement test.
 
-The traces come from the collision suite itself (``run_suite`` -> execution -> DPMFoam;
+The traces come from the collision suite itself (``run_collisions`` -> execution -> DPMFoam;
 a cache hit when ``dpmval collisions`` already ran them), so the stored data is exactly
 what ``dpmval collisions --backend openfoam`` computes, and the test can run the refdem
 side live without DPMFoam. It runs a suite, so it sits with the suites, above the
@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.commands.collisions import run_suite
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.refdem.reference import REFERENCE_NPZ
+from dpmval.suites.collisions import run_collisions
 
 
 def write_reference(out: Path = REFERENCE_NPZ, work_dir: Path | None = None,
@@ -30,7 +30,7 @@ def write_reference(out: Path = REFERENCE_NPZ, work_dir: Path | None = None,
     if work_dir is None and executor is not None and executor.name != "local":
         work_dir = Path("runs") / "refdem-reference"  # the nodes cannot see our /tmp
     with tempfile.TemporaryDirectory(prefix="refdem-ref-") as tmp:
-        rows = run_suite(numbers, Path(work_dir or tmp), backends=("openfoam",), cache=cache,
+        rows = run_collisions(numbers, Path(work_dir or tmp), backends=("openfoam",), cache=cache,
                          executor=executor.using(cache) if executor else None)
     arrays: dict[str, np.ndarray] = {}
     meta: dict[str, Any] = {"cases": {}, "openfoam": None}
