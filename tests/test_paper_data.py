@@ -7,7 +7,8 @@ from pathlib import Path
 
 from dpmval import paper
 from dpmval.refdem.cases import paper_cases
-from dpmval.report import data as report_data
+from dpmval.report import checks as report_checks
+from dpmval.report import load as report_load
 from dpmval.scenes.bed import BED_SPEC
 from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
 
@@ -52,14 +53,14 @@ def test_suite_refdem_and_report_read_one_source():
         assert ref[n]["paper"] == case.paper, n
         assert case.params["u1"][0] == PAPER_FIT_SPEED == paper.setup("fit_speed")
     tol = {c.name: c.tol_pct for c in cases[1].checks}
-    assert tol == {"impulse_vs_theory": report_data.TOL_IMPULSE_THEORY_PCT,
-                   "impulse_vs_paper": report_data.TOL_IMPULSE_PAPER_PCT,
-                   "interp_vs_paper": report_data.TOL_INTERP_PAPER_PCT}
+    assert tol == {"impulse_vs_theory": report_checks.TOL_IMPULSE_THEORY_PCT,
+                   "impulse_vs_paper": report_checks.TOL_IMPULSE_PAPER_PCT,
+                   "interp_vs_paper": report_checks.TOL_INTERP_PAPER_PCT}
     assert tol["impulse_vs_theory"] == paper.tolerance("impulse_vs_theory_pct")
-    assert report_data.IMPULSE_EXEMPT == paper.setup_cases("large_error_cases") == (8, 9, 10)
+    assert report_checks.IMPULSE_EXEMPT == paper.setup_cases("large_error_cases") == (8, 9, 10)
     assert [c.kind for c in cases[8].checks] == ["beyond"]
     # the report's copy of the tables is the packaged one
-    frames = report_data.load_paper()
+    frames = report_load.load_paper()
     assert frames["table2"]["case"].tolist() == [int(r["case"]) for r in paper.table("table2")]
 
 

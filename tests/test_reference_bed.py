@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dpmval.metrics import bed as bm
-from dpmval.report import bed_quick, reference_bed
+from dpmval.report import checks, load
 from dpmval.scenes import bed_state
 
 
@@ -48,10 +48,10 @@ def test_energy_shares_and_their_se():
 
 
 def test_window_rule():
-    assert reference_bed.window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
-    assert reference_bed.window(2.0) == (1.0, 2.0, False)
-    assert reference_bed.window(4.0) == (1.0, 4.0, True)
-    assert reference_bed.window(8.0) == (3.0, 8.0, True)  # the last 5 s
+    assert load.reference_window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
+    assert load.reference_window(2.0) == (1.0, 2.0, False)
+    assert load.reference_window(4.0) == (1.0, 4.0, True)
+    assert load.reference_window(8.0) == (3.0, 8.0, True)  # the last 5 s
 
 
 def test_momentum_balance_closes_for_a_bed_in_free_flight():
@@ -66,18 +66,18 @@ def test_momentum_balance_closes_for_a_bed_in_free_flight():
 
 
 def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
-    ref = reference_bed.load()
+    ref = load.load_reference()
     assert ref is not None, "dpmval/reference_runs/bed-u2umf must ship with the package"
     state = ref["state"]
     assert state["parameters"]["youngs_modulus"] == 1e7
     assert state["parameters"]["collision_resolution_steps"] == 6 and state["n_ranks"] == 2
     assert bed_state.dynamics(state["parameters"]) == bed_state.dynamics(
         {**state["parameters"], "end_time": 99.0})
-    checks = reference_bed.checks(ref)
-    assert [c.name.split(":")[1].split(" vs")[0].strip() for c in checks] == ["⟨h_p⟩_t",
+    found = checks.reference_checks(ref)
+    assert [c.name.split(":")[1].split(" vs")[0].strip() for c in found] == ["⟨h_p⟩_t",
                                                                               "E_tot"]
-    expected = "n/a" if ref["t_last"] < reference_bed.STARTUP_S + 3 else None
-    for c in checks:
+    expected = "n/a" if ref["t_last"] < load.STARTUP_S + 3 else None
+    for c in found:
         assert c.status == expected if expected else c.status in ("pass", "fail")
         assert "vs 0.116" in c.measured or "vs 0.627" in c.measured
     assert ref["particles_lost"] == 0 and abs(ref["mass_error_rel"]) < 1e-9
@@ -85,11 +85,11 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
 
 def test_quick_checks_against_itself(tmp_path):
     """The shipped reference store compared with itself: no deviation, balances reported."""
-    ref = reference_bed.state_dir()
-    dev = bed_quick.compare(ref, ref, 0.1)
+    ref = load.reference_dir()
+    dev = load.compare(ref, ref, 0.1)
     assert dev["n_times"] >= 5
-    for q in (*bed_quick.QUANTITIES, "pressure_drop"):
+    for q in (*load.QUICK_QUANTITIES, "pressure_drop"):
         assert dev[q] == 0.0
-    bal = bed_quick.balances(ref)
-    assert bal["mass_error_rel"] < bed_quick.TOL_MASS_REL
+    bal = load.balances(ref)
+    assert bal["mass_error_rel"] < checks.TOL_MASS_REL
     assert len(bal["momentum"]["time"]) >= 4

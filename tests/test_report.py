@@ -10,10 +10,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from dpmval.report import data as D
-from dpmval.report import paths
+from dpmval.report import load, paths, provenance
 from dpmval.report.build import build_report, collect
 from dpmval.report.fmt import pct, seconds, sig
+from dpmval.report.model import Check
 from tests.report_helpers import FIXTURES, as_float, copy_fixtures, parse
 
 EXPECTED_TABLES = ("table-checks", "table-collisions-1", "table-collisions-2", "table-refdem",
@@ -52,7 +52,7 @@ def test_paper_tables_come_from_the_package():
     """The report's Tables 1-5 are the packaged ones (dpmval/paper), nothing beside the repo."""
     from dpmval import paper
 
-    tables = D.load_paper()
+    tables = load.load_paper()
     for name in paper.TABLES:
         assert len(tables[name]) == len(paper.table(name)) > 0, name
     assert len(tables["table1"]) + len(tables["table2"]) == 37
@@ -123,7 +123,7 @@ def test_collision_values_match_csv(built):
 
 def test_paper_parameters_joined(built):
     """Δt, E, CRS come from the paper's Table 1 for each case."""
-    t1 = D.load_paper()["table1"].set_index("case")
+    t1 = load.load_paper()["table1"].set_index("case")
     for row in built["doc"].tables["table-collisions-1"]["body"]:
         case = int(row[0])
         assert _rel_close(as_float(row[1]), t1.at[case, "dt_s"], 1e-9)
@@ -134,7 +134,7 @@ def test_paper_parameters_joined(built):
 def test_bed_tables(built):
     summary = pd.read_csv(FIXTURES / "bed" / "bed_summary.csv")
     t4 = built["doc"].tables["table-bed-4"]["body"]
-    paper4 = D.load_paper()["table4"]
+    paper4 = load.load_paper()["table4"]
     sources = [r[0] for r in t4]
     assert sum(s.startswith("this run") for s in sources) == len(summary)
     for src in ("Experiment", "DPM", "DPMFoam (paper)", "TFM"):
@@ -275,7 +275,7 @@ def test_real_result_columns(tmp_path):
 
 # ---------------------------------------------------------------------------- checks
 
-def _checks(results: Path) -> dict[str, D.Check]:
+def _checks(results: Path) -> dict[str, Check]:
     return {c.name: c for c in collect(results, figures=False)["checks"]}
 
 
@@ -366,17 +366,17 @@ def test_stale_results_are_flagged(tmp_path):
     table.write_text("u_m_s\n1\n")
     old = time.time() - 3600
     os.utime(table, (old, old))
-    fr = D.freshness("ergun", table, None, repo_root=repo)
+    fr = provenance.freshness("ergun", table, None, repo_root=repo)
     assert fr.stale and fr.code_file == "dpmval/commands/ergun.py"
     os.utime(code, (old - 60, old - 60))
-    assert not D.freshness("ergun", table, None, repo_root=repo).stale
+    assert not provenance.freshness("ergun", table, None, repo_root=repo).stale
 
 
 def test_stale_banner_in_html(tmp_path, monkeypatch):
     results = copy_fixtures(tmp_path / "results")
     old = time.time() - 10 * 365 * 86400
     os.utime(results / "ergun" / "ergun.csv", (old, old))
-    monkeypatch.setattr(D.paths, "producer_files", lambda s, r=None: [Path(D.__file__)])
+    monkeypatch.setattr(paths, "producer_files", lambda s, r=None: [Path(provenance.__file__)])
     summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
     html = (tmp_path / "out" / "index.html").read_text()
     assert "Possibly stale" in html
@@ -393,8 +393,8 @@ def test_computed_at_from_cache(tmp_path, monkeypatch):
     results = copy_fixtures(tmp_path / "results")
     key = pd.read_csv(results / "collisions" / "collisions.csv")["key"].iloc[0]
     ResultCache(tmp_path / "cache").put(key, {"stored_at": "2024-01-02T03:04:05+0000"})
-    rows = D.provenance_rows({"collisions": D.load_collisions(paths.Layout(results),
-                                                              D.load_paper())})
+    rows = provenance.provenance_rows({"collisions": load.load_collisions(paths.Layout(results),
+                                                              load.load_paper())})
     hit = [r for r in rows if r["key"] == key]
     assert hit and hit[0]["in_cache"] and hit[0]["run_at"] is not None
 
@@ -467,8 +467,8 @@ def test_bed_key_from_run_folder(tmp_path):
     (results / "bed" / "u1.5umf" / "result.json").write_text(
         '{"key": "' + "ab" * 32 + '", "stored_at": "2026-01-02T03:04:05+0000", '
         '"parameters": {"u_over_umf": 1.5}}')
-    secs = {"bed": D.load_bed(paths.Layout(results))}
-    rows = {r["case"]: r for r in D.provenance_rows(secs)}
+    secs = {"bed": load.load_bed(paths.Layout(results))}
+    rows = {r["case"]: r for r in provenance.provenance_rows(secs)}
     assert rows["u/Umf = 1.5"]["key"] == "ab" * 32
     assert rows["u/Umf = 1.5"]["run_at"] is not None
     assert rows["u/Umf = 2"]["key"] is None

@@ -15,7 +15,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from dpmval.report.build import build_report, chromium, find_chromium, pdf_matplotlib
+from dpmval.report.build import build_report
+from dpmval.report.pdf import chromium, find_chromium, pdf_matplotlib
 from tests.report_helpers import copy_fixtures
 
 

@@ -31,7 +31,7 @@ from dpmval.live.pressure import PressureTail
 from dpmval.live.state import interval_means, live_state
 from dpmval.live.watch import watch
 from dpmval.metrics import bed as bm
-from dpmval.report.build import chromium, find_chromium
+from dpmval.report.pdf import chromium, find_chromium
 from dpmval.scenes.bed_reduce import read_pressure, read_series
 from tests.test_report_render import assert_not_blank
 

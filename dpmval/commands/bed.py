@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.commands.run import add_case_options
+from dpmval.live.page import hook_from_env
 from dpmval.outdir import check_writable
 from dpmval.scenes.bed_state import find_state, restart_key, restore_state, state_roots
 
@@ -193,7 +194,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     write_json_atomic(wall_file, {"wall_s": previous, "running_since": time.time()})
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
-                       resume=existing)
+                       resume=existing, on_poll=hook_from_env(case, params))
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)

@@ -19,10 +19,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+import meshio
 import numpy as np
 
 from dpmval.errors import HarnessError
-from dpmval.foam.readers import _parse_header, _read_list, _skip_ws_comments, read_vol_field
+from dpmval.foam.readers import (
+    _parse_header,
+    _read_list,
+    _skip_ws_comments,
+    read_case_cloud,
+    read_vol_field,
+)
 
 FIELDS = ("alpha.air", "U.air", "alpha.airMean", "U.airMean")
 CLOUD = "kinematicCloud"
@@ -188,10 +195,6 @@ def _write_series(path: Path, entries: list[tuple[float, str]]) -> None:
 def export_vtk(case: Path | str, out: Path | str | None = None,
                times: Sequence[str] | None = None, binary: bool = True) -> dict[str, object]:
     """Write the VTK files for ``times`` (default all); returns what was written."""
-    import meshio
-
-    from dpmval.foam.readers import read_case_cloud
-
     case = Path(case).resolve()
     out = Path(out) if out else case / "postProcessing" / "dpmval-vtk"
     out.mkdir(parents=True, exist_ok=True)

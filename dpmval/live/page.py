@@ -7,8 +7,9 @@ id="live-data">``) and in ``data-value`` attributes, for tools and tests. Until 
 has finished the page reloads itself (``<meta http-equiv="refresh">``). It is written to
 a temporary file and renamed, so a browser never reads half a page.
 
-:class:`LiveHook` is what the reducer calls after a poll: rate-limited, and an error is
-logged, never raised (a page must not stop a run).
+:class:`LiveHook` is what the reducer calls after a poll (the bed command passes it in,
+:func:`hook_from_env`): rate-limited, and an error is logged, never raised (a page must
+not stop a run).
 """
 
 from __future__ import annotations
@@ -357,8 +358,10 @@ class LiveHook:
 
 
 def hook_from_env(case: Path | str, params: dict[str, Any]) -> LiveHook | None:
-    """The default hook of a reducer: on unless ``DPMVAL_LIVE=0``; interval from
-    ``DPMVAL_LIVE_INTERVAL`` (seconds, default 30)."""
+    """The hook a bed run's caller hands its reducer (``on_poll``): ``case/live.html``
+    refreshed as snapshots arrive; on unless ``DPMVAL_LIVE=0``, interval from
+    ``DPMVAL_LIVE_INTERVAL`` (seconds, default 30). None (and a warning) when the page
+    cannot be set up: no page rather than no run."""
     if os.environ.get(ENV_SWITCH, "1").strip().lower() in ("0", "no", "off", "false"):
         return None
     try:
@@ -367,4 +370,8 @@ def hook_from_env(case: Path | str, params: dict[str, Any]) -> LiveHook | None:
         log.warning("%s=%r is not a number; using %g s", ENV_INTERVAL,
                     os.environ.get(ENV_INTERVAL), DEFAULT_INTERVAL_S)
         interval = DEFAULT_INTERVAL_S
-    return LiveHook(case, params, min_interval_s=max(interval, 0.0))
+    try:
+        return LiveHook(case, params, min_interval_s=max(interval, 0.0))
+    except Exception as exc:  # noqa: BLE001 - no page rather than no run
+        log.warning("bed reducer: no live page: %s", exc)
+        return None

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpmval.scenes.bed_reduce import _numeric, pair_probes, stitch_restarts
+from dpmval.scenes.bed_reduce import numeric_name, pair_probes, stitch_restarts
 
 PROBES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 
@@ -88,7 +88,7 @@ class PressureTail:
             files = []
             if root.is_dir():
                 for folder in root.iterdir():
-                    if folder.is_dir() and _numeric(folder.name):
+                    if folder.is_dir() and numeric_name(folder.name):
                         for f in folder.glob("*.dat"):
                             st = f.stat()
                             files.append((float(folder.name), st.st_mtime, f, st.st_size))

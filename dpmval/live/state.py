@@ -29,8 +29,7 @@ from dpmval.errors import ParameterError
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
-from dpmval.metrics.ergun import bed_weight_dp_from_particles
-from dpmval.scenes.bed_collect import averaging_window
+from dpmval.scenes.bed_collect import averaging_window, bed_weight_pa
 from dpmval.scenes.bed_outputs import paper_setup, paper_values
 from dpmval.scenes.bed_reduce import (
     REDUCED,
@@ -253,10 +252,7 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
     }
     data["particles_lost"] = (n0 - data["particles_in_box"]
                               if data["particles_in_box"] is not None else None)
-    area = params["width"] * params["depth"]
-    data["bed_weight_Pa"] = bed_weight_dp_from_particles(
-        n0, params["particle_diameter"], area, params["particle_density"],
-        params["gas_density"], params["gravity"])
+    data["bed_weight_Pa"] = bed_weight_pa(params)
 
     # pressure drop: per step (thinned for the plot) and per snapshot interval (statistics)
     dp_snap = np.full(n, math.nan)

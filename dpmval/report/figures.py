@@ -1,14 +1,19 @@
 """Report figures: matplotlib (Agg) rendered to PNG and embedded as base64 data URIs.
 
-Every function returns ``None`` when it has nothing to draw, never raises for bad data
-(the caller wraps it), and labels axes with units.
+Every drawing function returns ``None`` when it has nothing to draw, never raises for bad
+data (the :class:`FigureMaker` the caller passes around wraps it), and labels axes with
+units. Whether anything is drawn at all is the maker's ``enabled``, handed to the
+renderers as an argument (checks-only callers and tests draw nothing).
 """
 
 from __future__ import annotations
 
 import base64
 import io
+import logging
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +24,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from dpmval.report.fmt import sig  # noqa: E402
+from dpmval.report.fmt import case_range, sig  # noqa: E402
+
+log = logging.getLogger(__name__)
 
 DPI = 110
 STYLE = {
@@ -30,6 +37,46 @@ STYLE = {
 C_RUN, C_PAPER, C_REF, C_BAND = "#1f5fa8", "#d0672a", "#2a9d4b", "#b9d3ee"
 SOURCE_COLOURS = {"Experiment": "#444444", "DPM": "#2a9d4b", "DPMFoam": C_PAPER,
                   "TFM": "#8a5bb5", "this run": C_RUN}
+
+
+@dataclass
+class Figure:
+    """A drawn figure as the template embeds it."""
+
+    id: str
+    uri: str
+    caption: str
+
+
+class FigureMaker:
+    """Draws one figure per call, or none when not ``enabled``; a broken plot is logged
+    and left out, it never breaks the report."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+
+    def __call__(self, fid: str, caption: str, fn: Callable[..., str | None], *args: Any,
+                 **kw: Any) -> Figure | None:
+        if not self.enabled:
+            return None
+        try:
+            uri = fn(*args, **kw)
+        except Exception as exc:  # noqa: BLE001 - a broken plot must not break the report
+            log.warning("figure %s failed: %s: %s", fid, type(exc).__name__, exc)
+            return None
+        return Figure(fid, uri, caption) if uri else None
+
+
+def embedded(images: list[Path], root: Path, prefix: str) -> list[Figure]:
+    """Image files a producer wrote, embedded as they are (captioned with their path)."""
+    out = []
+    for i, p in enumerate(images):
+        uri = file_uri(p)
+        if uri:
+            rel = p.relative_to(root) if p.is_relative_to(root) else p
+            out.append(Figure(f"{prefix}-img{i}", uri, f"{p.stem.replace('_', ' ')} "
+                              f"(from {rel})"))
+    return out
 
 
 def to_uri(fig: plt.Figure) -> str:
@@ -75,7 +122,7 @@ def impulse_errors(df: pd.DataFrame, tol: float, exempt: tuple[int, ...]) -> str
         checked = checked[np.isfinite(checked)]
         lim = max(2.5 * tol, 1.25 * np.max(np.abs(checked)) if checked.size else 0)
         ax.bar(cases, np.clip(err, -lim, lim), width=0.7, color=colours,
-               label="this run (grey: cases 8–10, exempt)")
+               label=f"this run (grey: cases {case_range(exempt)}, exempt)")
         if np.isfinite(perr).any():
             ax.plot(cases, np.clip(perr, -lim, lim), "D", ms=4, color=C_PAPER,
                     label="paper (Tables 1–2)")
@@ -258,6 +305,50 @@ def bed_bars(rows: list[dict[str, Any]], metric: str, ylabel: str, scale: float 
         ax.set_xticks(range(len(us)), [f"{sig(u, 3)} Umf" for u in us])
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=7)
+        return to_uri(fig)
+
+
+def reference_run(ref: dict[str, Any]) -> str | None:
+    """The reference bed run: ⟨h_p⟩(t) with the window and its mean ± SE, and the
+    window's time-averaged solid fraction and vertical particle velocity (Figs. 8-10
+    analogues)."""
+    s, st = ref["series"], ref["stats"]
+    t, h = s["time"], s["mean_height_m"]
+    p = ref["params"]
+    extent = (-p["width"] / 2 * 1e3, p["width"] / 2 * 1e3, 0, p["height"] * 1e3)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, 3, figsize=(10.5, 3.6),
+                                 gridspec_kw={"width_ratios": [2.2, 1, 1]})
+        ax = axes[0]
+        ax.plot(t, h * 1e3, lw=1.0, color="#1f4e79")
+        ax.axvspan(st["window_start_s"], st["window_end_s"], color="#f2c14e", alpha=0.25,
+                   label="window")
+        m, se = st["mean_bed_height_m"] * 1e3, st["mean_bed_height_se_m"] * 1e3
+        se_text = f" ± {se:.1f}" if math.isfinite(se) else ""
+        ax.axhline(m, color="#c0392b", lw=1, label=f"window mean {m:.1f}{se_text} mm")
+        foam = float(ref["paper_rows"]["DPMFoam"]["mean_bed_height_m"]) * 1e3
+        ax.axhline(foam, color="k", ls="--", lw=1, label=f"paper DPMFoam {foam:.0f} mm")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("⟨h_p⟩ (mm)")
+        ax.legend(loc="best", fontsize=8)
+        arr = ref["arrays"]
+        for ax, key, title, cmap in ((axes[1], "solid_fraction_mean", "solid fraction",
+                                      "viridis"),
+                                     (axes[2], "particle_velocity_mean", "v_z (m/s)",
+                                      "coolwarm")):
+            if key not in arr:
+                ax.set_axis_off()
+                continue
+            data = arr[key] if key == "solid_fraction_mean" else arr[key][..., 2]
+            lim = np.nanmax(np.abs(data)) if key != "solid_fraction_mean" else None
+            im = ax.imshow(data, origin="lower", extent=extent, aspect="auto", cmap=cmap,
+                           vmin=-lim if lim else 0, vmax=lim if lim else 0.64)
+            ax.set_title(f"time-averaged {title}", fontsize=9)
+            ax.set_xlabel("y (mm)")
+            ax.set_ylim(0, min(p["height"], 0.3) * 1e3)
+            fig.colorbar(im, ax=ax, shrink=0.8)
+        axes[1].set_ylabel("z (mm)")
+        fig.tight_layout()
         return to_uri(fig)
 
 

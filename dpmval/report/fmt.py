@@ -14,6 +14,11 @@ def is_num(x: Any) -> bool:
         return False
 
 
+def to_float(x: Any) -> float:
+    """``x`` as a float, NaN when it is not a finite number."""
+    return float(x) if is_num(x) else float("nan")
+
+
 def sig(x: Any, n: int = 4) -> str:
     """``x`` to ``n`` significant figures; exponents written compactly (4.048e-5)."""
     if x is None:
@@ -66,6 +71,11 @@ def when(epoch: float | None) -> str:
     if epoch is None or not is_num(epoch):
         return "unknown"
     return time.strftime("%Y-%m-%d %H:%M", time.localtime(float(epoch)))
+
+
+def case_range(cases: tuple[int, ...]) -> str:
+    """Consecutive case numbers as printed: (8, 9, 10) -> '8–10'."""
+    return f"{cases[0]}–{cases[-1]}" if len(cases) > 1 else str(cases[0])
 
 
 def short_key(key: Any) -> str:

@@ -20,6 +20,8 @@ from typing import Any, ClassVar
 
 import jinja2
 
+from dpmval.errors import ParameterError
+from dpmval.foam.runner import run_app, run_solver
 from dpmval.params import ParamSpec
 
 # case_templates/ of the repository, installed as the package dpmval._templates (setup.py):
@@ -31,12 +33,12 @@ PROFILES = ("smoke", "quick", "paper")
 INITIAL_TEMPLATE_DIR = "0.orig"
 
 
-def _foam_value(value: Any) -> str:
+def foam_value(value: Any) -> str:
     """Format a Python value the way an OpenFOAM dictionary expects it."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (tuple, list)):
-        return "(" + " ".join(_foam_value(v) for v in value) + ")"
+        return "(" + " ".join(foam_value(v) for v in value) + ")"
     if isinstance(value, float):
         return repr(value) if value != int(value) or abs(value) >= 1e16 else f"{value:.17g}"
     return str(value)
@@ -56,7 +58,7 @@ def make_environment(template_dir: Path) -> jinja2.Environment:
         lstrip_blocks=True,
         autoescape=False,
     )
-    env.filters["foam"] = _foam_value
+    env.filters["foam"] = foam_value
     return env
 
 
@@ -103,8 +105,6 @@ class Scene:
     def resolve(self, overrides: Mapping[str, Any] | None = None,
                 profile: str | None = None) -> dict[str, Any]:
         """Checked parameters: defaults <- profile <- overrides; then cross-checks."""
-        from dpmval.errors import ParameterError
-
         layers: list[Mapping[str, Any]] = []
         if profile is not None:
             if profile not in self.profiles:
@@ -130,9 +130,6 @@ class Scene:
                  timeout: float | None = None, progress: bool = True,
                  backend: str = "openfoam") -> None:
         """blockMesh, then DPMFoam (decomposed over ``np`` ranks when ``np > 1``)."""
-        from dpmval.errors import ParameterError
-        from dpmval.foam.runner import run_app, run_solver
-
         if backend != "openfoam":
             raise ParameterError("backend", backend, f"'openfoam' for scene {self.name}")
         run_app(case_dir, "blockMesh", progress=False, timeout=timeout)

@@ -8,18 +8,27 @@ renders without code changes.
 
 from __future__ import annotations
 
+import gzip
 import math
+import re
+import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from dpmval.errors import ParameterError
+from dpmval.foam.runner import run_app, run_solver
 from dpmval.params import Param, ParamSpec
-from dpmval.scenes.base import Scene
+from dpmval.scenes.base import TEMPLATE_ROOT, Scene, foam_value
+from dpmval.scenes.bed_collect import collect_bed
+from dpmval.scenes.bed_reduce import BedReducer, PollHook, ReducerThread
 from dpmval.scenes.collision_params import alpha_from_restitution
 
 UMF_PAPER = 1.25  # m/s, Goldschmidt's minimum fluidization velocity
+# the paper's velocities (U/Umf) and its Fig. 7 bubble-eruption snapshot time at each
+FIG7_TIMES = {1.25: 2.76, 1.5: 4.61, 2.0: 0.59}
 
 
 def _p(name: str, default: Any, unit: str = "", doc: str = "", **kw: Any) -> Param:
@@ -132,8 +141,6 @@ class BedScene(Scene):
     @property
     def template_dir(self) -> Path:
         """``case_templates/bed``, for the variants (ergun, bed-overlap) too."""
-        from dpmval.scenes.base import TEMPLATE_ROOT
-
         return TEMPLATE_ROOT / "bed"
 
     def check(self, params: dict[str, Any]) -> None:
@@ -196,19 +203,18 @@ class BedScene(Scene):
 
     def run_case(self, case_dir: Path, params: dict[str, Any], *, np: int = 1,
                  timeout: float | None = None, progress: bool = True,
-                 backend: str = "openfoam", resume: bool = False) -> None:
+                 backend: str = "openfoam", resume: bool = False,
+                 on_poll: PollHook | None = None) -> None:
         """blockMesh and DPMFoam, reducing each completed snapshot as the solver runs.
 
         With ``resume`` an interrupted case restarts from its newest reduced snapshot
-        (raw folders after it may be half written and are dropped first).
+        (raw folders after it may be half written and are dropped first). ``on_poll`` is
+        called after each poll of the reducer (the caller's live page, say).
         """
-        from dpmval.errors import ParameterError as _PE
-        from dpmval.foam.runner import run_app, run_solver
-        from dpmval.scenes.bed_reduce import BedReducer, ReducerThread
-
         if backend != "openfoam":
-            raise _PE("backend", backend, f"'openfoam' for scene {self.name}")
-        reducer = BedReducer(case_dir, params, delete_raw=not params["keep_raw"])
+            raise ParameterError("backend", backend, f"'openfoam' for scene {self.name}")
+        reducer = BedReducer(case_dir, params, delete_raw=not params["keep_raw"],
+                             on_poll=on_poll)
         started = resume and (case_dir / "constant" / "polyMesh" / "faces").is_file()
         if started:
             reducer.prepare_resume()
@@ -243,8 +249,6 @@ class BedScene(Scene):
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
         """Metrics and arrays from the reduced store (see :mod:`dpmval.scenes.bed_reduce`)."""
-        from dpmval.scenes.bed_collect import collect_bed
-
         return collect_bed(case_dir, params)
 
 
@@ -271,13 +275,9 @@ def segment_end(params: dict[str, Any], restart: float) -> float:
 
 
 def set_end_time(case_dir: Path, end: float) -> None:
-    import re
-
-    from dpmval.scenes.base import _foam_value
-
     path = case_dir / "system" / "controlDict"
     text = path.read_text()
-    new = re.sub(r"^(endTime\s+)[^;]+;", lambda m: f"{m.group(1)}{_foam_value(end)};", text,
+    new = re.sub(r"^(endTime\s+)[^;]+;", lambda m: f"{m.group(1)}{foam_value(end)};", text,
                  count=1, flags=re.MULTILINE)
     if new != text:
         path.write_text(new)
@@ -285,9 +285,6 @@ def set_end_time(case_dir: Path, end: float) -> None:
 
 def stash_logs(case_dir: Path, keep_last: bool = False) -> None:
     """gzip the solver log(s) of finished or interrupted segments into reduced/logs/."""
-    import gzip
-    import shutil
-
     logs = case_dir / "reduced" / "logs"
     for name in ("log.DPMFoam.running", "log.DPMFoam"):
         src = case_dir / name
@@ -307,8 +304,6 @@ def latest_reduced_time(reducer: Any) -> float:
 def check_packing(positions: np.ndarray, params: dict[str, Any],
                   overlap_tolerance: float = 0.01) -> None:
     """Every particle inside the box and no two overlapping by more than 1% of d."""
-    from scipy.spatial import cKDTree
-
     r = params["particle_diameter"] / 2
     tol = 1e-9 * r  # round-off of coordinates written on a grid
     lo = np.array([-params["depth"] / 2, -params["width"] / 2, 0.0]) + r - tol
@@ -479,8 +474,7 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
 def settled_packing(params: dict[str, Any]) -> np.ndarray:
     """Positions from the reference DEM's settling (``packing=settled``), cached by the
     inputs and the reference DEM's source (``refdem.packing.cached_settle_packing``)."""
-    from dpmval.refdem.packing import cached_settle_packing
-    from dpmval.scenes.collision_params import alpha_from_restitution
+    from dpmval.refdem.packing import cached_settle_packing  # numba: only packing=settled
 
     r = (params["depth"] / 2, params["width"] / 2)
     pts, _ = cached_settle_packing(

@@ -8,11 +8,13 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
+from dpmval.metrics.ergun import bed_weight_dp_from_particles
 from dpmval.scenes.bed_reduce import (
     SERIES_COLUMNS,
-    _numeric,
     grid_of,
+    numeric_name,
     read_pressure,
     read_series,
     snapshot_files,
@@ -33,13 +35,19 @@ def averaging_window(params: dict[str, Any], t_last: float) -> tuple[float, floa
     return start, t_last
 
 
+def bed_weight_pa(params: dict[str, Any]) -> float:
+    """The bed's weight less buoyancy per unit area (Eq. 40 from the particle inventory):
+    what a fluidized bed's pressure drop must carry."""
+    return bed_weight_dp_from_particles(
+        params["n_particles"], params["particle_diameter"], params["width"] * params["depth"],
+        params["particle_density"], params["gas_density"], params["gravity"])
+
+
 def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
     """Internal field of ``field`` at the newest time, serial or reassembled from ranks."""
-    from dpmval.foam.readers import read_vol_field
-
     def newest(root: Path) -> Path | None:
         times = sorted((float(p.name), p) for p in root.iterdir()
-                       if p.is_dir() and _numeric(p.name) and (p / field).is_file())
+                       if p.is_dir() and numeric_name(p.name) and (p / field).is_file())
         return times[-1][1] if times else None
 
     procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
@@ -66,8 +74,6 @@ def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
 
 def _read_labels(path: Path) -> np.ndarray:
     """A ``labelList`` file (e.g. cellProcAddressing), ascii or binary."""
-    from dpmval.foam.readers import _parse_header, _read_list
-
     data = path.read_bytes()
     header, pos = _parse_header(data)
     arr, _ = _read_list(data, pos, header, "label")
@@ -107,11 +113,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
         arrays["pressure_drop_Pa"] = dp[::stride]
         psel = bm.window(pressure["time"], w0, w1)
         result["pressure_drop_mean_Pa"] = float(dp[psel].mean()) if psel.any() else math.nan
-    # the bed's weight less buoyancy per unit area: what a fluidized bed must carry
-    area = params["width"] * params["depth"]
-    result["bed_weight_pressure_Pa"] = (n0 * m_p * (1 - params["gas_density"]
-                                                    / params["particle_density"])
-                                        * params["gravity"] / area)
+    result["bed_weight_pressure_Pa"] = bed_weight_pa(params)
 
     snaps = snapshot_files(case)
     snap_t = np.array([s for s, _ in snaps])
@@ -176,11 +178,8 @@ def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: fl
     out.update(bm.energy_statistics_se(
         t, {k: series[f"{k}_J"] for k in ("E_pot", "E_conv", "E_gran", "E_rot", "E_tot")},
         t_start, t_end))
-    m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     area = params["width"] * params["depth"]
-    weight = (params["n_particles"] * m_p * (1 - params["gas_density"]
-                                             / params["particle_density"])
-              * params["gravity"] / area)
+    weight = bed_weight_pa(params)
     out["bed_weight_pressure_Pa"] = weight
     pressure = read_pressure(case)
     if pressure:

@@ -1,4 +1,8 @@
-"""PNG figures of a bed run (matplotlib Agg): Figs. 7-11 analogues and the pressure drop."""
+"""PNG figures of a bed run (matplotlib Agg): Figs. 7-11 analogues and the pressure drop.
+
+Written beside the run's CSVs by :func:`dpmval.scenes.bed_outputs.write_run_outputs`;
+the report embeds the files, it does not draw them again.
+"""
 
 from __future__ import annotations
 
@@ -8,20 +12,22 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.scenes.bed import FIG7_TIMES
+
 
 def _plt():
-    import matplotlib
+    """matplotlib's pyplot on the Agg backend, imported only to draw: the live page
+    and the report's loaders import the bed outputs and never plot."""
+    import matplotlib  # heavy, and only needed when a run's figures are drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # see above
 
     return plt
 
 
 def snapshot_indices(times: np.ndarray, u_over_umf: float, n: int = 6) -> list[int]:
     """Evenly spread snapshots plus the one nearest the paper's Fig. 7 time, if reached."""
-    from dpmval.scenes.bed_outputs import FIG7_TIMES
-
     if not len(times):
         return []
     idx = set(np.round(np.linspace(0, len(times) - 1, min(n, len(times)))).astype(int))

@@ -1,4 +1,8 @@
-"""Files a bed run leaves for the report: summary row, time-series CSVs, maps, figures."""
+"""Files a bed run leaves for the report: summary row, time-series CSVs, maps, figures.
+
+The PNGs come from :mod:`dpmval.scenes.bed_figures` (which needs nothing from here); the
+report embeds them as they are.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,8 @@ from typing import Any
 import numpy as np
 
 from dpmval import paper
+from dpmval.scenes.bed import BED_SPEC, FIG7_TIMES
+from dpmval.scenes.bed_figures import write_figures
 
 SUMMARY_COLUMNS = (
     "u_over_umf", "mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",
@@ -24,8 +30,6 @@ TABLE4 = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz")
 TABLE5 = ("E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")
 PAPER_COLUMNS = tuple(f"paper_DPMFoam_{c}" for c in TABLE4 + TABLE5) + tuple(
     f"paper_Experiment_{c}" for c in TABLE4)
-# Fig. 7: the paper's bubble-eruption snapshot time for each velocity
-FIG7_TIMES = {1.25: 2.76, 1.5: 4.61, 2.0: 0.59}
 # what makes a run "the paper's bed": geometry, particles, gas, Umf
 PAPER_GEOMETRY = ("width", "depth", "height", "cells_depth", "cells_width", "cells_height",
                   "n_particles", "particle_diameter", "particle_density", "gas_density",
@@ -36,8 +40,6 @@ PAPER_MATERIAL = ("youngs_modulus", "wall_youngs_modulus", "poisson_ratio", "res
 
 def paper_setup(params: dict[str, Any]) -> str:
     """'exact', 'material-differs' (same bed, e.g. softer E) or 'no'."""
-    from dpmval.scenes.bed import BED_SPEC
-
     defaults = BED_SPEC.defaults()
     if any(params[k] != defaults[k] for k in PAPER_GEOMETRY):
         return "no"
@@ -102,8 +104,6 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
     shown = {k: v for k, v in result.items() if k != "arrays"}
     (out / "result.json").write_text(json.dumps(shown, indent=2, default=str) + "\n")
     try:
-        from dpmval.scenes.bed_figures import write_figures
-
         write_figures(result, out, paper=row)
     except ImportError:  # matplotlib missing: the CSVs are still complete
         pass

@@ -7,8 +7,10 @@ complete (a later one was started, or the run ended), appends one row of scalars
 need (particle volume, count, velocity: a few tens of kB) and, every
 ``particle_store_interval``, float32 positions, velocities and angular velocities; then
 it deletes the raw time folder, keeping only the newest complete one so the run can be
-restarted (``startFrom latestTime``) with its fieldAverage state. After a poll that
-reduced something the case's ``live.html`` is refreshed (:mod:`dpmval.live`).
+restarted (``startFrom latestTime``) with its fieldAverage state. After each poll the
+reducer calls the hook its caller passed in (``on_poll``): the bed command passes the
+live page's refresh (:mod:`dpmval.live`, which reads this module's store: scenes sit
+below it and never import it).
 """
 
 from __future__ import annotations
@@ -25,9 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
 
 log = logging.getLogger(__name__)
+
+#: what the reducer calls after each poll: (snapshots reduced, final poll)
+PollHook = Callable[[int, bool], None]
 
 SERIES_COLUMNS = ("time", "n_particles", "mass_kg", "mean_height_m", "max_height_m",
                   "E_pot_J", "E_kin_J", "E_conv_J", "E_gran_J", "E_rot_J", "E_tot_J")
@@ -46,14 +52,14 @@ def time_name(t: float) -> str:
     return f"{t:.8g}"
 
 
-def _raw_roots(case: Path) -> list[Path]:
+def raw_roots(case: Path) -> list[Path]:
     procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
     return procs or [case]
 
 
 def written_times(case: Path) -> list[float]:
     """Written times > 0 (of processor0 for a decomposed case, which may hold no particle)."""
-    root = _raw_roots(case)[0]
+    root = raw_roots(case)[0]
     out = []
     for child in root.iterdir():
         if child.is_dir() and not child.name.startswith("."):
@@ -92,7 +98,7 @@ class BedReducer:
     """Turns the raw snapshots of one case into ``<case>/reduced`` and deletes them."""
 
     def __init__(self, case: Path | str, params: dict[str, Any], *,
-                 delete_raw: bool = True, live: bool = True):
+                 delete_raw: bool = True, on_poll: PollHook | None = None):
         self.case = Path(case)
         self.params = params
         self.grid = grid_of(params)
@@ -107,9 +113,8 @@ class BedReducer:
                 self.done = {time_name(float(r["time"])) for r in csv.DictReader(fh)}
         self.solver_time = -math.inf
         self._lock = threading.Lock()
-        # after each poll: (snapshots reduced, final) -> None; the live page by default
-        self.on_poll: Callable[[int, bool], None] | None = (
-            _live_hook(self.case, params) if live else None)
+        # after each poll: (snapshots reduced, final) -> None (e.g. the live page)
+        self.on_poll = on_poll
 
     # -- progress from the solver ------------------------------------------------------
     def on_time(self, t: float) -> None:
@@ -124,8 +129,6 @@ class BedReducer:
         return abs(t - k * every) < 0.5 * self.params["dt"]
 
     def reduce_time(self, t: float) -> None:
-        from dpmval.foam.readers import read_case_cloud
-
         name = time_name(t)
         if name in self.done:
             return
@@ -162,7 +165,7 @@ class BedReducer:
         self.done.add(name)
 
     def _delete(self, t: float) -> None:
-        for root in _raw_roots(self.case):
+        for root in raw_roots(self.case):
             folder = root / time_name(t)
             if not folder.is_dir():
                 matches = [p for p in root.iterdir() if p.is_dir() and _is_time(p.name, t)]
@@ -193,7 +196,7 @@ class BedReducer:
             try:
                 self.on_poll(count, final)
             except Exception as exc:  # a watcher must never stop the run
-                log.warning("bed reducer: live hook: %s", exc)
+                log.warning("bed reducer: on_poll hook: %s", exc)
         return count
 
     def prepare_resume(self) -> float:
@@ -212,18 +215,6 @@ class BedReducer:
             if t > restart + 1e-12:
                 self._delete(t)
         return restart
-
-
-def _live_hook(case: Path, params: dict[str, Any]) -> Callable[[int, bool], None] | None:
-    """``case/live.html`` refreshed as snapshots arrive (dpmval.live; off with DPMVAL_LIVE=0)."""
-    # imported here: dpmval.live reads this module's store (a top-level import is circular)
-    from dpmval.live.page import hook_from_env
-
-    try:
-        return hook_from_env(case, params)
-    except Exception as exc:  # no page rather than no run
-        log.warning("bed reducer: no live page: %s", exc)
-        return None
 
 
 def _is_time(name: str, t: float) -> bool:
@@ -284,8 +275,6 @@ def snapshot_files(case: Path | str) -> list[tuple[float, Path]]:
 
 def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
     """Inlet/outlet areaAverage(p) every step, stitched across restarts (kinematic p)."""
-    from dpmval.foam.readers import read_postprocessing
-
     case = Path(case)
     cols: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, key in (("pressureDrop", "p_bottom"), ("pressureTop", "p_top")):
@@ -293,7 +282,7 @@ def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
         files = []  # every restart writes a new file (<start>/x.dat or <start>/x_<t>.dat)
         if root.is_dir():
             for folder in root.iterdir():
-                if folder.is_dir() and _numeric(folder.name):
+                if folder.is_dir() and numeric_name(folder.name):
                     files += [(float(folder.name), f.stat().st_mtime, f)
                               for f in folder.glob("*.dat")]
         chunks = []
@@ -334,7 +323,7 @@ def pair_probes(cols: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.
     return {"time": common, "p_bottom": pb[ib], "p_top": pt[it]}
 
 
-def _numeric(name: str) -> bool:
+def numeric_name(name: str) -> bool:
     try:
         float(name)
         return True

@@ -42,9 +42,10 @@ import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.runner import run_app
+from dpmval.metrics import bed as bm
 from dpmval.scenes.bed_reduce import (
     REDUCED,
-    _raw_roots,
+    raw_roots,
     read_pressure,
     read_series,
     snapshot_files,
@@ -89,12 +90,17 @@ def restart_key(case: Path) -> str:
     return "" if info.get("exact", True) else f":approximate-restart@{info['restart_time_s']}"
 
 
-# files about the run that a later save keeps (the quick bed's regression noise)
-KEPT_FILES = ("regression_noise.csv",)
+# the quick bed's tolerance against the reference run: the solver's own run-to-run noise,
+# measured once by running the same 0.1 s on 1 rank instead of 2 (a different summation
+# order: round-off that the granular dynamics amplify) and kept with the reference run
+NOISE_FILE = "regression_noise.csv"
+# files about the run that a later save keeps
+KEPT_FILES = (NOISE_FILE,)
 STATE_ENV = "DPMVAL_STATE_DIR"  # more saved states to resume from, searched first
 # the project's reference runs: their reduced stores ship in the package (the report reads
 # them); their restart archives only in the repository (a clone resumes them)
 REFERENCE_RUNS = "reference_runs"
+REFERENCE_BED = "bed-u2umf"  # the reference bed run: 2.0 Umf, the paper's bed (docs/bed.md)
 # collision records: the per-contact tangential overlap history an exact restart needs
 RECORD_PREFIX = "collisionRecords"
 
@@ -223,7 +229,7 @@ def restart_time(case: Path) -> float:
     series = read_series(case)
     done = {time_name(float(t)) for t in series["time"]}
     common: set[str] | None = None
-    for root in _raw_roots(case):
+    for root in raw_roots(case):
         names = {time_name(t) for t in written_times(root)}
         common = names if common is None else common & names
     ok = sorted(float(n) for n in (common or set()) if n in done)
@@ -248,7 +254,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.tmp-"))
     tmp.chmod(0o755)  # mkdtemp's 0700 would reach the repository and the wheel
     try:
-        roots = _raw_roots(case)
+        roots = raw_roots(case)
         t_restart = _copy_restart(case, roots, tmp / "raw")
         _write_skeleton(case, tmp, params, t_restart)
         for folder in sorted((tmp / "raw").iterdir()):
@@ -376,7 +382,7 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
     fold_snapshots(snaps, t_last, red / "snap")
     (red / "wall_s.json").write_text(json.dumps({"wall_s": _wall_s(case)}))
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
-    m_p = float(params["particle_density"] * math.pi / 6 * params["particle_diameter"] ** 3)
+    m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))
     mom.update(snapshot_momentum(snaps, m_p))
     with open(red / MOMENTUM_FILE, "w") as fh:
@@ -406,11 +412,32 @@ def read_momentum(case: Path | str) -> list[tuple[float, float]]:
 
 def momentum_series(case: Path | str, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """The particles' vertical momentum at every snapshot of a case or a saved state."""
-    m_p = float(params["particle_density"] * math.pi / 6 * params["particle_diameter"] ** 3)
+    m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     rows = dict(read_momentum(case))
     rows.update(snapshot_momentum(snapshot_files(case), m_p))
     t = np.array(sorted(rows))
     return t, np.array([rows[k] for k in t])
+
+
+def read_noise(ref: Path) -> dict[str, float]:
+    """The run-to-run noise kept with a reference run (quantity -> noise; {} without)."""
+    path = ref / NOISE_FILE
+    if not path.is_file():
+        return {}
+    with open(path) as fh:
+        return {r["quantity"]: float(r["noise"]) for r in csv.DictReader(fh)}
+
+
+def write_noise(ref: Path, noise: dict[str, float], how: str) -> Path:
+    """Keep a measured run-to-run noise with the reference run (how: the command)."""
+    path = ref / NOISE_FILE
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["quantity", "noise", "measured_by"])
+        for q, v in noise.items():
+            if q != "n_times":
+                w.writerow([q, f"{v:.6g}", how])
+    return path
 
 
 # -- restoring -----------------------------------------------------------------------------

@@ -1,7 +1,10 @@
-"""Load whatever results exist, join them with the paper's tables and evaluate the checks.
+"""Read whatever results exist into plain data (:mod:`dpmval.report.model`).
 
-Nothing here raises on missing or malformed results: a loader returns ``None`` (or an
-empty list) and records why in ``problems``, so the report can say so.
+The first step of the report (load → checks → rendering): the producers' tables and
+time series under a results root, joined with the paper's tables, the oblique suite's
+output, the reference bed run the package ships and the quick bed measured against it.
+Nothing here raises on missing or malformed results: a loader returns empty data and
+records why in ``problems``, so the report can say so; nothing here decides pass or fail.
 """
 
 from __future__ import annotations
@@ -11,10 +14,7 @@ import json
 import logging
 import math
 import re
-import subprocess
 import time
-from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -22,83 +22,61 @@ import numpy as np
 import pandas as pd
 
 from dpmval import paper as paper_data
-from dpmval.report import ergun as report_ergun
+from dpmval.metrics import bed as bm
 from dpmval.report import paths
-from dpmval.report.fmt import is_num, pct, sig
+from dpmval.report.checks import MIN_WINDOW_S, ergun_range
+from dpmval.report.fmt import is_num, to_float
+from dpmval.report.model import Curve, Results, SectionData, col
+from dpmval.report.provenance import freshness
+from dpmval.scenes.bed_collect import (
+    STARTUP_S,
+    bed_weight_pa,
+    collect_bed,
+    statistics_with_se,
+)
+from dpmval.scenes.bed_outputs import TABLE4, TABLE5
+from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed_state import (
+    NOISE_FILE,
+    PRESSURE_BLOCK_S,
+    REFERENCE_BED,
+    STATE_FILE,
+    block_means,
+    momentum_series,
+    read_noise,
+    reference_root,
+)
+from dpmval.scenes.paper_cases import load_cases
+from dpmval.suites.oblique import continuous_theory
 
 log = logging.getLogger(__name__)
 
-# Paper constants (Sect. 4.1) used only when a results table does not carry them, and the
-# checks' tolerances (shown next to every pass/fail line): all from the packaged paper data
+# Paper constants (Sect. 4.1) used only when a results table does not carry them
 THEORY_IMPULSE_NORMAL = paper_data.setup("impulse_theory_normal")
 THEORY_IMPULSE_TANGENTIAL = paper_data.setup("impulse_theory_tangential")
-NORMAL_CASES = range(1, 26)
 TANGENTIAL_CASES = range(26, 38)
-IMPULSE_EXEMPT = paper_data.setup_cases("large_error_cases")  # impulse inaccurate: high E, large dt
-TOL_IMPULSE_THEORY_PCT = paper_data.tolerance("impulse_vs_theory_pct")
-TOL_IMPULSE_PAPER_PCT = paper_data.tolerance("impulse_vs_paper_pct")
-TOL_INTERP_PAPER_PCT = paper_data.tolerance("interp_vs_paper_pct")
-TOL_REFDEM_REL = paper_data.tolerance("refdem_vs_dpmfoam_rel")
-TOL_ERGUN_PCT = paper_data.tolerance("ergun_pct")
-ERGUN_BELOW_UMF = paper_data.tolerance("ergun_below_umf")
-TOL_BED_WEIGHT_PCT = paper_data.tolerance("bed_weight_pct")
-BED_WEIGHT_ABOVE_UMF = paper_data.tolerance("bed_weight_above_umf")
 
 BACKEND_MAIN = ("openfoam", "dpmfoam")
 COLLISION_METRICS = ("impulse_Ns", "interp_max_m", "e_estimated", "t_collision_s",
                      "peak_force_N")
 
+OBLIQUE_COMMAND = "dpmval oblique --profile quick"
+OBLIQUE_FIGURES = (
+    ("fig_oblique_psi.png", "ψ2 against ψ1 (Maw, Barber & Fawcett's normalised "
+     "rebound and incidence angles) per material and target: the continuous-time "
+     "theory (spring kept at the Coulomb limit, dt → 0), the gross-sliding line, and "
+     "each backend at the coarsest and finest contact resolution."),
+    ("fig_oblique_convergence.png", "dt-convergence: tangential impulse error against "
+     "the continuous-time theory vs contact resolution N (Hertz contact time over the "
+     "collision sub-step), one line per incidence, material and target; gross "
+     "sliding left, sticking right."))
 
-@dataclass
-class Check:
-    section: str
-    name: str
-    tolerance: str
-    status: str  # pass | fail | missing | n/a
-    measured: str = ""
-    detail: str = ""
-    anchor: str = ""
-    stale: bool = False  # the results behind it may be older than the code producing them
-    computed: str = ""  # when the results behind it were written
+REFERENCE_U_OVER_UMF = 2.0
+GOAL_WINDOW_S = 5.0  # the reference run's statistics: its last 5 s, as the paper's 15-20 s
 
-
-@dataclass
-class Freshness:
-    """When a section's results were computed and whether code changed since."""
-
-    written_at: float | None = None  # results table mtime (or newest stored_at)
-    run_at: tuple[float, float] | None = None  # oldest/newest solver run (stored_at)
-    code_changed_at: float | None = None
-    code_file: str = ""
-    stale: bool = False
-    source: str = ""
-
-
-@dataclass
-class Curve:
-    case: int | None
-    backend: str
-    t: np.ndarray
-    f: np.ndarray
-    path: Path
-    label: str = ""
-
-
-@dataclass
-class SectionData:
-    name: str
-    command: str
-    table_path: Path | None = None
-    df: pd.DataFrame | None = None
-    images: list[Path] = field(default_factory=list)
-    series: list[Path] = field(default_factory=list)
-    problems: list[str] = field(default_factory=list)
-    freshness: Freshness = field(default_factory=Freshness)
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def present(self) -> bool:
-        return self.df is not None and len(self.df) > 0
+# the quick bed against the reference run: the quantities compared on shared times (and
+# Δp on the means the reference store keeps, bed_state.PRESSURE_BLOCK_S)
+QUICK_QUANTITIES = ("mean_height_m", "E_tot_J", "E_kin_J")
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -118,81 +96,6 @@ def numeric(df: pd.DataFrame, cols: tuple[str, ...] | list[str]) -> pd.DataFrame
         if c in df.columns:
             df[c] = pd.to_numeric(df[c], errors="coerce")
     return df
-
-
-def col(df: pd.DataFrame, name: str) -> pd.Series:
-    """The column, or all-NaN if the table does not have it."""
-    if name in df.columns:
-        return pd.to_numeric(df[name], errors="coerce")
-    return pd.Series(np.nan, index=df.index)
-
-
-def parse_time(value: Any) -> float | None:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return None
-    if is_num(value):
-        v = float(value)
-        return v if v > 1e8 else None  # epoch seconds only
-    text = str(value).strip()
-    for fmt in ("%Y-%m-%dT%H:%M:%S%z", "%Y-%m-%dT%H:%M:%S", "%Y-%m-%d %H:%M:%S",
-                "%Y-%m-%dT%H:%M:%S.%f%z", "%Y-%m-%dT%H:%M:%S.%f"):
-        try:
-            return datetime.strptime(text, fmt).timestamp()
-        except ValueError:
-            continue
-    try:
-        return datetime.fromisoformat(text).timestamp()
-    except ValueError:
-        return None
-
-
-def cache_entry(key: Any) -> dict[str, Any] | None:
-    """The cached result.json of a case key (stored_at, parameters), if the cache has it."""
-    if not isinstance(key, str) or len(key) < 8:
-        return None
-    try:
-        from dpmval.cache import ResultCache
-
-        meta = ResultCache().path(key) / "result.json"
-        if meta.is_file():
-            return json.loads(meta.read_text())
-    except Exception:  # noqa: BLE001
-        return None
-    return None
-
-
-def freshness(section: str, table: Path | None, df: pd.DataFrame | None,
-              repo_root: Path = paths.REPO_ROOT) -> Freshness:
-    fr = Freshness()
-    if table is None:
-        return fr
-    fr.written_at = table.stat().st_mtime
-    fr.source = "file time of " + table.name
-    stamps: list[float] = []
-    if df is not None:
-        for name in ("stored_at", "computed_at"):
-            if name in df.columns:
-                stamps = [t for t in (parse_time(v) for v in df[name]) if t is not None]
-                if stamps:
-                    break
-        if not stamps and "key" in df.columns:
-            for key in df["key"].dropna().unique()[:500]:
-                entry = cache_entry(key)
-                t = parse_time(entry.get("stored_at")) if entry else None
-                if t is not None:
-                    stamps.append(t)
-    if stamps:
-        fr.run_at = (min(stamps), max(stamps))
-    newest = None
-    for p in paths.producer_files(section, repo_root):
-        m = p.stat().st_mtime
-        if newest is None or m > newest[0]:
-            newest = (m, p)
-    if newest is not None:
-        fr.code_changed_at = newest[0]
-        fr.code_file = str(newest[1].relative_to(repo_root))
-        fr.stale = newest[0] > fr.written_at + 1.0
-    return fr
 
 
 def _case_number(text: str) -> int | None:
@@ -215,6 +118,52 @@ def _time_col(df: pd.DataFrame) -> str | None:
         if re.fullmatch(r"(t|time)(_\w+)?", c, re.I):
             return c
     return None
+
+
+def _rel_pct(a: pd.Series, b: pd.Series) -> pd.Series:
+    return (a - b) / b.where(b != 0) * 100
+
+
+# ---------------------------------------------------------------------------- everything
+
+def load_all(results: Path) -> Results:
+    """Every section under ``results``, the oblique suite, the reference and quick bed.
+
+    A section whose loader raises is kept, empty, with the error among its problems.
+    """
+    layout = paths.Layout(results)
+    problems: list[str] = []
+    paper = load_paper()
+    secs: dict[str, SectionData] = {}
+    for name, loader in (("collisions", lambda: load_collisions(layout, paper)),
+                         ("bed", lambda: load_bed(layout)),
+                         ("ergun", lambda: load_ergun(layout)),
+                         ("bench", lambda: load_bench(layout))):
+        try:
+            secs[name] = loader()
+        except Exception as exc:  # noqa: BLE001 - a broken section must not break the rest
+            log.exception("loading %s results failed", name)
+            s = SectionData(name, paths.SECTIONS[name].command)
+            s.problems.append(f"could not load the results: {type(exc).__name__}: {exc}")
+            secs[name] = s
+    try:
+        reference = load_reference()
+    except Exception as exc:  # noqa: BLE001 - a broken state must not break the report
+        log.exception("loading the reference bed run failed")
+        problems.append(f"reference bed run: {type(exc).__name__}: {exc}")
+        reference = None
+    try:
+        quick = load_quick_bed(results)
+    except Exception as exc:  # noqa: BLE001 - the checks then say it raised
+        log.exception("quick bed checks failed")
+        quick = {"error": exc}
+    # the Table 4/5 analogues' rows: the paper's sources and this run, per velocity
+    secs["bed"].extra["comparison"] = {
+        "rows4": bed_comparison(secs["bed"], paper, "table4", TABLE4),
+        "rows5": bed_comparison(secs["bed"], paper, "table5", TABLE5)}
+    oblique = load_oblique(results, secs["collisions"])
+    return Results(root=results, paper=paper, sections=secs, oblique=oblique,
+                   reference=reference, quick_bed=quick, problems=problems)
 
 
 # ---------------------------------------------------------------------------- paper
@@ -353,10 +302,6 @@ def _join_paper_collisions(df: pd.DataFrame, paper: dict[str, pd.DataFrame]) -> 
     return out.sort_values("case").reset_index(drop=True)
 
 
-def _rel_pct(a: pd.Series, b: pd.Series) -> pd.Series:
-    return (a - b) / b.where(b != 0) * 100
-
-
 def refdem_agreement(df: pd.DataFrame, main: str, files: list[Path],
                      problems: list[str]) -> pd.DataFrame | None:
     """Per case: the largest relative difference between the reference DEM and DPMFoam."""
@@ -408,86 +353,7 @@ def refdem_agreement(df: pd.DataFrame, main: str, files: list[Path],
     return pd.DataFrame(rows) if rows else None
 
 
-def collision_checks(data: SectionData) -> list[Check]:
-    # Cases 8-10 (E = 5e10 at dt = 1e-5: ~1 step per contact) are exempt from all three
-    # per-case checks: the paper itself calls their impulse inaccurate, and an unresolved
-    # contact's numbers depend on where the few samples fall, so they need not match it.
-    ex = "; cases 8–10 exempt"
-    names = [
-        ("Impulse vs theory m·Δv", f"|error| ≤ {TOL_IMPULSE_THEORY_PCT:g} %{ex}"),
-        ("Impulse vs paper's DPMFoam", f"|deviation| ≤ {TOL_IMPULSE_PAPER_PCT:g} %{ex}"),
-        ("Max interpenetration vs paper", f"|deviation| ≤ {TOL_INTERP_PAPER_PCT:g} %{ex}"),
-        ("Reference DEM vs DPMFoam", f"relative difference ≤ {TOL_REFDEM_REL:g}"),
-    ]
-    if not data.present:
-        return [Check("collisions", n, t, "missing", detail=f"run `{data.command}`",
-                      anchor="collisions") for n, t in names]
-    df = data.df
-    out = []
-    sel = df[~df["case"].isin(IMPULSE_EXEMPT)]
-    out.append(_worst_check("collisions", *names[0], sel, "impulse_error_pct",
-                            TOL_IMPULSE_THEORY_PCT, "impulse error"))
-    out.append(_worst_check("collisions", *names[1], sel, "dev_impulse_pct",
-                            TOL_IMPULSE_PAPER_PCT, "impulse deviation"))
-    out.append(_worst_check("collisions", *names[2], sel, "dev_interp_pct",
-                            TOL_INTERP_PAPER_PCT, "interpenetration deviation"))
-    agree = data.extra.get("agreement")
-    if agree is None or agree.empty:
-        out.append(Check("collisions", *names[3], "missing",
-                         detail="no reference-DEM rows (backend=refdem) or agreement file "
-                         f"in the collision results; run `{data.command}` with the reference "
-                         "DEM", anchor="collisions-refdem"))
-    else:
-        i = agree["max_rel_diff"].astype(float).idxmax()
-        worst = float(agree.at[i, "max_rel_diff"])
-        case = agree.at[i, "case"]
-        status = "pass" if worst <= TOL_REFDEM_REL else "fail"
-        n_bad = int((agree["max_rel_diff"].astype(float) > TOL_REFDEM_REL).sum())
-        out.append(Check("collisions", *names[3], status, measured=sig(worst, 2),
-                         detail=f"worst: case {case} ({agree.at[i, 'quantity']}); "
-                         f"{len(agree)} case(s) compared, {n_bad} outside",
-                         anchor="collisions-refdem"))
-    return out
-
-
-def _worst_check(section: str, name: str, tol_text: str, df: pd.DataFrame, column: str,
-                 tol: float, what: str) -> Check:
-    vals = col(df, column)
-    ok = vals.notna()
-    if not ok.any():
-        return Check(section, name, tol_text, "n/a", detail=f"no {what} values",
-                     anchor=section)
-    absval = vals[ok].abs()
-    i = absval.idxmax()
-    worst = vals[i]
-    n_bad = int((absval > tol).sum())
-    status = "pass" if n_bad == 0 else "fail"
-    bad_cases = df.loc[absval[absval > tol].index, "case"].tolist() if "case" in df else []
-    detail = f"worst: case {int(df.at[i, 'case'])}; {int(ok.sum())} case(s) checked"
-    if n_bad:
-        detail += f", {n_bad} outside (cases {', '.join(str(c) for c in bad_cases[:12])}"
-        detail += "…)" if len(bad_cases) > 12 else ")"
-    return Check(section, name, tol_text, status, measured=pct(worst), detail=detail,
-                 anchor=section)
-
-
 # ---------------------------------------------------------------------------- bed
-
-BED_METRICS = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz", "E_tot_J",
-               "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")
-
-
-# the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
-# a shorter averaging window leaves it undefined (NaN), which is not a failure
-FREQ_WINDOW_S = 2.0
-
-
-def _window_s(row: pd.Series) -> float | None:
-    """Length of a run's averaging window: window columns, else the simulated time."""
-    if is_num(row.get("window_start_s")) and is_num(row.get("window_end_s")):
-        return float(row["window_end_s"]) - float(row["window_start_s"])
-    return float(row["simulated_s"]) if is_num(row.get("simulated_s")) else None
-
 
 def _u_from_name(text: str) -> float | None:
     # "u1.5umf" (dpmval bed's label) or "u1.50" / "u_over_umf=1.5"; "U1.875" is in m/s
@@ -555,77 +421,12 @@ def load_bed(layout: paths.Layout) -> SectionData:
     data.freshness = freshness("bed", data.table_path, df)
     if df is None:
         return data
-    df = numeric(df, ["u_over_umf", *BED_METRICS, "wall_s", "simulated_s", "n_particles",
+    df = numeric(df, ["u_over_umf", *TABLE4, *TABLE5, "wall_s", "simulated_s", "n_particles",
                       "np", "particles_lost", "n_particles_end", "n_particles_start"])
     data.df = df.reset_index(drop=True)
     if len(heights) == 0 and len(energies) == 0:
         data.problems.append("no bed time-series CSVs (columns t_s, mean height, E_*_J)")
     return data
-
-
-def bed_checks(data: SectionData) -> list[Check]:
-    n1 = ("Bed metrics finite", "every metric of bed_summary.csv is a finite number")
-    n2 = ("No particle lost", "particle count at the end = at the start (0 lost)")
-    if not data.present:
-        return [Check("bed", *n, "missing", detail=f"run `{data.command}`", anchor="bed")
-                for n in (n1, n2)]
-    df = data.df
-    have = [c for c in BED_METRICS if c in df.columns]
-    missing_cols = [c for c in BED_METRICS if c not in df.columns]
-    bad, unresolved = [], []
-    for c in have:
-        for i, v in df[c].items():
-            if is_num(v):
-                continue
-            where = (f"{c} at u/Umf={sig(df.at[i, 'u_over_umf'], 3)}"
-                     if "u_over_umf" in df else c)
-            span = _window_s(df.loc[i])
-            if c == "expansion_frequency_Hz" and span is not None and span < FREQ_WINDOW_S:
-                unresolved.append(f"{where} ({sig(span, 2)} s window)")
-            else:
-                bad.append(where)
-    status = "fail" if bad else "pass"
-    if not have:
-        status = "n/a"
-    detail = f"{len(have)} metric(s) × {len(df)} run(s)"
-    if bad:
-        detail += "; not finite: " + ", ".join(bad[:6])
-    if unresolved:
-        detail += (f"; no frequency resolvable (windows < {FREQ_WINDOW_S:g} s cannot hold "
-                   "2 periods of the paper's 1.4-2.6 Hz): " + ", ".join(unresolved[:6]))
-    if missing_cols:
-        detail += "; columns absent: " + ", ".join(missing_cols)
-    checks = [Check("bed", *n1, status, measured=f"{len(bad)} non-finite", detail=detail,
-                    anchor="bed")]
-    lost = None
-    how = ""
-    if "particles_lost" in df.columns:
-        lost = df["particles_lost"]
-        how = "particles_lost column"
-    elif "n_particles_start" in df.columns and "n_particles_end" in df.columns:
-        lost = df["n_particles_start"] - df["n_particles_end"]
-        how = "n_particles_start − n_particles_end"
-    elif "n_particles_end" in df.columns and "n_particles" in df.columns:
-        lost = df["n_particles"] - df["n_particles_end"]
-        how = "n_particles − n_particles_end"
-    counts = data.extra.get("counts") or []
-    if lost is not None and lost.notna().any():
-        total = int(lost.fillna(0).clip(lower=0).sum())
-        checks.append(Check("bed", *n2, "pass" if total == 0 and lost.notna().all()
-                            else "fail", measured=f"{total} lost",
-                            detail=f"from {how}, {len(df)} run(s)", anchor="bed"))
-    elif counts:
-        total = sum(max(c["first"] - c["min"], 0) for c in counts)
-        checks.append(Check("bed", *n2, "pass" if total == 0 else "fail",
-                            measured=f"{total} lost",
-                            detail=f"particle count over time in {len(counts)} series",
-                            anchor="bed"))
-    else:
-        checks.append(Check("bed", *n2, "n/a",
-                            detail="results carry no particle count at start and end "
-                            "(particles_lost or n_particles_start/n_particles_end)",
-                            anchor="bed"))
-    return checks
 
 
 def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str,
@@ -669,6 +470,136 @@ def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str
     return rows
 
 
+# ---------------------------------------------------------------------------- reference bed
+
+def reference_dir(root: Path | None = None) -> Path:
+    """The reference run's saved state (the package's, unless ``root`` is given)."""
+    return (root or reference_root()) / REFERENCE_BED
+
+
+def reference_window(t_last: float) -> tuple[float, float, bool]:
+    """(start, end, decided): the last GOAL_WINDOW_S s after the start-up, and whether it
+    is long enough (MIN_WINDOW_S) for the checks; a run still in its start-up averages
+    its second half, shown but not checked."""
+    if t_last - STARTUP_S >= 0.5:
+        start = max(STARTUP_S, t_last - GOAL_WINDOW_S)
+    else:
+        start = t_last / 2
+    return start, t_last, t_last - start >= MIN_WINDOW_S - 1e-9
+
+
+def reference_paper_rows() -> dict[str, dict[str, str]]:
+    """Table 4 and 5 rows at the reference run's 2.0 Umf by source (values as printed)."""
+    out: dict[str, dict[str, str]] = {}
+    for key in ("table4", "table5"):
+        for r in paper_data.table(key):
+            if abs(float(r["u_over_umf"]) - REFERENCE_U_OVER_UMF) < 1e-6:
+                out.setdefault(r["source"], {}).update(r)
+    return out
+
+
+def load_reference(root: Path | None = None) -> dict[str, Any] | None:
+    """Statistics, maps and provenance of the reference run (None when not shipped)."""
+    sdir = reference_dir(root)
+    if not (sdir / STATE_FILE).is_file():
+        return None
+    state = json.loads((sdir / STATE_FILE).read_text())
+    params = dict(state["parameters"])
+    series = read_series(sdir)
+    if not len(series["time"]):
+        return None
+    t_last = float(series["time"][-1])
+    w0, w1, decided = reference_window(t_last)
+    stats = statistics_with_se(sdir, params, w0, w1)
+    result, arrays = collect_bed(sdir, {**params, "average_start": w0})
+    return {"dir": sdir, "state": state, "params": params, "stats": stats,
+            "decided": decided, "t_last": t_last, "series": series, "arrays": arrays,
+            "particles_lost": result.get("particles_lost"),
+            "mass_error_rel": result.get("mass_error_rel"),
+            "paper_rows": reference_paper_rows(), "min_window_s": MIN_WINDOW_S}
+
+
+# ---------------------------------------------------------------------------- quick bed
+
+def _case_params(case: Path) -> dict[str, Any]:
+    meta = json.loads((case / "case.json").read_text())
+    return meta.get("parameters", meta)
+
+
+def quick_case(results: Path) -> Path | None:
+    """The quick bed's case under ``results`` (``bed/u2umf/case``), once it reduced."""
+    case = results / "bed" / "u2umf" / "case"
+    return case if (case / "reduced" / "series.csv").is_file() else None
+
+
+def compare(case: Path, ref: Path, t_max: float) -> dict[str, float]:
+    """Max |deviation| of each quantity on the sample times both share up to ``t_max``:
+    relative to the reference's range over that time (⟨h_p⟩, energies), and Δp on its
+    1 ms means relative to the bed weight."""
+    a, b = read_series(case), read_series(ref)
+    ta, tb = np.round(a["time"], 9), np.round(b["time"], 9)
+    common = np.intersect1d(ta[ta <= t_max + 1e-9], tb)
+    out: dict[str, float] = {"n_times": float(len(common))}
+    if not len(common):
+        return out
+    ia, ib = np.searchsorted(ta, common), np.searchsorted(tb, common)
+    for q in QUICK_QUANTITIES:
+        scale = float(np.ptp(b[q][tb <= t_max + 1e-9])) or 1.0
+        out[q] = float(np.max(np.abs(a[q][ia] - b[q][ib])) / scale)
+    pa, pb = read_pressure(case), read_pressure(ref)
+    if pa and pb:
+        params = _case_params(ref)
+        dps = []
+        for p in (pa, pb):
+            sel = p["time"] <= t_max + 1e-9
+            dp = bm.pressure_drop(p["p_bottom"][sel], p["p_top"][sel], params["gas_density"])
+            tm, (dpm,) = block_means(p["time"][sel], [dp], PRESSURE_BLOCK_S)
+            dps.append((np.round(np.ceil(tm / PRESSURE_BLOCK_S - 1e-6)), dpm))
+        common_b, ja, jb = np.intersect1d(dps[0][0], dps[1][0], return_indices=True)
+        weight = bed_weight_pa(params)
+        out["pressure_drop"] = (float(np.max(np.abs(dps[0][1][ja] - dps[1][1][jb])) / weight)
+                                if len(common_b) else math.nan)
+    return out
+
+
+def balances(case: Path) -> dict[str, Any]:
+    """The particle mass against the initial one at every snapshot, and Δp·A against the
+    bed weight plus the particles' rate of momentum change between snapshots."""
+    params = _case_params(case)
+    series = read_series(case)
+    mass = series["mass_kg"]
+    n0 = params["n_particles"]
+    m0 = n0 * float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
+    out: dict[str, Any] = {"mass_error_rel": float(np.max(np.abs(mass / m0 - 1)))
+                           if len(mass) else math.nan}
+    pressure = read_pressure(case)
+    t, pz = momentum_series(case, params)
+    if pressure and len(t) >= 2:
+        area = params["width"] * params["depth"]
+        dp = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], params["gas_density"])
+        out["momentum"] = bm.momentum_balance(t, pz, pressure["time"], dp,
+                                              bed_weight_pa(params) * area, area)
+    return out
+
+
+def load_quick_bed(results: Path, ref_root: Path | None = None) -> dict[str, Any]:
+    """What the quick bed's checks need: its case, the reference store and noise, the
+    deviations from the reference run (None without them) and its balances."""
+    case = quick_case(results)
+    ref = reference_dir(ref_root)
+    out: dict[str, Any] = {"case": case, "ref": ref, "noise_file": NOISE_FILE,
+                           "quantities": (*QUICK_QUANTITIES, "pressure_drop"),
+                           "noise": {}, "dev": None}
+    if case is None:
+        return out
+    noise = read_noise(ref)
+    if (ref / "reduced" / "series.csv").is_file() and noise:
+        t_max = float(read_series(case)["time"][-1])
+        out.update(noise=noise, t_max=t_max, dev=compare(case, ref, t_max))
+    out["balances"] = balances(case)
+    return out
+
+
 # ---------------------------------------------------------------------------- ergun
 
 def load_ergun(layout: paths.Layout) -> SectionData:
@@ -689,50 +620,40 @@ def load_ergun(layout: paths.Layout) -> SectionData:
     df = df.reset_index(drop=True)
     df["dev_ergun_pct"] = _rel_pct(col(df, "dp_Pa"), col(df, "dp_ergun_Pa"))
     df["dev_weight_pct"] = _rel_pct(col(df, "dp_Pa"), col(df, "dp_bed_weight_Pa"))
-    u = col(df, "u_over_umf")
-    df["check"] = np.where(u < ERGUN_BELOW_UMF, "ergun",
-                           np.where(u > BED_WEIGHT_ABOVE_UMF, "weight", ""))
+    df["check"] = ergun_range(col(df, "u_over_umf"))
     data.df = df
-    data.extra["ergun"] = report_ergun.load_extra(data.table_path)
+    data.extra["ergun"] = load_ergun_extra(data.table_path)
     return data
 
 
-def ergun_checks(data: SectionData) -> list[Check]:
-    n1 = (f"Δp vs Ergun below {ERGUN_BELOW_UMF:g} Umf", f"|deviation| ≤ {TOL_ERGUN_PCT:g} %")
-    n2 = (f"Δp vs bed weight above {BED_WEIGHT_ABOVE_UMF:g} Umf",
-          f"|deviation| ≤ {TOL_BED_WEIGHT_PCT:g} %")
-    if not data.present:
-        return [Check("ergun", *n, "missing", detail=f"run `{data.command}`", anchor="ergun")
-                for n in (n1, n2)]
-    df = data.df.copy()
-    df["case"] = range(1, len(df) + 1)
-    out = []
-    for (name, tol_text), sel, column, tol in (
-            (n1, df["check"] == "ergun", "dev_ergun_pct", TOL_ERGUN_PCT),
-            (n2, df["check"] == "weight", "dev_weight_pct", TOL_BED_WEIGHT_PCT)):
-        sub = df[sel]
-        vals = col(sub, column).dropna()
-        if vals.empty:
-            out.append(Check("ergun", name, tol_text, "n/a",
-                             detail="no velocity in this range", anchor="ergun"))
-            continue
-        i = vals.abs().idxmax()
-        n_bad = int((vals.abs() > tol).sum())
-        out.append(Check("ergun", name, tol_text, "pass" if n_bad == 0 else "fail",
-                         measured=pct(vals[i]),
-                         detail=f"worst at u/Umf = {sig(sub.at[i, 'u_over_umf'], 3)}; "
-                         f"{len(vals)} point(s), {n_bad} outside", anchor="ergun"))
-    out.extend(report_ergun.fluidized_checks(data, Check, TOL_BED_WEIGHT_PCT))
+def load_ergun_extra(table_path: Path | None) -> dict[str, Any]:
+    """What ``dpmval ergun`` writes next to ``ergun.csv`` (paper Fig. 12 on the paper's
+    bed): ``ergun.json`` (packing, Umf), the mesh study ``mesh_sensitivity.csv`` and the
+    bed runs' fluidized windows ``fluidized.csv``; each left out when missing."""
+    out: dict[str, Any] = {}
+    if table_path is None:
+        return out
+    root = Path(table_path).parent
+    try:
+        out["summary"] = json.loads((root / "ergun.json").read_text())
+    except (OSError, ValueError) as exc:
+        log.info("ergun report: no ergun.json (%s)", exc)
+    for key, name in (("mesh", "mesh_sensitivity.csv"), ("fluidized", "fluidized.csv")):
+        try:
+            out[key] = pd.read_csv(root / name)
+        except (OSError, ValueError, pd.errors.EmptyDataError):
+            pass
     return out
 
 
 # ---------------------------------------------------------------------------- bench
 
-def _flatten(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
+def flatten(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    """A nested JSON object as (dotted key, value) rows; short lists joined."""
     out: list[tuple[str, Any]] = []
     if isinstance(obj, dict):
         for k, v in obj.items():
-            out.extend(_flatten(v, f"{prefix}{k}."))
+            out.extend(flatten(v, f"{prefix}{k}."))
     elif isinstance(obj, list):
         if len(obj) <= 8 and all(not isinstance(v, dict | list) for v in obj):
             out.append((prefix[:-1], ", ".join(str(v) for v in obj)))
@@ -756,7 +677,7 @@ def load_bench(layout: paths.Layout) -> SectionData:
         except Exception as exc:  # noqa: BLE001
             data.problems.append(f"{path.name}: unreadable ({type(exc).__name__})")
             continue
-        entries.append({"name": path.stem, "path": path, "items": _flatten(obj), "obj": obj,
+        entries.append({"name": path.stem, "path": path, "items": flatten(obj), "obj": obj,
                         "mtime": path.stat().st_mtime})
     tables = []
     for path in data.series:
@@ -776,87 +697,60 @@ def load_bench(layout: paths.Layout) -> SectionData:
     return data
 
 
-# ---------------------------------------------------------------------------- provenance
+# ---------------------------------------------------------------------------- oblique
 
-def git_info(repo_root: Path = paths.REPO_ROOT) -> dict[str, str]:
-    def run(*args: str) -> str:
-        try:
-            out = subprocess.run(["git", *args], cwd=repo_root, capture_output=True,
-                                 text=True, timeout=10)
-            return out.stdout.strip() if out.returncode == 0 else ""
-        except (OSError, subprocess.TimeoutExpired):
-            return ""
-    commit = run("rev-parse", "HEAD")
-    dirty = bool(run("status", "--porcelain", "--untracked-files=no"))
-    return {"commit": commit or "unknown (not a git checkout)", "dirty": "yes" if dirty else
-            "no", "describe": run("log", "-1", "--format=%h %cs %s")}
-
-
-def foam_info() -> dict[str, Any]:
+def load_oblique(results: Path, collisions: SectionData) -> dict[str, Any]:
+    """What ``dpmval oblique`` writes (``oblique/oblique.csv``, ``oblique_summary.json``,
+    two figures; ``present`` False when there are none) and Table 2's rows of the
+    collision results with the continuous-time theory. An error computing the latter is
+    kept (``error``): the checks and the section then say so."""
+    root = Path(results) / "oblique"
+    out: dict[str, Any] = {"present": False, "dir": root, "command": OBLIQUE_COMMAND,
+                           "problems": [], "table2": None, "table2_params": {},
+                           "error": None}
     try:
-        from dpmval.foam.env import find_foam
+        out["table2"] = table2_rows(collisions)
+        if out["table2"] is not None:
+            cases = load_cases()
+            out["table2_params"] = {int(c): dict(cases[int(c)].params)
+                                    for c in out["table2"]["case"]}
+    except Exception as exc:  # noqa: BLE001 - shown as the section's failure
+        log.exception("oblique: Table 2 rows failed")
+        out["error"] = exc
+    table = root / "oblique.csv"
+    if not table.is_file():
+        return out
+    try:
+        df = pd.read_csv(table)
+        out["summary"] = json.loads((root / "oblique_summary.json").read_text())
+    except (OSError, ValueError, pd.errors.EmptyDataError) as exc:
+        out["problems"].append(f"could not read {table}: {exc}")
+        return out
+    out.update(present=not df.empty, df=df, table=table,
+               written=time.strftime("%Y-%m-%d %H:%M", time.localtime(table.stat().st_mtime)),
+               images=[(root / name, cap) for name, cap in OBLIQUE_FIGURES
+                       if (root / name).is_file()])
+    return out
 
-        return find_foam().describe()
-    except Exception as exc:  # noqa: BLE001 - the report still builds without OpenFOAM
-        from dpmval.foam.env import usable_cores
 
-        return {"version": "not found", "build": f"{type(exc).__name__}",
-                "cores": usable_cores(), "solver_path": "–", "mpirun": "–"}
-
-
-def sidecar(data: SectionData, row: pd.Series) -> dict[str, Any] | None:
-    """A run's own result.json beside the table (``bed/<label>/result.json``), if any."""
-    if data.table_path is None:
+def table2_rows(collisions: SectionData) -> pd.DataFrame | None:
+    """Table 2's rows of collisions.csv (main backend) with the continuous-time theory."""
+    if not collisions.present or not {"jt_Ns", "table", "case"} <= set(collisions.df.columns):
         return None
-    base = data.table_path.parent
-    label = row.get("label")
-    candidates = [base / label / "result.json"] if isinstance(label, str) else []
-    if not candidates:
-        candidates = sorted(base.glob("*/result.json"))
-    for path in candidates:
-        try:
-            meta = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        u = (meta.get("parameters") or {}).get("u_over_umf")
-        if isinstance(label, str) or (is_num(u) and is_num(row.get("u_over_umf"))
-                                      and abs(float(u) - float(row["u_over_umf"])) < 1e-6):
-            return meta
-    return None
-
-
-def provenance_rows(sections: dict[str, SectionData]) -> list[dict[str, Any]]:
-    """One row per case/run: section, case, key, computed at, wall time, backend, np."""
-    rows = []
-    for name in ("collisions", "bed", "ergun"):
-        data = sections.get(name)
-        if data is None or not data.present:
-            continue
-        df = data.extra.get("all_rows", data.df)
-        for _, r in df.iterrows():
-            if name == "collisions":
-                label = f"case {int(r['case'])}"
-            elif "u_over_umf" in r and is_num(r["u_over_umf"]):
-                label = f"u/Umf = {sig(r['u_over_umf'], 3)}"
-            else:
-                label = "–"
-            key = r.get("key") if isinstance(r.get("key"), str) else None
-            side = sidecar(data, r) if key is None else None
-            if side:
-                key = side.get("key") if isinstance(side.get("key"), str) else None
-            entry = cache_entry(key) if key else None
-            run_at = parse_time(r.get("stored_at")) or (parse_time(entry.get("stored_at"))
-                                                        if entry else None)
-            if run_at is None and side:
-                run_at = parse_time(side.get("stored_at"))
-            rows.append({"section": name, "case": label, "key": key, "run_at": run_at,
-                         "written_at": data.freshness.written_at,
-                         "stale": data.freshness.stale,
-                         "wall_s": r.get("wall_s"), "backend": r.get("backend", "openfoam"),
-                         "np": int(r["np"]) if is_num(r.get("np")) else "",
-                         "in_cache": entry is not None})
+    df = collisions.df
+    main = collisions.extra.get("main_backend", "openfoam")
+    rows = df[(df["table"] == 2) & (df["backend"] == main)].copy()
+    if rows.empty:
+        return None
+    cases = load_cases()
+    cont = []
+    for _, r in rows.iterrows():
+        p = cases[int(r["case"])].params
+        measured = [to_float(r.get(k)) for k in ("vn_in_m_s", "slip_in_m_s")]
+        # the run's own incidence (frame of the deepest sample), as its rigid-body theory
+        cont.append(continuous_theory(p, *measured)["jt_Ns"]
+                    if all(map(math.isfinite, measured)) else continuous_theory(p)["jt_Ns"])
+    rows["jt_continuous_Ns"] = cont
+    rows["jt_vs_continuous_pct"] = [100 * (a - b) / b if b else float("nan")
+                                    for a, b in zip(rows["jt_Ns"], cont, strict=True)]
     return rows
-
-
-def now() -> float:
-    return time.time()

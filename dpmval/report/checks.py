@@ -1,0 +1,514 @@
+"""Every pass/fail rule of the report, and every tolerance it holds results to.
+
+The tolerances are defined once, in the block below: the paper's (``dpmval/paper``,
+``tolerances.csv`` says where each comes from), the oblique suite's own, or a physics
+bound with its reason next to it. The renderers import them from here to colour a cell
+or print a band, so a tolerance changed here changes the check, its table and its figure
+together.
+
+A rule reads the plain data :mod:`dpmval.report.load` produced and returns
+:class:`~dpmval.report.model.Check` rows; it never reads a file and never raises for bad
+results: missing ones give ``missing``, a malformed section one failed check.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dpmval import paper
+from dpmval.report.fmt import case_range, is_num, pct, sig, to_float, when
+from dpmval.report.model import Check, Results, SectionData, col
+from dpmval.scenes.bed_collect import STARTUP_S
+from dpmval.scenes.bed_outputs import TABLE4, TABLE5
+from dpmval.scenes.bed_state import REFERENCE_BED
+from dpmval.suites import oblique as oblique_suite
+
+log = logging.getLogger(__name__)
+
+# ---------------------------------------------------------------------------- tolerances
+
+# collisions (paper Sect. 4.1, Tables 1-2)
+TOL_IMPULSE_THEORY_PCT = paper.tolerance("impulse_vs_theory_pct")
+TOL_IMPULSE_PAPER_PCT = paper.tolerance("impulse_vs_paper_pct")
+TOL_INTERP_PAPER_PCT = paper.tolerance("interp_vs_paper_pct")
+TOL_REFDEM_REL = paper.tolerance("refdem_vs_dpmfoam_rel")
+IMPULSE_EXEMPT = paper.setup_cases("large_error_cases")  # impulse inaccurate: high E, large dt
+# Ergun (Fig. 12): below ERGUN_BELOW_UMF against Eq. 41, above BED_WEIGHT_ABOVE_UMF
+# against the bed weight (Eq. 40); in between (around fluidisation) shown, not checked
+TOL_ERGUN_PCT = paper.tolerance("ergun_pct")
+ERGUN_BELOW_UMF = paper.tolerance("ergun_below_umf")
+TOL_BED_WEIGHT_PCT = paper.tolerance("bed_weight_pct")
+BED_WEIGHT_ABOVE_UMF = paper.tolerance("bed_weight_above_umf")
+# the reference bed run (Tables 4-5 at 2.0 Umf): within max(5 %, 2 SE) of the paper's
+# DPMFoam, decided once the window holds MIN_WINDOW_S of bubbling after the start-up
+TOL_BED_REFERENCE_PCT = paper.tolerance("bed_reference_pct")
+TOL_BED_REFERENCE_SE = paper.tolerance("bed_reference_se")
+MIN_WINDOW_S = 3.0  # issue 13's minimum; the paper averages 5 s (15-20 s)
+# the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
+# a shorter averaging window leaves it undefined (NaN), which is not a failure
+FREQ_WINDOW_S = 2.0
+# the quick bed: the box is closed, so only round-off may change the particles' summed
+# mass (float sums of 24 750 masses, ~1e-12 relative)
+TOL_MASS_REL = 1e-9
+# the terms Δp·A = W + dP/dt leaves out - the gas's weight (0.24 % of W), its inertia and
+# wall shear (< 0.05 %) - and the standard error of a 10 ms mean of the per-step Δp
+# (±1 N step-to-step scatter over 500 steps: ~1 % of W) sum to < 2 %
+TOL_BALANCE_PCT = 2.0
+# oblique impacts: gross sliding against rigid-body theory (the oblique suite's tolerance)
+TOL_OBLIQUE_PCT = oblique_suite.TOL_PCT
+# refdem against DPMFoam on the tangential numbers, and J_t / J_n without friction: what
+# double-precision round-off leaves of the same operations (as on the normal numbers)
+TOL_OBLIQUE_ROUND_OFF = 1e-9
+
+
+def ergun_range(u_over_umf: pd.Series) -> np.ndarray:
+    """Which check a velocity is held to: 'ergun', 'weight' or '' (not checked)."""
+    return np.where(u_over_umf < ERGUN_BELOW_UMF, "ergun",
+                    np.where(u_over_umf > BED_WEIGHT_ABOVE_UMF, "weight", ""))
+
+
+# ---------------------------------------------------------------------------- all of them
+
+def evaluate(res: Results) -> list[Check]:
+    """Every check, in the summary table's order; a rule that raises is one failed check."""
+    checks: list[Check] = []
+    for name, fn in (("collisions", collision_checks), ("bed", bed_checks),
+                     ("ergun", ergun_checks)):
+        sec = res.sections[name]
+        try:
+            new = fn(sec)
+        except Exception as exc:  # noqa: BLE001
+            log.exception("checks of %s failed", name)
+            new = [Check(name, f"{name} checks", "–", "fail",
+                         detail=f"evaluating the checks raised {type(exc).__name__}: {exc}",
+                         anchor=name)]
+        for c in new:
+            c.stale = sec.freshness.stale and c.status in ("pass", "fail")
+            c.computed = when(sec.freshness.written_at) if c.status in (
+                "pass", "fail", "n/a") else ""
+        checks.extend(new)
+    checks.extend(reference_checks(res.reference))
+    try:
+        checks.extend(quick_bed_checks(res.quick_bed))
+    except Exception as exc:  # noqa: BLE001 - a broken check must not break the report
+        log.exception("quick bed checks failed")
+        checks.append(_quick_bed_failed(exc))
+    checks.extend(oblique_checks(res.oblique, res.sections["collisions"]))
+    return checks
+
+
+def summary(checks: list[Check]) -> tuple[dict[str, int], str]:
+    """Counts per status (and possibly stale) and the overall verdict."""
+    counts = {s: sum(1 for c in checks if c.status == s) for s in ("pass", "fail", "missing",
+                                                                     "n/a")}
+    counts["stale"] = sum(1 for c in checks if getattr(c, "stale", False))
+    overall = ("fail" if counts["fail"] else "incomplete" if counts["missing"] or
+               counts["stale"] else "pass")
+    return counts, overall
+
+
+# ---------------------------------------------------------------------------- collisions
+
+def collision_checks(data: SectionData) -> list[Check]:
+    # Cases 8-10 (E = 5e10 at dt = 1e-5: ~1 step per contact) are exempt from all three
+    # per-case checks: the paper itself calls their impulse inaccurate, and an unresolved
+    # contact's numbers depend on where the few samples fall, so they need not match it.
+    ex = f"; cases {case_range(IMPULSE_EXEMPT)} exempt"
+    names = [
+        ("Impulse vs theory m·Δv", f"|error| ≤ {TOL_IMPULSE_THEORY_PCT:g} %{ex}"),
+        ("Impulse vs paper's DPMFoam", f"|deviation| ≤ {TOL_IMPULSE_PAPER_PCT:g} %{ex}"),
+        ("Max interpenetration vs paper", f"|deviation| ≤ {TOL_INTERP_PAPER_PCT:g} %{ex}"),
+        ("Reference DEM vs DPMFoam", f"relative difference ≤ {TOL_REFDEM_REL:g}"),
+    ]
+    if not data.present:
+        return [Check("collisions", n, t, "missing", detail=f"run `{data.command}`",
+                      anchor="collisions") for n, t in names]
+    df = data.df
+    out = []
+    sel = df[~df["case"].isin(IMPULSE_EXEMPT)]
+    out.append(_worst_check("collisions", *names[0], sel, "impulse_error_pct",
+                            TOL_IMPULSE_THEORY_PCT, "impulse error"))
+    out.append(_worst_check("collisions", *names[1], sel, "dev_impulse_pct",
+                            TOL_IMPULSE_PAPER_PCT, "impulse deviation"))
+    out.append(_worst_check("collisions", *names[2], sel, "dev_interp_pct",
+                            TOL_INTERP_PAPER_PCT, "interpenetration deviation"))
+    agree = data.extra.get("agreement")
+    if agree is None or agree.empty:
+        out.append(Check("collisions", *names[3], "missing",
+                         detail="no reference-DEM rows (backend=refdem) or agreement file "
+                         f"in the collision results; run `{data.command}` with the reference "
+                         "DEM", anchor="collisions-refdem"))
+    else:
+        i = agree["max_rel_diff"].astype(float).idxmax()
+        worst = float(agree.at[i, "max_rel_diff"])
+        case = agree.at[i, "case"]
+        status = "pass" if worst <= TOL_REFDEM_REL else "fail"
+        n_bad = int((agree["max_rel_diff"].astype(float) > TOL_REFDEM_REL).sum())
+        out.append(Check("collisions", *names[3], status, measured=sig(worst, 2),
+                         detail=f"worst: case {case} ({agree.at[i, 'quantity']}); "
+                         f"{len(agree)} case(s) compared, {n_bad} outside",
+                         anchor="collisions-refdem"))
+    return out
+
+
+def _worst_check(section: str, name: str, tol_text: str, df: pd.DataFrame, column: str,
+                 tol: float, what: str) -> Check:
+    vals = col(df, column)
+    ok = vals.notna()
+    if not ok.any():
+        return Check(section, name, tol_text, "n/a", detail=f"no {what} values",
+                     anchor=section)
+    absval = vals[ok].abs()
+    i = absval.idxmax()
+    worst = vals[i]
+    n_bad = int((absval > tol).sum())
+    status = "pass" if n_bad == 0 else "fail"
+    bad_cases = df.loc[absval[absval > tol].index, "case"].tolist() if "case" in df else []
+    detail = f"worst: case {int(df.at[i, 'case'])}; {int(ok.sum())} case(s) checked"
+    if n_bad:
+        detail += f", {n_bad} outside (cases {', '.join(str(c) for c in bad_cases[:12])}"
+        detail += "…)" if len(bad_cases) > 12 else ")"
+    return Check(section, name, tol_text, status, measured=pct(worst), detail=detail,
+                 anchor=section)
+
+
+# ---------------------------------------------------------------------------- bed
+
+BED_METRICS = TABLE4 + TABLE5
+
+
+def _window_s(row: pd.Series) -> float | None:
+    """Length of a run's averaging window: window columns, else the simulated time."""
+    if is_num(row.get("window_start_s")) and is_num(row.get("window_end_s")):
+        return float(row["window_end_s"]) - float(row["window_start_s"])
+    return float(row["simulated_s"]) if is_num(row.get("simulated_s")) else None
+
+
+def bed_checks(data: SectionData) -> list[Check]:
+    n1 = ("Bed metrics finite", "every metric of bed_summary.csv is a finite number")
+    n2 = ("No particle lost", "particle count at the end = at the start (0 lost)")
+    if not data.present:
+        return [Check("bed", *n, "missing", detail=f"run `{data.command}`", anchor="bed")
+                for n in (n1, n2)]
+    df = data.df
+    have = [c for c in BED_METRICS if c in df.columns]
+    missing_cols = [c for c in BED_METRICS if c not in df.columns]
+    bad, unresolved = [], []
+    for c in have:
+        for i, v in df[c].items():
+            if is_num(v):
+                continue
+            where = (f"{c} at u/Umf={sig(df.at[i, 'u_over_umf'], 3)}"
+                     if "u_over_umf" in df else c)
+            span = _window_s(df.loc[i])
+            if c == "expansion_frequency_Hz" and span is not None and span < FREQ_WINDOW_S:
+                unresolved.append(f"{where} ({sig(span, 2)} s window)")
+            else:
+                bad.append(where)
+    status = "fail" if bad else "pass"
+    if not have:
+        status = "n/a"
+    detail = f"{len(have)} metric(s) × {len(df)} run(s)"
+    if bad:
+        detail += "; not finite: " + ", ".join(bad[:6])
+    if unresolved:
+        detail += (f"; no frequency resolvable (windows < {FREQ_WINDOW_S:g} s cannot hold "
+                   "2 periods of the paper's 1.4-2.6 Hz): " + ", ".join(unresolved[:6]))
+    if missing_cols:
+        detail += "; columns absent: " + ", ".join(missing_cols)
+    checks = [Check("bed", *n1, status, measured=f"{len(bad)} non-finite", detail=detail,
+                    anchor="bed")]
+    lost = None
+    how = ""
+    if "particles_lost" in df.columns:
+        lost = df["particles_lost"]
+        how = "particles_lost column"
+    elif "n_particles_start" in df.columns and "n_particles_end" in df.columns:
+        lost = df["n_particles_start"] - df["n_particles_end"]
+        how = "n_particles_start − n_particles_end"
+    elif "n_particles_end" in df.columns and "n_particles" in df.columns:
+        lost = df["n_particles"] - df["n_particles_end"]
+        how = "n_particles − n_particles_end"
+    counts = data.extra.get("counts") or []
+    if lost is not None and lost.notna().any():
+        total = int(lost.fillna(0).clip(lower=0).sum())
+        checks.append(Check("bed", *n2, "pass" if total == 0 and lost.notna().all()
+                            else "fail", measured=f"{total} lost",
+                            detail=f"from {how}, {len(df)} run(s)", anchor="bed"))
+    elif counts:
+        total = sum(max(c["first"] - c["min"], 0) for c in counts)
+        checks.append(Check("bed", *n2, "pass" if total == 0 else "fail",
+                            measured=f"{total} lost",
+                            detail=f"particle count over time in {len(counts)} series",
+                            anchor="bed"))
+    else:
+        checks.append(Check("bed", *n2, "n/a",
+                            detail="results carry no particle count at start and end "
+                            "(particles_lost or n_particles_start/n_particles_end)",
+                            anchor="bed"))
+    return checks
+
+
+def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
+    """⟨h_p⟩ and E_tot of the reference run against the paper's DPMFoam, within
+    max(5 %, 2 SE)."""
+    names = (("mean_bed_height_m", "mean_bed_height_se_m", "⟨h_p⟩_t", "m"),
+             ("E_tot_J", "E_tot_se_J", "E_tot", "J"))
+    tol_text = f"|dev| ≤ max({TOL_BED_REFERENCE_PCT:g} %, {TOL_BED_REFERENCE_SE:g} SE)"
+    if ref is None:
+        return [Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)", tol_text,
+                      "missing", detail=f"no reference state {REFERENCE_BED} in the package",
+                      anchor="bed-reference") for _, _, label, _ in names]
+    foam = ref["paper_rows"]["DPMFoam"]
+    s = ref["stats"]
+    out = []
+    for key, se_key, label, unit in names:
+        value, se, target = s[key], s.get(se_key, math.nan), float(foam[key])
+        dev = deviation(value, target)
+        tol = max(TOL_BED_REFERENCE_PCT,
+                  TOL_BED_REFERENCE_SE * 100 * se / target if math.isfinite(se) else 0.0)
+        measured = (f"{value:.4g} ± {se:.2g} {unit} vs {foam[key]} ({dev:+.1f} %, "
+                    f"tolerance {tol:.1f} %)")
+        window_text = (f"window {s['window_start_s']:.2f}–{s['window_end_s']:.2f} s "
+                       f"({s['window_s']:.2f} s, {s['n_batches']} batches of 0.5 s)")
+        if not ref["decided"]:
+            status = "n/a"
+            detail = (f"the reference run has reached {ref['t_last']:.2f} s; the check needs "
+                      f"{MIN_WINDOW_S:g} s of bubbling after {STARTUP_S:g} s, i.e. "
+                      f"≥ {STARTUP_S + MIN_WINDOW_S:g} s ({window_text}); resume it with "
+                      "`dpmval bed --resume` (docs/bed.md)")
+        else:
+            status = "pass" if abs(dev) <= tol else "fail"
+            detail = window_text
+        out.append(Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)",
+                         tol_text, status, measured=measured, detail=detail,
+                         anchor="bed-reference"))
+    return out
+
+
+def deviation(value: float, ref: float) -> float:
+    """(value - ref) / ref in percent (NaN against 0)."""
+    return 100.0 * (value - ref) / ref if ref else math.nan
+
+
+QUICK_NAMES = ("Quick bed repeats the reference run's first 0.1 s",
+               "Quick bed: particle mass constant", "Quick bed: Δp·A = W + dP/dt")
+
+
+def _quick_bed_failed(exc: BaseException) -> Check:
+    return Check("bed", "quick bed checks", "–", "fail",
+                 detail=f"evaluating them raised {type(exc).__name__}: {exc}", anchor="bed")
+
+
+def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
+    """The quick bed against the reference run's first 0.1 s (within the measured
+    run-to-run noise), its particle mass (round-off) and its momentum balance."""
+    if q.get("error") is not None:
+        return [_quick_bed_failed(q["error"])]
+    names = QUICK_NAMES
+    if q.get("case") is None:
+        return [Check("bed", n, "–", "missing", detail="run `dpmval bed --profile quick`",
+                      anchor="bed") for n in names]
+    out = []
+    if q.get("dev") is None:
+        out.append(Check("bed", names[0], "run-to-run noise (1 vs 2 ranks)", "missing",
+                         detail=f"no reference store or {q['noise_file']} in {q['ref']}",
+                         anchor="bed"))
+    else:
+        dev, noise, t_max = q["dev"], q["noise"], q["t_max"]
+        worst = [(k, dev.get(k, math.nan), noise.get(k, math.nan)) for k in q["quantities"]]
+        bad = [k for k, d, n in worst if not (d <= n)]
+        out.append(Check(
+            "bed", names[0], "≤ the 1-vs-2-rank noise per quantity",
+            "fail" if bad else "pass",
+            measured="; ".join(f"{k} {d:.2g} (noise {n:.2g})" for k, d, n in worst),
+            detail=(f"{int(dev['n_times'])} shared snapshot times up to {t_max:g} s"
+                    + (f"; beyond the noise: {', '.join(bad)}" if bad else "")),
+            anchor="bed"))
+    bal = q["balances"]
+    me = bal["mass_error_rel"]
+    out.append(Check("bed", names[1], f"≤ {TOL_MASS_REL:g} relative (round-off)",
+                     "pass" if me <= TOL_MASS_REL else "fail", measured=f"{me:.2g}",
+                     detail="max over every snapshot", anchor="bed"))
+    mb = bal.get("momentum")
+    if mb is None or not len(mb["time"]):
+        out.append(Check("bed", names[2], f"|residual| ≤ {TOL_BALANCE_PCT:g} % of W",
+                         "missing", detail="no pressure probes or snapshots", anchor="bed"))
+    else:
+        r = mb["residual_pct"]
+        k = int(np.argmax(np.abs(r)))
+        out.append(Check(
+            "bed", names[2], f"|residual| ≤ {TOL_BALANCE_PCT:g} % of W per interval",
+            "pass" if np.all(np.abs(r) <= TOL_BALANCE_PCT) else "fail",
+            measured=f"worst {r[k]:+.1f} % at {mb['time'][k]:.4f} s; median "
+                     f"{np.median(r):+.1f} %",
+            detail=(f"{len(r)} intervals between snapshots; Δp·A {mb['dp_area_N'][k]:.3f} N "
+                    f"vs W + dP/dt {mb['weight_plus_dPdt_N'][k]:.3f} N there (docs/bed.md: "
+                    "what the solver's own force fields show)"),
+            anchor="bed"))
+    return out
+
+
+# ---------------------------------------------------------------------------- ergun
+
+def ergun_checks(data: SectionData) -> list[Check]:
+    n1 = (f"Δp vs Ergun below {ERGUN_BELOW_UMF:g} Umf", f"|deviation| ≤ {TOL_ERGUN_PCT:g} %")
+    n2 = (f"Δp vs bed weight above {BED_WEIGHT_ABOVE_UMF:g} Umf",
+          f"|deviation| ≤ {TOL_BED_WEIGHT_PCT:g} %")
+    if not data.present:
+        return [Check("ergun", *n, "missing", detail=f"run `{data.command}`", anchor="ergun")
+                for n in (n1, n2)]
+    df = data.df.copy()
+    df["case"] = range(1, len(df) + 1)
+    out = []
+    for (name, tol_text), sel, column, tol in (
+            (n1, df["check"] == "ergun", "dev_ergun_pct", TOL_ERGUN_PCT),
+            (n2, df["check"] == "weight", "dev_weight_pct", TOL_BED_WEIGHT_PCT)):
+        sub = df[sel]
+        vals = col(sub, column).dropna()
+        if vals.empty:
+            out.append(Check("ergun", name, tol_text, "n/a",
+                             detail="no velocity in this range", anchor="ergun"))
+            continue
+        i = vals.abs().idxmax()
+        n_bad = int((vals.abs() > tol).sum())
+        out.append(Check("ergun", name, tol_text, "pass" if n_bad == 0 else "fail",
+                         measured=pct(vals[i]),
+                         detail=f"worst at u/Umf = {sig(sub.at[i, 'u_over_umf'], 3)}; "
+                         f"{len(vals)} point(s), {n_bad} outside", anchor="ergun"))
+    out.extend(fluidized_checks(data))
+    return out
+
+
+def fluidized_checks(sec: SectionData) -> list[Check]:
+    """Δp against the bed weight over the paper-bed runs' fluidized windows (the window
+    mean; the momentum-corrected value in the detail). Start-up windows are shown as
+    ``n/a``: they are not the fluidized state the tolerance is about."""
+    fl = sec.extra.get("ergun", {}).get("fluidized")
+    if fl is None or fl.empty:
+        return []
+    tol_pct = TOL_BED_WEIGHT_PCT
+    name = ("Δp vs bed weight, paper-bed runs' fluidized windows",
+            f"|deviation| ≤ {tol_pct:g} %")
+    startup = fl["startup"].astype(str).str.lower() == "true"
+    f = to_float
+    desc = "; ".join(
+        f"{Path(str(r['case'])).parent.name} {f(r['u_over_umf']):.3g} Umf "
+        f"{f(r['start']):.3g}–{f(r['end']):.3g} s: Δp/W {f(r['dp_over_weight']):.3f} "
+        f"± {f(r['sem_over_weight']):.3f}, corrected {f(r['dp_corrected_over_weight']):.3f}"
+        + (" (start-up)" if st else "") for (_, r), st in zip(fl.iterrows(), startup,
+                                                               strict=True))
+    steady = fl[~startup]
+    if steady.empty:
+        return [Check("ergun", *name, "n/a", detail="start-up windows only: " + desc,
+                      anchor="ergun")]
+    dev = (steady["dp_over_weight"].astype(float) - 1) * 100
+    bad = int((dev.abs() > tol_pct).sum())
+    worst = float(dev.iloc[int(dev.abs().to_numpy().argmax())])
+    return [Check("ergun", *name, "pass" if bad == 0 else "fail",
+                  measured=f"{worst:+.1f} %", detail=f"{len(dev)} window(s), {bad} "
+                  f"outside: {desc}", anchor="ergun")]
+
+
+# ---------------------------------------------------------------------------- oblique
+
+def oblique_checks(ob: dict[str, Any], collisions: SectionData) -> list[Check]:
+    """The oblique section's checks (status pass/fail/missing) for the summary table;
+    a malformed result is one failed check, never an exception out of the report."""
+    try:
+        if ob.get("error") is not None:
+            raise ob["error"]
+        return _oblique_checks(ob)
+    except Exception as exc:  # noqa: BLE001 - a broken section must not break the report
+        log.exception("oblique checks failed")
+        return [Check("oblique", "Oblique impacts", "–", "fail", anchor="oblique",
+                      detail=f"evaluating the checks raised {type(exc).__name__}: {exc}")]
+
+
+def _oblique_checks(ob: dict[str, Any]) -> list[Check]:
+    name = "oblique"
+    tol = TOL_OBLIQUE_PCT
+    if not ob["present"]:
+        return [Check(name, "Oblique impacts: friction against theory", f"{tol:g} %",
+                      "missing", detail=f"no oblique/oblique.csv; run `{ob['command']}`",
+                      anchor="oblique")]
+    df, summ = ob["df"], ob["summary"]
+    out = []
+    for metric, what in (("jt_error_pct", "tangential impulse"),
+                         ("spin1_error_pct", "spin after the impact")):
+        for backend, label in (("openfoam", "DPMFoam"), ("refdem-kept", "refdem, kept")):
+            sel = df[(df["backend"] == backend) & (df["regime"] == "sliding")]
+            if sel.empty:
+                continue
+            worst = sel.loc[sel[metric].abs().idxmax()]
+            bad = sel[sel[metric].abs() > tol]
+            res = sorted(set(bad["steps_per_contact"].round().astype(int)))
+            out.append(Check(
+                name, f"Gross sliding: {what} vs rigid-body theory ({label})",
+                f"{tol:g} %", "pass" if bad.empty else "fail",
+                measured=f"{worst[metric]:+.2f} %",
+                detail=(f"{len(sel) - len(bad)}/{len(sel)} cases within; worst at "
+                        f"{worst['material']} {worst['target']} {worst['angle_deg']:g}°, "
+                        f"N = {worst['steps_per_contact']:.0f} steps per contact"
+                        + (f"; outside at N ≈ {', '.join(map(str, res[:6]))}" if res else "")
+                        + ("" if backend != "openfoam" or bad.empty else
+                           "; cause: the tangential spring is reset to zero when the "
+                           "contact slides (PairSpringSliderDashpot.C 265–274, "
+                           "WallSpringSliderDashpot.C 135–143; docs/oblique.md)")),
+                anchor="oblique"))
+    for v in summ.get("verdicts", []):
+        if v["backend"] != "openfoam":
+            continue
+        ok = v["verdict"].startswith("converges to theory")
+        out.append(Check(name, f"dt-convergence, {v['regime']} (DPMFoam)",
+                         f"→ theory within {tol:g} %", "pass" if ok else "fail",
+                         measured=f"{v['per_resolution'][-1]['max_abs_jt_error_pct']:.2f} %",
+                         detail=v["verdict"], anchor="oblique"))
+    ag = summ.get("agreement", {})
+    if ag.get("cases"):
+        worst = max(v for k, v in ag.items() if k.startswith("max_rel_"))
+        out.append(Check(name, "refdem reproduces DPMFoam's tangential numbers",
+                         f"{TOL_OBLIQUE_ROUND_OFF:g} rel.",
+                         "pass" if worst <= TOL_OBLIQUE_ROUND_OFF else "fail",
+                         measured=f"{worst:.1e}",
+                         detail=f"{ag['cases']} cases; J_t, spins, restitutions, rebound "
+                                "angle, ψ2", anchor="oblique"))
+    out.extend(table2_checks(ob["table2"]))
+    return out
+
+
+def table2_checks(rows: pd.DataFrame | None) -> list[Check]:
+    """Table 2's tangential impulse against the continuous-time theory (μ = 0.1), and
+    none without friction (μ = 0)."""
+    tol = TOL_OBLIQUE_PCT
+    if rows is None:
+        return [Check("oblique", "Table 2: tangential impulse vs theory", f"{tol:g} %",
+                      "missing", detail="no Table 2 rows with tangential fields in "
+                      "collisions.csv; run `dpmval collisions`", anchor="oblique-table2")]
+    out = []
+    fric = rows[rows["jt_theory_Ns"].astype(float) > 0]
+    if len(fric):
+        err = fric["jt_vs_continuous_pct"].astype(float)
+        worst = fric.loc[err.abs().idxmax()]
+        out.append(Check(
+            "oblique", "Table 2 (μ = 0.1): tangential impulse vs continuous-time theory",
+            f"{tol:g} %", "pass" if (err.abs() <= tol).all() else "fail",
+            measured=f"{worst['jt_vs_continuous_pct']:+.2f} %",
+            detail=f"{int((err.abs() <= tol).sum())}/{len(fric)} cases within; worst "
+                   f"case {int(worst['case'])}; rigid-body regime: "
+                   f"{', '.join(sorted(set(fric['regime'].astype(str))))}",
+            anchor="oblique-table2"))
+    nofric = rows[rows["jt_theory_Ns"].astype(float) == 0]
+    if len(nofric):
+        ratio = (nofric["jt_Ns"].abs() / nofric["impulse_Ns"].abs()).max()
+        out.append(Check("oblique", "Table 2 (μ = 0): no tangential impulse",
+                         f"{TOL_OBLIQUE_ROUND_OFF:g} of J_n",
+                         "pass" if ratio <= TOL_OBLIQUE_ROUND_OFF else "fail",
+                         measured=f"{ratio:.1e}", anchor="oblique-table2"))
+    return out
