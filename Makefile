@@ -54,6 +54,7 @@ bench: setup
 
 lint: venv
 	$(BIN)/ruff check dpmval tests
+	$(BIN)/mypy
 
 clean:
 	rm -rf runs $(RESULTS) .pytest_cache  # the result cache: `dpmval cache prune`

@@ -223,7 +223,8 @@ class ResultCache:
             (tmp / "result.json").write_text(json.dumps(meta, indent=2, default=_jsonable)
                                              + "\n")
             if arrays:
-                np.savez_compressed(tmp / "arrays.npz", **arrays)
+                # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
+                np.savez_compressed(tmp / "arrays.npz", allow_pickle=True, **arrays)
             for name, src in (files or {}).items():
                 shutil.copyfile(src, tmp / name)
             listed = {}

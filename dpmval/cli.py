@@ -204,13 +204,14 @@ def _disk_full(exc: BaseException) -> OSError | None:
     that names its file."""
     found: list[OSError] = []
     seen: set[int] = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, OSError) and exc.errno in DISK_FULL:
-            found.append(exc)
-        exc = exc.__cause__ or exc.__context__
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        seen.add(id(cur))
+        if isinstance(cur, OSError) and cur.errno in DISK_FULL:
+            found.append(cur)
+        cur = cur.__cause__ or cur.__context__
     named = [e for e in found if e.filename]
-    return (named or found or [None])[0]
+    return (named or found)[0] if found else None
 
 
 def _disk_full_message(exc: OSError, args: argparse.Namespace, argv: list[str]) -> str:

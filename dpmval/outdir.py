@@ -44,3 +44,17 @@ def _check(folder: Path, option: str, shown: Path) -> None:
     except OSError as exc:
         raise refuse(f"cannot create anything in {base}: {exc.strerror or exc}") from None
     os.rmdir(probe)
+
+
+def write_atomic(path: Path | str, text: str) -> None:
+    """Write a small file whole or not at all: a reader (another node, the live page's
+    browser, a resumed run) sees the old file or the new one, never half of one, and a
+    full disk leaves the old one in place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

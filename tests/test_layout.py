@@ -147,7 +147,7 @@ def test_function_level_imports_say_why():
     """Imports belong at module top; one inside a function is for an optional, heavy
     dependency and says so in a comment on its line."""
     bad = []
-    for name, path in sorted(modules().items()):
+    for path in sorted(modules().values()):
         lines = path.read_text().splitlines()
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):

@@ -7,6 +7,7 @@ straight to :func:`execute`.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import time
 from pathlib import Path
@@ -16,6 +17,7 @@ from dpmval.cache import ResultCache
 from dpmval.execution.jobs import CaseJob, Executor
 from dpmval.execution.key import rendered_key
 from dpmval.execution.result import cached_result, collect_and_store
+from dpmval.live.page import hook_from_env
 from dpmval.scenes import get_scene
 from dpmval.scenes.base import Scene
 from dpmval.scenes.predict import predict
@@ -54,7 +56,7 @@ def execute(
         return hit
     t0 = time.monotonic()
     scene.run_case(case_dir, params, np=np, timeout=timeout, progress=progress,
-                   backend=backend)
+                   backend=backend, **live_monitor(scene, case_dir, params))
     return collect_and_store(scene, case_dir, params, key=key, wall_s=time.monotonic() - t0,
                              np=np, backend=backend, predicted=warnings, cache=cache)
 
@@ -76,6 +78,15 @@ def run_case(executor: Executor | None, scene: Any, params: dict[str, Any],
                        timeout=timeout, progress=progress, backend=backend, strict=strict)
     if strict:  # refuse here, before anything is queued
         enforce(predict(scene.name, params), strict=True)
-    return executor.using(cache).run_one(CaseJob(scene.name, params, case_dir, np=np,
+    return executor.using(cache).run_one(CaseJob(scene.name, params, Path(case_dir), np=np,
                                                  force=force, timeout=timeout,
                                                  backend=backend))
+
+
+def live_monitor(scene: Any, case_dir: Path, params: dict[str, Any]) -> dict[str, Any]:
+    """``on_poll=`` the live page's hook for scenes whose run takes one (the bed's reducer),
+    else nothing: the scenes sit below :mod:`dpmval.live` and cannot reach it themselves,
+    so whoever runs a case hands it in, and every bed run keeps its ``case/live.html``."""
+    if "on_poll" not in inspect.signature(scene.run_case).parameters:
+        return {}
+    return {"on_poll": hook_from_env(case_dir, params)}

@@ -19,6 +19,7 @@ from typing import Any
 
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError
+from dpmval.outdir import write_atomic
 
 
 @dataclass
@@ -109,6 +110,4 @@ class Executor(abc.ABC):
 
 def dump_json(path: Path, data: Any) -> None:
     """Write JSON atomically (readers on other nodes never see half a file)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
-    tmp.replace(path)
+    write_atomic(path, json.dumps(data, indent=2, default=str) + "\n")

@@ -11,7 +11,7 @@ import logging
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError
@@ -49,7 +49,9 @@ class LocalExecutor(Executor):
         return [o for o in outcomes if isinstance(o, dict)]  # no errors: every one
 
     def run_each(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any] | BaseException]:
-        return self._run(list(jobs), stop_on_error=False)
+        # without stop_on_error every job starts, so none is left None
+        return cast("list[dict[str, Any] | BaseException]",
+                    self._run(list(jobs), stop_on_error=False))
 
     def _run(self, jobs: list[CaseJob], stop_on_error: bool
              ) -> list[dict[str, Any] | BaseException | None]:
@@ -87,9 +89,12 @@ class LocalExecutor(Executor):
         try:
             for i, job in enumerate(jobs):
                 width = min(max(job.np, 1), self.max_cores)
+
+                def fits(w: int = width) -> bool:
+                    return free[0] >= w or (stop_on_error and failed[0])
+
                 with cond:
-                    cond.wait_for(lambda w=width: free[0] >= w
-                                  or (stop_on_error and failed[0]))
+                    cond.wait_for(fits)
                     if stop_on_error and failed[0]:
                         break
                     free[0] -= width

@@ -24,6 +24,7 @@ from typing import Any
 
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError, SolverTimeout
+from dpmval.execution.case import live_monitor
 from dpmval.execution.jobs import dump_json
 from dpmval.execution.key import rendered_key
 from dpmval.execution.result import cached_result, collect_and_store
@@ -141,7 +142,8 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
                            f"{scene.result_version}; render it again")
     np = int(np if np is not None else params.get("np", 1))
     seg_path = case_dir / SEGMENTS_FILE
-    state = json.loads(seg_path.read_text()) if seg_path.is_file() and not force else None
+    state: dict[str, Any] = (json.loads(seg_path.read_text())
+                             if seg_path.is_file() and not force else {})
     # a resumed case keeps the key of its first segment, whatever the scene did to the
     # case files while running (the cache key is that of the rendered case)
     resume = bool(state) and backend == "openfoam"
@@ -161,7 +163,8 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
         limit = min(t for t in (timeout, segment_s) if t) if (timeout or segment_s) else None
         try:
             scene.run_case(case_dir, params, np=np, timeout=limit, progress=progress,
-                           backend=backend, resume=resume)
+                           backend=backend, resume=resume,
+                           **live_monitor(scene, case_dir, params))
         except SolverTimeout:
             if not segment_s or (timeout is not None and timeout <= segment_s):
                 raise
@@ -171,7 +174,7 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
                    progress=progress)
     else:  # no way to resume this scene: run it whole
         scene.run_case(case_dir, params, np=np, timeout=timeout, progress=progress,
-                       backend=backend)
+                       backend=backend, **live_monitor(scene, case_dir, params))
     if not finished:
         segments.append({"wall_s": time.monotonic() - t0, "reached": _reached(case_dir)})
         seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n")

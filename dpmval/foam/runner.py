@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 from dpmval.errors import SolverError, SolverTimeout
 from dpmval.foam.env import FoamEnv, find_foam
@@ -83,7 +84,9 @@ def signal_app(app: str, sig: int) -> int:
     :func:`stop_all` it signals the leader only and does not mark the process as stopping.
     """
     with _LIVE_LOCK:
-        procs = [p for p in _LIVE if any(Path(str(a)).name == app for a in p.args)]
+        # run_app starts every one with a list of strings (Popen types args as any _CMD)
+        procs = [p for p in _LIVE
+                 if any(Path(str(a)).name == app for a in cast("list[str]", p.args))]
     for proc in procs:
         try:
             proc.send_signal(sig)

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 CLOUD_CLASS = "Cloud<basicKinematicCollidingParcel>"
 
@@ -21,9 +22,9 @@ def foam_vector(v) -> str:
     return "(" + " ".join(repr(float(c)) for c in v) + ")"
 
 
-def write_initial_cloud(case_dir: Path, xyz: np.ndarray, celli: np.ndarray, d: np.ndarray,
-                        rho: np.ndarray, u: np.ndarray | None = None,
-                        omega: np.ndarray | None = None,
+def write_initial_cloud(case_dir: Path, xyz: ArrayLike, celli: ArrayLike, d: ArrayLike,
+                        rho: ArrayLike, u: ArrayLike | None = None,
+                        omega: ArrayLike | None = None,
                         cloud: str = "kinematicCloud") -> None:
     """Initial parcels of a colliding cloud as ``0/lagrangian/<cloud>`` fields.
 
@@ -35,6 +36,7 @@ def write_initial_cloud(case_dir: Path, xyz: np.ndarray, celli: np.ndarray, d: n
     silently reads 0 parcels. CollidingParcel stores angular momentum I·ω, I = m d²/10.
     """
     xyz = np.asarray(xyz, float)
+    celli = np.asarray(celli)
     n = len(xyz)
     d = np.broadcast_to(np.asarray(d, float), (n,))
     rho = np.broadcast_to(np.asarray(rho, float), (n,))

@@ -19,7 +19,7 @@ import json
 import math
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +29,7 @@ from dpmval.errors import ParameterError
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
-from dpmval.metrics.ergun import bed_weight_dp_from_particles
-from dpmval.scenes.bed_collect import averaging_window
+from dpmval.scenes.bed_collect import averaging_window, bed_weight_pa
 from dpmval.scenes.bed_outputs import paper_setup, paper_values
 from dpmval.scenes.bed_reduce import (
     REDUCED,
@@ -87,7 +86,7 @@ def _plain(a: np.ndarray) -> list[float | None]:
     return [v if math.isfinite(v) else None for v in np.asarray(a, float).tolist()]
 
 
-def _round(a: np.ndarray) -> list[float]:
+def _round(a: np.ndarray) -> list[float | None]:
     return [float(f"{v:.{FLOAT_DIGITS}g}") if math.isfinite(v) else None for v in a]
 
 
@@ -253,10 +252,7 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
     }
     data["particles_lost"] = (n0 - data["particles_in_box"]
                               if data["particles_in_box"] is not None else None)
-    area = params["width"] * params["depth"]
-    data["bed_weight_Pa"] = bed_weight_dp_from_particles(
-        n0, params["particle_diameter"], area, params["particle_density"],
-        params["gas_density"], params["gravity"])
+    data["bed_weight_Pa"] = bed_weight_pa(params)
 
     # pressure drop: per step (thinned for the plot) and per snapshot interval (statistics)
     dp_snap = np.full(n, math.nan)
@@ -300,4 +296,4 @@ def _paper(params: dict[str, Any]) -> dict[str, float]:
 
 
 def _iso(unix: float) -> str:
-    return datetime.fromtimestamp(unix, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+    return datetime.fromtimestamp(unix, timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")

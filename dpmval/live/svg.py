@@ -29,7 +29,7 @@ def esc(text: object) -> str:
     return html.escape(str(text), quote=True)
 
 
-def fmt(v: float, digits: int = 4) -> str:
+def fmt(v: float | None, digits: int = 4) -> str:
     """A short number for ticks and tables ('–' when not finite)."""
     if v is None or not math.isfinite(v):
         return "–"

@@ -197,8 +197,9 @@ def to_plane(flat: np.ndarray, grid: Grid) -> np.ndarray:
 
 
 def solid_fraction_plane(volume_flat: np.ndarray, grid: Grid,
-                         n_snapshots: int = 1) -> np.ndarray:
-    """Depth-averaged solid fraction map (nz, ny) from summed particle volumes per cell."""
+                         n_snapshots: float = 1) -> np.ndarray:
+    """Depth-averaged solid fraction map (nz, ny) from summed particle volumes per cell
+    (``n_snapshots`` the number summed, or the sum of their weights)."""
     nx = grid.cells[0]
     return to_plane(volume_flat, grid) / (n_snapshots * nx * grid.cell_volume)
 

@@ -117,9 +117,11 @@ def collision_metrics(trace: CollisionTrace, impulse_theory: float | None = None
         "separated": end is not None,
         "interp_max_m": float(contact - dist.min()),
         "e_estimated": float(math.sqrt(ke[-1] / ke[0])) if ke[0] > 0 else float("nan"),
-        "t_collision_s": float(t[end] - t[start]) if end is not None else float("nan"),
+        # (an end implies a start: contact_window finds the end after it)
+        "t_collision_s": (float(t[end] - t[start]) if start is not None and end is not None
+                          else float("nan")),
         "t_contact_start_s": float(t[start]) if start is not None else float("nan"),
-        "contact_samples": int(end - start) if end is not None else 0,
+        "contact_samples": int(end - start) if start is not None and end is not None else 0,
         "impulse_Ns": impulse,
         "impulse_total_Ns": float(np.linalg.norm(j_vec)),
         "impulse_tangential_Ns": float(np.linalg.norm(_integrate(t, f_t))),
@@ -174,10 +176,10 @@ def tangential_metrics(trace: CollisionTrace) -> dict[str, float]:
     w0 = trace.u1[0] - (0 if trace.is_wall else trace.u2[0])
     w1 = trace.u1[-1] - (0 if trace.is_wall else trace.u2[-1])
     slip = vc0 - np.dot(vc0, n) * n
-    if np.linalg.norm(slip) < 1e-12 * max(np.linalg.norm(w0), 1e-300):
+    if np.linalg.norm(slip) < 1e-12 * max(float(np.linalg.norm(w0)), 1e-300):
         slip = w0 - np.dot(w0, n) * n
     nan = float("nan")
-    if np.linalg.norm(slip) < 1e-12 * max(np.linalg.norm(w0), 1e-300):
+    if np.linalg.norm(slip) < 1e-12 * max(float(np.linalg.norm(w0)), 1e-300):
         jt = float(np.linalg.norm(trace.m1 * (trace.u1[0] - trace.u1[-1])
                                   - trace.m1 * np.dot(trace.u1[0] - trace.u1[-1], n) * n))
         return {"jt_Ns": jt, "vn_in_m_s": float(np.dot(w0, n)), "vt_in_m_s": 0.0,

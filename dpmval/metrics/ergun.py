@@ -208,15 +208,15 @@ def steady_mean(t: Sequence[float], x: Sequence[float], *, min_start: float = 0.
     ``mser=False`` keeps everything after ``min_start``: for a cyclic signal (a slugging
     bed) MSER truncates to whichever phase of the cycle has the least spread, which
     biases the mean; there the start-up is the only thing to drop."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    keep = t >= min_start
+    ta = np.asarray(t, dtype=float)
+    xa = np.asarray(x, dtype=float)
+    keep = ta >= min_start
     if keep.sum() < 2:
         raise ValueError(f"fewer than 2 samples after min_start = {min_start} s "
-                         f"(trace ends at {t[-1] if len(t) else 'n/a'} s)")
-    t, x = t[keep], x[keep]
-    d = mser_truncation(x, batch=batch, max_fraction=max_fraction) if mser else 0
-    tw, xw = t[d:], x[d:]
+                         f"(trace ends at {ta[-1] if len(ta) else 'n/a'} s)")
+    ta, xa = ta[keep], xa[keep]
+    d = mser_truncation(xa, batch=batch, max_fraction=max_fraction) if mser else 0
+    tw, xw = ta[d:], xa[d:]
     method = (f"drop t < {min_start:g} s, then MSER-{batch} truncation "
               f"(<= {max_fraction:.0%} of the rest) -> window to the end" if mser else
               f"drop t < {min_start:g} s (start-up) -> window to the end, no MSER")
@@ -233,13 +233,13 @@ def umf_from_points(u: Sequence[float], dp: Sequence[float], packed: Sequence[bo
     """Where the simulated packed-bed curve meets the plateau: fit Δp = a U + b U² (through
     the origin, least squares) to the packed points and solve a U + b U² = ``plateau``
     (the mean fluidized Δp, or the bed weight). NaN with fewer than two packed points."""
-    u = np.asarray(u, dtype=float)
-    dp = np.asarray(dp, dtype=float)
+    ua = np.asarray(u, dtype=float)
+    dpa = np.asarray(dp, dtype=float)
     mask = np.asarray(packed, dtype=bool)
     if mask.sum() < 2 or not np.isfinite(plateau):
         return float("nan")
-    A = np.column_stack([u[mask], u[mask] ** 2])
-    (a, b), *_ = np.linalg.lstsq(A, dp[mask], rcond=None)
+    A = np.column_stack([ua[mask], ua[mask] ** 2])
+    (a, b), *_ = np.linalg.lstsq(A, dpa[mask], rcond=None)
     if abs(b) < 1e-12:
         return float(plateau / a)
     disc = a * a + 4 * b * plateau
@@ -450,13 +450,13 @@ def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence
     """Δp mean ± SEM (``n_batches`` batch means) over the samples in [start, end], and the
     momentum-change correction from the particles' vertical momentum interpolated to the
     window's ends (NaN without two momentum samples covering it)."""
-    t = np.asarray(t, dtype=float)
+    ta = np.asarray(t, dtype=float)
     x = np.asarray(dp, dtype=float)
-    sel = (t >= start) & (t <= end)
+    sel = (ta >= start) & (ta <= end)
     if sel.sum() < 2 * n_batches:
         raise ValueError(f"{int(sel.sum())} samples in {start:g}..{end:g} s; need "
                          f">= {2 * n_batches}")
-    tw, xw = t[sel], x[sel]
+    tw, xw = ta[sel], x[sel]
     tm = np.asarray(t_momentum, dtype=float)
     pz = np.asarray(momentum_z, dtype=float)
     t0, t1 = float(tw[0]), float(tw[-1])
@@ -473,3 +473,29 @@ def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence
                          dp_over_weight=mean / weight,
                          dp_corrected_over_weight=corrected / weight,
                          sem_over_weight=sem / weight)
+
+# -- which law a point is held to, and a fluidized window's verdict -----------------------
+
+def check_range(u_over_umf: float | Sequence[float] | np.ndarray, ergun_below: float,
+                weight_above: float) -> np.ndarray:
+    """Which check each velocity is held to: ``"ergun"`` (Eq. 41) below ``ergun_below``
+    Umf, ``"weight"`` (Eq. 40) above ``weight_above`` Umf, ``""`` in between, around
+    fluidisation, where neither law describes the bed."""
+    u = np.asarray(u_over_umf, dtype=float)
+    return np.where(u < ergun_below, "ergun", np.where(u > weight_above, "weight", ""))
+
+
+def window_verdict(dp_corrected_over_weight: float, sem_over_weight: float,
+                   tol: float) -> tuple[str, float]:
+    """A fluidized window against the bed weight: ``("pass"|"fail"|"n/a", deviation)``.
+
+    Over a window of length T the momentum balance is exact, Δp A = W + ΔP_z / T, so it
+    is the mean *less* the particles' momentum change that must equal the weight (the raw
+    mean of a 0.2 s window holds a bubble eruption's +17 %). While the window's
+    batch-means SEM exceeds the tolerance the window cannot tell a pass from a fail
+    (it holds a bubble cycle or two), and it is not judged yet: ``"n/a"``."""
+    dev = float(dp_corrected_over_weight) - 1.0
+    if not (math.isfinite(dev) and math.isfinite(sem_over_weight)) or sem_over_weight > tol:
+        return "n/a", dev
+    return ("pass" if abs(dev) <= tol else "fail"), dev
+

@@ -55,6 +55,8 @@ import math
 
 import numpy as np
 
+from dpmval.physics import HERTZ_TC, hertz_stiffness
+
 SOLID_SPHERE = 0.1  # I = 0.1 m d^2 (CollidingParcel::momentOfInertia)
 
 
@@ -138,9 +140,9 @@ def compliant_impact(v_n: np.ndarray | float, v_t: np.ndarray | float, *, m_n: f
     """
     vn0, vt0 = np.broadcast_arrays(np.atleast_1d(np.asarray(v_n, dtype=float)),
                                    np.atleast_1d(np.asarray(v_t, dtype=float)))
-    kn = 4.0 / 3.0 * math.sqrt(r_star) * e_star
+    kn = hertz_stiffness(e_star, r_star)
     delta_max = (15.0 * m_n * vn0**2 / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
-    h = 2.9431 * delta_max / vn0 / steps
+    h = HERTZ_TC * delta_max / vn0 / steps
     n = vt0.size
     delta = np.zeros(n)
     ddot = vn0.copy()               # rate of overlap growth

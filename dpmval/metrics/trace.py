@@ -9,6 +9,7 @@ Samples are taken where DPMFoam's output takes them: at the end of each fluid ti
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ class CollisionTrace:
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str = "") -> CollisionTrace:
-        kwargs = {}
+        kwargs: dict[str, Any] = {}
         for f in fields(cls):
             value = arrays[prefix + f.name]
             kwargs[f.name] = float(value) if np.ndim(value) == 0 else np.asarray(value)

@@ -14,11 +14,15 @@ from __future__ import annotations
 import csv
 import functools
 import io
+import sys
 from importlib import resources
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # typing only (importlib.resources.abc is 3.11+)
-    from importlib.resources.abc import Traversable
+    if sys.version_info >= (3, 11):
+        from importlib.resources.abc import Traversable
+    else:
+        from importlib.abc import Traversable
 
 #: short name -> file of the paper's tables
 TABLES = {

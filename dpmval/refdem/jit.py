@@ -34,6 +34,8 @@ def jit_cache_dir() -> Path:
     return base / f"numba-{sources_digest(module_sources(*JIT_MODULES))[:16]}"
 
 
-numba.config.CACHE_DIR = str(jit_cache_dir())
+# numba.config sets its options into globals() at import (reload_config), so they are
+# not visible to a type checker
+numba.config.CACHE_DIR = str(jit_cache_dir())  # type: ignore[attr-defined]
 
 __all__ = ["jit_cache_dir", "njit"]

@@ -281,7 +281,8 @@ def assemble_trace(rows: dict[int, dict[str, np.ndarray]], params: dict[str, Any
 
 
 def np_save_trace(path: Path, trace: CollisionTrace) -> None:
-    np.savez_compressed(path, **trace.to_arrays())
+    # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
+    np.savez_compressed(path, allow_pickle=True, **trace.to_arrays())
 
 
 def load_trace(path: Path) -> CollisionTrace:

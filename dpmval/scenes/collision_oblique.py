@@ -74,7 +74,7 @@ def oblique_fields(trace: CollisionTrace, params: dict[str, Any]) -> dict[str, A
         j_t, m2, d2, _axial_initial(trace, dist_kmin, 2))
     vt_out_th = tm["vt_in_m_s"] - j_t / m_n
     slip_out_th = slip - j_t / m_t
-    psi1 = psi(slip, v_n, kappa, mu)
+    psi1 = float(psi(slip, v_n, kappa, mu))  # a float for float arguments
     out = {
         "jt_Ns": float(jt_ang), "jt_linear_Ns": tm["jt_Ns"],
         "jn_theory_Ns": float(rb["j_n"]), "jt_theory_Ns": j_t,

@@ -91,7 +91,9 @@ def case_window(case: Path | str, start: float | None = None, end: float | None 
     n = int(p["n_particles"])
     weight = em.bed_weight_dp_from_particles(n, d, area, p["particle_density"],
                                              p["gas_density"], p["gravity"], buoyancy=False)
-    bal = em.window_balance(t, dp, tm, pz, area, weight, start, end, n_batches)
+    # window_balance takes arrays (it np.asarray's them) though it is annotated Sequence
+    bal = em.window_balance(t, dp, tm, pz,  # type: ignore[arg-type]
+                            area, weight, start, end, n_batches)
     u = p.get("inlet_velocity") or p["u_over_umf"] * p["umf"]
     return CaseWindow(case=str(case), u_m_s=float(u), u_over_umf=float(u) / p["umf"],
                       n_particles=n, simulated_s=t_end, average_start_s=avg,

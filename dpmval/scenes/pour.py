@@ -140,8 +140,9 @@ class PourScene(Scene):
         _save(case_dir, t=df["time"].to_numpy(), ke_linear=df["ke_linear"].to_numpy(),
               ke_rotational=df["ke_rotational"].to_numpy(),
               # DPMFoam prints "N move-collide subCycles" only for N > 1
+              # (a list, not np.ones: the ``np`` argument, the rank count, hides numpy here)
               subcycles=(df["subcycles"].fillna(1.0).to_numpy() if "subcycles" in df
-                         else np.ones(len(df))), x=cloud["xyz"],
+                         else [1.0] * len(df)), x=cloud["xyz"],
               cpu_s=float(df["execution_s"].dropna().iloc[-1]))
         # ~30 lines per step: keep the log, compressed
         with open(log, "rb") as src, gzip.open(str(log) + ".gz", "wb") as dst:
@@ -166,5 +167,6 @@ class PourScene(Scene):
 
 
 def _save(case_dir: Path, **arrays: Any) -> None:
-    np.savez_compressed(Path(case_dir) / RESULT_FILE,
+    # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
+    np.savez_compressed(Path(case_dir) / RESULT_FILE, allow_pickle=True,
                         **{k: np.asarray(v) for k, v in arrays.items()})

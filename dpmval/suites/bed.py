@@ -13,18 +13,20 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import shutil
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from dpmval.cache import ResultCache, case_key
+from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.execution import CaseJob
-from dpmval.foam.env import find_foam
+from dpmval.execution.case import live_monitor
+from dpmval.execution.key import rendered_key
+from dpmval.execution.result import collect_and_store
 from dpmval.foam.runner import processor_dirs
+from dpmval.outdir import write_atomic
 from dpmval.scenes.bed import BedScene, inlet_velocity
 from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
 from dpmval.scenes.bed_state import find_state, restart_key, restore_state, state_roots
@@ -118,7 +120,6 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     key.
     """
     cache = ResultCache()
-    foam = find_foam()
     np_ranks = params["np"]
     if resume and not case.exists():
         # a fresh machine: continue from a committed state of this run, if there is one
@@ -137,13 +138,12 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
         _refresh_case(scene, params, case)
-    extra = f"{scene.name}:{scene.result_version}:np={np_ranks}{extra_key}"
     if not existing:
         # render beside the case first: a cache hit must not wipe a finished case
         case.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=case.parent, prefix=".render-") as tmp:
             fresh = scene.render(params, Path(tmp) / "case")
-            key = case_key(fresh, foam.build, extra=extra)
+            key = rendered_key(fresh, scene, np_ranks, suffix=extra_key)
             hit = None if force else cache.get(key)
             if hit is not None:
                 log.info("bed: cached result %s (case %s left as it is)", key[:12], case)
@@ -151,45 +151,48 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             if case.exists():
                 shutil.rmtree(case)
             fresh.rename(case)
-    key = case_key(case, foam.build, extra=extra)
+    key = rendered_key(case, scene, np_ranks, suffix=extra_key)
     if existing and not force:
         hit = cache.get(key)
         if hit is not None:
             log.info("bed: cached result %s", key[:12])
             return hit
     wall_file = case / "reduced" / "wall_s.json"
-    previous = (json.loads(wall_file.read_text())["wall_s"]
-                if existing and wall_file.is_file() else 0.0)
+    previous = spent_wall_s(case) if existing else 0.0
     t0 = time.monotonic()
     wall_file.parent.mkdir(parents=True, exist_ok=True)
     # while it runs, a saved state (dpmval bed-state save) adds the time since this start
     write_json_atomic(wall_file, {"wall_s": previous, "running_since": time.time()})
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
-                       resume=existing)
+                       resume=existing, **live_monitor(scene, case, params))
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)
         write_json_atomic(wall_file, {"wall_s": wall_total})
-    result, arrays = scene.collect(case, params)
-    result = dict(result)
-    result.update(key=key, wall_s=wall_total, scene=scene.name, np=np_ranks,
-                  backend="openfoam", openfoam=foam.version, parameters=params,
-                  case_dir=str(case.resolve()))
-    cache.put(key, result, arrays)
-    result["cached"] = False
-    result["arrays"] = arrays
-    return result
+    return collect_and_store(scene, case, params, key=key, wall_s=wall_total, np=np_ranks,
+                             backend="openfoam", predicted=None, cache=cache)
+
+
+def spent_wall_s(case: Path) -> float:
+    """The wall time the case's earlier segments took. A segment killed outright (SIGKILL,
+    a lost node, the machine stopping) never wrote its total: its file still says when it
+    started, and the solver log's last write says how long it ran."""
+    wall_file = case / "reduced" / "wall_s.json"
+    if not wall_file.is_file():
+        return 0.0
+    data = json.loads(wall_file.read_text())
+    total = float(data["wall_s"])
+    since = data.get("running_since")
+    if since:
+        logs = [p.stat().st_mtime for p in case.glob("log.DPMFoam*")]
+        total += max(0.0, max(logs, default=float(since)) - float(since))
+    return total
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write a small JSON file whole or not at all (a full disk leaves the old one)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(json.dumps(data))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """The wall-time file, whole or not at all."""
+    write_atomic(path, json.dumps(data))
 
 
 def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str, Any]:

@@ -123,8 +123,8 @@ def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
                 w.writerow({"case": r["case"], "backend": r["backend"], **c})
     curves: dict[tuple[int, str], dict[str, Any]] = {}
     with open(out_dir / "force_time.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(("case", "backend", "t_s", "force_N", "normal_force_N", "overlap_m"))
+        cw = csv.writer(fh)
+        cw.writerow(("case", "backend", "t_s", "force_N", "normal_force_N", "overlap_m"))
         for r in results:
             if "arrays" not in r:
                 continue
@@ -132,7 +132,7 @@ def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
             curves[(r["case"], r["backend"])] = curve
             for row in zip(curve["t_s"], curve["force_N"], curve["normal_force_N"],
                            curve["overlap_m"], strict=True):
-                w.writerow((r["case"], r["backend"], *(f"{v:.9g}" for v in row)))
+                cw.writerow((r["case"], r["backend"], *(f"{v:.9g}" for v in row)))
     _figures(results, curves, out_dir)
 
 

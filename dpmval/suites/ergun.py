@@ -77,6 +77,7 @@ from pathlib import Path
 import numpy as np
 
 from dpmval import paper
+from dpmval.metrics import ergun as em
 from dpmval.plotting import pyplot
 from dpmval.scenes.ergun_fluidized import windows as fluidized_windows
 from dpmval.suites.ergun_points import (
@@ -160,7 +161,7 @@ def run_ergun(profile: str, *, velocities=None, mode: str | None = None, out: Pa
                        if proof else None)
         points = [futs[k].result() for k in range(len(us))]
         proof_row = None
-        if proof:
+        if proof_fixed is not None and proof_fut is not None:  # with proof
             fixed, full = proof_fixed.result(), proof_fut.result()
             proof_row = {"u_m_s": u_proof, "u_over_umf": u_proof / prof.umf,
                          "dp_fixed_Pa": fixed.dp, "dp_fixed_std_Pa": fixed.dp_std,
@@ -279,7 +280,8 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None,
                    f"energy {st.ke_max_J:.3g} J, end {st.ke_end_J:.3g} J; tol "
                    f"{st.v_rms_tol_m_s:g} m/s)"}]
     for r in rows:
-        if r["u_m_s"] < ERGUN_BELOW * umf:
+        kind = str(em.check_range(r["u_m_s"] / umf, ERGUN_BELOW, WEIGHT_ABOVE))
+        if kind == "ergun":
             e = r["dev_ergun"]
             checks.append({"name": f"Ergun at u = {r['u_m_s']:.4g} m/s", "value": e,
                            "tolerance": TOL_ERGUN, "ok": abs(e) <= TOL_ERGUN,
@@ -291,7 +293,7 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None,
                                      f"({r['dev_ergun_alpha_mean']:+.1%}); layer by layer: "
                                      f"{r['dp_ergun_alpha_layers_Pa']:.2f} Pa "
                                      f"({r['dev_ergun_alpha_layers']:+.1%})"})
-        elif r["u_m_s"] > WEIGHT_ABOVE * umf:
+        elif kind == "weight":
             e = r["dev_weight"]
             checks.append({"name": f"bed weight at u = {r['u_m_s']:.4g} m/s", "value": e,
                            "tolerance": TOL_WEIGHT, "ok": abs(e) <= TOL_WEIGHT,
@@ -304,14 +306,16 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None,
     for w in fluidized or []:
         if w["startup"] or w["u_over_umf"] <= WEIGHT_ABOVE:
             continue
-        e = w["dp_over_weight"] - 1
+        verdict, e = em.window_verdict(w["dp_corrected_over_weight"],
+                                       w["sem_over_weight"], TOL_WEIGHT)
+        if verdict == "n/a":  # the window is too short to judge (its SEM > the tolerance)
+            continue
         checks.append({"name": f"bed weight, bed run {w['case']}", "value": e,
-                       "tolerance": TOL_WEIGHT, "ok": abs(e) <= TOL_WEIGHT,
+                       "tolerance": TOL_WEIGHT, "ok": verdict == "pass",
                        "detail": f"dp {w['dp_mean']:.1f} +- {w['dp_sem']:.1f} (sem) Pa over "
-                                 f"{w['start']:.3g}-{w['end']:.3g} s vs weight "
-                                 f"{w['weight']:.1f} Pa ({e:+.1%}, tol {TOL_WEIGHT:.0%}); "
-                                 f"less the particles' momentum change: "
-                                 f"{w['dp_corrected']:.1f} Pa"})
+                                 f"{w['start']:.3g}-{w['end']:.3g} s; less the particles' "
+                                 f"momentum change {w['dp_corrected']:.1f} Pa vs weight "
+                                 f"{w['weight']:.1f} Pa ({e:+.1%}, tol {TOL_WEIGHT:.0%})"})
     if proof_row:
         e = proof_row["rel_diff"]
         checks.append({"name": f"fixed vs full at u = {proof_row['u_m_s']:.4g} m/s",

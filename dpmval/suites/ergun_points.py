@@ -242,6 +242,7 @@ def setup_sweep(profile: ErgunProfile, runs: Path, *, force: bool = False,
     """refdem packing (here; or ``positions``, a positions text file, instead) ->
     DPMFoam pre-settle (gas off, by ``executor``; profiles that move the bed) ->
     voidages, bed weight, Umf."""
+    rec: dict[str, Any]
     if positions is not None:
         if not Path(positions).is_file():
             raise ParameterError("positions", str(positions), "an existing positions file")

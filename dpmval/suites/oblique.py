@@ -28,7 +28,7 @@ import json
 import logging
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -229,7 +229,7 @@ def compliant_theory(tasks: list[tuple[dict[str, Any], str]],
         res = _compliant_from(c, v_n, v_t)
         for k, i in enumerate(idx):
             out[i] = {key: float(val[k]) for key, val in res.items()}
-    return out  # type: ignore[return-value]
+    return cast("list[dict[str, float]]", out)  # every run is in one group: none is None
 
 
 def _compliant_from(c: dict[str, Any], v_n: np.ndarray, v_t: np.ndarray
@@ -240,8 +240,9 @@ def _compliant_from(c: dict[str, Any], v_n: np.ndarray, v_t: np.ndarray
     kappa = stiffness_ratio(c["e_star"], c["g_star"])
     jt = r["j_t"]
     return {"jt_Ns": jt, "spin1_rad_s": spin_after(1.0, c["m1"], c["d1"]) * jt,
-            "psi1": psi(v_t, v_n, kappa, c["mu"]), "psi2": psi(r["v_t_after"], v_n, kappa,
-                                                                c["mu"]),
+            # psi of arrays is an array (np.asarray: for the type checker, a no-op here)
+            "psi1": np.asarray(psi(v_t, v_n, kappa, c["mu"])),
+            "psi2": np.asarray(psi(r["v_t_after"], v_n, kappa, c["mu"])),
             "chi": np.full_like(v_n, chi(kappa, c["m_n"], c["m_t"]))}
 
 

@@ -99,7 +99,8 @@ def pour_figure(curves: pd.DataFrame, res: dict[str, dict], path: Path) -> None:
     plt = pyplot()
 
     names = {"openfoam": "DPMFoam v1912", "refdem": "refdem"}
-    styles = {"openfoam": {"lw": 2.2, "alpha": 0.6}, "refdem": {"lw": 1.0, "ls": "--"}}
+    styles: dict[str, dict[str, Any]] = {"openfoam": {"lw": 2.2, "alpha": 0.6},
+                                         "refdem": {"lw": 1.0, "ls": "--"}}
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for b, r in res.items():
         label = (f"{names.get(b, b)}: h = {r['height_m'] * 1e3:.2f} mm, "

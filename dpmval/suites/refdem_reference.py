@@ -41,5 +41,6 @@ def write_reference(out: Path = REFERENCE_NPZ, work_dir: Path | None = None,
         meta["openfoam"] = r.get("openfoam")
     arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True, default=list))
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out, **arrays)
+    # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
+    np.savez_compressed(out, allow_pickle=True, **arrays)
     return {"path": out, "cases": len(rows), "bytes": out.stat().st_size}

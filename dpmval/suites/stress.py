@@ -235,7 +235,8 @@ def collision_sweeps(out: Path, backend: str, only: set[str] | None = None, *,
                 items.append((row, job))
     rows = _run_rows(items, executor, classify_collision_row)
     for r in rows:
-        xn, yn = _sweep_axes(r["sweep"])
+        sw = COLLISION_SWEEPS[r["sweep"]]  # every collision sweep has both axes
+        xn, yn = sw["x"][0], sw["y"][0]
         log.info("%s %s=%g %s=%g: %s (predicted %s)", r["sweep"], xn, r[xn], yn, r[yn],
                  r["status"], r["predicted"])
     return rows
@@ -398,7 +399,7 @@ def plot_map(rows: list[dict[str, Any]], sweep: str, path: Path) -> None:
     for r in rows:
         y = float(r[yn]) if yn else 0.0
         ax.scatter(float(r[xn]), y, s=180, color=COLORS.get(r["status"], "k"),
-                   edgecolors=COLORS.get(r.get("predicted"), "k"), linewidths=2.5)
+                   edgecolors=COLORS.get(r.get("predicted", ""), "k"), linewidths=2.5)
     for status, c in COLORS.items():
         ax.scatter([], [], color=c, label=status, s=60)
     ax.set_xscale("log" if xn in ("dt", "youngs_modulus", "speed") else "linear")
