@@ -14,6 +14,7 @@ import json
 import logging
 import multiprocessing
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -313,9 +314,19 @@ def _first_snapshot(case: Path) -> bool:
 
 
 def _first_write(case: Path) -> bool:
-    """The solver has written its first snapshot (the reducer takes it within 5 s)."""
-    return any(p.name != "0" and p.name[0].isdigit()
-               for p in (case / "processor0").glob("[0-9]*"))
+    """The solver has written its first snapshot *and started a step after it*: only then
+    is the snapshot complete for the reducer (a later step started), so an interrupt from
+    here on must leave it reduced. Signalling on the folder alone raced the write itself
+    on a loaded machine."""
+    written = [float(p.name) for p in (case / "processor0").glob("[0-9]*")
+               if p.name != "0" and p.name.replace(".", "", 1).isdigit()]
+    logs = [case / "log.DPMFoam.running", case / "log.DPMFoam"]
+    log = next((p for p in logs if p.is_file()), None)
+    if not written or log is None:
+        return False
+    dt = json.loads((case / "case.json").read_text())["parameters"]["dt"]
+    steps = re.findall(r"^Time = ([0-9.eE+-]+)", log.read_text(errors="replace"), re.M)
+    return bool(steps) and float(steps[-1]) >= min(written) + 2 * dt
 
 
 def test_sigterm_to_a_2_rank_bed_then_resume(tmp_path, bed_reference):

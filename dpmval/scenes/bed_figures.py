@@ -12,18 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.plotting import pyplot
 from dpmval.scenes.bed import FIG7_TIMES
-
-
-def _plt():
-    """matplotlib's pyplot on the Agg backend, imported only to draw: the live page
-    and the report's loaders import the bed outputs and never plot."""
-    import matplotlib  # heavy, and only needed when a run's figures are drawn
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # see above
-
-    return plt
 
 
 def snapshot_indices(times: np.ndarray, u_over_umf: float, n: int = 6) -> list[int]:
@@ -38,7 +28,7 @@ def snapshot_indices(times: np.ndarray, u_over_umf: float, n: int = 6) -> list[i
 
 
 def write_figures(result: dict[str, Any], out: Path, paper: dict[str, Any]) -> list[Path]:
-    plt = _plt()
+    plt = pyplot()
     params = result["parameters"]
     a = result.get("arrays", {})
     w, h = params["width"], params["height"]

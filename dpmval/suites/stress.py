@@ -40,6 +40,7 @@ from dpmval.foam.logs import read_solver_log
 from dpmval.foam.readers import read_case_cloud
 from dpmval.metrics.bed import sphere_mass
 from dpmval.metrics.trace import CollisionTrace
+from dpmval.plotting import pyplot
 from dpmval.scenes.bed import OverlapBedScene
 from dpmval.scenes.collision import CollisionScene
 from dpmval.scenes.predict import bed_particle_speed, predict
@@ -389,11 +390,7 @@ COLORS = {"stable": "tab:green", "inaccurate": "tab:orange", "unstable": "tab:re
 
 def plot_map(rows: list[dict[str, Any]], sweep: str, path: Path) -> None:
     """Measured status as filled markers, the prediction as the marker's edge colour."""
-    import matplotlib  # heavy: only a sweep that has run plots
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # heavy, as above
-
+    plt = pyplot()
     xn, yn = _sweep_axes(sweep)
     fig, ax = plt.subplots(figsize=(6.4, 4.2 if yn else 2.6))
     for r in rows:
