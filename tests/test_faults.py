@@ -329,6 +329,14 @@ def _first_write(case: Path) -> bool:
     return bool(steps) and float(steps[-1]) >= min(written) + 2 * dt
 
 
+def _resume_and_compare(out: Path, cache: Path, case: Path, reference: Path) -> float:
+    """Resume the interrupted small bed; its series against the undisturbed run's."""
+    resumed = subprocess.run([*DPMVAL, *SMALL_BED, "--out", str(out), "--resume"],
+                             env=_env(cache), capture_output=True, text=True, timeout=1200)
+    assert resumed.returncode == 0, resumed.stderr
+    return _series_close(case, reference)
+
+
 def test_sigterm_to_a_2_rank_bed_then_resume(tmp_path, bed_reference):
     out, cache = tmp_path / "bed", tmp_path / "cache"
     case = out / "u2umf" / "case"
@@ -347,10 +355,7 @@ def test_sigterm_to_a_2_rank_bed_then_resume(tmp_path, bed_reference):
     assert _assert_cache_clean(cache) == []  # an unfinished run is never cached
     reduced = read_series(case)["time"]
     assert 1 <= len(reduced) < 10
-    resumed = subprocess.run([*DPMVAL, *SMALL_BED, "--out", str(out), "--resume"],
-                             env=_env(cache), capture_output=True, text=True, timeout=1200)
-    assert resumed.returncode == 0, resumed.stderr
-    worst = _series_close(case, bed_reference)
+    worst = _resume_and_compare(out, cache, case, bed_reference)
     print(f"SIGTERM after {len(reduced)} snapshots; resumed vs undisturbed: max relative "
           f"difference {worst:.3g}")
     assert len(_assert_cache_clean(cache)) == 1
@@ -407,10 +412,7 @@ def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_refere
     _assert_none_left(small_disk)
     assert _assert_cache_clean(cache) == []
     ballast.unlink()  # space freed
-    resumed = subprocess.run([*DPMVAL, *SMALL_BED, "--out", str(out), "--resume"],
-                             env=_env(cache), capture_output=True, text=True, timeout=1200)
-    assert resumed.returncode == 0, resumed.stderr
-    worst = _series_close(case, bed_reference)
+    worst = _resume_and_compare(out, cache, case, bed_reference)
     print(f"disk full at {written.relative_to(small_disk)}; resumed vs undisturbed: max "
           f"relative difference {worst:.3g}")
     assert len(_assert_cache_clean(cache)) == 1

@@ -270,7 +270,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
                         empty_collision_records(path)
                     tar.add(path, arcname=str(path.relative_to(tmp / "raw")))
         shutil.rmtree(tmp / "raw")
-        wall = _wall_s(case)
+        wall = spent_wall_s(case)
         previous = _read_state(dest) if (dest / STATE_FILE).is_file() else {}
         state = {
             "state_version": STATE_VERSION,
@@ -343,16 +343,22 @@ def empty_collision_records(path: Path) -> None:
                      + b")\n0()\n\n\n// " + b"*" * 73 + b" //\n")
 
 
-def _wall_s(case: Path) -> float:
-    """Wall time spent on the run so far, including a segment still running."""
+def spent_wall_s(case: Path) -> float:
+    """Wall time spent on the run so far: the finished segments' total, plus the segment
+    that started at ``running_since`` up to its solver log's last write. One rule for a
+    segment still running (its log was written just now), one killed outright (SIGKILL,
+    a lost node, the machine stopping: it never wrote its total, and its
+    ``log.DPMFoam.running`` is left behind looking alive) and a state saved meanwhile."""
     path = case / REDUCED / "wall_s.json"
     if not path.is_file():
         return math.nan
     data = json.loads(path.read_text())
-    running = data.get("running_since")
-    alive = (case / "log.DPMFoam.running").is_file()
-    return float(data["wall_s"]) + (time.time() - float(running) if running and alive
-                                    else 0.0)
+    total = float(data["wall_s"])
+    since = data.get("running_since")
+    if since:
+        logs = [p.stat().st_mtime for p in case.glob("log.DPMFoam*")]
+        total += max(0.0, max(logs, default=float(since)) - float(since))
+    return total
 
 
 def _foam_build(case: Path) -> str:
@@ -383,7 +389,7 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
                 w.writerow(row)
     snaps = snapshot_files(case)
     fold_snapshots(snaps, t_last, red / "snap")
-    (red / "wall_s.json").write_text(json.dumps({"wall_s": _wall_s(case)}))
+    (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}))
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))

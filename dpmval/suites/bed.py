@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import shutil
 import tempfile
 import time
@@ -29,7 +30,13 @@ from dpmval.foam.runner import processor_dirs
 from dpmval.outdir import write_atomic
 from dpmval.scenes.bed import BedScene, inlet_velocity
 from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
-from dpmval.scenes.bed_state import find_state, restart_key, restore_state, state_roots
+from dpmval.scenes.bed_state import (
+    find_state,
+    restart_key,
+    restore_state,
+    spent_wall_s,
+    state_roots,
+)
 
 log = logging.getLogger(__name__)
 
@@ -158,41 +165,21 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             log.info("bed: cached result %s", key[:12])
             return hit
     wall_file = case / "reduced" / "wall_s.json"
-    previous = spent_wall_s(case) if existing else 0.0
+    spent = spent_wall_s(case) if existing else 0.0
+    previous = spent if math.isfinite(spent) else 0.0
     t0 = time.monotonic()
     wall_file.parent.mkdir(parents=True, exist_ok=True)
     # while it runs, a saved state (dpmval bed-state save) adds the time since this start
-    write_json_atomic(wall_file, {"wall_s": previous, "running_since": time.time()})
+    write_atomic(wall_file, json.dumps({"wall_s": previous, "running_since": time.time()}))
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
                        resume=existing, **live_monitor(scene, case, params))
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(wall_file, {"wall_s": wall_total})
+        write_atomic(wall_file, json.dumps({"wall_s": wall_total}))
     return collect_and_store(scene, case, params, key=key, wall_s=wall_total, np=np_ranks,
                              backend="openfoam", predicted=None, cache=cache)
-
-
-def spent_wall_s(case: Path) -> float:
-    """The wall time the case's earlier segments took. A segment killed outright (SIGKILL,
-    a lost node, the machine stopping) never wrote its total: its file still says when it
-    started, and the solver log's last write says how long it ran."""
-    wall_file = case / "reduced" / "wall_s.json"
-    if not wall_file.is_file():
-        return 0.0
-    data = json.loads(wall_file.read_text())
-    total = float(data["wall_s"])
-    since = data.get("running_since")
-    if since:
-        logs = [p.stat().st_mtime for p in case.glob("log.DPMFoam*")]
-        total += max(0.0, max(logs, default=float(since)) - float(since))
-    return total
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """The wall-time file, whole or not at all."""
-    write_atomic(path, json.dumps(data))
 
 
 def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str, Any]:
