@@ -166,7 +166,29 @@ def test_window_balance_removes_the_momentum_change():
     assert b.dp_corrected == pytest.approx(weight, abs=5)
     assert b.dp_over_weight == pytest.approx((weight + 400) / weight, abs=3e-3)
     assert b.dp_sem == pytest.approx(50 / math.sqrt(b.n), rel=0.6)
+    assert b.dp_corrected_sem == pytest.approx(50 / math.sqrt(b.n), rel=0.6)
     nan = em.window_balance(t, dp, tm[:50], rate * tm[:50], area, weight, 0.5, 0.9)
     assert math.isnan(nan.dp_inertia) and math.isnan(nan.dp_corrected)
     with pytest.raises(ValueError):
         em.window_balance(t, dp, tm, tm, area, weight, 0.5, 0.5001)
+
+
+def test_corrected_sem_removes_the_eruptions_a_raw_sem_sees():
+    """A bed whose Δp swings with its momentum (Δp A = W + dP/dt at every instant, a
+    bubble cycle of 0.2 s, ±30 % of W): the raw batch means carry the swings, the
+    corrected ones only the white noise; the verdict follows the corrected SEM."""
+    rng = np.random.default_rng(1)
+    area, weight = 2.25e-3, 2230.0
+    t = np.arange(0, 1, 1e-3)
+    pz = 0.3 * weight * area * 0.2 / (2 * math.pi) * np.sin(2 * math.pi * t / 0.2)
+    dp = weight + np.gradient(pz, t) / area + rng.normal(0, 20, len(t))
+    b = em.window_balance(t, dp, t, pz, area, weight, 0.13, 0.99)
+    assert b.sem_over_weight > 0.01
+    assert b.corrected_sem_over_weight < 0.2 * b.sem_over_weight
+    assert b.dp_corrected_over_weight == pytest.approx(1.0, abs=3e-3)
+    assert em.window_verdict(b.dp_corrected_over_weight, b.corrected_sem_over_weight,
+                             0.03)[0] == "pass"
+    assert em.window_verdict(1.0, 0.05, 0.03)[0] == "n/a"
+    assert em.window_verdict(1.05, 0.01, 0.03)[0] == "fail"
+    short = em.window_balance(t, dp, t[t < 0.5], pz[t < 0.5], area, weight, 0.13, 0.99)
+    assert math.isnan(short.corrected_sem_over_weight)

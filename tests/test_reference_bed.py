@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import csv
+import json
 import math
 
 import numpy as np
 import pytest
 
+from dpmval.bench import bed_state_levers as sl
+from dpmval.cli import main
+from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
 from dpmval.report import checks, load
 from dpmval.scenes import bed_state
@@ -93,3 +98,43 @@ def test_quick_checks_against_itself(tmp_path):
     bal = load.balances(ref)
     assert bal["mass_error_rel"] < checks.TOL_MASS_REL
     assert len(bal["momentum"]["time"]) >= 4
+
+
+@pytest.mark.solver
+def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foam,
+                                                                    monkeypatch):
+    """Two settings from the shipped bubbling state (stock and one fvSolution lever),
+    25 steps each on the state's 2 ranks: each case continues the state's time, the
+    lever's edit is in its fvSolution, the rows carry a speedup and window-only series."""
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache"))
+    t0 = json.loads((load.reference_dir() / "state.json").read_text())["restart_time_s"]
+    window = 5e-4
+    summary = sl.bench_bed_state_levers(tmp_path, window_s=window,
+                                        levers=["reference+nCorrectors=1"])
+    assert [r["setting"] for r in summary["rows"]] == ["stock", "reference+nCorrectors=1"]
+    cases = tmp_path / "bed_state_levers" / "cases"
+    fv = (cases / "reference_nCorrectors=1" / "system" / "fvSolution").read_text()
+    assert "nCorrectors     1;" in fv
+    assert "nCorrectors     2;" in (cases / "stock" / "system" / "fvSolution").read_text()
+    stock_cloud = (cases / "stock" / "constant" / "kinematicCloudProperties").read_text()
+    assert "1e+08" in stock_cloud or "100000000" in stock_cloud
+    for case in cases.iterdir():
+        series = (case / "reduced" / "series.csv").read_text().splitlines()
+        last = float(series[-1].split(",")[0])
+        assert last == pytest.approx(t0 + window, abs=1e-9)
+    rows = list(csv.DictReader(open(tmp_path / "bed_state_levers" / "levers.csv")))
+    lever = rows[1]
+    assert float(lever["speedup"]) > 0 and float(lever["steps"]) >= 25
+    assert float(lever["start_s"]) == t0
+
+
+def test_state_lever_names_are_checked_before_anything_runs(tmp_path):
+    with pytest.raises(ParameterError, match="names from: stock"):
+        sl.select(["E=1e9"])
+    out = tmp_path / "bench"
+    assert main(["bench", "bed-state-levers", "--levers", "E=1e9", "--out", str(out)]) == 2
+    assert main(["bench", "readers", "--levers", "stock", "--out", str(out)]) == 2
+    assert not out.exists()
+    # each target checks its own names: a state lever is not a rest lever's
+    assert main(["bench", "bed-levers", "--levers", "reference+cell", "--out",
+                 str(out)]) == 2

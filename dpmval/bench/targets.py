@@ -2,7 +2,8 @@
 
 A benchmark of this machine itself (the readers, the local collision suite) takes no
 executor: with ``--executor slurm`` it still runs here, and says so. The cluster-capable
-ones send their cases through the executor; bed-levers also takes a subset of levers.
+ones send their cases through the executor; bed-levers and bed-state-levers take a subset
+of their levers.
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dpmval.bench.bed_levers import bench_bed_levers
+from dpmval.bench.bed_levers import bench_bed_levers, select_settings
+from dpmval.bench.bed_state_levers import bench_bed_state_levers
+from dpmval.bench.bed_state_levers import select as select_state_settings
 from dpmval.bench.collision_grid import bench_collision_grid
 from dpmval.bench.collisions import bench_collisions
 from dpmval.bench.readers import bench_readers
@@ -27,15 +30,26 @@ log = logging.getLogger(__name__)
 class Target:
     run: Callable[..., dict[str, Any]]   # run(out_dir, **kw) -> the summary
     executor: bool = False               # takes ``executor`` (its cases may run remotely)
-    levers: bool = False                 # takes ``levers`` (a subset of its settings)
+    levers: Callable[[Sequence[str]], Any] | None = None  # checks a subset of its settings
 
 
 BENCHES: dict[str, Target] = {
     "readers": Target(bench_readers),
     "collisions": Target(bench_collisions),
     "collision-grid": Target(bench_collision_grid, executor=True),
-    "bed-levers": Target(bench_bed_levers, executor=True, levers=True),
+    "bed-levers": Target(bench_bed_levers, executor=True, levers=select_settings),
+    # the same levers continuing the reference run's bubbling state (here, 2 ranks)
+    "bed-state-levers": Target(bench_bed_state_levers, levers=select_state_settings),
 }
+
+
+def check_levers(targets: Sequence[str], levers: Sequence[str]) -> None:
+    """Refuse a lever name none of ``targets`` knows, before anything runs."""
+    takers = [f for f in (BENCHES[t].levers for t in targets) if f is not None]
+    if not takers:
+        raise ParameterError("levers", ",".join(levers), "bed-levers or bed-state-levers")
+    for select in takers:
+        select(levers)
 
 
 def select_targets(names: Sequence[str]) -> list[str]:

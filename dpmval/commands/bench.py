@@ -7,8 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from dpmval.bench.bed_levers import reanalyze, select_settings
-from dpmval.bench.targets import BENCHES, run_bench, select_targets
+from dpmval.bench.bed_levers import reanalyze
+from dpmval.bench.targets import BENCHES, check_levers, run_bench, select_targets
 from dpmval.errors import ParameterError
 from dpmval.execution import add_executor_options, get_executor
 from dpmval.outdir import check_writable
@@ -19,7 +19,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
                    help=f"what to benchmark: {', '.join(BENCHES)} or all")
     p.add_argument("--out", type=Path, default=Path("results/bench"))
     p.add_argument("--levers", default=None, metavar="NAME[,NAME...]",
-                   help="bed-levers: only these settings (between the two stock runs)")
+                   help="bed-levers, bed-state-levers: only these settings (and stock)")
     p.add_argument("--reanalyze", action="store_true",
                    help="bed-levers: rebuild levers.csv/png from the finished bench's "
                         "cases in OUT (no solver run)")
@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     targets = select_targets(args.targets)
     levers = [x.strip() for x in (args.levers or "").split(",") if x.strip()]
     if levers:  # a misspelt lever is refused before anything runs or is written
-        select_settings(levers)
+        check_levers(targets, levers)
     if args.reanalyze:
         if targets != ["bed-levers"]:
             raise ParameterError("targets", ",".join(targets), "bed-levers with --reanalyze")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from dpmval.execution import add_executor_options, executor_argv
 from dpmval.outdir import check_writable
+from dpmval.scenes.bed_state import REFERENCE_BED, reference_root
 
 log = logging.getLogger(__name__)
 
@@ -22,6 +23,9 @@ def steps(profile: str, results: Path, reports: Path, executor: list[str] | None
     """The validation steps of a profile, as CLI argument lists; ``executor`` (flags such
     as ``--executor slurm --partition P``) goes to every step that runs cases."""
     ex = list(executor or [])
+    # the fluidized half of Fig. 12: the bed step's runs and the shipped reference run
+    ref = reference_root() / REFERENCE_BED
+    fluidized = [str(results / "bed")] + ([str(ref)] if (ref / "case.json").is_file() else [])
     out = [
         # both backends: the report's DPMFoam-vs-reference-DEM check needs the refdem rows
         ("collisions", ["collisions", "--backend", "both", "--out",
@@ -29,7 +33,7 @@ def steps(profile: str, results: Path, reports: Path, executor: list[str] | None
         ("bed", ["bed", "--profile", profile, "--out", str(results / "bed"), *ex]),
         # the paper-bed sub-Umf points; above Umf: the bed step's runs, read back
         ("ergun", ["ergun", "--profile", profile, "--out", str(results / "ergun"),
-                   "--fluidized", str(results / "bed"), *ex]),
+                   *(a for f in fluidized for a in ("--fluidized", f)), *ex]),
         # friction in oblique impacts, DPMFoam vs theory and the reset-vs-kept A/B
         ("oblique", ["oblique", "--profile", profile, "--out", str(results / "oblique"),
                      *ex]),

@@ -428,7 +428,14 @@ class WindowBalance:
     """The vertical momentum balance of a bed over a window: the gas Δp (drag per area)
     against the bed weight, with the particles' momentum change over the window removed
     (Δp A = W + dP_z/dt, so ``dp_corrected`` = Δp - ΔP_z / (A T) is what a window long
-    enough for the bed's oscillations to average out would give)."""
+    enough for the bed's oscillations to average out would give).
+
+    Two standard errors: ``dp_sem`` of the raw mean, and ``dp_corrected_sem`` of the
+    corrected one, from batch means that are each corrected by their own batch's momentum
+    change. The corrected mean is what a window is judged on, so its own SEM is what says
+    whether the window is long enough: the momentum change is a control variate that
+    removes the bubble eruptions which dominate the raw batch means (on the reference
+    run, 1.0-1.55 s: raw 7.4 % of W, corrected 2.8 %)."""
 
     start: float
     end: float
@@ -438,10 +445,31 @@ class WindowBalance:
     dp_sem: float            # batch means
     dp_inertia: float        # ΔP_z / (A T) [Pa]
     dp_corrected: float
+    dp_corrected_sem: float  # batch means, each less its own batch's momentum change
     weight: float            # bed weight per area (Eq. 40 as DPMFoam balances it) [Pa]
     dp_over_weight: float
     dp_corrected_over_weight: float
     sem_over_weight: float
+    corrected_sem_over_weight: float
+
+
+def corrected_batch_sem(t: np.ndarray, x: np.ndarray, t_momentum: np.ndarray,
+                        momentum_z: np.ndarray, area: float, n_batches: int) -> float:
+    """SEM of the momentum-corrected mean: ``n_batches`` batches of equal sample count,
+    each batch's mean less ΔP_z / (A T_batch) over its own span (the batch's first sample
+    to the next batch's first; the last to the window's last sample), momentum
+    interpolated to the edges. NaN where the momentum does not cover the samples."""
+    m = len(x) // n_batches
+    if m < 2 or n_batches < 2 or len(t_momentum) < 2:
+        return float("nan")
+    if t_momentum[0] > t[0] + 1e-9 or t_momentum[-1] < t[-1] - 1e-9:
+        return float("nan")
+    off = len(x) - m * n_batches
+    tb, xb = t[off:], x[off:]
+    edges = np.append(tb[::m][:n_batches], tb[-1])
+    pz = np.interp(edges, t_momentum, momentum_z)
+    means = xb.reshape(n_batches, m).mean(axis=1) - np.diff(pz) / (area * np.diff(edges))
+    return float(means.std(ddof=1) / math.sqrt(n_batches))
 
 
 def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence[float],
@@ -467,12 +495,15 @@ def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence
     mean = float(xw.mean())
     corrected = mean - inertia if math.isfinite(inertia) else float("nan")
     sem = batch_sem(xw, n_batches)
+    sem_c = (corrected_batch_sem(tw, xw, tm, pz, area, n_batches)
+             if math.isfinite(inertia) else float("nan"))
     return WindowBalance(start=t0, end=t1, n=int(len(xw)), dp_mean=mean,
                          dp_std=float(xw.std(ddof=1)), dp_sem=sem, dp_inertia=inertia,
-                         dp_corrected=corrected, weight=weight,
+                         dp_corrected=corrected, dp_corrected_sem=sem_c, weight=weight,
                          dp_over_weight=mean / weight,
                          dp_corrected_over_weight=corrected / weight,
-                         sem_over_weight=sem / weight)
+                         sem_over_weight=sem / weight,
+                         corrected_sem_over_weight=sem_c / weight)
 
 # -- which law a point is held to, and a fluidized window's verdict -----------------------
 
@@ -485,17 +516,18 @@ def check_range(u_over_umf: float | Sequence[float] | np.ndarray, ergun_below: f
     return np.where(u < ergun_below, "ergun", np.where(u > weight_above, "weight", ""))
 
 
-def window_verdict(dp_corrected_over_weight: float, sem_over_weight: float,
+def window_verdict(dp_corrected_over_weight: float, corrected_sem_over_weight: float,
                    tol: float) -> tuple[str, float]:
     """A fluidized window against the bed weight: ``("pass"|"fail"|"n/a", deviation)``.
 
     Over a window of length T the momentum balance is exact, Δp A = W + ΔP_z / T, so it
     is the mean *less* the particles' momentum change that must equal the weight (the raw
-    mean of a 0.2 s window holds a bubble eruption's +17 %). While the window's
-    batch-means SEM exceeds the tolerance the window cannot tell a pass from a fail
-    (it holds a bubble cycle or two), and it is not judged yet: ``"n/a"``."""
+    mean of a 0.2 s window holds a bubble eruption's +17 %). While the SEM of that
+    corrected mean (:func:`corrected_batch_sem`) exceeds the tolerance the window cannot
+    tell a pass from a fail, and it is not judged yet: ``"n/a"``."""
     dev = float(dp_corrected_over_weight) - 1.0
-    if not (math.isfinite(dev) and math.isfinite(sem_over_weight)) or sem_over_weight > tol:
+    sem = float(corrected_sem_over_weight)
+    if not (math.isfinite(dev) and math.isfinite(sem)) or sem > tol:
         return "n/a", dev
     return ("pass" if abs(dev) <= tol else "fail"), dev
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import logging
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,7 +22,7 @@ import pandas as pd
 
 from dpmval import paper
 from dpmval.metrics.ergun import check_range, window_verdict
-from dpmval.report.fmt import case_range, is_num, pct, sig, to_float, when
+from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.scenes.bed_collect import STARTUP_S
 from dpmval.scenes.bed_outputs import TABLE4, TABLE5
@@ -402,23 +401,26 @@ def fluidized_checks(sec: SectionData) -> list[Check]:
     startup = fl["startup"].astype(str).str.lower() == "true"
     f = to_float
     desc = "; ".join(
-        f"{Path(str(r['case'])).parent.name} {f(r['u_over_umf']):.3g} Umf "
+        f"{run_name(r['case'])} {f(r['u_over_umf']):.3g} Umf "
         f"{f(r['start']):.3g}–{f(r['end']):.3g} s: Δp/W {f(r['dp_over_weight']):.3f} "
-        f"± {f(r['sem_over_weight']):.3f}, corrected {f(r['dp_corrected_over_weight']):.3f}"
+        f"± {f(r['sem_over_weight']):.3f}, corrected {f(r['dp_corrected_over_weight']):.3f} "
+        f"± {f(r.get('corrected_sem_over_weight')):.3f}"
         + (" (start-up)" if st else "") for (_, r), st in zip(fl.iterrows(), startup,
                                                                strict=True))
     steady = fl[~startup]
     if steady.empty:
         return [Check("ergun", *name, "n/a", detail="start-up windows only: " + desc,
                       anchor="ergun")]
-    verdicts = [window_verdict(f(r["dp_corrected_over_weight"]), f(r["sem_over_weight"]),
-                               tol_pct / 100) for _, r in steady.iterrows()]
+    # a fluidized.csv written before the corrected SEM existed has no column: n/a
+    verdicts = [window_verdict(f(r["dp_corrected_over_weight"]),
+                               f(r.get("corrected_sem_over_weight")), tol_pct / 100)
+                for _, r in steady.iterrows()]
     judged = [(v, d) for v, d in verdicts if v != "n/a"]
     worst = max((d for _, d in verdicts), key=abs) * 100
     if not judged:
         return [Check("ergun", *name, "n/a", measured=f"{worst:+.1f} %",
-                      detail="every window's SEM exceeds the tolerance (too short to "
-                      "judge): " + desc, anchor="ergun")]
+                      detail="every window's corrected-mean SEM exceeds the tolerance "
+                      "(too short to judge): " + desc, anchor="ergun")]
     bad = sum(v == "fail" for v, _ in judged)
     return [Check("ergun", *name, "pass" if bad == 0 else "fail",
                   measured=f"{worst:+.1f} %", detail=f"{len(judged)} window(s) judged "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 
@@ -82,3 +83,10 @@ def short_key(key: Any) -> str:
     if key is None or (isinstance(key, float) and math.isnan(key)) or str(key) == "":
         return "–"
     return str(key)[:12]
+
+
+def run_name(case: Any) -> str:
+    """A bed run's short name from its case path: ``results/bed/u2umf/case`` → ``u2umf``,
+    a saved state ``.../reference_runs/bed-u2umf`` → ``bed-u2umf``."""
+    path = Path(str(case))
+    return (path.parent.name if path.name == "case" else path.name) or str(case)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,7 +27,17 @@ from dpmval.report.checks import (
     TOL_REFDEM_REL,
     deviation,
 )
-from dpmval.report.fmt import case_range, is_num, pct, seconds, short_key, sig, to_float, when
+from dpmval.report.fmt import (
+    case_range,
+    is_num,
+    pct,
+    run_name,
+    seconds,
+    short_key,
+    sig,
+    to_float,
+    when,
+)
 from dpmval.report.load import flatten
 from dpmval.report.model import SectionData
 
@@ -446,17 +455,20 @@ def ergun_extra_tables(sec: SectionData) -> list[Table]:
                   "window of each paper-bed run (batch-means SEM; less the particles' "
                   "momentum change over the window)",
                   ["run", "U/Umf", "window (s)", "Δp (Pa)", "± SEM", "weight (Pa)",
-                   "Δp / W", "corrected / W", "state"])
+                   "Δp / W", "corrected / W", "± SEM / W", "state"])
         for _, r in fl.iterrows():
             startup = str(r.get("startup")).lower() == "true"
-            t.add([cell(Path(str(r.get("case"))).parent.name or str(r.get("case"))),
+            t.add([cell(run_name(r.get("case"))),
                    num(r.get("u_over_umf"), 3),
                    cell(f"{to_float(r.get('start')):.3g}–{to_float(r.get('end')):.3g}"),
                    num(r.get("dp_mean"), 4), num(r.get("dp_sem"), 2), num(r.get("weight"), 4),
                    num(r.get("dp_over_weight"), 4), num(r.get("dp_corrected_over_weight"), 4),
+                   num(r.get("corrected_sem_over_weight"), 2),
                    cell("start-up (before the run's average_start)" if startup
                         else "fluidized window")])
-        t.note = ("A start-up window (the bed lifting as a plug, then collapsing) is not the "
+        t.note = ("The corrected mean's SEM is from batch means each less its own batch's "
+                  "momentum change; a window is judged once it is inside the tolerance. "
+                  "A start-up window (the bed lifting as a plug, then collapsing) is not the "
                   f"fluidized state the {TOL_BED_WEIGHT_PCT:g} % bed-weight check is about; "
                   "it is shown, not checked.")
         out.append(t)

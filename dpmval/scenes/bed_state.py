@@ -34,6 +34,7 @@ import subprocess
 import tarfile
 import tempfile
 import time
+from collections.abc import Collection
 from importlib import resources
 from pathlib import Path
 from typing import Any, cast
@@ -491,17 +492,20 @@ def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, 
 
 
 def restore_state(state_dir: Path | str, case: Path | str, scene: Any,
-                  params: dict[str, Any]) -> float:
+                  params: dict[str, Any], allow: Collection[str] = ()) -> float:
     """Build ``case`` from a saved state so that a resumed run continues it.
 
     Renders the case for ``params`` (which must match the state's dynamics), runs
     blockMesh and decomposePar, then lays the reduced store and the restart folders in.
     Built beside ``case`` and renamed into place: an interruption leaves no half case.
+    ``allow``: dynamics parameters that may differ (a lever bench continuing the state
+    with another setting; the run is then no continuation of the saved one).
     Returns the restart time.
     """
     state_dir, case = Path(state_dir), Path(case)
     state = _read_state(state_dir)
-    diff = mismatches(state["parameters"], params)
+    diff = [d for d in mismatches(state["parameters"], params)
+            if d.split(":", 1)[0] not in allow]
     if diff:
         raise ParameterError("--resume", str(state_dir), "a state saved with the same "
                              "settings; these differ: " + "; ".join(diff))
@@ -531,6 +535,24 @@ def restore_state(state_dir: Path | str, case: Path | str, scene: Any,
         shutil.rmtree(tmp, ignore_errors=True)
     log.info("restored %s from %s at t = %g s", case, state_dir, state["restart_time_s"])
     return float(state["restart_time_s"])
+
+
+def refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
+    """Re-render the dictionaries into an existing case without touching its results
+    (a resumed run picks up ``params``' end time; a lever bench its lever).
+
+    The initial positions stay as they were: they describe how this run started.
+    """
+    keep = {Path("constant") / "kinematicCloudPositions"}
+    with tempfile.TemporaryDirectory(dir=case.parent) as tmp:
+        fresh = scene.render(params, Path(tmp) / "case")
+        for src in fresh.rglob("*"):
+            rel = src.relative_to(fresh)
+            if src.is_file() and not (rel in keep and (case / rel).is_file()):
+                dest = case / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(src, dest)
+                shutil.copymode(src, dest)
 
 
 def describe(state_dir: Path | str) -> str:

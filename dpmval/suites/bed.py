@@ -32,6 +32,7 @@ from dpmval.scenes.bed import BedScene, inlet_velocity
 from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
 from dpmval.scenes.bed_state import (
     find_state,
+    refresh_case,
     restart_key,
     restore_state,
     spent_wall_s,
@@ -98,23 +99,6 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
     return write_summary(rows, out / "bed_summary.csv")
 
 
-def _refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
-    """Re-render the dictionaries into an existing case without touching its results.
-
-    The initial positions stay as they were: they describe how this run started.
-    """
-    keep = {Path("constant") / "kinematicCloudPositions"}
-    with tempfile.TemporaryDirectory(dir=case.parent) as tmp:
-        fresh = scene.render(params, Path(tmp) / "case")
-        for src in fresh.rglob("*"):
-            rel = src.relative_to(fresh)
-            if src.is_file() and not (rel in keep and (case / rel).is_file()):
-                dest = case / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(src, dest)
-                shutil.copymode(src, dest)
-
-
 def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = False,
             force: bool = False, timeout: float | None = None,
             progress: bool = True) -> dict[str, Any]:
@@ -144,7 +128,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         if procs and len(procs) != np_ranks:
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
-        _refresh_case(scene, params, case)
+        refresh_case(scene, params, case)
     if not existing:
         # render beside the case first: a cache hit must not wipe a finished case
         case.parent.mkdir(parents=True, exist_ok=True)

@@ -307,14 +307,15 @@ def make_checks(setup, rows: list[dict], proof_row: dict | None,
         if w["startup"] or w["u_over_umf"] <= WEIGHT_ABOVE:
             continue
         verdict, e = em.window_verdict(w["dp_corrected_over_weight"],
-                                       w["sem_over_weight"], TOL_WEIGHT)
+                                       w["corrected_sem_over_weight"], TOL_WEIGHT)
         if verdict == "n/a":  # the window is too short to judge (its SEM > the tolerance)
             continue
         checks.append({"name": f"bed weight, bed run {w['case']}", "value": e,
                        "tolerance": TOL_WEIGHT, "ok": verdict == "pass",
                        "detail": f"dp {w['dp_mean']:.1f} +- {w['dp_sem']:.1f} (sem) Pa over "
                                  f"{w['start']:.3g}-{w['end']:.3g} s; less the particles' "
-                                 f"momentum change {w['dp_corrected']:.1f} Pa vs weight "
+                                 f"momentum change {w['dp_corrected']:.1f} +- "
+                                 f"{w['dp_corrected_sem']:.1f} Pa vs weight "
                                  f"{w['weight']:.1f} Pa ({e:+.1%}, tol {TOL_WEIGHT:.0%})"})
     if proof_row:
         e = proof_row["rel_diff"]

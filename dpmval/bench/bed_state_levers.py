@@ -1,0 +1,209 @@
+"""Bed cost levers from a bubbling state: every setting continues the reference run.
+
+:mod:`dpmval.bench.bed_levers` times the levers from the settled packing, where a step
+costs ~2.3x less than with bubbles and the statistics describe a plug lifting off. The
+long run's cost and statistics are those of the bubbling bed, so here every setting
+starts from the same saved state of the reference run (``dpmval/reference_runs/
+bed-u2umf``, at >= 1 s: bubbling) and runs the same short window (:data:`WINDOW_S`),
+snapshots every :data:`SAMPLE_S`. The deviations are of the window means against stock
+from the same state: the short-horizon response of each setting to the same bubbles,
+not the long-time statistics (those need seconds per setting, the reference run's job).
+
+Settings: stock (the tutorial's E = 1e8, CRS 12), E = 3e7 + CRS 6, the reference run's
+own settings (E = 1e7, CRS 6), and on top of those: ``cell`` interpolation, a 2.5x gas
+step, and two of DPMFoam's fluid controls no scene parameter exposes (one pressure
+corrector instead of two; the pressure solver's tolerance 1e-6 -> 1e-5), applied as
+edits of the rendered ``system/fvSolution`` (each row names its edit). All run on the
+state's 2 ranks: its restart is decomposed so, and the collision records of one rank's
+contacts with the other's particles are what an exact restart needs; the rank lever is
+measured from rest by ``bed-levers`` (1 -> 2 ranks).
+
+Outputs in ``OUT/bed_state_levers/``: ``levers.csv``, ``levers.png``; rows appended as
+each setting finishes. Timings are this machine's, one setting at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import re
+import resource
+import shutil
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.bench import write_rows
+from dpmval.bench.bed_levers import (
+    FIELDS,
+    SNAPSHOT_STATS,
+    STATS,
+    STOCK,
+    finish,
+    packing_tag,
+    plot,
+    step_costs,
+)
+from dpmval.errors import HarnessError, ParameterError
+from dpmval.foam.logs import read_solver_log
+from dpmval.scenes import get_scene
+from dpmval.scenes.bed_state import (
+    REFERENCE_BED,
+    dynamics,
+    reference_root,
+    refresh_case,
+    restore_state,
+)
+
+log = logging.getLogger(__name__)
+
+WINDOW_S = 5e-3
+SAMPLE_S = 5e-4
+STATE_ENV = "DPMVAL_LEVER_STATE"  # another saved state to start from (default: the reference)
+
+# (label, parameter overrides, fvSolution edits {regex: replacement})
+P_TOL = {r"(\n\s*\"\(p\|kinematicCloud:theta\)(?:Final)?\"\s*\{[^}]*?tolerance\s+)1e-06;":
+         r"\g<1>1e-05;"}
+ONE_CORRECTOR = {r"(\n\s*nCorrectors\s+)2;": r"\g<1>1;"}
+REF: dict[str, Any] = {}  # the reference run's own settings: E = 1e7, CRS 6
+SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
+    ("stock", dict(STOCK), {}),
+    ("E=3e7+CRS=6", {"youngs_modulus": 3e7, "wall_youngs_modulus": 3e7}, {}),
+    ("reference (E=1e7+CRS=6)", REF, {}),
+    ("reference+cell", {"interpolation": "cell"}, {}),
+    ("reference+dt=5e-5", {"dt": 5e-5}, {}),
+    ("reference+nCorrectors=1", REF, ONE_CORRECTOR),
+    ("reference+p_tol=1e-5", REF, P_TOL),
+    ("reference (again)", REF, {}),
+)
+
+
+def _safe(label: str) -> str:
+    return "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
+
+
+def state_dir() -> Path:
+    """The saved state every setting starts from: ``$DPMVAL_LEVER_STATE`` or the
+    package's reference run."""
+    path = Path(os.environ.get(STATE_ENV) or reference_root() / REFERENCE_BED)
+    if not (path / "state.json").is_file():
+        raise ParameterError(STATE_ENV, str(path), "a saved bed state (holds state.json)")
+    return path
+
+
+def edit_fv_solution(case: Path, edits: dict[str, str]) -> None:
+    """Apply regex edits to ``system/fvSolution``; each must match (else the template
+    changed under the bench and the row would be stock in disguise)."""
+    if not edits:
+        return
+    path = case / "system" / "fvSolution"
+    text = path.read_text()
+    for pattern, repl in edits.items():
+        text, n = re.subn(pattern, repl, text)
+        if n == 0:
+            raise HarnessError(f"{path}: the lever edit {pattern!r} matched nothing")
+    path.write_text(text)
+
+
+def setting_params(state: dict[str, Any], overrides: dict[str, Any], t0: float,
+                   window_s: float) -> dict[str, Any]:
+    """The state's parameters with the lever, a window from ``t0``, dense snapshots."""
+    over = {**state["parameters"], **overrides, "end_time": round(t0 + window_s, 9),
+            "average_start": t0, "write_interval": SAMPLE_S,
+            "particle_store_interval": 0.0, "field_average": False}
+    return get_scene("bed").resolve(over, profile="paper")
+
+
+def _cpu_children() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], src: Path,
+                work: Path, window_s: float) -> dict[str, Any]:
+    """One setting from the state: restore, re-render with the lever, edit, run, reduce."""
+    scene = get_scene("bed")
+    state = json.loads((src / "state.json").read_text())
+    t0 = float(state["restart_time_s"])
+    params = setting_params(state, overrides, t0, window_s)
+    allow = {k for k, v in dynamics(params).items() if state["parameters"].get(k) != v}
+    case = work / _safe(label)
+    if case.exists():  # timings must be this run's
+        shutil.rmtree(case)
+    restore_state(src, case, scene, params, allow=allow)
+    refresh_case(scene, params, case)
+    edit_fv_solution(case, edits)
+    row: dict[str, Any] = {"setting": label, "load_avg": os.getloadavg()[0],
+                           "edits": "; ".join(f"{p} -> {r}" for p, r in edits.items()),
+                           "start_s": t0}
+    w0, c0 = time.monotonic(), _cpu_children()
+    try:
+        scene.run_case(case, params, np=params["np"], progress=False, resume=True)
+    except HarnessError as exc:
+        row.update(status="unstable", reasons=str(exc).splitlines()[0],
+                   wall_s=time.monotonic() - w0)
+        return row
+    row.update(wall_s=time.monotonic() - w0, cpu_s=_cpu_children() - c0)
+    result, arrays = scene.collect(case, params)
+    if result["simulated_s"] < params["end_time"] - 1e-9:
+        raise HarnessError(f"{case}: reduced to {result['simulated_s']:g} s only, "
+                           f"not {params['end_time']:g} s")
+    row.update({k: result.get(k) for k in STATS})
+    row["particles_lost"] = result.get("particles_lost")
+    df = read_solver_log(case / "log.DPMFoam")
+    row.update(step_costs(df), steps=len(df), _log=df, _params=params,
+               mean_subcycles=float(df["subcycles"].fillna(1).mean())
+               if "subcycles" in df else 1.0,
+               courant_max=float(df["courant_max"].max()) if "courant_max" in df else None)
+    # every setting's series holds the restored state's past, the same for all: only the
+    # window's own snapshots are compared
+    t = np.asarray(arrays["series_time"], float)
+    keep = t > t0 + 1e-9
+    row["_series"] = {stat: (t[keep], np.asarray(arrays[f"series_{col}"], float)[keep])
+                      for stat, col in SNAPSHOT_STATS.items()}
+    row["packing"] = packing_tag(case)
+    return row
+
+
+def select(labels: Sequence[str] | None) -> tuple[tuple[str, dict[str, Any], dict[str, str]],
+                                                  ...]:
+    """The named settings, stock first (every ratio needs it)."""
+    if not labels:
+        return SETTINGS
+    known = {s[0]: s for s in SETTINGS}
+    unknown = [x for x in labels if x not in known]
+    if unknown:
+        raise ParameterError("levers", ",".join(unknown), "names from: " + ", ".join(known))
+    return (SETTINGS[0], *(known[x] for x in labels if x != SETTINGS[0][0]))
+
+
+def bench_bed_state_levers(out_dir: Path, window_s: float = WINDOW_S,
+                           levers: Sequence[str] | None = None) -> dict[str, Any]:
+    """``dpmval bench bed-state-levers``: levers.csv, levers.png and the best speedup."""
+    settings = select(levers)
+    src = state_dir()
+    out = Path(out_dir) / "bed_state_levers"
+    work = out / "cases"
+    rows: list[dict[str, Any]] = []
+    summary: dict[str, Any] = {}
+    t0 = time.monotonic()
+    for label, overrides, edits in settings:
+        log.info("bed state lever %s", label)
+        rows.append(run_setting(label, overrides, edits, src, work, window_s))
+        log.info("bed state lever %s: %.1f s wall", label, rows[-1].get("wall_s") or math.nan)
+        summary = finish(rows)
+        write_rows(out / "levers.csv", rows, (*FIELDS, "edits", "start_s"))
+    plot(rows, out / "levers.png")
+    summary.update(benchmark="bed-state-levers", state=str(src),
+                   start_s=rows[0].get("start_s"), window_s=window_s, sample_s=SAMPLE_S,
+                   elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
+                   rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
+                                                "cpu_speedup", "step_speedup",
+                                                "step_cpu_speedup", "max_dev_pct",
+                                                "edits")} for r in rows])
+    return summary
