@@ -123,3 +123,33 @@ def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
         == states
     # but a state past the end asked for is not resumed (0.01 s here)
     assert bed_state.find_state([tmp_path / "states"], params)[0] is None
+
+
+def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeypatch):
+    """Resuming a run with another gas step used to continue silently with a mix of two
+    computations; now it is refused (exit 2, nothing touched) unless the setting is named
+    with --switch-setting: then it changes from the restart time on, on record in the
+    case and in a state saved from it."""
+    out = tmp_path / "bed"
+    assert _bed(out, 0.008) == 0
+    case = out / "u2umf" / "case"
+    dt0 = _params(case)["dt"]
+    control = (case / "system" / "controlDict").read_text()
+    assert _bed(out, 0.012, "--resume", "--set", "dt=4e-5") == 2
+    assert _params(case)["dt"] == dt0 and not bed_state.read_changes(case)
+    assert (case / "system" / "controlDict").read_text() == control
+    assert _bed(out, 0.012, "--set", "dt=4e-5", "--switch-setting", "dt") == 2  # no --resume
+    assert _bed(out, 0.012, "--resume", "--switch-setting", "end_time") == 2  # not dynamics
+    assert _bed(out, 0.012, "--resume", "--switch-setting", "bogus") == 2
+    assert _bed(out, 0.012, "--resume", "--set", "dt=4e-5", "--switch-setting", "dt") == 0
+    [change] = bed_state.read_changes(case)
+    assert change["at_s"] == pytest.approx(0.008) and change["changed"] == {"dt": [dt0, 4e-5]}
+    assert _params(case)["dt"] == 4e-5
+    log = (case / "log.DPMFoam").read_text()
+    assert "Time = 0.00804" in log and "Time = 0.00802" not in log
+    assert read_series(case)["time"][-1] == pytest.approx(0.012)
+    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    states = tmp_path / "states" / "small"
+    assert main(["bed-state", "save", str(case), "--to", str(states)]) == 0
+    state = json.loads((states / "state.json").read_text())
+    assert state["settings_changes"] == [change] == bed_state.read_changes(states)

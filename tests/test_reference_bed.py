@@ -103,15 +103,18 @@ def test_quick_checks_against_itself(tmp_path):
 @pytest.mark.solver
 def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foam,
                                                                     monkeypatch):
-    """Two settings from the shipped bubbling state (stock and one fvSolution lever),
-    25 steps each on the state's 2 ranks: each case continues the state's time, the
-    lever's edit is in its fvSolution, the rows carry a speedup and window-only series."""
+    """Three settings from the shipped bubbling state (stock, the state's own settings,
+    one fvSolution lever), 25 steps each on the state's 2 ranks: each case continues the
+    state's time, the lever's edit is in its fvSolution, the rows carry a speedup and
+    deviations from stock and from the state's own settings; a reanalysis rebuilds them."""
     monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache"))
     t0 = json.loads((load.reference_dir() / "state.json").read_text())["restart_time_s"]
     window = 5e-4
     summary = sl.bench_bed_state_levers(tmp_path, window_s=window,
-                                        levers=["reference+nCorrectors=1"])
-    assert [r["setting"] for r in summary["rows"]] == ["stock", "reference+nCorrectors=1"]
+                                        levers=[sl.REFERENCE_LABEL,
+                                                "reference+nCorrectors=1"])
+    assert [r["setting"] for r in summary["rows"]] == ["stock", sl.REFERENCE_LABEL,
+                                                       "reference+nCorrectors=1"]
     cases = tmp_path / "bed_state_levers" / "cases"
     fv = (cases / "reference_nCorrectors=1" / "system" / "fvSolution").read_text()
     assert "nCorrectors     1;" in fv
@@ -122,10 +125,19 @@ def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foa
         series = (case / "reduced" / "series.csv").read_text().splitlines()
         last = float(series[-1].split(",")[0])
         assert last == pytest.approx(t0 + window, abs=1e-9)
-    rows = list(csv.DictReader(open(tmp_path / "bed_state_levers" / "levers.csv")))
-    lever = rows[1]
+    table = tmp_path / "bed_state_levers" / "levers.csv"
+    rows = list(csv.DictReader(open(table)))
+    ref, lever = rows[1], rows[2]
     assert float(lever["speedup"]) > 0 and float(lever["steps"]) >= 25
     assert float(lever["start_s"]) == t0
+    assert float(ref["max_dev_ref_pct"]) == 0.0  # the reference against itself
+    assert math.isfinite(float(lever["max_dev_ref_pct"]))
+    table.write_text(table.read_text().replace(",stable,", ",,", 1))  # a lost status
+    assert main(["bench", "bed-state-levers", "--reanalyze", "--out", str(tmp_path)]) == 0
+    again = list(csv.DictReader(open(table)))
+    assert [r["max_dev_ref_pct"] for r in again] == [r["max_dev_ref_pct"] for r in rows]
+    assert [r["wall_s"] for r in again] == [r["wall_s"] for r in rows]
+    assert [r["status"] for r in again] == [r["status"] for r in rows]
 
 
 def test_state_lever_names_are_checked_before_anything_runs(tmp_path):

@@ -24,6 +24,7 @@ each setting finishes. Timings are this machine's, one setting at a time.
 
 from __future__ import annotations
 
+import csv
 import json
 import logging
 import math
@@ -45,6 +46,7 @@ from dpmval.bench.bed_levers import (
     STATS,
     STOCK,
     finish,
+    on_shared_times,
     packing_tag,
     plot,
     step_costs,
@@ -59,6 +61,7 @@ from dpmval.scenes.bed_state import (
     refresh_case,
     restore_state,
 )
+from dpmval.stability.classify import bed_deviations
 
 log = logging.getLogger(__name__)
 
@@ -70,11 +73,14 @@ STATE_ENV = "DPMVAL_LEVER_STATE"  # another saved state to start from (default: 
 P_TOL = {r"(\n\s*\"\(p\|kinematicCloud:theta\)(?:Final)?\"\s*\{[^}]*?tolerance\s+)1e-06;":
          r"\g<1>1e-05;"}
 ONE_CORRECTOR = {r"(\n\s*nCorrectors\s+)2;": r"\g<1>1;"}
+COLUMNS = (*FIELDS, *(f"{s}_dev_ref_pct" for s in STATS), "max_dev_ref_pct", "edits",
+           "start_s")
 REF: dict[str, Any] = {}  # the reference run's own settings: E = 1e7, CRS 6
+REFERENCE_LABEL = "reference (E=1e7+CRS=6)"  # the state continued as it was computed
 SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
     ("stock", dict(STOCK), {}),
     ("E=3e7+CRS=6", {"youngs_modulus": 3e7, "wall_youngs_modulus": 3e7}, {}),
-    ("reference (E=1e7+CRS=6)", REF, {}),
+    (REFERENCE_LABEL, REF, {}),
     ("reference+cell", {"interpolation": "cell"}, {}),
     ("reference+dt=5e-5", {"dt": 5e-5}, {}),
     ("reference+nCorrectors=1", REF, ONE_CORRECTOR),
@@ -149,25 +155,54 @@ def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], sr
                    wall_s=time.monotonic() - w0)
         return row
     row.update(wall_s=time.monotonic() - w0, cpu_s=_cpu_children() - c0)
-    result, arrays = scene.collect(case, params)
+    row.update(case_row(case, params, t0))
+    return row
+
+
+def case_row(case: Path, params: dict[str, Any], t0: float) -> dict[str, Any]:
+    """What a finished setting's case says: window statistics, the log's per-step cost,
+    the window's own snapshot series (the restored past is the same for every setting)."""
+    result, arrays = get_scene("bed").collect(case, params)
     if result["simulated_s"] < params["end_time"] - 1e-9:
         raise HarnessError(f"{case}: reduced to {result['simulated_s']:g} s only, "
                            f"not {params['end_time']:g} s")
-    row.update({k: result.get(k) for k in STATS})
+    row: dict[str, Any] = {k: result.get(k) for k in STATS}
     row["particles_lost"] = result.get("particles_lost")
     df = read_solver_log(case / "log.DPMFoam")
     row.update(step_costs(df), steps=len(df), _log=df, _params=params,
                mean_subcycles=float(df["subcycles"].fillna(1).mean())
                if "subcycles" in df else 1.0,
                courant_max=float(df["courant_max"].max()) if "courant_max" in df else None)
-    # every setting's series holds the restored state's past, the same for all: only the
-    # window's own snapshots are compared
     t = np.asarray(arrays["series_time"], float)
     keep = t > t0 + 1e-9
     row["_series"] = {stat: (t[keep], np.asarray(arrays[f"series_{col}"], float)[keep])
                       for stat, col in SNAPSHOT_STATS.items()}
     row["packing"] = packing_tag(case)
     return row
+
+
+def against_reference(rows: list[dict[str, Any]]) -> None:
+    """Each row's deviations from the reference setting's run as well as from stock's.
+
+    Stock continues a state computed at E = 1e7 with ten times stiffer contacts: the
+    overlaps it inherits hold ten times the elastic energy, released in the first steps
+    (measured: E_gran +35 % at 0.5 ms, still +13 % at 5 ms). Against stock an E lever's
+    deviation is that switch; against the reference setting (the state's own settings,
+    no switch) a lever that keeps E is judged on what it changes itself."""
+    ref = next((r for r in rows if r["setting"] == REFERENCE_LABEL and "_series" in r), None)
+    if ref is None:
+        return
+    for r in rows:
+        if "_series" not in r:
+            continue
+        stats, base = on_shared_times(r, ref)
+        devs = bed_deviations(stats, base)
+        r.update({f"{k}_dev_ref_pct": d for k, d in devs.items()})
+        r["max_dev_ref_pct"] = max((abs(d) for d in devs.values()), default=math.nan)
+
+
+def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
+    write_rows(path, rows, COLUMNS)
 
 
 def select(labels: Sequence[str] | None) -> tuple[tuple[str, dict[str, Any], dict[str, str]],
@@ -197,7 +232,8 @@ def bench_bed_state_levers(out_dir: Path, window_s: float = WINDOW_S,
         rows.append(run_setting(label, overrides, edits, src, work, window_s))
         log.info("bed state lever %s: %.1f s wall", label, rows[-1].get("wall_s") or math.nan)
         summary = finish(rows)
-        write_rows(out / "levers.csv", rows, (*FIELDS, "edits", "start_s"))
+        against_reference(rows)
+        write_table(out / "levers.csv", rows)
     plot(rows, out / "levers.png")
     summary.update(benchmark="bed-state-levers", state=str(src),
                    start_s=rows[0].get("start_s"), window_s=window_s, sample_s=SAMPLE_S,
@@ -205,5 +241,30 @@ def bench_bed_state_levers(out_dir: Path, window_s: float = WINDOW_S,
                    rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
                                                 "cpu_speedup", "step_speedup",
                                                 "step_cpu_speedup", "max_dev_pct",
-                                                "edits")} for r in rows])
+                                                "max_dev_ref_pct", "edits")} for r in rows])
+    return summary
+
+
+def reanalyze(out_dir: Path) -> dict[str, Any]:
+    """Rebuild levers.csv/png from a finished bench's cases and its timings, no rerun."""
+    out = Path(out_dir) / "bed_state_levers"
+    with open(out / "levers.csv", newline="") as fh:
+        raw = list(csv.DictReader(fh))
+    rows = []
+    for r in raw:
+        row: dict[str, Any] = {k: r[k] for k in ("setting", "edits", "status", "reasons")}
+        for k in ("wall_s", "cpu_s", "load_avg", "start_s"):
+            row[k] = float(r[k]) if r.get(k) else None
+        case = out / "cases" / _safe(r["setting"])
+        if (case / "case.json").is_file() and row["cpu_s"] is not None:
+            params = json.loads((case / "case.json").read_text())["parameters"]
+            row.update(case_row(case, params, float(row["start_s"] or 0.0)))
+        rows.append(row)
+    summary = finish(rows)
+    against_reference(rows)
+    write_table(out / "levers.csv", rows)
+    plot(rows, out / "levers.png")
+    summary.update(rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
+                                                 "max_dev_pct", "max_dev_ref_pct")}
+                         for r in rows])
     return summary

@@ -7,10 +7,13 @@ import argparse
 from pathlib import Path
 
 from dpmval.commands.common import add_case_options
+from dpmval.errors import ParameterError
 from dpmval.execution import add_executor_options, get_executor
 from dpmval.lock import add_wait_option, hold_folder
 from dpmval.outdir import check_writable
 from dpmval.params import parse_assignments
+from dpmval.scenes.bed import BED_SPEC
+from dpmval.scenes.bed_state import NEUTRAL_PARAMS
 from dpmval.suites.bed import plan, run_velocities
 
 
@@ -30,6 +33,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
                    help="folder for the cases and outputs")
     p.add_argument("--resume", action="store_true",
                    help="continue interrupted runs from their last written time")
+    p.add_argument("--switch-setting", dest="switch", action="append", default=[],
+                   metavar="NAME", help="with --resume: continue with this dynamics setting "
+                   "changed (e.g. dt) from the restart time on, recorded in the run's "
+                   "reduced store; without it a resume with other settings is refused")
     p.add_argument("--collect-only", action="store_true",
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
@@ -40,6 +47,13 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
+    if args.switch and not args.resume:
+        raise ParameterError("--switch-setting", ",".join(args.switch),
+                             "used with --resume (it changes a run half-way)")
+    unknown = [n for n in args.switch if n not in BED_SPEC or n in NEUTRAL_PARAMS]
+    if unknown:
+        raise ParameterError("--switch-setting", ",".join(unknown),
+                             "names of the bed's dynamics parameters (dpmval params bed)")
     runs = plan(args.profile, _velocities(args.u_umf), parse_assignments(args.assignments),
                 np=args.np)
     if not args.collect_only:  # --collect-only reads a run that may still be going
@@ -47,6 +61,6 @@ def run(args: argparse.Namespace) -> int:
     path = run_velocities(runs, args.out, profile=args.profile, resume=args.resume,
                           collect_only=args.collect_only, force=args.force,
                           timeout=args.timeout, progress=args.progress,
-                          executor=get_executor(args))
+                          executor=get_executor(args), switch=args.switch)
     print(f"wrote {path}")
     return 0

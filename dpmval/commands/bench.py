@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from dpmval.bench.bed_levers import reanalyze
+from dpmval.bench import bed_levers, bed_state_levers
 from dpmval.bench.targets import BENCHES, check_levers, run_bench, select_targets
 from dpmval.errors import ParameterError
 from dpmval.execution import add_executor_options, get_executor
@@ -21,8 +21,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levers", default=None, metavar="NAME[,NAME...]",
                    help="bed-levers, bed-state-levers: only these settings (and stock)")
     p.add_argument("--reanalyze", action="store_true",
-                   help="bed-levers: rebuild levers.csv/png from the finished bench's "
-                        "cases in OUT (no solver run)")
+                   help="bed-levers, bed-state-levers: rebuild levers.csv/png from the "
+                        "finished bench's cases in OUT (no solver run)")
     # collision-grid, bed-levers: here one case at a time (timings must not compete),
     # with --executor slurm as one job array timed by the nodes
     add_executor_options(p)
@@ -35,9 +35,13 @@ def run(args: argparse.Namespace) -> int:
     if levers:  # a misspelt lever is refused before anything runs or is written
         check_levers(targets, levers)
     if args.reanalyze:
-        if targets != ["bed-levers"]:
-            raise ParameterError("targets", ",".join(targets), "bed-levers with --reanalyze")
-        print(json.dumps(reanalyze(args.out), indent=2, default=str))
+        again = {"bed-levers": bed_levers.reanalyze,
+                 "bed-state-levers": bed_state_levers.reanalyze}
+        if not targets or any(t not in again for t in targets):
+            raise ParameterError("targets", ",".join(targets),
+                                 "bed-levers or bed-state-levers with --reanalyze")
+        for target in targets:
+            print(json.dumps(again[target](args.out), indent=2, default=str))
         return 0
     args.progress = False
     executor = get_executor(args)

@@ -256,6 +256,14 @@ def reference_tables(ref: dict[str, Any]) -> list[Table]:
             f"({st['window_s']:.2f} s; the paper averages 15–20 s). SE: batch means over "
             f"{st['n_batches']} batches of 0.5 s (frequency: batches of 1 s). dev. = against "
             "the paper's DPMFoam row.")
+    changes = ref["state"].get("settings_changes") or []
+    if changes:  # a run that switched a setting half-way says where
+        note += " Settings switched during the run: " + "; ".join(
+            f"from {c['at_s']:g} s " + ", ".join(f"{k} {v[0]:g} → {v[1]:g}"
+                                                   if all(isinstance(x, int | float) for x in v)
+                                                   else f"{k} {v[0]} → {v[1]}"
+                                                   for k, v in c["changed"].items())
+            for c in changes) + " (docs/bed.md)."
     t4.note = note
     t5.note = (f"Δp {sig(st.get('pressure_drop_Pa'), 4)} ± "
                f"{sig(st.get('pressure_drop_se_Pa'), 2)} Pa; less the particles' momentum "

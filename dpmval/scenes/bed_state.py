@@ -44,6 +44,7 @@ import numpy as np
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.runner import run_app
 from dpmval.metrics import bed as bm
+from dpmval.outdir import write_atomic
 from dpmval.scenes.bed_reduce import (
     REDUCED,
     raw_roots,
@@ -72,6 +73,9 @@ BLOCK_S = 0.1  # snapshots [k BLOCK_S, (k+1) BLOCK_S) fold into one weighted fil
 PRESSURE_BLOCK_S = 1e-3  # probe rows (every step) kept as 1 ms means: 50 steps of 2e-5 s
 PRESSURE_PATCHES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 MOMENTUM_FILE = "momentum.csv"
+# dynamics settings a run switched half-way (``dpmval bed --resume --switch-setting``):
+# [{"at_s", "changed": {name: [before, after]}, "recorded_at"}], in the reduced store
+CHANGES_FILE = "settings_changes.json"
 PARTICLE_ARRAYS = ("xyz", "U", "omega")  # a snapshot's particles: not kept in a state
 # settings that change what is written or averaged, not the dynamics: a state saved with
 # one value resumes a run asking for another
@@ -284,6 +288,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
             "dpmval_commit": _git_commit(Path(__file__).parent),
             "openfoam": _foam_build(case),
             "parameters": params,
+            "settings_changes": read_changes(case),
             "sessions": previous.get("sessions", []) + [
                 {"saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                  "restart_time_s": t_restart, "wall_s": wall, "note": note}],
@@ -391,6 +396,8 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
     snaps = snapshot_files(case)
     fold_snapshots(snaps, t_last, red / "snap")
     (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}))
+    if (case / REDUCED / CHANGES_FILE).is_file():
+        shutil.copyfile(case / REDUCED / CHANGES_FILE, red / CHANGES_FILE)
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))
@@ -409,6 +416,40 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
         for (name, _), p in zip(PRESSURE_PATCHES, (pb, pt), strict=True):
             _write_probe(out / "postProcessing" / name / "0" / "surfaceFieldValue.dat", tm, p,
                          f"dpmval state: means over {PRESSURE_BLOCK_S:g} s of solver steps")
+
+
+def read_changes(case: Path | str) -> list[dict[str, Any]]:
+    """The dynamics settings a case (or a saved state) switched half-way, oldest first."""
+    path = Path(case) / REDUCED / CHANGES_FILE
+    return cast(list[dict[str, Any]], json.loads(path.read_text())) if path.is_file() else []
+
+
+def switched_settings(before: dict[str, Any], after: dict[str, Any],
+                      allowed: Collection[str]) -> dict[str, list[Any]]:
+    """The dynamics settings that differ between a run's parameters and the ones it is
+    resumed with: ``{name: [before, after]}``; a ParameterError naming any not in
+    ``allowed`` (a resumed run silently mixing two computations is the fault refused)."""
+    a, b = dynamics(before), dynamics(after)
+    changed = {k: [a.get(k), b.get(k)] for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+    refused = [f"{k}: {v[0]!r} -> {v[1]!r}" for k, v in changed.items() if k not in allowed]
+    if refused:
+        raise ParameterError("--resume", "; ".join(refused),
+                             "the run's own settings (or name each with --switch-setting "
+                             "to continue with it from the restart time on)")
+    return changed
+
+
+def record_change(case: Path, at_s: float, changed: dict[str, list[Any]]) -> None:
+    """Append a switch of settings at ``at_s`` to the case's reduced store (a saved
+    state carries it, and its ``state.json`` lists it)."""
+    if not changed:
+        return
+    rows = read_changes(case)
+    rows.append({"at_s": at_s, "changed": changed,
+                 "recorded_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+    write_atomic(case / REDUCED / CHANGES_FILE, json.dumps(rows, indent=1, default=str) + "\n")
+    log.info("%s: from t = %g s on with %s", case, at_s,
+             ", ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changed.items()))
 
 
 def read_momentum(case: Path | str) -> list[tuple[float, float]]:
@@ -464,9 +505,10 @@ def state_roots() -> list[Path]:
     return [Path(p) for p in extra.split(os.pathsep) if p] + [reference_root()]
 
 
-def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, list[str]]:
-    """The saved state under ``roots`` whose dynamics match ``params`` (newest restart
-    time first), and for the nearest miss the parameters that differ."""
+def find_state(roots: list[Path], params: dict[str, Any], allow: Collection[str] = ()
+               ) -> tuple[Path | None, list[str]]:
+    """The saved state under ``roots`` whose dynamics match ``params`` but for ``allow``
+    (newest restart time first), and for the nearest miss the parameters that differ."""
     best: tuple[float, Path] | None = None
     misses: list[str] = []
     for root in roots:
@@ -477,7 +519,8 @@ def find_state(roots: list[Path], params: dict[str, Any]) -> tuple[Path | None, 
                 state = json.loads(sf.read_text())
             except (OSError, ValueError):
                 continue
-            diff = mismatches(state.get("parameters", {}), params)
+            diff = [d for d in mismatches(state.get("parameters", {}), params)
+                    if d.split(":", 1)[0] not in allow]
             if diff:
                 if not misses or len(diff) < len(misses):
                     misses = diff

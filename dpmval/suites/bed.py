@@ -17,6 +17,7 @@ import math
 import shutil
 import tempfile
 import time
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -32,11 +33,14 @@ from dpmval.scenes.bed import BedScene, inlet_velocity
 from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
 from dpmval.scenes.bed_state import (
     find_state,
+    record_change,
     refresh_case,
     restart_key,
+    restart_time,
     restore_state,
     spent_wall_s,
     state_roots,
+    switched_settings,
 )
 
 log = logging.getLogger(__name__)
@@ -74,7 +78,7 @@ def plan(profile: str, velocities: list[float] | None = None,
 def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile: str,
                    resume: bool = False, collect_only: bool = False, force: bool = False,
                    timeout: float | None = None, progress: bool = True,
-                   executor: Any = None) -> Path:
+                   executor: Any = None, switch: Collection[str] = ()) -> Path:
     """Run (or, ``collect_only``, read) every planned velocity into ``out/<label>/case``,
     write each one's outputs and the summary table; returns the table's path."""
     scene = BedScene()
@@ -89,7 +93,7 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
         results = [collect_partial(scene, params, out / label / "case")
                    if collect_only else
                    run_bed(scene, params, out / label / "case", resume=resume,
-                           force=force, timeout=timeout, progress=progress)
+                           force=force, timeout=timeout, progress=progress, switch=switch)
                    for params, label in runs]
     rows = []
     for (_, label), result in zip(runs, results, strict=True):
@@ -101,22 +105,27 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
 
 def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = False,
             force: bool = False, timeout: float | None = None,
-            progress: bool = True) -> dict[str, Any]:
+            progress: bool = True, switch: Collection[str] = ()) -> dict[str, Any]:
     """Render (or refresh, with ``resume``), look up the cache, run with reduction, store.
 
     Like the executors' one case (``dpmval.execution.execute``) but an interrupted case is
     continued instead of rendered afresh (from its own folder, or on a fresh machine from a
     committed state, :mod:`dpmval.scenes.bed_state`); its wall time adds up over the
     interrupted segments; a finished run is stored in the result cache under the case's
-    key.
+    key. A resumed run must keep its dynamics settings, but for those named in ``switch``
+    (e.g. a faster gas step a lever bench cleared): they change from the restart time on,
+    recorded in the case's ``reduced/settings_changes.json``.
     """
     cache = ResultCache()
     np_ranks = params["np"]
     if resume and not case.exists():
         # a fresh machine: continue from a committed state of this run, if there is one
-        found, misses = find_state(state_roots(), params)
+        found, misses = find_state(state_roots(), params, allow=switch)
         if found is not None:
-            t = restore_state(found, case, scene, params)
+            saved = json.loads((found / "state.json").read_text())["parameters"]
+            changed = switched_settings(saved, params, switch)
+            t = restore_state(found, case, scene, params, allow=switch)
+            record_change(case, t, changed)
             log.info("bed: resuming from the saved state %s at t = %g s", found, t)
         elif misses:
             log.info("bed: no saved state with these settings (nearest differs in %s)",
@@ -128,6 +137,10 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         if procs and len(procs) != np_ranks:
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
+        before = json.loads((case / "case.json").read_text())["parameters"]
+        changed = switched_settings(before, params, switch)  # refused before any change
+        if changed:
+            record_change(case, restart_time(case), changed)
         refresh_case(scene, params, case)
     if not existing:
         # render beside the case first: a cache hit must not wipe a finished case
