@@ -153,3 +153,19 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     assert main(["bed-state", "save", str(case), "--to", str(states)]) == 0
     state = json.loads((states / "state.json").read_text())
     assert state["settings_changes"] == [change] == bed_state.read_changes(states)
+    # a fresh machine starting another velocity from that state: found only with the
+    # velocity named as switched, its change recorded after the state's own
+    other = tmp_path / "other"
+    monkeypatch.setenv(bed_state.STATE_ENV, str(tmp_path / "states"))
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "fresh-cache"))
+    slower = ("--set", "dt=4e-5", "--u-umf", "1.5")
+    assert _bed(other, 0.014, "--resume", *slower) == 0  # no state fits: from rest
+    assert not bed_state.read_changes(other / "u1.5umf" / "case")
+    shutil.rmtree(other)
+    assert _bed(other, 0.014, "--resume", *slower, "--switch-setting", "u_over_umf") == 0
+    moved = other / "u1.5umf" / "case"
+    first, second = bed_state.read_changes(moved)
+    assert first == change and second["at_s"] == pytest.approx(0.012)
+    assert second["changed"] == {"u_over_umf": [2.0, 1.5]}
+    log = (moved / "log.DPMFoam").read_text()
+    assert "Time = 0.01204" in log and "Time = 0.00004" not in log

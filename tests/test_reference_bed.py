@@ -13,7 +13,7 @@ from dpmval.bench import bed_state_levers as sl
 from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
-from dpmval.report import checks, load
+from dpmval.report import checks, load, tables
 from dpmval.scenes import bed_state
 
 
@@ -150,3 +150,15 @@ def test_state_lever_names_are_checked_before_anything_runs(tmp_path):
     # each target checks its own names: a state lever is not a rest lever's
     assert main(["bench", "bed-levers", "--levers", "reference+cell", "--out",
                  str(out)]) == 2
+
+
+def test_reference_tables_say_where_a_setting_was_switched(tmp_path):
+    """A reference run that switched its gas step half-way (``--switch-setting``) says so
+    under Tables 4-5: the switch time and the values before and after."""
+    ref = load.load_reference()
+    assert ref is not None
+    plain = tables.reference_tables(ref)[0].note
+    state = {**ref["state"], "settings_changes": [
+        {"at_s": 1.59, "changed": {"dt": [2e-5, 5e-5]}, "recorded_at": "x"}]}
+    note = tables.reference_tables({**ref, "state": state})[0].note
+    assert note.startswith(plain) and "from 1.59 s dt 2e-05 → 5e-05" in note

@@ -27,6 +27,12 @@ def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]
                         for k in fields})
 
 
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The rows :func:`write_rows` wrote (strings; a reanalysis converts what it needs)."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
 @dataclass
 class Timed:
     """A benchmark case's outcome and its cost as measured here around the run; on a
@@ -40,7 +46,8 @@ class Timed:
     load_avg: float | None = None         # this machine's load just before the run
 
 
-def _cpu_children() -> float:
+def cpu_children_s() -> float:
+    """CPU seconds of this process's finished children (the solvers it ran)."""
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     return ru.ru_utime + ru.ru_stime
 
@@ -64,9 +71,9 @@ def iter_timed(jobs: Sequence[Any], executor: Any = None, cache: Any = None,
             yield done[i]
             continue
         load = os.getloadavg()[0]
-        w0, c0, p0 = time.monotonic(), _cpu_children(), time.process_time()
+        w0, c0, p0 = time.monotonic(), cpu_children_s(), time.process_time()
         [outcome] = serial.run_each([job])
-        yield Timed(outcome, time.monotonic() - w0, _cpu_children() - c0,
+        yield Timed(outcome, time.monotonic() - w0, cpu_children_s() - c0,
                     time.process_time() - p0, load)
 
 

@@ -21,7 +21,6 @@ run finishes, so an interrupted bench keeps what it measured.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import logging
@@ -34,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from dpmval.bench import iter_timed, node_cpu_s, write_rows
+from dpmval.bench import iter_timed, node_cpu_s, read_rows, write_rows
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.execution import CaseJob
@@ -87,13 +86,17 @@ SETTINGS: tuple[tuple[str, dict[str, Any]], ...] = (
                                   "dt": 5e-5}),
     ("stock (again)", {}),
 )
+# what a bench's summary keeps of each row
+SUMMARY_KEYS = ("setting", "status", "speedup", "cpu_speedup", "step_speedup",
+                "step_cpu_speedup", "max_dev_pct")
 FIELDS = ("setting", "status", "reasons", "within_tol", "wall_s", "cpu_s", "speedup",
           "cpu_speedup", "step_wall_s", "step_cpu_s", "step_speedup", "step_cpu_speedup",
           "steps", "mean_subcycles", "courant_max", "load_avg", "shared_samples",
           *STATS, *(f"{s}_dev_pct" for s in STATS), "max_dev_pct", "predicted", "packing")
 
 
-def _safe(label: str) -> str:
+def safe_label(label: str) -> str:
+    """A setting's label as a folder name."""
     return "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
 
 
@@ -116,8 +119,8 @@ def setting_job(label: str, overrides: dict[str, Any], work: Path,
     params = get_scene("bed").resolve({**BASE, **STOCK, "end_time": window_s, **overrides},
                                       profile="quick")
     row: dict[str, Any] = {"setting": label, "predicted": worst(predict("bed", params))}
-    return row, CaseJob("bed", params, work / _safe(label), np=params["np"], force=True,
-                        label=_safe(label))
+    return row, CaseJob("bed", params, work / safe_label(label), np=params["np"], force=True,
+                        label=safe_label(label))
 
 
 def setting_row(row: dict[str, Any], job: Any, timed: Any) -> dict[str, Any]:
@@ -335,18 +338,14 @@ def bench_bed_levers(out_dir: Path, settings: tuple[tuple[str, dict[str, Any]], 
     summary.update(benchmark="bed-levers", window_s=window_s, sample_s=SAMPLE_S,
                    elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
                    plot=str(out / "levers.png"),
-                   rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
-                                                "cpu_speedup", "step_speedup",
-                                                "step_cpu_speedup", "max_dev_pct")}
-                         for r in rows])
+                   rows=[{k: r.get(k) for k in SUMMARY_KEYS} for r in rows])
     return summary
 
 
 def reanalyze(out_dir: Path) -> dict[str, Any]:
     """Rebuild levers.csv/png from a finished bench's cases (logs, case.json), no rerun."""
     out = Path(out_dir) / "bed_levers"
-    with open(out / "levers.csv", newline="") as fh:
-        raw = list(csv.DictReader(fh))
+    raw = read_rows(out / "levers.csv")
     rows = []
     for r in raw:
         row: dict[str, Any] = {}
@@ -355,7 +354,7 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
                 row[k] = float(v) if v not in ("", None) else None
             except ValueError:
                 row[k] = v
-        case = out / "cases" / _safe(r["setting"])
+        case = out / "cases" / safe_label(r["setting"])
         if (case / "case.json").is_file() and row.get("cpu_s") is not None:
             row["_params"] = json.loads((case / "case.json").read_text())["parameters"]
             logp = case / "log.DPMFoam"
@@ -367,8 +366,5 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
     summary = finish(rows)
     write_csv(out / "levers.csv", rows)
     plot(rows, out / "levers.png")
-    summary.update(rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
-                                                 "cpu_speedup", "step_speedup",
-                                                 "step_cpu_speedup", "max_dev_pct")}
-                         for r in rows])
+    summary.update(rows=[{k: r.get(k) for k in SUMMARY_KEYS} for r in rows])
     return summary

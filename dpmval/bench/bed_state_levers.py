@@ -24,13 +24,11 @@ each setting finishes. Timings are this machine's, one setting at a time.
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
 import os
 import re
-import resource
 import shutil
 import time
 from collections.abc import Sequence
@@ -39,16 +37,18 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.bench import write_rows
+from dpmval.bench import cpu_children_s, read_rows, write_rows
 from dpmval.bench.bed_levers import (
     FIELDS,
     SNAPSHOT_STATS,
     STATS,
     STOCK,
+    SUMMARY_KEYS,
     finish,
     on_shared_times,
     packing_tag,
     plot,
+    safe_label,
     step_costs,
 )
 from dpmval.errors import HarnessError, ParameterError
@@ -89,10 +89,6 @@ SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
 )
 
 
-def _safe(label: str) -> str:
-    return "".join(c if c.isalnum() or c in "=.-" else "_" for c in label)
-
-
 def state_dir() -> Path:
     """The saved state every setting starts from: ``$DPMVAL_LEVER_STATE`` or the
     package's reference run."""
@@ -125,11 +121,6 @@ def setting_params(state: dict[str, Any], overrides: dict[str, Any], t0: float,
     return get_scene("bed").resolve(over, profile="paper")
 
 
-def _cpu_children() -> float:
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return ru.ru_utime + ru.ru_stime
-
-
 def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], src: Path,
                 work: Path, window_s: float) -> dict[str, Any]:
     """One setting from the state: restore, re-render with the lever, edit, run, reduce."""
@@ -138,7 +129,7 @@ def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], sr
     t0 = float(state["restart_time_s"])
     params = setting_params(state, overrides, t0, window_s)
     allow = {k for k, v in dynamics(params).items() if state["parameters"].get(k) != v}
-    case = work / _safe(label)
+    case = work / safe_label(label)
     if case.exists():  # timings must be this run's
         shutil.rmtree(case)
     restore_state(src, case, scene, params, allow=allow)
@@ -147,14 +138,14 @@ def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], sr
     row: dict[str, Any] = {"setting": label, "load_avg": os.getloadavg()[0],
                            "edits": "; ".join(f"{p} -> {r}" for p, r in edits.items()),
                            "start_s": t0}
-    w0, c0 = time.monotonic(), _cpu_children()
+    w0, c0 = time.monotonic(), cpu_children_s()
     try:
         scene.run_case(case, params, np=params["np"], progress=False, resume=True)
     except HarnessError as exc:
         row.update(status="unstable", reasons=str(exc).splitlines()[0],
                    wall_s=time.monotonic() - w0)
         return row
-    row.update(wall_s=time.monotonic() - w0, cpu_s=_cpu_children() - c0)
+    row.update(wall_s=time.monotonic() - w0, cpu_s=cpu_children_s() - c0)
     row.update(case_row(case, params, t0))
     return row
 
@@ -238,24 +229,21 @@ def bench_bed_state_levers(out_dir: Path, window_s: float = WINDOW_S,
     summary.update(benchmark="bed-state-levers", state=str(src),
                    start_s=rows[0].get("start_s"), window_s=window_s, sample_s=SAMPLE_S,
                    elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
-                   rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
-                                                "cpu_speedup", "step_speedup",
-                                                "step_cpu_speedup", "max_dev_pct",
-                                                "max_dev_ref_pct", "edits")} for r in rows])
+                   rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, "max_dev_ref_pct", "edits")}
+                         for r in rows])
     return summary
 
 
 def reanalyze(out_dir: Path) -> dict[str, Any]:
     """Rebuild levers.csv/png from a finished bench's cases and its timings, no rerun."""
     out = Path(out_dir) / "bed_state_levers"
-    with open(out / "levers.csv", newline="") as fh:
-        raw = list(csv.DictReader(fh))
+    raw = read_rows(out / "levers.csv")
     rows = []
     for r in raw:
         row: dict[str, Any] = {k: r[k] for k in ("setting", "edits", "status", "reasons")}
         for k in ("wall_s", "cpu_s", "load_avg", "start_s"):
             row[k] = float(r[k]) if r.get(k) else None
-        case = out / "cases" / _safe(r["setting"])
+        case = out / "cases" / safe_label(r["setting"])
         if (case / "case.json").is_file() and row["cpu_s"] is not None:
             params = json.loads((case / "case.json").read_text())["parameters"]
             row.update(case_row(case, params, float(row["start_s"] or 0.0)))
@@ -264,7 +252,6 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
     against_reference(rows)
     write_table(out / "levers.csv", rows)
     plot(rows, out / "levers.png")
-    summary.update(rows=[{k: r.get(k) for k in ("setting", "status", "speedup",
-                                                 "max_dev_pct", "max_dev_ref_pct")}
+    summary.update(rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, "max_dev_ref_pct")}
                          for r in rows])
     return summary
