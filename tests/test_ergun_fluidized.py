@@ -15,6 +15,7 @@ from dpmval.cli import main
 from dpmval.commands.validate import steps
 from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
+from dpmval.metrics.bed import MIN_WINDOW_S
 from dpmval.scenes import ergun_fluidized as ef
 from dpmval.scenes.bed_reduce import read_pressure, snapshot_files
 from dpmval.scenes.bed_state import REFERENCE_BED, momentum_series, reference_root
@@ -95,8 +96,8 @@ def test_windows_finds_cases_and_refuses_wrong_paths(bed_out, tmp_path, foam):
 def test_the_shipped_reference_run_is_a_fluidized_window_of_make_validate(tmp_path):
     """The reference run's saved state (read-only, no solver): validate hands it to the
     Ergun step, its window starts at the run's average_start (past the start-up), and the
-    SEM of the corrected mean, from batch means each less its own momentum change, is
-    below the raw mean's (the control variate removes the bubble eruptions)."""
+    SEM of the corrected mean, from 0.5 s batch means each less its own momentum change,
+    is below the raw mean's once the window holds 3 s (before, it is undecided)."""
     ref = reference_root() / REFERENCE_BED
     argv = dict(steps("quick", tmp_path / "r", tmp_path / "p"))["ergun"]
     pairs = list(zip(argv, argv[1:], strict=False))
@@ -105,5 +106,10 @@ def test_the_shipped_reference_run_is_a_fluidized_window_of_make_validate(tmp_pa
     w = ef.case_window(ref)
     b = w.balance
     assert not w.startup and b.start >= w.average_start_s >= ef.STARTUP_S
-    assert 0 < b.corrected_sem_over_weight < b.sem_over_weight
+    if b.end - b.start < MIN_WINDOW_S:  # not decided yet: no SEM, the verdict n/a
+        assert math.isnan(b.corrected_sem_over_weight)
+        assert em.window_verdict(b.dp_corrected_over_weight, b.corrected_sem_over_weight,
+                                 0.03)[0] == "n/a"
+    else:
+        assert 0 < b.corrected_sem_over_weight < b.sem_over_weight
     assert b.dp_corrected == pytest.approx(b.dp_mean - b.dp_inertia)

@@ -166,7 +166,7 @@ def test_window_balance_removes_the_momentum_change():
     assert b.dp_corrected == pytest.approx(weight, abs=5)
     assert b.dp_over_weight == pytest.approx((weight + 400) / weight, abs=3e-3)
     assert b.dp_sem == pytest.approx(50 / math.sqrt(b.n), rel=0.6)
-    assert b.dp_corrected_sem == pytest.approx(50 / math.sqrt(b.n), rel=0.6)
+    assert math.isnan(b.dp_corrected_sem)  # 0.4 s: shorter than a decided window (3 s)
     nan = em.window_balance(t, dp, tm[:50], rate * tm[:50], area, weight, 0.5, 0.9)
     assert math.isnan(nan.dp_inertia) and math.isnan(nan.dp_corrected)
     with pytest.raises(ValueError):
@@ -175,14 +175,15 @@ def test_window_balance_removes_the_momentum_change():
 
 def test_corrected_sem_removes_the_eruptions_a_raw_sem_sees():
     """A bed whose Δp swings with its momentum (Δp A = W + dP/dt at every instant, a
-    bubble cycle of 0.2 s, ±30 % of W): the raw batch means carry the swings, the
-    corrected ones only the white noise; the verdict follows the corrected SEM."""
+    1.3 s cycle, ±30 % of W, so a 0.5 s batch holds part of a cycle): the raw batch
+    means carry the swings, the corrected ones only the white noise; the verdict follows
+    the corrected SEM, and a window shorter than 3 s is not decided."""
     rng = np.random.default_rng(1)
-    area, weight = 2.25e-3, 2230.0
-    t = np.arange(0, 1, 1e-3)
-    pz = 0.3 * weight * area * 0.2 / (2 * math.pi) * np.sin(2 * math.pi * t / 0.2)
+    area, weight, period = 2.25e-3, 2230.0, 1.3
+    t = np.arange(0, 5, 1e-3)
+    pz = 0.3 * weight * area * period / (2 * math.pi) * np.sin(2 * math.pi * t / period)
     dp = weight + np.gradient(pz, t) / area + rng.normal(0, 20, len(t))
-    b = em.window_balance(t, dp, t, pz, area, weight, 0.13, 0.99)
+    b = em.window_balance(t, dp, t, pz, area, weight, 0.1, 4.9)
     assert b.sem_over_weight > 0.01
     assert b.corrected_sem_over_weight < 0.2 * b.sem_over_weight
     assert b.dp_corrected_over_weight == pytest.approx(1.0, abs=3e-3)
@@ -190,5 +191,9 @@ def test_corrected_sem_removes_the_eruptions_a_raw_sem_sees():
                              0.03)[0] == "pass"
     assert em.window_verdict(1.0, 0.05, 0.03)[0] == "n/a"
     assert em.window_verdict(1.05, 0.01, 0.03)[0] == "fail"
-    short = em.window_balance(t, dp, t[t < 0.5], pz[t < 0.5], area, weight, 0.13, 0.99)
+    short = em.window_balance(t, dp, t, pz, area, weight, 0.1, 2.0)
     assert math.isnan(short.corrected_sem_over_weight)
+    assert em.window_verdict(short.dp_corrected_over_weight,
+                             short.corrected_sem_over_weight, 0.03)[0] == "n/a"
+    uncovered = em.window_balance(t, dp, t[t < 2.5], pz[t < 2.5], area, weight, 0.1, 4.9)
+    assert math.isnan(uncovered.corrected_sem_over_weight)

@@ -238,6 +238,9 @@ def mass_balance(n_initial: int, n: np.ndarray, mass: np.ndarray,
 # about one bubble period, so their means are nearly independent, and the paper's 5 s
 # window still gives B = 10.
 BATCH_S = 0.5
+# a window's statistics are decided once it holds this much bubbling (issue 13's minimum;
+# the paper averages 5 s, 15-20 s): Tables 4-5 and the fluidized Δp alike, 6 batches
+MIN_WINDOW_S = 3.0
 FREQ_BATCH_S = 1.0  # a frequency needs >= 2 periods of the slowest (1.4 Hz) bubbling
 
 

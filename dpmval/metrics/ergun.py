@@ -38,6 +38,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.special import sph_harm_y
 
+from dpmval.metrics.bed import BATCH_S, MIN_WINDOW_S
+
 G = 9.81
 
 
@@ -434,8 +436,8 @@ class WindowBalance:
     corrected one, from batch means that are each corrected by their own batch's momentum
     change. The corrected mean is what a window is judged on, so its own SEM is what says
     whether the window is long enough: the momentum change is a control variate that
-    removes the bubble eruptions which dominate the raw batch means (on the reference
-    run, 1.0-1.55 s: raw 7.4 % of W, corrected 2.8 %)."""
+    removes the bubble eruptions which dominate the raw batch means. Its batches are
+    ``batch_s`` long and it is NaN (the window undecided) below ``min_window_s``."""
 
     start: float
     end: float
@@ -454,11 +456,20 @@ class WindowBalance:
 
 
 def corrected_batch_sem(t: np.ndarray, x: np.ndarray, t_momentum: np.ndarray,
-                        momentum_z: np.ndarray, area: float, n_batches: int) -> float:
-    """SEM of the momentum-corrected mean: ``n_batches`` batches of equal sample count,
+                        momentum_z: np.ndarray, area: float, batch_s: float = BATCH_S,
+                        min_window_s: float = MIN_WINDOW_S) -> float:
+    """SEM of the momentum-corrected mean: batches of ``batch_s`` (equal sample counts),
     each batch's mean less ΔP_z / (A T_batch) over its own span (the batch's first sample
     to the next batch's first; the last to the window's last sample), momentum
-    interpolated to the edges. NaN where the momentum does not cover the samples."""
+    interpolated to the edges. NaN where the momentum does not cover the samples, or the
+    window is shorter than ``min_window_s``: batches shorter than a bubble cycle scatter
+    less than the window mean does (measured on the reference run: ten 55 ms batches gave
+    2.8 % of W at 1.55 s; at 2.13 s 0.11 s batches give 4.4 %, 0.25 s 4.1 %; two 0.5 s
+    batches are too few to say), as in Tables 4-5."""
+    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    if span < min_window_s - 1e-9:
+        return float("nan")
+    n_batches = max(int(span / batch_s + 1e-9), 1)
     m = len(x) // n_batches
     if m < 2 or n_batches < 2 or len(t_momentum) < 2:
         return float("nan")
@@ -474,7 +485,8 @@ def corrected_batch_sem(t: np.ndarray, x: np.ndarray, t_momentum: np.ndarray,
 
 def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence[float],
                    momentum_z: Sequence[float], area: float, weight: float, start: float,
-                   end: float, n_batches: int = 10) -> WindowBalance:
+                   end: float, n_batches: int = 10, batch_s: float = BATCH_S,
+                   min_window_s: float = MIN_WINDOW_S) -> WindowBalance:
     """Δp mean ± SEM (``n_batches`` batch means) over the samples in [start, end], and the
     momentum-change correction from the particles' vertical momentum interpolated to the
     window's ends (NaN without two momentum samples covering it)."""
@@ -495,7 +507,7 @@ def window_balance(t: Sequence[float], dp: Sequence[float], t_momentum: Sequence
     mean = float(xw.mean())
     corrected = mean - inertia if math.isfinite(inertia) else float("nan")
     sem = batch_sem(xw, n_batches)
-    sem_c = (corrected_batch_sem(tw, xw, tm, pz, area, n_batches)
+    sem_c = (corrected_batch_sem(tw, xw, tm, pz, area, batch_s, min_window_s)
              if math.isfinite(inertia) else float("nan"))
     return WindowBalance(start=t0, end=t1, n=int(len(xw)), dp_mean=mean,
                          dp_std=float(xw.std(ddof=1)), dp_sem=sem, dp_inertia=inertia,

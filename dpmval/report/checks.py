@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from dpmval import paper
+from dpmval.metrics.bed import MIN_WINDOW_S
 from dpmval.metrics.ergun import check_range, window_verdict
 from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
@@ -49,7 +50,6 @@ BED_WEIGHT_ABOVE_UMF = paper.tolerance("bed_weight_above_umf")
 # DPMFoam, decided once the window holds MIN_WINDOW_S of bubbling after the start-up
 TOL_BED_REFERENCE_PCT = paper.tolerance("bed_reference_pct")
 TOL_BED_REFERENCE_SE = paper.tolerance("bed_reference_se")
-MIN_WINDOW_S = 3.0  # issue 13's minimum; the paper averages 5 s (15-20 s)
 # the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
 # a shorter averaging window leaves it undefined (NaN), which is not a failure
 FREQ_WINDOW_S = 2.0
@@ -404,7 +404,9 @@ def fluidized_checks(sec: SectionData) -> list[Check]:
         f"{run_name(r['case'])} {f(r['u_over_umf']):.3g} Umf "
         f"{f(r['start']):.3g}–{f(r['end']):.3g} s: Δp/W {f(r['dp_over_weight']):.3f} "
         f"± {f(r['sem_over_weight']):.3f}, corrected {f(r['dp_corrected_over_weight']):.3f} "
-        f"± {f(r.get('corrected_sem_over_weight')):.3f}"
+        + (f"± {f(r.get('corrected_sem_over_weight')):.3f}"
+           if is_num(r.get("corrected_sem_over_weight"))
+           else f"(SEM undecided: window < {MIN_WINDOW_S:g} s)")
         + (" (start-up)" if st else "") for (_, r), st in zip(fl.iterrows(), startup,
                                                                strict=True))
     steady = fl[~startup]
@@ -419,8 +421,9 @@ def fluidized_checks(sec: SectionData) -> list[Check]:
     worst = max((d for _, d in verdicts), key=abs) * 100
     if not judged:
         return [Check("ergun", *name, "n/a", measured=f"{worst:+.1f} %",
-                      detail="every window's corrected-mean SEM exceeds the tolerance "
-                      "(too short to judge): " + desc, anchor="ergun")]
+                      detail="no window decided yet (under "
+                      f"{MIN_WINDOW_S:g} s, or its corrected-mean SEM above the "
+                      "tolerance): " + desc, anchor="ergun")]
     bad = sum(v == "fail" for v, _ in judged)
     return [Check("ergun", *name, "pass" if bad == 0 else "fail",
                   measured=f"{worst:+.1f} %", detail=f"{len(judged)} window(s) judged "
