@@ -121,6 +121,9 @@ def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foa
     assert "nCorrectors     2;" in (cases / "stock" / "system" / "fvSolution").read_text()
     stock_cloud = (cases / "stock" / "constant" / "kinematicCloudProperties").read_text()
     assert "1e+08" in stock_cloud or "100000000" in stock_cloud
+    # the paper's gas step for every setting but the dt lever, whatever the state ran at
+    for name in ("stock", "reference_nCorrectors=1"):
+        assert "deltaT          2e-05;" in (cases / name / "system" / "controlDict").read_text()
     for case in cases.iterdir():
         series = (case / "reduced" / "series.csv").read_text().splitlines()
         last = float(series[-1].split(",")[0])

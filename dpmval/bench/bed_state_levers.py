@@ -75,7 +75,7 @@ P_TOL = {r"(\n\s*\"\(p\|kinematicCloud:theta\)(?:Final)?\"\s*\{[^}]*?tolerance\s
 ONE_CORRECTOR = {r"(\n\s*nCorrectors\s+)2;": r"\g<1>1;"}
 COLUMNS = (*FIELDS, *(f"{s}_dev_ref_pct" for s in STATS), "max_dev_ref_pct", "edits",
            "start_s")
-REF: dict[str, Any] = {}  # the reference run's own settings: E = 1e7, CRS 6
+REF: dict[str, Any] = {}  # the reference run's settings: E = 1e7, CRS 6 (at dt 2e-5)
 REFERENCE_LABEL = "reference (E=1e7+CRS=6)"  # the state continued as it was computed
 SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
     ("stock", dict(STOCK), {}),
@@ -114,11 +114,17 @@ def edit_fv_solution(case: Path, edits: dict[str, str]) -> None:
 
 def setting_params(state: dict[str, Any], overrides: dict[str, Any], t0: float,
                    window_s: float) -> dict[str, Any]:
-    """The state's parameters with the lever, a window from ``t0``, dense snapshots."""
-    over = {**state["parameters"], **overrides, "end_time": round(t0 + window_s, 9),
+    """The state's parameters with the lever, a window from ``t0``, dense snapshots.
+
+    The gas step is the paper's (the scene's default, 2e-5 s) unless the lever sets it:
+    the reference run itself switched to 5e-5 s at 1.59 s on this bench's evidence, and
+    stock and every other lever must stay the settings they name whatever the state ran."""
+    scene = get_scene("bed")
+    over = {**state["parameters"], "dt": scene.spec["dt"].default, **overrides,
+            "end_time": round(t0 + window_s, 9),
             "average_start": t0, "write_interval": SAMPLE_S,
             "particle_store_interval": 0.0, "field_average": False}
-    return get_scene("bed").resolve(over, profile="paper")
+    return scene.resolve(over, profile="paper")
 
 
 def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], src: Path,
