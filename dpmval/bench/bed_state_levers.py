@@ -56,7 +56,7 @@ from dpmval.foam.logs import read_solver_log
 from dpmval.scenes import get_scene
 from dpmval.scenes.bed_state import (
     REFERENCE_BED,
-    dynamics,
+    changed_settings,
     reference_root,
     refresh_case,
     restore_state,
@@ -134,7 +134,7 @@ def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], sr
     state = json.loads((src / "state.json").read_text())
     t0 = float(state["restart_time_s"])
     params = setting_params(state, overrides, t0, window_s)
-    allow = {k for k, v in dynamics(params).items() if state["parameters"].get(k) != v}
+    allow = set(changed_settings(state["parameters"], params))
     case = work / safe_label(label)
     if case.exists():  # timings must be this run's
         shutil.rmtree(case)

@@ -115,11 +115,18 @@ def dynamics(params: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in params.items() if k not in NEUTRAL_PARAMS}
 
 
-def mismatches(saved: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
-    """``name: saved -> wanted`` for every dynamics parameter that differs."""
+def changed_settings(saved: dict[str, Any], wanted: dict[str, Any]
+                     ) -> dict[str, list[Any]]:
+    """``{name: [saved, wanted]}`` for every dynamics parameter that differs."""
     a, b = dynamics(saved), dynamics(wanted)
-    return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in sorted(set(a) | set(b))
-            if a.get(k) != b.get(k)]
+    return {k: [a.get(k), b.get(k)] for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+
+
+def mismatches(saved: dict[str, Any], wanted: dict[str, Any], allow: Collection[str] = ()
+               ) -> list[str]:
+    """``name: saved -> wanted`` for every dynamics parameter that differs, but ``allow``."""
+    return [f"{k}: {v[0]!r} -> {v[1]!r}" for k, v in changed_settings(saved, wanted).items()
+            if k not in allow]
 
 
 def block_of(t: float) -> int:
@@ -429,14 +436,12 @@ def switched_settings(before: dict[str, Any], after: dict[str, Any],
     """The dynamics settings that differ between a run's parameters and the ones it is
     resumed with: ``{name: [before, after]}``; a ParameterError naming any not in
     ``allowed`` (a resumed run silently mixing two computations is the fault refused)."""
-    a, b = dynamics(before), dynamics(after)
-    changed = {k: [a.get(k), b.get(k)] for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
-    refused = [f"{k}: {v[0]!r} -> {v[1]!r}" for k, v in changed.items() if k not in allowed]
+    refused = mismatches(before, after, allowed)
     if refused:
         raise ParameterError("--resume", "; ".join(refused),
                              "the run's own settings (or name each with --switch-setting "
                              "to continue with it from the restart time on)")
-    return changed
+    return changed_settings(before, after)
 
 
 def record_change(case: Path, at_s: float, changed: dict[str, list[Any]]) -> None:
@@ -519,8 +524,7 @@ def find_state(roots: list[Path], params: dict[str, Any], allow: Collection[str]
                 state = json.loads(sf.read_text())
             except (OSError, ValueError):
                 continue
-            diff = [d for d in mismatches(state.get("parameters", {}), params)
-                    if d.split(":", 1)[0] not in allow]
+            diff = mismatches(state.get("parameters", {}), params, allow)
             if diff:
                 if not misses or len(diff) < len(misses):
                     misses = diff
@@ -547,8 +551,7 @@ def restore_state(state_dir: Path | str, case: Path | str, scene: Any,
     """
     state_dir, case = Path(state_dir), Path(case)
     state = _read_state(state_dir)
-    diff = [d for d in mismatches(state["parameters"], params)
-            if d.split(":", 1)[0] not in allow]
+    diff = mismatches(state["parameters"], params, allow)
     if diff:
         raise ParameterError("--resume", str(state_dir), "a state saved with the same "
                              "settings; these differ: " + "; ".join(diff))
