@@ -215,7 +215,7 @@ def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
 
 
 def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
-    import dpmval.refdem.packing as refpack
+    import dpmval.refdem.packing_store as refpack
     from dpmval.scenes.bed import settled_packing
 
     params = get_scene("bed").resolve({"n_particles": 500, "bed_height": 0.01,

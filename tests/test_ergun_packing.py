@@ -4,6 +4,7 @@ the fluidized window's momentum correction. Worked values, no solver (~30 s)."""
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 from pathlib import Path
@@ -13,6 +14,7 @@ import pytest
 
 from dpmval.metrics import ergun as em
 from dpmval.refdem import packing as rp
+from dpmval.refdem import packing_store as ps
 from dpmval.suites import ergun_points as es
 
 D = 2.5e-3
@@ -89,24 +91,25 @@ def test_packing_key_covers_every_module_the_settle_imports(monkeypatch, tmp_pat
     from dpmval.refdem import sources
 
     kw = {"n": 10, "d": D}
-    k0 = rp.packing_key(kw)
-    assert rp.packing_key({**kw, "start": "random"}) != k0
-    names = {p.relative_to(sources.PACKAGE_ROOT).as_posix() for p in rp.settle_sources()}
+    k0 = ps.packing_key(kw)
+    assert ps.packing_key({**kw, "start": "random"}) != k0
+    names = {p.relative_to(sources.PACKAGE_ROOT).as_posix() for p in ps.settle_sources()}
     # what the settle runs through, found from the imports; not the collision backend
     assert {"refdem/packing.py", "refdem/integrate.py", "refdem/contact.py", "refdem/cells.py",
             "physics/__init__.py", "physics/contact.py"} <= names
     assert not names & {"execution/refdem.py", "refdem/pour.py", "refdem/verify.py",
-                        "scenes/collision_params.py", "scenes/collision.py"}
+                        "scenes/collision_params.py", "scenes/collision.py",
+                        "refdem/packing_store.py", "cache.py"}  # storing is not settling
     copy = _py_tree(sources.PACKAGE_ROOT, tmp_path / "dpmval")
     monkeypatch.setattr(sources, "PACKAGE_ROOT", copy)
-    assert rp.packing_key(kw) == k0  # the same sources give the same key
+    assert ps.packing_key(kw) == k0  # the same sources give the same key
 
     def edited(rel: str, text: bytes = b"\n# changed\n") -> str:
         path = copy / rel
         old = path.read_bytes()
         path.write_bytes(old + text)
         try:
-            return rp.packing_key(kw)
+            return ps.packing_key(kw)
         finally:
             path.write_bytes(old)
 
@@ -116,8 +119,64 @@ def test_packing_key_covers_every_module_the_settle_imports(monkeypatch, tmp_pat
     # a new dependency (here: outdir.py) is covered as soon as it is imported
     (copy / "refdem" / "integrate.py").write_bytes(
         (copy / "refdem" / "integrate.py").read_bytes() + b"\nfrom dpmval import outdir\n")
-    k1 = rp.packing_key(kw)
+    k1 = ps.packing_key(kw)
     assert k1 != k0 and edited("outdir.py") != k1
+
+
+def test_a_stored_packing_is_returned_only_when_it_verifies(monkeypatch, tmp_path):
+    """The local cache, then the package's shipped packings: an entry whose positions no
+    longer hash to its recorded digest (or that has none) is settled anew, never
+    returned; a shipped one is found by a cache that has never seen it."""
+    kw = {"n": 4, "d": D}
+    key = ps.packing_key(kw)
+    calls = []
+
+    def fake_settle(**kwargs):
+        calls.append(kwargs)
+        return np.array([[0.0, 0.0, 0.5 * D + 1e-3 * i] for i in range(4)])
+
+    monkeypatch.setattr(ps, "settle_packing", fake_settle)
+    monkeypatch.setattr(ps, "packing_fraction", lambda *a, **k: 0.6)
+    cache = tmp_path / "cache"
+    kwargs = dict(kw, box_min=(0, 0, 0), box_max=(1, 1, 1))
+    key = ps.packing_key(kwargs)
+    x, rec = ps.cached_settle_packing(cache_dir=cache, **kwargs)
+    assert not rec["cached"] and len(calls) == 1
+    x2, rec2 = ps.cached_settle_packing(cache_dir=cache, **kwargs)
+    assert rec2["cached"] and len(calls) == 1 and np.array_equal(x, x2)
+    # tampered positions: not returned
+    np.save(cache / "packings" / f"{key}.npy", x + 1e-9)
+    ps.cached_settle_packing(cache_dir=cache, **kwargs)
+    assert len(calls) == 2
+    # shipped: a fresh cache finds it; a tampered shipped one is settled anew
+    shipped = tmp_path / "shipped"
+    monkeypatch.setattr(ps, "shipped_dir", lambda: shipped)
+    ps.ship_packing(key, cache_dir=cache, dest=shipped)
+    x3, rec3 = ps.cached_settle_packing(cache_dir=tmp_path / "fresh", **kwargs)
+    assert rec3["cached"] and rec3["source"] == "shipped" and np.array_equal(x3, x)
+    assert len(calls) == 2
+    np.savez_compressed(shipped / f"{key}.npz", x=x * 2)
+    ps.cached_settle_packing(cache_dir=tmp_path / "fresh2", **kwargs)
+    assert len(calls) == 3
+
+
+def test_the_shipped_packings_verify_and_one_is_the_quick_ergun_beds():
+    """Every packing in the package hashes to its digest, and the quick Ergun sweep's
+    (the paper bed's random pour) is among them: a bare clone does not settle for minutes."""
+    from dpmval.scenes.ergun import settle_call
+
+    shipped = sorted(ps.shipped_dir().glob("*.npz"))
+    assert shipped
+    for path in shipped:
+        key = path.stem
+        with np.load(path) as z:
+            x = z["x"]
+        meta = json.loads(path.with_suffix(".json").read_text())
+        assert meta["key"] == key and meta["sha256"] == ps.positions_digest(x)
+    prof = es.PROFILES["quick"]
+    inputs = settle_call(prof.bed, prof.settle, prof.packing_box)
+    assert prof.packing_box == "walls"
+    assert ps.packing_key(inputs) in {path.stem for path in shipped}
 
 
 def test_jit_cache_folder_follows_the_compiled_sources(monkeypatch, tmp_path):

@@ -83,6 +83,15 @@ def test_wheel_runs_collisions_and_renders_the_bed_from_an_empty_folder(tmp_path
     assert where.returncode == 0, where.stderr
     for line in where.stdout.split():  # package, paper data and templates: all the wheel's
         assert Path(line).is_relative_to(tmp_path / "venv"), line
+    # the settled packings and the reference run's store that make validate reads
+    shipped = _run([str(bin_dir / "python"), "-c",
+                    "import dpmval.refdem.packing_store as s, dpmval.report.load as l; "
+                    "print(len(list(s.shipped_dir().glob('*.npz')))); "
+                    "print((l.reference_dir() / 'reduced' / 'series.csv').is_file())"],
+                   work, env)
+    assert shipped.returncode == 0, shipped.stderr
+    n_packings, has_store = shipped.stdout.split()
+    assert int(n_packings) >= 1 and has_store == "True"
     t1 = time.monotonic()
     coll = _run([str(bin_dir / "dpmval"), "collisions", "--cases", "1,14"], work, env)
     t_coll = time.monotonic() - t1

@@ -1,4 +1,5 @@
-"""``dpmval cache info|prune``: where the result cache is, what it holds, trim it.
+"""``dpmval cache info|prune|ship-packing``: where the result cache is, what it holds,
+trim it; copy a settled packing into the package so a bare clone reuses it.
 
 The cache is ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
 (see :mod:`dpmval.cache`). Pruning only ever costs reruns: every entry can be recomputed.
@@ -13,6 +14,7 @@ import time
 from dpmval.cache import ResultCache
 from dpmval.commands.common import size_text
 from dpmval.errors import ParameterError
+from dpmval.refdem.packing_store import ship_packing
 
 _UNITS = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
 
@@ -39,10 +41,22 @@ def add_args(p: argparse.ArgumentParser) -> None:
                        help="verify every entry against its manifest; remove the corrupt "
                             "ones and everything quarantined")
     prune.add_argument("--dry-run", action="store_true", help="say what would go; keep it")
+    ship = csub.add_parser("ship-packing", help="copy a settled packing (by its key, as "
+                           "the run's record names it) into dpmval/packings")
+    ship.add_argument("key", help="the packing's key (64 hex digits)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return {"info": run_info, "prune": run_prune}[args.cache_command](args)
+    return {"info": run_info, "prune": run_prune,
+            "ship-packing": run_ship}[args.cache_command](args)
+
+
+def run_ship(args: argparse.Namespace) -> int:
+    if not re.fullmatch(r"[0-9a-f]{64}", args.key):
+        raise ParameterError("key", args.key, "a packing key: 64 hex digits")
+    path = ship_packing(args.key)
+    print(f"shipped {path} ({size_text(path.stat().st_size)})")
+    return 0
 
 
 def run_info(args: argparse.Namespace) -> int:

@@ -12,30 +12,24 @@ minutes of CPU in stages, because only the final positions matter:
    bed, which then gains energy), light drag.
 
 The box is a set of six walls (wallSpringSliderDashpot with the wall material).
-:func:`cached_settle_packing` stores each result under a content hash of its inputs and
-of the source of every module the settle runs through (:func:`settle_sources`), so a
-packing is settled once and reused instantly until that code changes.
+:mod:`dpmval.refdem.packing_store` keeps each result under a content hash of its inputs
+and of this module's source with everything it imports, so a packing is settled once and
+reused instantly until that code changes (and not when only the storing changes).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from dpmval.cache import default_cache_dir
 from dpmval.errors import ParameterError
 from dpmval.physics import alpha_from_restitution
 from dpmval.refdem.contact import pair_material, wall_material
 from dpmval.refdem.integrate import DemSystem, Material
-from dpmval.refdem.sources import module_sources, sources_digest
 
 
 def box_planes(box_min: Sequence[float], box_max: Sequence[float]) -> np.ndarray:
@@ -234,55 +228,6 @@ def settle_packing(n: int, d: float, rho: float, box_min: Sequence[float],
     if return_log:
         return relaxed.x.copy(), (relaxed, logs)
     return relaxed.x.copy()
-
-
-def settle_sources() -> list[Path]:
-    """The source files a settle runs through: this module and every dpmval module it
-    imports, transitively (:func:`dpmval.refdem.sources.module_sources`: the integrator,
-    the contact model, the cell lists, :mod:`dpmval.physics` whose restitution rule sets
-    the compaction's damping and whose sub-cycle rule the integrator compiles, ...).
-    Read from the import statements, so a new dependency is covered without a list to
-    keep up to date, and an edit to a module the settle does not use (the collision
-    backend, the pour) does not throw away a packing that took minutes."""
-    return module_sources(__name__)
-
-
-def packing_key(kwargs: dict[str, Any]) -> str:
-    """Content hash of a settle_packing call: its keyword arguments (as JSON) and the
-    source of every module the settling runs through (:func:`settle_sources`: a change
-    to the integrator or the contact model changes the packing, so it must change the
-    key too)."""
-    h = hashlib.sha256(json.dumps(kwargs, sort_keys=True, default=list).encode())
-    h.update(sources_digest(settle_sources()).encode())
-    return h.hexdigest()
-
-
-def cached_settle_packing(cache_dir: Path | None = None,
-                          log: Callable[[str], None] | None = None,
-                          **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-    """:func:`settle_packing` (keyword arguments only), cached by :func:`packing_key`.
-
-    Returns the positions and a record: ``key``, ``cached``, ``cpu_s`` / ``wall_s`` of
-    the run that settled it, bed ``height_m`` and solid fraction ``phi``.
-    """
-    key = packing_key(kwargs)
-    root = Path(cache_dir or default_cache_dir()) / "packings"
-    path, meta_path = root / f"{key}.npy", root / f"{key}.json"
-    if path.is_file():
-        meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-        return np.load(path), {**meta, "key": key, "cached": True}
-    c0, t0 = time.process_time(), time.perf_counter()
-    x = np.asarray(settle_packing(log=log, **kwargs), float)
-    meta = {"cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0,
-            "height_m": bed_height(x, kwargs["d"]),
-            "phi": packing_fraction(x, kwargs["d"], kwargs["box_min"], kwargs["box_max"]),
-            "inputs": kwargs}
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npy")
-    np.save(tmp, x)
-    tmp.replace(path)
-    meta_path.write_text(json.dumps(meta, indent=2, default=list) + "\n")
-    return x, {**meta, "key": key, "cached": False}
 
 
 def bed_height(x: np.ndarray, d: float, top_fraction: float = 0.01) -> float:

@@ -129,7 +129,8 @@ class BedScene(Scene):
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
         # per 2e-5 s step up to 3.6 m/s particle speed (see docs/bed.md); the first
-        # 0.1 s of the long run: 5000 steps at 0.092 s measured on 2 free cores, ~8 min
+        # 0.1 s of the long run: 5000 steps, 0.092 s each on 2 free cores of the machine
+        # the profile was set on (~8 min), 0.188 s on a 2.45 GHz AMD EPYC (~16 min)
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
                   "collision_resolution_steps": 6, "end_time": 0.1,
                   "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
@@ -473,8 +474,8 @@ def dense_packing(params: dict[str, Any]) -> np.ndarray:
 
 def settled_packing(params: dict[str, Any]) -> np.ndarray:
     """Positions from the reference DEM's settling (``packing=settled``), cached by the
-    inputs and the reference DEM's source (``refdem.packing.cached_settle_packing``)."""
-    from dpmval.refdem.packing import cached_settle_packing  # numba: only packing=settled
+    inputs and the reference DEM's source (``refdem.packing_store.cached_settle_packing``)."""
+    from dpmval.refdem.packing_store import cached_settle_packing  # numba: only packing=settled
 
     r = (params["depth"] / 2, params["width"] / 2)
     pts, _ = cached_settle_packing(

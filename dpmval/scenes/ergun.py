@@ -35,7 +35,7 @@ from dpmval.errors import ParameterError
 from dpmval.foam.logs import read_solver_log
 from dpmval.foam.readers import read_case_cloud, read_postprocessing, read_vol_field
 from dpmval.metrics import ergun as em
-from dpmval.refdem.packing import cached_settle_packing, packing_key
+from dpmval.refdem.packing_store import cached_settle_packing, packing_key
 from dpmval.scenes.base import Scene
 from dpmval.scenes.bed import BedScene, initial_positions
 
@@ -201,12 +201,29 @@ def pressure_trace(case_dir: Path, params: dict[str, Any]) -> tuple[np.ndarray, 
 PACKING_BOXES = ("symmetry", "walls")
 
 
+def settle_call(bed: dict[str, Any], settle: dict[str, Any] | None = None,
+                box: str = "symmetry") -> dict[str, Any]:
+    """The keyword arguments of the refdem settle for the bed (its packing's key is
+    theirs): the bed's particles, materials and box (see :func:`packing_for` for
+    ``box``), with ``settle``'s options over them."""
+    if box not in PACKING_BOXES:
+        raise ParameterError("packing_box", box, " or ".join(PACKING_BOXES))
+    p = BedScene().spec.resolve(bed)
+    grow = p["particle_diameter"] / 2 if box == "symmetry" else 0.0
+    lo = (-p["depth"] / 2 - grow, -p["width"] / 2, 0.0)
+    hi = (p["depth"] / 2 + grow, p["width"] / 2, p["height"])
+    return {**dict(n=p["n_particles"], d=p["particle_diameter"], rho=p["particle_density"],
+                   box_min=lo, box_max=hi, E=p["youngs_modulus"], nu=p["poisson_ratio"],
+                   mu=p["friction"], wall_E=p["wall_youngs_modulus"],
+                   wall_mu=p["wall_friction"], g=p["gravity"]), **(settle or {})}
+
+
 def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
                 cache_root: Path | None = None, box: str = "symmetry"
                 ) -> tuple[Path, dict[str, Any]]:
     """A refdem packing (``dpmval.refdem.packing.settle_packing``) for the bed, cached by
     its inputs; returns a positions text file and the settle record (``phi``, ``cpu_s``,
-    ``wall_s``, ``key``, ``cached``; :func:`dpmval.refdem.packing.cached_settle_packing`).
+    ``wall_s``, ``key``, ``cached``; :func:`dpmval.refdem.packing_store.cached_settle_packing`).
     ``settle`` overrides settle_packing's options (``start``, ``mu``, ...).
 
     ``box``: ``walls`` settles between the bed's own six walls (front and back as the
@@ -217,26 +234,17 @@ def packing_for(bed: dict[str, Any], settle: dict[str, Any] | None = None,
     radius deeper on each side, and the centres are clipped onto the planes (by at most
     the wall overlap, ~1e-6 m); :func:`dpmval.suites.ergun.dpm_settled_packing` lets DPMFoam
     itself bring that to rest."""
-    if box not in PACKING_BOXES:
-        raise ParameterError("packing_box", box, " or ".join(PACKING_BOXES))
     p = BedScene().spec.resolve(bed)
-    d = p["particle_diameter"]
-    r = d / 2
-    grow = r if box == "symmetry" else 0.0
-    lo = (-p["depth"] / 2 - grow, -p["width"] / 2, 0.0)
-    hi = (p["depth"] / 2 + grow, p["width"] / 2, p["height"])
-    settle_inputs = {**dict(n=p["n_particles"], d=d, rho=p["particle_density"], box_min=lo,
-                            box_max=hi, E=p["youngs_modulus"], nu=p["poisson_ratio"],
-                            mu=p["friction"], wall_E=p["wall_youngs_modulus"],
-                            wall_mu=p["wall_friction"], g=p["gravity"]), **(settle or {})}
+    r = p["particle_diameter"] / 2
+    settle_inputs = settle_call(bed, settle, box)
     # the packing key covers the inputs and the reference DEM's source; "clip" the step below
     digest = packing_key({**settle_inputs, "clip": "symmetry-planes-v1"})[:20]
     root = (cache_root or default_cache_dir()) / "packings"
     path = root / f"ergun-{digest}.txt"
-    if not path.is_file():
-        log.info("ergun: settling %d particles with refdem (cached afterwards)",
-                 p["n_particles"])
     x, rec = cached_settle_packing(cache_dir=cache_root, **settle_inputs)
+    log.info("ergun: packing of %d particles %s", p["n_particles"],
+             f"from the {rec.get('source', 'local')} cache" if rec.get("cached")
+             else f"settled by refdem in {rec.get('wall_s', math.nan):.0f} s (cached now)")
     if not path.is_file():
         eps = 1e-9  # inward, so the text round trip stays inside
         x = np.clip(x, np.array([-p["depth"] / 2, -p["width"] / 2 + r, r]) + eps,

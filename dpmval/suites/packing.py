@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.physics import alpha_from_restitution
-from dpmval.refdem.packing import cached_settle_packing
+from dpmval.refdem.packing_store import cached_settle_packing
 from dpmval.scenes.bed import BED_SPEC
 
 BED_DEFAULTS = BED_SPEC.defaults()
@@ -32,7 +32,7 @@ def settle_bed_packing(*, n: int, d: float, rho: float, box_min: Sequence[float]
     """Settle (or fetch from the packing cache) ``n`` spheres in the box; ``alpha`` /
     ``wall_alpha`` default to the bed scene's restitutions (only the cache key sees the
     pair one: settling damps harder anyway). Returns the positions and the record of
-    :func:`dpmval.refdem.packing.cached_settle_packing`."""
+    :func:`dpmval.refdem.packing_store.cached_settle_packing`."""
     bed = BED_DEFAULTS
     kwargs: dict[str, Any] = {
         "n": n, "d": d, "rho": rho, "box_min": tuple(box_min), "box_max": tuple(box_max),
