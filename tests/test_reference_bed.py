@@ -88,13 +88,10 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
     assert ref["particles_lost"] == 0 and abs(ref["mass_error_rel"]) < 1e-9
 
 
-def test_quick_checks_against_itself(tmp_path):
-    """The shipped reference store compared with itself: no deviation, balances reported."""
+def test_quick_balances_of_the_reference_store(tmp_path):
+    """The shipped reference store's balances: mass to round-off, momentum reported
+    (its deviations from itself: tests/test_bed_regression.py)."""
     ref = load.reference_dir()
-    dev = load.compare(ref, ref, 0.1)
-    assert dev["n_times"] >= 5
-    for q in (*load.QUICK_QUANTITIES, "pressure_drop"):
-        assert dev[q] == 0.0
     bal = load.balances(ref)
     assert bal["mass_error_rel"] < checks.TOL_MASS_REL
     assert len(bal["momentum"]["time"]) >= 4

@@ -9,14 +9,16 @@ snapshots every :data:`SAMPLE_S`. The deviations are of the window means against
 from the same state: the short-horizon response of each setting to the same bubbles,
 not the long-time statistics (those need seconds per setting, the reference run's job).
 
-Settings: stock (the tutorial's E = 1e8, CRS 12), E = 3e7 + CRS 6, the reference run's
-own settings (E = 1e7, CRS 6), and on top of those: ``cell`` interpolation, a 2.5x gas
-step, and two of DPMFoam's fluid controls no scene parameter exposes (one pressure
-corrector instead of two; the pressure solver's tolerance 1e-6 -> 1e-5), applied as
-edits of the rendered ``system/fvSolution`` (each row names its edit). All run on the
-state's 2 ranks: its restart is decomposed so, and the collision records of one rank's
-contacts with the other's particles are what an exact restart needs; the rank lever is
-measured from rest by ``bed-levers`` (1 -> 2 ranks).
+Settings: stock (the tutorial's E = 1e8, CRS 12), E = 3e7 + CRS 6, the reference run's own
+settings (E = 1e7, CRS 6), and on top of those: ``cell`` interpolation, gas steps 2.5x, 5x
+and 12.5x the paper's 2e-5 s (DPMFoam sub-cycles the collisions to keep them resolved, so
+the gas step moves only the fluid's share of the cost), and two of DPMFoam's fluid
+controls no scene parameter exposes (one pressure corrector instead of two; the pressure
+solver's tolerance 1e-6 -> 1e-5), applied as edits of the rendered ``system/fvSolution``
+(each row names its edit). All run on the state's 2 ranks: its restart is decomposed so,
+and the collision records of one rank's contacts with the other's particles are what an
+exact restart needs; the rank lever is measured from rest by ``bed-levers`` (1 -> 2
+ranks).
 
 Outputs in ``OUT/bed_state_levers/``: ``levers.csv``, ``levers.png``; rows appended as
 each setting finishes. Timings are this machine's, one setting at a time.
@@ -83,6 +85,8 @@ SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
     (REFERENCE_LABEL, REF, {}),
     ("reference+cell", {"interpolation": "cell"}, {}),
     ("reference+dt=5e-5", {"dt": 5e-5}, {}),
+    ("reference+dt=1e-4", {"dt": 1e-4}, {}),
+    ("reference+dt=2.5e-4", {"dt": 2.5e-4}, {}),
     ("reference+nCorrectors=1", REF, ONE_CORRECTOR),
     ("reference+p_tol=1e-5", REF, P_TOL),
     ("reference (again)", REF, {}),

@@ -3,6 +3,9 @@
 ``save CASE --to DIR`` writes the restart folders (with collision records) and the folded
 reduced store (see :mod:`dpmval.scenes.bed_state`); ``dpmval bed --resume`` on a machine
 without the case restores it from there. ``show`` lists the states ``--resume`` finds.
+``noise MEMBER...`` measures the round-off noise the quick bed's regression is held to,
+from quick beds that differ from the reference run in round-off only, and keeps it with
+the state (see :mod:`dpmval.scenes.bed_regression`).
 """
 
 from __future__ import annotations
@@ -11,7 +14,17 @@ import argparse
 from pathlib import Path
 
 from dpmval.errors import ParameterError
-from dpmval.scenes.bed_state import describe, reference_root, save_state, state_roots
+from dpmval.scenes.bed_reduce import read_series
+from dpmval.scenes.bed_regression import ROUND_OFF_PARAMS, measure_noise, write_noise
+from dpmval.scenes.bed_state import (
+    REFERENCE_BED,
+    STATE_FILE,
+    case_params,
+    describe,
+    reference_root,
+    save_state,
+    state_roots,
+)
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -25,10 +38,18 @@ def add_args(p: argparse.ArgumentParser) -> None:
     s.add_argument("--note", default="", help="a line kept in the state's session log")
     w = verbs.add_parser("show", help="the saved states --resume would find")
     w.add_argument("dirs", nargs="*", type=Path, help="state folders (default: all found)")
+    n = verbs.add_parser("noise", help="measure the quick bed's round-off noise from member "
+                         "runs and keep it with the state")
+    n.add_argument("members", nargs="+", metavar="CASE[=LABEL]",
+                   help="quick bed cases (…/u2umf/case) differing from the reference run "
+                   f"only in {', '.join(ROUND_OFF_PARAMS)} or the machine; LABEL says how "
+                   "(default: their ranks and decomposition)")
+    n.add_argument("--state", type=Path, default=None,
+                   help=f"the state folder (default: the package's {REFERENCE_BED})")
 
 
 def run(args: argparse.Namespace) -> int:
-    return {"save": run_save, "show": run_show}[args.verb](args)
+    return {"save": run_save, "show": run_show, "noise": run_noise}[args.verb](args)
 
 
 def run_save(args: argparse.Namespace) -> int:
@@ -51,4 +72,31 @@ def run_show(args: argparse.Namespace) -> int:
         print(describe(d))
     if not dirs:
         print("no saved bed states")
+    return 0
+
+
+def _member(spec: str) -> tuple[Path, str]:
+    path, _, label = spec.partition("=")
+    case = Path(path)
+    if not (case / "case.json").is_file() or not (case / "reduced" / "series.csv").is_file():
+        raise ParameterError("members", spec, "a bed case folder with case.json and a "
+                             "reduced store (reduced/series.csv)")
+    if not label:
+        p = case_params(case)
+        label = f"{p['np']} rank(s), decompose '{p.get('decompose') or 'width'}'"
+    return case, label
+
+
+def run_noise(args: argparse.Namespace) -> int:
+    state = args.state or reference_root() / REFERENCE_BED
+    if not (state / STATE_FILE).is_file():
+        raise ParameterError("--state", str(state), f"a saved state folder (with {STATE_FILE})")
+    members = [_member(m) for m in args.members]
+    t_max = min(float(read_series(c)["time"][-1]) for c, _ in members)
+    noise = measure_noise([c for c, _ in members], state, t_max)
+    how = f"dpmval bed-state noise, 0-{t_max:g} s"
+    path = write_noise(state, noise, [lab for _, lab in members], how)
+    for q, (t, v) in noise.items():
+        print(f"{q}: {len(t)} times, RMS deviation up to {v.max():.3g} (at {t[v.argmax()]:g} s)")
+    print(f"wrote {path}")
     return 0

@@ -5,7 +5,6 @@
 - :mod:`.local`, :mod:`.slurm`: the executors; :mod:`.node`: a batch task on a node
 - :mod:`.options`: the ``--executor`` options and :func:`get_executor`
 - :mod:`.key`: the cache key of a rendered case; :mod:`.result`: result assembly
-- :mod:`.decompose`: a box bed's decomposition for ``np`` ranks
 """
 
 from dpmval.execution.case import execute, run_case

@@ -337,3 +337,24 @@ def momentum_balance(t_snap: np.ndarray, momentum_z: np.ndarray, t_dp: np.ndarra
     gas_a, bed_a = np.array(gas), np.array(bed)
     return {"time": np.array(mids), "dp_area_N": gas_a, "weight_plus_dPdt_N": bed_a,
             "residual_pct": 100 * (gas_a - bed_a) / weight_n}
+
+
+def rms_over_members(deviations: list[np.ndarray]) -> np.ndarray:
+    """The RMS over an ensemble's members of their deviations from a reference, per time:
+    the spread round-off alone produces by then (a member and the reference are two
+    realisations; their difference's RMS is what a further realisation's is expected to be)."""
+    return np.sqrt(np.mean(np.square(np.asarray(deviations, float)), axis=0))
+
+
+def spread_envelope(rms: np.ndarray) -> np.ndarray:
+    """The largest spread reached up to each time (a running maximum of the RMS, in time
+    order). Realisations parted by chaos do not close again within a start-up; what one
+    ensemble of a few members shows at a single time is a few draws of a signal that
+    zigzags (Δp's 1 ms means change sign from block to block), so the bound at ``t`` is
+    the spread the members had reached by ``t``, not their RMS at that instant."""
+    return np.maximum.accumulate(np.asarray(rms, float))
+
+
+def noise_ratio(dev: np.ndarray, noise: np.ndarray, k: float, floor: float) -> np.ndarray:
+    """|dev| in units of the allowed k · max(noise, floor), per time (<= 1 is within)."""
+    return np.abs(np.asarray(dev, float)) / (k * np.maximum(np.asarray(noise, float), floor))

@@ -27,6 +27,7 @@ from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, 
 from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.scenes.bed_collect import STARTUP_S
 from dpmval.scenes.bed_outputs import TABLE4, TABLE5
+from dpmval.scenes.bed_regression import judge
 from dpmval.scenes.bed_state import REFERENCE_BED
 from dpmval.suites import oblique as oblique_suite
 
@@ -53,12 +54,23 @@ TOL_BED_REFERENCE_SE = paper.tolerance("bed_reference_se")
 # the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
 # a shorter averaging window leaves it undefined (NaN), which is not a failure
 FREQ_WINDOW_S = 2.0
+# the quick bed against the reference run, at every shared time: within NOISE_K times the
+# round-off ensemble's spread reached by then (its members' RMS deviation, running max; a
+# member's difference from the reference is another realisation's: for a normal spread
+# 3 RMS leaves 0.3 % per time), and never tighter than NOISE_FLOOR of the quantity's range
+# (1 000 x the stored 9 significant digits; it matters only before every member has
+# parted, where a run with another setting fails the settings comparison anyway).
+# Measured in docs/bed.md: each member left out sits at 0.31-0.58 of the bound.
+NOISE_K = 3.0
+NOISE_FLOOR = 1e-6
 # the quick bed: the box is closed, so only round-off may change the particles' summed
 # mass (float sums of 24 750 masses, ~1e-12 relative)
 TOL_MASS_REL = 1e-9
 # the terms Δp·A = W + dP/dt leaves out - the gas's weight (0.24 % of W), its inertia and
 # wall shear (< 0.05 %) - and the standard error of a 10 ms mean of the per-step Δp
-# (±1 N step-to-step scatter over 500 steps: ~1 % of W) sum to < 2 %
+# (±1 N step-to-step scatter over 500 steps: ~1 % of W) sum to < 2 %. Not among them, and
+# measured as the failure: the rebound friction on the symmetry front/back planes, which
+# DPMFoam applies outside every force it reports (docs/bed.md)
 TOL_BALANCE_PCT = 2.0
 # oblique impacts: gross sliding against rigid-body theory (the oblique suite's tolerance)
 TOL_OBLIQUE_PCT = oblique_suite.TOL_PCT
@@ -308,8 +320,8 @@ def _quick_bed_failed(exc: BaseException) -> Check:
 
 
 def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
-    """The quick bed against the reference run's first 0.1 s (within the measured
-    run-to-run noise), its particle mass (round-off) and its momentum balance."""
+    """The quick bed against the reference run's first 0.1 s (within the round-off
+    ensemble's spread at each time), its particle mass (round-off) and its momentum balance."""
     if q.get("error") is not None:
         return [_quick_bed_failed(q["error"])]
     names = QUICK_NAMES
@@ -318,19 +330,28 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
                       anchor="bed") for n in names]
     out = []
     if q.get("dev") is None:
-        out.append(Check("bed", names[0], "run-to-run noise (1 vs 2 ranks)", "missing",
-                         detail=f"no reference store or {q['noise_file']} in {q['ref']}",
-                         anchor="bed"))
+        out.append(Check("bed", names[0], "round-off noise per time", "missing",
+                         detail=f"no reference store or {q['noise_file']} (per-time "
+                         f"layout) in {q['ref']}", anchor="bed"))
     else:
-        dev, noise, t_max = q["dev"], q["noise"], q["t_max"]
-        worst = [(k, dev.get(k, math.nan), noise.get(k, math.nan)) for k in q["quantities"]]
-        bad = [k for k, d, n in worst if not (d <= n)]
+        verdict = judge(q["dev"], q["noise"], NOISE_K, NOISE_FLOOR)
+        bad = [k for k in q["quantities"] if not (verdict[k]["ratio"] <= 1.0)]
+        members = q.get("members") or []
+        other = q.get("not_round_off") or []
         out.append(Check(
-            "bed", names[0], "≤ the 1-vs-2-rank noise per quantity",
-            "fail" if bad else "pass",
-            measured="; ".join(f"{k} {d:.2g} (noise {n:.2g})" for k, d, n in worst),
-            detail=(f"{int(dev['n_times'])} shared snapshot times up to {t_max:g} s"
-                    + (f"; beyond the noise: {', '.join(bad)}" if bad else "")),
+            "bed", names[0],
+            f"|dev(t)| ≤ {NOISE_K:g} × the round-off RMS at t ({len(members)} members; "
+            f"floor {NOISE_FLOOR:g})",
+            "fail" if bad or other else "pass",
+            measured="; ".join(
+                f"{k} {v['ratio']:.2f} of the bound at {v['time_s']:g} s "
+                f"(max |dev| {v.get('max_abs_dev', math.nan):.2g})"
+                for k, v in verdict.items()),
+            detail=(f"{min(v['n'] for v in verdict.values())}+ shared times up to "
+                    f"{q['t_max']:g} s; members: {'; '.join(members) or 'none named'}"
+                    + (f"; beyond the bound: {', '.join(bad)}" if bad else "")
+                    + (f"; not the reference run's settings ({'; '.join(other)}): a "
+                       "deviation is that change, not round-off" if other else "")),
             anchor="bed"))
     bal = q["balances"]
     me = bal["mass_error_rel"]
@@ -350,8 +371,10 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
             measured=f"worst {r[k]:+.1f} % at {mb['time'][k]:.4f} s; median "
                      f"{np.median(r):+.1f} %",
             detail=(f"{len(r)} intervals between snapshots; Δp·A {mb['dp_area_N'][k]:.3f} N "
-                    f"vs W + dP/dt {mb['weight_plus_dPdt_N'][k]:.3f} N there (docs/bed.md: "
-                    "what the solver's own force fields show)"),
+                    f"vs W + dP/dt {mb['weight_plus_dPdt_N'][k]:.3f} N there; measured cause "
+                    "(docs/bed.md): the rebound friction DPMFoam applies where a particle's "
+                    "centre reaches the symmetry front/back planes, outside every collision "
+                    "force and coupling term - with it set to 0 the worst is -10 %"),
             anchor="bed"))
     return out
 

@@ -36,14 +36,19 @@ from dpmval.scenes.bed_collect import (
 )
 from dpmval.scenes.bed_outputs import TABLE4, TABLE5
 from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed_regression import (
+    ALL_QUANTITIES,
+    deviations,
+    noise_members,
+    not_round_off,
+    read_noise,
+)
 from dpmval.scenes.bed_state import (
     NOISE_FILE,
-    PRESSURE_BLOCK_S,
     REFERENCE_BED,
     STATE_FILE,
-    block_means,
+    case_params,
     momentum_series,
-    read_noise,
     reference_root,
 )
 from dpmval.scenes.paper_cases import load_cases
@@ -74,9 +79,6 @@ OBLIQUE_FIGURES = (
 REFERENCE_U_OVER_UMF = 2.0
 GOAL_WINDOW_S = 5.0  # the reference run's statistics: its last 5 s, as the paper's 15-20 s
 
-# the quick bed against the reference run: the quantities compared on shared times (and
-# Δp on the means the reference store keeps, bed_state.PRESSURE_BLOCK_S)
-QUICK_QUANTITIES = ("mean_height_m", "E_tot_J", "E_kin_J")
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -522,51 +524,16 @@ def load_reference(root: Path | None = None) -> dict[str, Any] | None:
 
 # ---------------------------------------------------------------------------- quick bed
 
-def _case_params(case: Path) -> dict[str, Any]:
-    meta = json.loads((case / "case.json").read_text())
-    return meta.get("parameters", meta)
-
-
 def quick_case(results: Path) -> Path | None:
     """The quick bed's case under ``results`` (``bed/u2umf/case``), once it reduced."""
     case = results / "bed" / "u2umf" / "case"
     return case if (case / "reduced" / "series.csv").is_file() else None
 
 
-def compare(case: Path, ref: Path, t_max: float) -> dict[str, float]:
-    """Max |deviation| of each quantity on the sample times both share up to ``t_max``:
-    relative to the reference's range over that time (⟨h_p⟩, energies), and Δp on its
-    1 ms means relative to the bed weight."""
-    a, b = read_series(case), read_series(ref)
-    ta, tb = np.round(a["time"], 9), np.round(b["time"], 9)
-    common = np.intersect1d(ta[ta <= t_max + 1e-9], tb)
-    out: dict[str, float] = {"n_times": float(len(common))}
-    if not len(common):
-        return out
-    ia, ib = np.searchsorted(ta, common), np.searchsorted(tb, common)
-    for q in QUICK_QUANTITIES:
-        scale = float(np.ptp(b[q][tb <= t_max + 1e-9])) or 1.0
-        out[q] = float(np.max(np.abs(a[q][ia] - b[q][ib])) / scale)
-    pa, pb = read_pressure(case), read_pressure(ref)
-    if pa and pb:
-        params = _case_params(ref)
-        dps = []
-        for p in (pa, pb):
-            sel = p["time"] <= t_max + 1e-9
-            dp = bm.pressure_drop(p["p_bottom"][sel], p["p_top"][sel], params["gas_density"])
-            tm, (dpm,) = block_means(p["time"][sel], [dp], PRESSURE_BLOCK_S)
-            dps.append((np.round(np.ceil(tm / PRESSURE_BLOCK_S - 1e-6)), dpm))
-        common_b, ja, jb = np.intersect1d(dps[0][0], dps[1][0], return_indices=True)
-        weight = bed_weight_pa(params)
-        out["pressure_drop"] = (float(np.max(np.abs(dps[0][1][ja] - dps[1][1][jb])) / weight)
-                                if len(common_b) else math.nan)
-    return out
-
-
 def balances(case: Path) -> dict[str, Any]:
     """The particle mass against the initial one at every snapshot, and Δp·A against the
     bed weight plus the particles' rate of momentum change between snapshots."""
-    params = _case_params(case)
+    params = case_params(case)
     series = read_series(case)
     mass = series["mass_kg"]
     n0 = params["n_particles"]
@@ -584,19 +551,21 @@ def balances(case: Path) -> dict[str, Any]:
 
 
 def load_quick_bed(results: Path, ref_root: Path | None = None) -> dict[str, Any]:
-    """What the quick bed's checks need: its case, the reference store and noise, the
-    deviations from the reference run (None without them) and its balances."""
+    """What the quick bed's checks need: its case, the reference store and the round-off
+    noise kept with it, the quick bed's deviations from the reference run at each shared
+    time (None without a store or a noise) and its balances."""
     case = quick_case(results)
     ref = reference_dir(ref_root)
     out: dict[str, Any] = {"case": case, "ref": ref, "noise_file": NOISE_FILE,
-                           "quantities": (*QUICK_QUANTITIES, "pressure_drop"),
-                           "noise": {}, "dev": None}
+                           "quantities": ALL_QUANTITIES, "noise": {}, "dev": None,
+                           "members": noise_members(ref)}
     if case is None:
         return out
     noise = read_noise(ref)
     if (ref / "reduced" / "series.csv").is_file() and noise:
         t_max = float(read_series(case)["time"][-1])
-        out.update(noise=noise, t_max=t_max, dev=compare(case, ref, t_max))
+        out.update(noise=noise, t_max=t_max, dev=deviations(case, ref, t_max),
+                   not_round_off=not_round_off(case, ref, t_max))
     out["balances"] = balances(case)
     return out
 

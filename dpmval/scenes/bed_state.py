@@ -95,9 +95,8 @@ def restart_key(case: Path) -> str:
     return "" if info.get("exact", True) else f":approximate-restart@{info['restart_time_s']}"
 
 
-# the quick bed's tolerance against the reference run: the solver's own run-to-run noise,
-# measured once by running the same 0.1 s on 1 rank instead of 2 (a different summation
-# order: round-off that the granular dynamics amplify) and kept with the reference run
+# the quick bed's tolerance against the reference run: the round-off noise of an ensemble,
+# per quantity and time, kept with the reference run (dpmval.scenes.bed_regression)
 NOISE_FILE = "regression_noise.csv"
 # files about the run that a later save keeps
 KEPT_FILES = (NOISE_FILE,)
@@ -127,6 +126,12 @@ def mismatches(saved: dict[str, Any], wanted: dict[str, Any], allow: Collection[
     """``name: saved -> wanted`` for every dynamics parameter that differs, but ``allow``."""
     return [f"{k}: {v[0]!r} -> {v[1]!r}" for k, v in changed_settings(saved, wanted).items()
             if k not in allow]
+
+
+def case_params(case: Path) -> dict[str, Any]:
+    """The parameters a case was rendered with (``case.json``; a saved state keeps it)."""
+    meta = json.loads((Path(case) / "case.json").read_text())
+    return cast(dict[str, Any], meta.get("parameters", meta))
 
 
 def block_of(t: float) -> int:
@@ -263,8 +268,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
     """
     case = Path(case).resolve()
     dest = Path(dest).resolve()
-    params = json.loads((case / "case.json").read_text())
-    params = params.get("parameters", params)
+    params = case_params(case)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.tmp-"))
     tmp.chmod(0o755)  # mkdtemp's 0700 would reach the repository and the wheel
@@ -431,6 +435,17 @@ def read_changes(case: Path | str) -> list[dict[str, Any]]:
     return cast(list[dict[str, Any]], json.loads(path.read_text())) if path.is_file() else []
 
 
+def settings_at(case: Path | str, t: float) -> dict[str, Any]:
+    """The parameters a case (or a saved state) ran with at time ``t``: its own, with
+    every switch made after ``t`` undone (a run's first 0.1 s had the settings it started
+    with, whatever it was resumed with later)."""
+    params = dict(case_params(Path(case)))
+    for change in reversed(read_changes(case)):
+        if float(change["at_s"]) > t:
+            params.update({k: v[0] for k, v in change["changed"].items()})
+    return params
+
+
 def switched_settings(before: dict[str, Any], after: dict[str, Any],
                       allowed: Collection[str]) -> dict[str, list[Any]]:
     """The dynamics settings that differ between a run's parameters and the ones it is
@@ -473,27 +488,6 @@ def momentum_series(case: Path | str, params: dict[str, Any]) -> tuple[np.ndarra
     rows.update(snapshot_momentum(snapshot_files(case), m_p))
     t = np.array(sorted(rows))
     return t, np.array([rows[k] for k in t])
-
-
-def read_noise(ref: Path) -> dict[str, float]:
-    """The run-to-run noise kept with a reference run (quantity -> noise; {} without)."""
-    path = ref / NOISE_FILE
-    if not path.is_file():
-        return {}
-    with open(path) as fh:
-        return {r["quantity"]: float(r["noise"]) for r in csv.DictReader(fh)}
-
-
-def write_noise(ref: Path, noise: dict[str, float], how: str) -> Path:
-    """Keep a measured run-to-run noise with the reference run (how: the command)."""
-    path = ref / NOISE_FILE
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["quantity", "noise", "measured_by"])
-        for q, v in noise.items():
-            if q != "n_times":
-                w.writerow([q, f"{v:.6g}", how])
-    return path
 
 
 # -- restoring -----------------------------------------------------------------------------
