@@ -340,8 +340,8 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
         other = q.get("not_round_off") or []
         out.append(Check(
             "bed", names[0],
-            f"|dev(t)| ≤ {NOISE_K:g} × the round-off RMS at t ({len(members)} members; "
-            f"floor {NOISE_FLOOR:g})",
+            f"|dev(t)| ≤ {NOISE_K:g} × the round-off spread reached by t ({len(members)} "
+            f"members' RMS; floor {NOISE_FLOOR:g})",
             "fail" if bad or other else "pass",
             measured="; ".join(
                 f"{k} {v['ratio']:.2f} of the bound at {v['time_s']:g} s "
