@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import re
+
 import numpy as np
 import pytest
 
 from dpmval.cli import main
 from dpmval.errors import ParameterError
-from dpmval.scenes import get_scene
+from dpmval.scenes import bed_state, get_scene
 
 
 @pytest.mark.parametrize(
@@ -85,3 +88,43 @@ def test_cli_rejects_malformed_assignment(tmp_path, capsys):
 def test_values_are_coerced_from_strings():
     params = get_scene("bed").resolve({"dt": "1e-5", "drag": "off", "np": "2"})
     assert params["dt"] == 1e-5 and params["drag"] is False and params["np"] == 2
+
+
+def _rebound_mu(case) -> dict[str, float]:
+    """The ``mu`` of each patch in the rendered localInteractionCoeffs, as DPMFoam reads it."""
+    text = (case / "constant" / "kinematicCloudProperties").read_text()
+    block = text[text.index("localInteractionCoeffs"):text.index("heatTransferModel")]
+    return {m[0]: float(m[1]) for m in re.findall(
+        r"(\w+)\s*\{\s*type rebound;\s*e\s+[^;]+;\s*mu\s+([^;]+);", block)}
+
+
+def test_front_back_friction_renders_on_the_symmetry_planes_only(tmp_path):
+    """The rebound friction of the frontAndBack symmetry planes is its own setting (it is
+    not a contact: docs/bed.md); unset, every patch keeps the wall friction as before."""
+    scene = get_scene("bed")
+    stock = scene.render(scene.resolve({}), tmp_path / "stock")
+    assert _rebound_mu(stock) == dict.fromkeys(("top", "bottom", "walls", "frontAndBack"),
+                                               0.09)
+    free = scene.render(scene.resolve({"front_back_friction": "0"}), tmp_path / "free")
+    assert _rebound_mu(free) == {"top": 0.09, "bottom": 0.09, "walls": 0.09,
+                                 "frontAndBack": 0.0}
+    with pytest.raises(ParameterError, match="front_back_friction"):
+        scene.resolve({"front_back_friction": "-0.1"})
+
+
+def test_a_state_saved_before_front_back_friction_existed_still_resumes(tmp_path):
+    """A saved state (or case) whose parameters predate ``front_back_friction`` rendered
+    the wall friction there, which is what the setting's default renders: it still
+    matches, and a run asking for another value is a miss that names the setting."""
+    scene = get_scene("bed")
+    params = scene.resolve({"end_time": 2.0})
+    saved = {k: v for k, v in params.items() if k != "front_back_friction"}
+    state = tmp_path / "states" / "old"
+    state.mkdir(parents=True)
+    (state / bed_state.STATE_FILE).write_text(json.dumps(
+        {"parameters": saved, "restart_time_s": 1.0, "n_ranks": 1}))
+    (state / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
+    assert bed_state.find_state([tmp_path / "states"], params) == (state, [])
+    other = scene.resolve({"end_time": 2.0, "front_back_friction": 0})
+    assert bed_state.find_state([tmp_path / "states"], other) == (
+        None, ["front_back_friction: None -> 0.0"])

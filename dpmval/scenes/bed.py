@@ -61,6 +61,13 @@ BED_SPEC = ParamSpec((
     _p("wall_alpha", None, "", "wall dashpot alpha; overrides wall_restitution when set "
        "(tutorial: 0.01)", low=0, high=math.sqrt(5), high_open=True, optional=True),
     _p("wall_friction", 0.09, "", "particle-wall friction", low=0),
+    # not a contact: DPMFoam has no wall model on symmetry patches, so a centre reaches the
+    # plane and LocalInteraction's rebound takes U -= mu*Ut at each hit, whatever the normal
+    # velocity (docs/bed.md, the momentum balance). None keeps every state and case saved
+    # before this parameter existed matching (they rendered wall_friction there).
+    _p("front_back_friction", None, "", "rebound friction mu on the frontAndBack symmetry "
+       "planes (default: wall_friction, as the tutorial and the paper)", low=0,
+       optional=True),
     _p("collision_resolution_steps", 12, "", "collisionResolutionSteps (pair and wall)",
        kind=int, low=1, high=100000),
     _p("inlet_velocity", None, "m/s", "superficial inlet gas velocity (default: "
@@ -193,6 +200,11 @@ class BedScene(Scene):
                         else alpha_from_restitution(params["restitution"])),
             wall_alpha=(params["wall_alpha"] if params["wall_alpha"] is not None
                         else alpha_from_restitution(params["wall_restitution"])),
+            patch_friction={patch: params["wall_friction"]
+                            for patch in ("top", "bottom", "walls")}
+            | {"frontAndBack": (params["front_back_friction"]
+                                if params["front_back_friction"] is not None
+                                else params["wall_friction"])},
             decomposition=decomposition(params),
             write_control="runTime",
         )

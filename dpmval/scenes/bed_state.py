@@ -188,12 +188,13 @@ def fold_snapshots(snaps: list[tuple[float, Path]], t_last: float, dest: Path) -
                     acc[name] = acc.get(name, 0.0) + w * np.asarray(z[name], float)
                 total += w
         assert first_volume is not None  # set by the first of members (never empty)
-        payload = {name: (arr / total).astype(np.float32) for name, arr in acc.items()}
+        # (typed Any: some numpy stubs hold every value of a **dict to savez's
+        # allow_pickle: bool as well)
+        payload: dict[str, Any] = {name: (arr / total).astype(np.float32)
+                                   for name, arr in acc.items()}
         payload.update(time=np.array(t_first), t_last=np.array(t_end),
                        weight=np.array(total), snapshot_volume=first_volume)
-        # (cast: mypy holds every value of a **dict to savez's allow_pickle: bool as well)
-        np.savez_compressed(dest / f"{time_name(t_first)}.npz",
-                            **cast("dict[str, Any]", payload))
+        np.savez_compressed(dest / f"{time_name(t_first)}.npz", **payload)
         written += 1
     return written
 
