@@ -29,6 +29,7 @@ from dpmval.commands import (
     collect,
     collision,
     collisions,
+    coupling,
     doctor,
     ergun,
     exec_case,
@@ -71,6 +72,8 @@ COMMANDS = (
     ("collect", collect, "wait for a SLURM job record and print its results"),
     ("collision", collision, "one two-body impact (particle-particle or wall)"),
     ("collisions", collisions, "paper cases 1-37 (Tables 1-2) with their checks"),
+    ("coupling", coupling, "a bed case's momentum budget: what the particles get against "
+     "what the gas's pressure carries (run it with keep_raw)"),
     ("doctor", doctor, "report the OpenFOAM installation dpmval will drive"),
     ("ergun", ergun, "pressure drop vs gas velocity (paper Fig. 12)"),
     ("exec-case", exec_case, None),

@@ -309,6 +309,28 @@ def read_vol_field(path: Path | str) -> VolField:
 
 # -- function objects, dictionaries ----------------------------------------------------
 
+def read_internal(path: Path | str) -> np.ndarray:
+    """The cell values of a volume field (``internalField``) or of a ``DimensionedField``
+    (``value``: what a cloud writes as ``kinematicCloud:UTrans`` and ``:UCoeff``), ascii
+    or binary, as an array (n,) or (n, 3); a uniform value is returned as given."""
+    data = Path(path).read_bytes()
+    header, body = _parse_header(data)
+    prim = "vector" if "Vector" in header.cls else "scalar"
+    m = re.compile(rb"^\s*(internalField|value)\s", re.M).search(data, body)
+    if not m:
+        raise ValueError(f"{path}: neither internalField nor value")
+    value, _ = _parse_field_value(data, m.end(), header, prim)
+    return np.asarray(value, float)
+
+
+def read_label_list(path: Path | str) -> np.ndarray:
+    """A ``labelList`` file (``cellProcAddressing``: each processor cell's global index)."""
+    data = Path(path).read_bytes()
+    header, pos = _parse_header(data)
+    arr, _ = _read_list(data, pos, header, "label")
+    return arr.astype(np.int64)
+
+
 def read_postprocessing(path: Path | str):
     """Read a function-object ``.dat`` table (``# Time  col ...`` header) into pandas."""
     import pandas as pd  # heavy (~0.6 s): only for callers that want the table

@@ -69,8 +69,10 @@ TOL_MASS_REL = 1e-9
 # the terms Δp·A = W + dP/dt leaves out - the gas's weight (0.24 % of W), its inertia and
 # wall shear (< 0.05 %) - and the standard error of a 10 ms mean of the per-step Δp
 # (±1 N step-to-step scatter over 500 steps: ~1 % of W) sum to < 2 %. Not among them, and
-# measured as the failure: the rebound friction on the symmetry front/back planes, which
-# DPMFoam applies outside every force it reports (docs/bed.md)
+# measured as the failure (docs/bed.md): the rebound friction on the symmetry front/back
+# planes, which DPMFoam applies outside every force it reports, and with it off a pressure
+# drop 12-15 % of W below the drag the particles hand the gas (DPMFoam's gas momentum
+# passes the cloud's force through 1/A-weighted face fluxes: not conservative)
 TOL_BALANCE_PCT = 2.0
 # oblique impacts: gross sliding against rigid-body theory (the oblique suite's tolerance)
 TOL_OBLIQUE_PCT = oblique_suite.TOL_PCT
@@ -374,7 +376,11 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
                     f"vs W + dP/dt {mb['weight_plus_dPdt_N'][k]:.3f} N there; measured cause "
                     "(docs/bed.md): the rebound friction DPMFoam applies where a particle's "
                     "centre reaches the symmetry front/back planes, outside every collision "
-                    "force and coupling term - with it set to 0 the worst is -10 %"),
+                    "force and coupling term (up to +44 %); with it set to 0 the residual "
+                    "turns to -4 … -21 %, and `dpmval coupling` puts that on the gas side: "
+                    "the particles close on their drag and contact forces within their SE, "
+                    "the pressure drop falls 12-15 % of W below that drag (DPMFoam's "
+                    "face-flux coupling is not conservative)"),
             anchor="bed"))
     return out
 

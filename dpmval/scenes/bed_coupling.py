@@ -1,0 +1,173 @@
+"""A bed case's momentum budget split into its particle and gas halves, from the fields
+DPMFoam writes (``dpmval coupling CASE``; the why is in :mod:`dpmval.metrics.coupling`).
+
+It reads every written time that kept its raw fields (``--set keep_raw=true``, or a
+fixed-bed Ergun case's last time): the cloud's ``UTrans``/``UCoeff``, ``alpha.air``, each
+particle's velocity, diameter, density and collision force, and the per-step pressure
+probes. The mesh must be the bed scene's single uniform block (cell ``i + nx*(j + ny*k)``,
+z the height), serial or decomposed (``cellProcAddressing`` maps each rank's cells back).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dpmval.errors import ParameterError
+from dpmval.foam.readers import cloud_times, read_case_cloud, read_internal, read_label_list
+from dpmval.metrics import bed as bm
+from dpmval.metrics.coupling import mean_se, momentum_diagonal, transmitted_force
+from dpmval.scenes.bed_collect import bed_weight_pa
+from dpmval.scenes.bed_reduce import read_pressure
+from dpmval.scenes.bed_state import case_params
+
+UTRANS, UCOEFF, ALPHA = "kinematicCloud:UTrans", "kinematicCloud:UCoeff", "alpha.air"
+
+
+def _roots(case: Path) -> list[Path]:
+    procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
+    return procs or [case]
+
+
+def _time_dir(root: Path, t: float) -> Path | None:
+    best = None
+    for child in root.iterdir():
+        try:
+            tc = float(child.name)
+        except ValueError:
+            continue
+        if abs(tc - t) <= 1e-9 * max(1.0, abs(t)) and (child / UTRANS).is_file():
+            best = child
+    return best
+
+
+def _global(case: Path, t: float, name: str, n_cells: int, comps: int) -> np.ndarray | None:
+    """A cell field at ``t`` on the whole mesh (ranks put back by cellProcAddressing)."""
+    roots = _roots(case)
+    out = np.zeros((n_cells, comps) if comps > 1 else n_cells)
+    for root in roots:
+        tdir = _time_dir(root, t)
+        if tdir is None:
+            return None
+        values = read_internal(tdir / name)
+        if len(roots) == 1:
+            cells = np.arange(n_cells)
+        else:
+            cells = read_label_list(root / "constant" / "polyMesh" / "cellProcAddressing")
+        out[cells] = np.broadcast_to(values, out[cells].shape)
+    return out
+
+
+def coupling_times(case: Path | str) -> list[float]:
+    """Written times (> 0) that kept what the budget needs: the cloud and ``UTrans``."""
+    case = Path(case)
+    root = _roots(case)[0]
+    return [t for t in cloud_times(case) if t > 0 and _time_dir(root, t) is not None]
+
+
+def _params(case: Path) -> dict[str, Any]:
+    if not (case / "case.json").is_file() or not (case / "system").is_dir():
+        raise ParameterError("case", str(case), "a bed case folder rendered by dpmval "
+                             "(…/<label>/case, with case.json)")
+    params = case_params(case)
+    if "cells_height" not in params:
+        raise ParameterError("case", str(case), "a bed or Ergun case (a bed scene's mesh)")
+    return params
+
+
+def coupling_samples(case: Path | str) -> dict[str, np.ndarray]:
+    """Per written time: the drag on the particles (−ΣUTrans_z/Δt), what the pressure
+    carries of it through 1/A-weighted faces, Σ f_z, the particles' momentum P_z and the
+    Δp·A of that step; and every step's Δp·A (``steps_time``, ``steps_dp_area_N``).
+    Raises :class:`ParameterError` naming what the case lacks."""
+    case = Path(case)
+    params = _params(case)
+    nx, ny, nz = params["cells_depth"], params["cells_width"], params["cells_height"]
+    n_cells = nx * ny * nz
+    volume = params["width"] * params["depth"] * params["height"] / n_cells
+    dt, rho = params["dt"], params["gas_density"]
+    times = coupling_times(case)
+    if not times:
+        raise ParameterError("case", str(case), "a bed case with raw written times "
+                             "(run it with --set keep_raw=true)")
+    pressure = read_pressure(case)
+    if not pressure:
+        raise ParameterError("case", str(case), "a case run with its pressure probes "
+                             "(pressure_probes=true)")
+    area = params["width"] * params["depth"]
+    dp_area = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], rho) * area
+    rows: dict[str, list[float]] = {k: [] for k in (
+        "time", "drag_N", "transmitted_N", "collision_fz_N", "momentum_z", "dp_area_N")}
+    for t in times:
+        ut = _global(case, t, UTRANS, n_cells, 3)
+        uc = _global(case, t, UCOEFF, n_cells, 1)
+        alpha = _global(case, t, ALPHA, n_cells, 1)
+        if ut is None or uc is None or alpha is None:
+            continue
+        force = (-ut[:, 2] / dt).reshape(nz, ny, nx)
+        diag = momentum_diagonal(alpha, uc, volume, dt, rho).reshape(nz, ny, nx)
+        cloud = read_case_cloud(case, t, fields=("U", "d", "rho", "nParticle", "f")
+                                if params["collisions"] and not params["fixed_bed"]
+                                else ("U", "d", "rho", "nParticle"))
+        mass = cloud["nParticle"] * cloud["rho"] * math.pi / 6 * cloud["d"] ** 3
+        rows["time"].append(t)
+        rows["drag_N"].append(float(force.sum()))
+        rows["transmitted_N"].append(transmitted_force(force, diag))
+        rows["collision_fz_N"].append(float(cloud["f"][:, 2].sum()) if "f" in cloud else 0.0)
+        rows["momentum_z"].append(float((mass * cloud["U"][:, 2]).sum()))
+        rows["dp_area_N"].append(float(dp_area[int(np.argmin(np.abs(pressure["time"] - t)))]))
+    out = {k: np.array(v) for k, v in rows.items()}
+    out.update(steps_time=np.asarray(pressure["time"], float), steps_dp_area_N=dp_area)
+    return out
+
+
+def coupling_windows(case: Path | str, per_window: int = 10) -> list[dict[str, Any]]:
+    """The budget over windows of ``per_window`` written intervals, each in % of the
+    bed's weight W: the gas side's gap (mean Δp·A over every step − gas weight − mean
+    drag), the part the 1/A face weighting accounts for (transmitted − drag), and the
+    particle side's gap (W + ΔP_z/Δt − drag − Σ f_z), the drag's SE beside them (one
+    instantaneous sample per written time). A fixed bed gives one window per written
+    time (its particles do not move: no ΔP_z)."""
+    case = Path(case)
+    params = _params(case)
+    s = coupling_samples(case)
+    weight = bed_weight_pa(params) * params["width"] * params["depth"]
+    gas_weight = (params["gas_density"] * params["gravity"] * params["width"]
+                  * params["depth"] * params["height"])
+    t, t_steps, dp_area = s["time"], s["steps_time"], s["steps_dp_area_N"]
+    out: list[dict[str, Any]] = []
+    if params["fixed_bed"]:
+        for i, ti in enumerate(t):
+            out.append({"start_s": ti, "end_s": ti, "samples": 1,
+                        "dp_area_N": s["dp_area_N"][i], "drag_N": s["drag_N"][i],
+                        "drag_se_N": math.nan, "transmitted_N": s["transmitted_N"][i],
+                        "gas_gap_pct_of_drag": 100 * (s["dp_area_N"][i] - gas_weight
+                                                      - s["drag_N"][i]) / s["drag_N"][i],
+                        "model_gap_pct_of_drag": 100 * (s["transmitted_N"][i]
+                                                        - s["drag_N"][i]) / s["drag_N"][i]})
+        return out
+    # windows open at the first written time, not at t = 0: the injection step is not
+    # in the budget (measured: the parcels DPMFoam injects at t = 0 lose 2 W dt in that
+    # step with no drag recorded; every later step closes to round-off)
+    t0, p0 = t, s["momentum_z"]
+    for i in range(0, len(t0) - 1, per_window):
+        j = min(i + per_window, len(t0) - 1)
+        a, b = t0[i], t0[j]
+        sel = slice(i + 1, j + 1)
+        steps = (t_steps > a + 1e-12) & (t_steps <= b + 1e-12)
+        drag, se = mean_se(s["drag_N"][sel])
+        trans = float(np.mean(s["transmitted_N"][sel]))
+        fz = float(np.mean(s["collision_fz_N"][sel]))
+        dpa = float(dp_area[steps].mean()) if steps.any() else math.nan
+        bed = weight + (p0[j] - p0[i]) / (b - a)
+        out.append({"start_s": a, "end_s": b, "samples": j - i, "dp_area_N": dpa,
+                    "drag_N": drag, "drag_se_N": se, "transmitted_N": trans,
+                    "collision_fz_N": fz, "weight_plus_dPdt_N": bed,
+                    "gas_gap_pct_W": 100 * (dpa - gas_weight - drag) / weight,
+                    "model_gap_pct_W": 100 * (trans - drag) / weight,
+                    "particle_gap_pct_W": 100 * (bed - drag - fz) / weight,
+                    "se_pct_W": 100 * se / weight})
+    return out
