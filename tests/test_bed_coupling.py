@@ -7,7 +7,7 @@ import pytest
 
 from dpmval.cli import main
 from dpmval.metrics.coupling import transmitted_force
-from dpmval.scenes.bed_coupling import coupling_samples, coupling_windows
+from dpmval.scenes.bed_coupling import coupling_samples, coupling_windows, read_budget
 from tests.test_bed_solver import SMALL
 
 # every step written and kept; no collisions and no friction on any rebound, so nothing
@@ -43,6 +43,11 @@ def test_the_drag_read_from_utrans_is_all_the_particles_get(tmp_path, capsys):
     assert window["samples"] == 39  # from the first written step to the last
     assert abs(window["particle_gap_pct_W"]) < 1e-6
     assert window["drag_N"] > 0 and window["collision_fz_N"] == 0
+    # the reducer kept the same budget at every snapshot, for runs whose raw folders go
+    kept, samples = read_budget(serial), coupling_samples(serial)
+    np.testing.assert_allclose(kept["time"], samples["time"])
+    np.testing.assert_allclose(kept["drag_N"], samples["drag_N"], rtol=1e-8)
+    np.testing.assert_allclose(kept["transmitted_N"], samples["transmitted_N"], rtol=1e-8)
     ranks = _case(tmp_path, "np2", "--np", "2")
     a, b = coupling_samples(serial), coupling_samples(ranks)
     assert b["transmitted_N"][0] == pytest.approx(a["transmitted_N"][0], rel=1e-6)

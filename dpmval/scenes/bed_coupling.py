@@ -10,6 +10,7 @@ z the height), serial or decomposed (``cellProcAddressing`` maps each rank's cel
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 from typing import Any
@@ -17,55 +18,20 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import ParameterError
-from dpmval.foam.readers import cloud_times, read_case_cloud, read_internal, read_label_list
+from dpmval.foam.readers import cloud_times, read_case_cloud
 from dpmval.metrics import bed as bm
-from dpmval.metrics.coupling import mean_se, momentum_diagonal, transmitted_force
+from dpmval.metrics.coupling import mean_se
+from dpmval.scenes.bed_budget import BUDGET_COLUMNS, BUDGET_FILE, budget_at, budget_dir, field_roots
 from dpmval.scenes.bed_collect import bed_weight_pa
-from dpmval.scenes.bed_reduce import read_pressure
+from dpmval.scenes.bed_reduce import REDUCED, read_pressure
 from dpmval.scenes.bed_state import case_params
-
-UTRANS, UCOEFF, ALPHA = "kinematicCloud:UTrans", "kinematicCloud:UCoeff", "alpha.air"
-
-
-def _roots(case: Path) -> list[Path]:
-    procs = sorted(case.glob("processor[0-9]*"), key=lambda p: int(p.name[9:]))
-    return procs or [case]
-
-
-def _time_dir(root: Path, t: float) -> Path | None:
-    best = None
-    for child in root.iterdir():
-        try:
-            tc = float(child.name)
-        except ValueError:
-            continue
-        if abs(tc - t) <= 1e-9 * max(1.0, abs(t)) and (child / UTRANS).is_file():
-            best = child
-    return best
-
-
-def _global(case: Path, t: float, name: str, n_cells: int, comps: int) -> np.ndarray | None:
-    """A cell field at ``t`` on the whole mesh (ranks put back by cellProcAddressing)."""
-    roots = _roots(case)
-    out = np.zeros((n_cells, comps) if comps > 1 else n_cells)
-    for root in roots:
-        tdir = _time_dir(root, t)
-        if tdir is None:
-            return None
-        values = read_internal(tdir / name)
-        if len(roots) == 1:
-            cells = np.arange(n_cells)
-        else:
-            cells = read_label_list(root / "constant" / "polyMesh" / "cellProcAddressing")
-        out[cells] = np.broadcast_to(values, out[cells].shape)
-    return out
 
 
 def coupling_times(case: Path | str) -> list[float]:
     """Written times (> 0) that kept what the budget needs: the cloud and ``UTrans``."""
     case = Path(case)
-    root = _roots(case)[0]
-    return [t for t in cloud_times(case) if t > 0 and _time_dir(root, t) is not None]
+    root = field_roots(case)[0]
+    return [t for t in cloud_times(case) if t > 0 and budget_dir(root, t) is not None]
 
 
 def _params(case: Path) -> dict[str, Any]:
@@ -85,10 +51,7 @@ def coupling_samples(case: Path | str) -> dict[str, np.ndarray]:
     Raises :class:`ParameterError` naming what the case lacks."""
     case = Path(case)
     params = _params(case)
-    nx, ny, nz = params["cells_depth"], params["cells_width"], params["cells_height"]
-    n_cells = nx * ny * nz
-    volume = params["width"] * params["depth"] * params["height"] / n_cells
-    dt, rho = params["dt"], params["gas_density"]
+    rho = params["gas_density"]
     times = coupling_times(case)
     if not times:
         raise ParameterError("case", str(case), "a bed case with raw written times "
@@ -102,21 +65,16 @@ def coupling_samples(case: Path | str) -> dict[str, np.ndarray]:
     rows: dict[str, list[float]] = {k: [] for k in (
         "time", "drag_N", "transmitted_N", "collision_fz_N", "momentum_z", "dp_area_N")}
     for t in times:
-        ut = _global(case, t, UTRANS, n_cells, 3)
-        uc = _global(case, t, UCOEFF, n_cells, 1)
-        alpha = _global(case, t, ALPHA, n_cells, 1)
-        if ut is None or uc is None or alpha is None:
-            continue
-        force = (-ut[:, 2] / dt).reshape(nz, ny, nx)
-        diag = momentum_diagonal(alpha, uc, volume, dt, rho).reshape(nz, ny, nx)
+        with_f = params["collisions"] and not params["fixed_bed"]
         cloud = read_case_cloud(case, t, fields=("U", "d", "rho", "nParticle", "f")
-                                if params["collisions"] and not params["fixed_bed"]
-                                else ("U", "d", "rho", "nParticle"))
+                                if with_f else ("U", "d", "rho", "nParticle"))
+        budget = budget_at(case, t, params,
+                           float(cloud["f"][:, 2].sum()) if with_f else 0.0)
+        if budget is None:
+            continue
         mass = cloud["nParticle"] * cloud["rho"] * math.pi / 6 * cloud["d"] ** 3
-        rows["time"].append(t)
-        rows["drag_N"].append(float(force.sum()))
-        rows["transmitted_N"].append(transmitted_force(force, diag))
-        rows["collision_fz_N"].append(float(cloud["f"][:, 2].sum()) if "f" in cloud else 0.0)
+        for k in BUDGET_COLUMNS:
+            rows[k].append(budget[k])
         rows["momentum_z"].append(float((mass * cloud["U"][:, 2]).sum()))
         rows["dp_area_N"].append(float(dp_area[int(np.argmin(np.abs(pressure["time"] - t)))]))
     out = {k: np.array(v) for k, v in rows.items()}
@@ -171,3 +129,15 @@ def coupling_windows(case: Path | str, per_window: int = 10) -> list[dict[str, A
                     "particle_gap_pct_W": 100 * (bed - drag - fz) / weight,
                     "se_pct_W": 100 * se / weight})
     return out
+
+
+def read_budget(case: Path | str) -> dict[str, np.ndarray]:
+    """The budget a run's reducer kept at every snapshot (``reduced/coupling.csv``;
+    empty arrays when it kept none)."""
+    path = Path(case) / REDUCED / BUDGET_FILE
+    if not path.is_file():
+        return {c: np.zeros(0) for c in BUDGET_COLUMNS}
+    with open(path) as fh:  # a snapshot reduced twice (an interrupted poll): the last row
+        rows = {r["time"]: r for r in csv.DictReader(fh)}
+    ordered = sorted(rows.values(), key=lambda r: float(r["time"]))
+    return {c: np.array([float(r[c]) for r in ordered]) for c in BUDGET_COLUMNS}

@@ -29,6 +29,7 @@ import numpy as np
 
 from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
+from dpmval.scenes.bed_budget import BUDGET_FILE, append_budget, budget_at
 
 log = logging.getLogger(__name__)
 
@@ -132,8 +133,10 @@ class BedReducer:
         name = time_name(t)
         if name in self.done:
             return
+        with_f = self.params["collisions"] and not self.params["fixed_bed"]
         try:
-            cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum"))
+            cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum", "f")
+                                    if with_f else ("U", "d", "angularMomentum"))
         except FileNotFoundError:  # no particle left anywhere: an empty snapshot
             cloud = {k: np.zeros((0, 3)) for k in ("xyz", "U", "angularMomentum")}
             cloud["d"] = np.zeros(0)
@@ -164,6 +167,13 @@ class BedReducer:
                 fh.truncate(size)
                 raise
         self.done.add(name)
+        # the momentum budget while the raw fields exist (after the series row: a cut
+        # between the two leaves a gap in coupling.csv, never a duplicate)
+        if self.params["coupled"]:
+            fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
+            budget = budget_at(self.case, t, self.params, fz)
+            if budget is not None:
+                append_budget(self.out / BUDGET_FILE, budget, name)
 
     def _delete(self, t: float) -> None:
         for root in raw_roots(self.case):

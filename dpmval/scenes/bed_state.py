@@ -45,6 +45,7 @@ from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.runner import run_app
 from dpmval.metrics import bed as bm
 from dpmval.outdir import write_atomic
+from dpmval.scenes.bed_budget import BUDGET_FILE
 from dpmval.scenes.bed_reduce import (
     REDUCED,
     raw_roots,
@@ -410,6 +411,13 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
     (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}))
     if (case / REDUCED / CHANGES_FILE).is_file():
         shutil.copyfile(case / REDUCED / CHANGES_FILE, red / CHANGES_FILE)
+    budget = case / REDUCED / BUDGET_FILE  # one row per snapshot: kept whole, to t_last
+    if budget.is_file():
+        with open(budget) as fin, open(red / BUDGET_FILE, "w", newline="") as fout:
+            lines = fin.read().splitlines()
+            fout.write("\n".join([lines[0]] + [ln for ln in lines[1:] if ln and
+                                               float(ln.split(",")[0]) <= t_last + 1e-9])
+                       + "\n")
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))
