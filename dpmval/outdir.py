@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 from pathlib import Path
 
 from dpmval.errors import ParameterError
@@ -52,7 +53,10 @@ def write_atomic(path: Path | str, text: str) -> None:
     full disk leaves the old one in place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    # a temporary name of this writer's own: two writers of one file (the reducer's poll
+    # thread and the final poll on SIGTERM, both refreshing live.html) would otherwise
+    # share one and the second rename find it gone
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
     try:
         tmp.write_text(text)
         os.replace(tmp, path)

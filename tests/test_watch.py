@@ -17,6 +17,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from dpmval.live.pressure import PressureTail
 from dpmval.live.state import interval_means, live_state
 from dpmval.live.watch import watch
 from dpmval.metrics import bed as bm
+from dpmval.outdir import write_atomic
 from dpmval.report.pdf import chromium, find_chromium
 from dpmval.scenes.bed_reduce import read_pressure, read_series
 from tests.test_report_render import assert_not_blank
@@ -378,3 +380,28 @@ def check_finished_page(case: Path, tmp: Path) -> None:
     assert case_key(case, "v1912") == key
     # the state builder never needs the page
     assert live_state(case).data["simulated_s"] == t[-1]
+
+
+def test_two_writers_of_one_file_do_not_collide(tmp_path):
+    """The reducer's poll thread and the final poll (SIGTERM) both refresh live.html; with
+    one shared temporary name the second rename found it gone (seen on the reference
+    run: '.live.html.tmp -> live.html: No such file')."""
+    target = tmp_path / "live.html"
+    errors: list[BaseException] = []
+
+    def writer(k: int) -> None:
+        try:
+            for i in range(200):
+                write_atomic(target, f"{k}:{i}\n" * 50)
+        except BaseException as exc:  # noqa: BLE001 - the test collects any failure
+            errors.append(exc)
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not errors
+    lines = set(target.read_text().splitlines())
+    assert len(lines) == 1  # one writer's whole text, never a mix
+    assert [p.name for p in tmp_path.iterdir()] == ["live.html"]
