@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dpmval.cli import main
-from dpmval.metrics.coupling import transmitted_force
+from dpmval.metrics.coupling import budget_split, transmitted_force
 from dpmval.scenes.bed_coupling import coupling_samples, coupling_windows, read_budget
 from tests.test_bed_solver import SMALL
 
@@ -24,6 +24,27 @@ def test_face_weighting_is_the_cell_sum_when_the_diagonal_is_uniform():
     # two layers: the inner face weights each side by 1/A (the stiffer cell counts less)
     f2, a2 = np.array([[2.0], [0.0]]), np.array([[3.0], [1.0]])
     assert transmitted_force(f2, a2) == pytest.approx((2 / 3) / (1 / 3 + 1) + 0.5 * 2)
+
+
+def test_budget_split_adds_up_to_the_balance_residual():
+    """Δp·A − (W + dP/dt) = gas weight + gas gap − walls − unrecorded, batch by batch."""
+    rng = np.random.default_rng(3)
+    t = np.round(np.arange(1.01, 3.0001, 0.01), 2)              # snapshots after a start
+    t_mom = np.concatenate([[1.0], t])
+    pz = 0.02 * np.sin(t_mom)                                   # dP/dt = 0.02 cos t
+    t_dp = np.round(np.arange(1.0 + 1e-3, 3.0001, 1e-3), 3)
+    dp_area = 5.3 + 0.1 * rng.standard_normal(len(t_dp))
+    drag = 5.0 + 0.2 * rng.standard_normal(len(t))
+    fz = 0.01 * rng.standard_normal(len(t))
+    b = budget_split(t, drag, drag + 0.05, fz, t_mom, pz, t_dp, dp_area, weight=5.02,
+                     gas_weight=0.012, start=1.0, end=3.0, batch_s=0.25)
+    assert b["batches"] == 8 and b["end_s"] == pytest.approx(3.0)
+    assert b["excess"] == pytest.approx(b["gas_weight"] + b["gas_gap"] - b["walls"]
+                                        - b["unrecorded"], abs=1e-12)
+    assert b["transmission"] == pytest.approx(0.05)
+    dpdt = (pz[-1] - pz[0]) / 2.0
+    assert b["weight_plus_dPdt"] == pytest.approx(5.02 + dpdt, abs=1e-12)
+    assert np.isfinite(b["gas_gap_se"]) and b["gas_gap_se"] > 0
 
 
 def _case(tmp_path, name, *extra):

@@ -23,6 +23,7 @@ import pandas as pd
 
 from dpmval import paper as paper_data
 from dpmval.metrics import bed as bm
+from dpmval.metrics.coupling import budget_split
 from dpmval.report import paths
 from dpmval.report.checks import MIN_WINDOW_S, ergun_range
 from dpmval.report.fmt import is_num, to_float
@@ -34,6 +35,7 @@ from dpmval.scenes.bed_collect import (
     collect_bed,
     statistics_with_se,
 )
+from dpmval.scenes.bed_coupling import read_budget
 from dpmval.scenes.bed_outputs import TABLE4, TABLE5
 from dpmval.scenes.bed_reduce import read_pressure, read_series
 from dpmval.scenes.bed_regression import (
@@ -516,10 +518,37 @@ def load_reference(root: Path | None = None) -> dict[str, Any] | None:
     stats = statistics_with_se(sdir, params, w0, w1)
     result, arrays = collect_bed(sdir, {**params, "average_start": w0})
     return {"dir": sdir, "state": state, "params": params, "stats": stats,
+            "budget": reference_budget(sdir, params),
             "decided": decided, "t_last": t_last, "series": series, "arrays": arrays,
             "particles_lost": result.get("particles_lost"),
             "mass_error_rel": result.get("mass_error_rel"),
             "paper_rows": reference_paper_rows(), "min_window_s": MIN_WINDOW_S}
+
+
+BUDGET_BATCH_S = 0.25  # a few bubble cycles (~3 Hz): the budget's batches
+
+
+def reference_budget(sdir: Path, params: dict[str, Any]) -> dict[str, float] | None:
+    """Where the reference run's Δp·A − (W + dP_z/dt) goes, from the budget its reducer
+    kept at every snapshot (``reduced/coupling.csv``; recorded from 2.49 s on), over
+    everything recorded after the start-up (None when nothing was)."""
+    b = read_budget(sdir)
+    t = b["time"][b["time"] > STARTUP_S]
+    if len(t) < 2:
+        return None
+    sel = b["time"] > STARTUP_S
+    t_mom, pz = momentum_series(sdir, params)
+    pressure = read_pressure(sdir)
+    if not pressure:
+        return None
+    area = params["width"] * params["depth"]
+    dp_area = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"],
+                               params["gas_density"]) * area
+    gas_weight = params["gas_density"] * params["gravity"] * area * params["height"]
+    return budget_split(t, b["drag_N"][sel], b["transmitted_N"][sel],
+                        b["collision_fz_N"][sel], t_mom, pz, pressure["time"], dp_area,
+                        bed_weight_pa(params) * area, gas_weight, float(t[0]),
+                        float(t[-1]), BUDGET_BATCH_S)
 
 
 # ---------------------------------------------------------------------------- quick bed

@@ -271,7 +271,39 @@ def reference_tables(ref: dict[str, Any]) -> list[Table]:
                f"weight {sig(st['bed_weight_pressure_Pa'], 4)} Pa "
                f"({pct(st.get('pressure_drop_vs_weight_pct'), 1)}). TFM has no rotational "
                "energy.")
-    return [t4, t5]
+    budget = ref.get("budget")
+    return [t4, t5] + ([budget_table(budget)] if budget and budget["batches"] else [])
+
+
+def budget_table(b: dict[str, Any]) -> Table:
+    """The reference run's Δp·A − (W + dP/dt) split into where it goes (docs/bed.md)."""
+    w = b["weight"]
+    t = Table("table-bed-ref-budget",
+              f"Reference run: where Δp·A − (W + dP/dt) goes, {b['start_s']:.2f}–"
+              f"{b['end_s']:.2f} s", ["term", "N", "% of W", "± SE (% of W)"])
+
+    def row(label: str, value: float, se: float | None) -> None:
+        t.add([cell(label), num(value, 4), num(100 * value / w, 3),
+               num(100 * se / w, 2) if se is not None else cell("")])
+
+    row("Δp·A (mean of every step)", b["dp_area"], b["dp_area_se"])
+    row("W + dP_z/dt (the particles' weight and momentum change)", b["weight_plus_dPdt"],
+        b["weight_plus_dPdt_se"])
+    row("drag on the particles, −ΣUTrans/Δt", b["drag"], b["drag_se"])
+    row("= Δp·A − (W + dP_z/dt)", b["excess"], b["excess_se"])
+    row("  gas weight (ρ g A H)", b["gas_weight"], None)
+    row("  gas side: Δp·A − gas weight − drag", b["gas_gap"], b["gas_gap_se"])
+    row("    of which the 1/A face weighting", b["transmission"], b["transmission_se"])
+    row("  − walls' contact forces Σ f_z", -b["walls"], b["walls_se"])
+    row("  − unrecorded force on the particles (front/back rebound friction)",
+        -b["unrecorded"], b["unrecorded_se"])
+    t.note = (f"{int(b['batches'])} batches of {b['batch_s']:g} s (SE: batch means; none "
+              "below 4); drag, its transmission and Σ f_z are one sample per 0.01 s "
+              "snapshot, kept by the run's reducer (reduced/coupling.csv, from 2.49 s on). "
+              "The unrecorded force is W + dP_z/dt − drag − Σ f_z: DPMFoam's rebound on the "
+              "symmetry front/back planes (U −= μ·U_t at each centre hit) is the one force "
+              "on the particles outside both (docs/bed.md).")
+    return t
 
 
 def _source_label(r: dict[str, Any]) -> str:
