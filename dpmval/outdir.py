@@ -9,9 +9,12 @@ would be created.
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import tempfile
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 
 from dpmval.errors import ParameterError
@@ -62,3 +65,23 @@ def write_atomic(path: Path | str, text: str) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def append_csv_row(path: Path | str, header: Sequence[str], row: Sequence[str]) -> None:
+    """Append one CSV row to ``path`` (``header`` first when the file is new), whole or
+    not at all: a full disk mid-row truncates back, so a resumed run never reads half a
+    row (the bed reducer's ``series.csv`` and ``coupling.csv``)."""
+    path = Path(path)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    if not path.is_file():
+        w.writerow(header)
+    w.writerow(row)
+    with open(path, "a", newline="") as fh:
+        size = fh.tell()
+        try:
+            fh.write(buf.getvalue())
+            fh.flush()
+        except OSError:
+            fh.truncate(size)
+            raise

@@ -54,12 +54,11 @@ def mean_se(x: np.ndarray) -> tuple[float, float]:
     return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x)))
 
 
-def budget_split(t: np.ndarray, drag: np.ndarray, transmitted: np.ndarray, fz: np.ndarray,
-                 t_mom: np.ndarray, pz: np.ndarray, t_dp: np.ndarray, dp_area: np.ndarray,
-                 weight: float, gas_weight: float, start: float, end: float,
-                 batch_s: float) -> dict[str, float]:
-    """Split a bubbling window's Δp·A − (W + dP_z/dt) into its parts, in N, as means over
-    batches of ``batch_s`` (± the batch means' SE; NaN below 4 batches):
+def budget_batches(edges: np.ndarray, t: np.ndarray, drag: np.ndarray,
+                   transmitted: np.ndarray, fz: np.ndarray, t_mom: np.ndarray,
+                   pz: np.ndarray, t_dp: np.ndarray, dp_area: np.ndarray, weight: float,
+                   gas_weight: float) -> list[dict[str, float]]:
+    """The momentum budget over each interval (a, b] between consecutive ``edges``, in N:
 
     - ``gas_gap``: Δp·A − gas weight − drag, what the pressure carries beyond (or short of)
       the drag its particles feel (``transmission``: the 1/A face weighting's share);
@@ -67,38 +66,50 @@ def budget_split(t: np.ndarray, drag: np.ndarray, transmitted: np.ndarray, fz: n
     - ``unrecorded``: W + dP_z/dt − drag − Σ f_z, a force on the particles outside both
       the drag and the contacts — the front/back planes' rebound friction;
 
-    so that Δp·A − (W + dP_z/dt) = gas weight + gas_gap − walls − unrecorded. The drag,
-    its transmission and Σ f_z are one instantaneous sample per snapshot; Δp·A is the
-    mean of every step in the batch; dP_z/dt the momentum change across it."""
+    so that ``excess`` = Δp·A − (W + dP_z/dt) = gas weight + gas_gap − walls − unrecorded.
+    The drag, its transmission and Σ f_z are one instantaneous sample per snapshot (their
+    mean and its naive SE ``drag_se`` over the interval); Δp·A is the mean of every step
+    in it (NaN if none); dP_z/dt the momentum change across it. An interval without a
+    sample, or whose edges are not snapshot times, is left out."""
     t, t_mom, t_dp = (np.asarray(x, float) for x in (t, t_mom, t_dp))
-    edges = np.arange(start, end + 1e-9, batch_s)
-    parts: dict[str, list[float]] = {k: [] for k in (
-        "dp_area", "drag", "transmission", "walls", "weight_plus_dPdt", "gas_gap",
-        "unrecorded", "excess")}
+    rows: list[dict[str, float]] = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         s = (t > a + 1e-9) & (t <= b + 1e-9)
         steps = (t_dp > a + 1e-9) & (t_dp <= b + 1e-9)
         ia, ib = np.argmin(np.abs(t_mom - a)), np.argmin(np.abs(t_mom - b))
-        if not s.any() or not steps.any() or abs(t_mom[ia] - a) > 1e-6 \
-                or abs(t_mom[ib] - b) > 1e-6:
+        if not s.any() or abs(t_mom[ia] - a) > 1e-6 or abs(t_mom[ib] - b) > 1e-6:
             continue
-        dpa, dr = float(np.mean(dp_area[steps])), float(np.mean(drag[s]))
+        dpa = float(np.mean(dp_area[steps])) if steps.any() else float("nan")
+        dr, dr_se = mean_se(drag[s])
         walls = float(np.mean(fz[s]))
         bed = weight + (pz[ib] - pz[ia]) / (b - a)
-        parts["dp_area"].append(dpa)
-        parts["drag"].append(dr)
-        parts["transmission"].append(float(np.mean(transmitted[s])) - dr)
-        parts["walls"].append(walls)
-        parts["weight_plus_dPdt"].append(bed)
-        parts["gas_gap"].append(dpa - gas_weight - dr)
-        parts["unrecorded"].append(bed - dr - walls)
-        parts["excess"].append(dpa - bed)
-    n = len(parts["drag"])
+        rows.append({"start_s": float(a), "end_s": float(b), "samples": float(s.sum()),
+                     "dp_area": dpa, "drag": dr, "drag_se": dr_se,
+                     "transmission": float(np.mean(transmitted[s])) - dr, "walls": walls,
+                     "weight_plus_dPdt": bed, "gas_gap": dpa - gas_weight - dr,
+                     "unrecorded": bed - dr - walls, "excess": dpa - bed})
+    return rows
+
+
+BUDGET_PARTS = ("dp_area", "drag", "transmission", "walls", "weight_plus_dPdt", "gas_gap",
+                "unrecorded", "excess")
+
+
+def budget_split(t: np.ndarray, drag: np.ndarray, transmitted: np.ndarray, fz: np.ndarray,
+                 t_mom: np.ndarray, pz: np.ndarray, t_dp: np.ndarray, dp_area: np.ndarray,
+                 weight: float, gas_weight: float, start: float, end: float,
+                 batch_s: float) -> dict[str, float]:
+    """A bubbling window's :func:`budget_batches` over batches of ``batch_s``, as means
+    over the batches ± the batch means' SE (NaN below 4 batches)."""
+    rows = [r for r in budget_batches(np.arange(start, end + 1e-9, batch_s), t, drag,
+                                      transmitted, fz, t_mom, pz, t_dp, dp_area, weight,
+                                      gas_weight) if np.isfinite(r["dp_area"])]
+    n = len(rows)
     out: dict[str, float] = {"batches": float(n), "batch_s": batch_s, "gas_weight": gas_weight,
                              "weight": weight,
                              "start_s": float(start), "end_s": float(start + n * batch_s)}
-    for k, v in parts.items():
-        x = np.asarray(v, float)
+    for k in BUDGET_PARTS:
+        x = np.array([r[k] for r in rows], float)
         out[k] = float(x.mean()) if n else float("nan")
         out[f"{k}_se"] = float(x.std(ddof=1) / np.sqrt(n)) if n >= 4 else float("nan")
     return out

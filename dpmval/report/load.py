@@ -33,6 +33,7 @@ from dpmval.scenes.bed_collect import (
     STARTUP_S,
     bed_weight_pa,
     collect_bed,
+    gas_weight_n,
     statistics_with_se,
 )
 from dpmval.scenes.bed_coupling import read_budget
@@ -533,21 +534,18 @@ def reference_budget(sdir: Path, params: dict[str, Any]) -> dict[str, float] | N
     kept at every snapshot (``reduced/coupling.csv``; recorded from 2.49 s on), over
     everything recorded after the start-up (None when nothing was)."""
     b = read_budget(sdir)
-    t = b["time"][b["time"] > STARTUP_S]
-    if len(t) < 2:
-        return None
     sel = b["time"] > STARTUP_S
-    t_mom, pz = momentum_series(sdir, params)
+    t = b["time"][sel]
     pressure = read_pressure(sdir)
-    if not pressure:
+    if len(t) < 2 or not pressure:
         return None
+    t_mom, pz = momentum_series(sdir, params)
     area = params["width"] * params["depth"]
     dp_area = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"],
                                params["gas_density"]) * area
-    gas_weight = params["gas_density"] * params["gravity"] * area * params["height"]
     return budget_split(t, b["drag_N"][sel], b["transmitted_N"][sel],
                         b["collision_fz_N"][sel], t_mom, pz, pressure["time"], dp_area,
-                        bed_weight_pa(params) * area, gas_weight, float(t[0]),
+                        bed_weight_pa(params) * area, gas_weight_n(params), float(t[0]),
                         float(t[-1]), BUDGET_BATCH_S)
 
 

@@ -10,8 +10,6 @@ serial or decomposed (``cellProcAddressing`` maps each rank's cells back).
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 from typing import Any
 
@@ -43,54 +41,47 @@ def budget_dir(root: Path, t: float) -> Path | None:
     return None
 
 
-def _global(case: Path, t: float, name: str, n_cells: int, comps: int) -> np.ndarray | None:
-    """A cell field at ``t`` on the whole mesh (ranks put back by cellProcAddressing)."""
-    roots = field_roots(case)
-    out = np.zeros((n_cells, comps) if comps > 1 else n_cells)
-    for root in roots:
-        tdir = budget_dir(root, t)
-        if tdir is None or not (tdir / name).is_file():
-            return None
-        values = read_internal(tdir / name)
-        cells = (np.arange(n_cells) if len(roots) == 1 else
-                 read_label_list(root / "constant" / "polyMesh" / "cellProcAddressing"))
-        out[cells] = np.broadcast_to(values, out[cells].shape)
-    return out
+def budget_row(budget: dict[str, float], name: str) -> list[str]:
+    """A ``coupling.csv`` row: the time as the store names it, the rest to 9 digits."""
+    return [name] + [f"{budget[c]:.9g}" for c in BUDGET_COLUMNS[1:]]
 
 
-def budget_at(case: Path | str, t: float, params: dict[str, Any], collision_fz: float
-              ) -> dict[str, float] | None:
-    """The drag and its face-weighted transmission at written time ``t`` (``None`` if the
-    time has no ``UTrans``, e.g. an uncoupled run), with the caller's Σ f_z."""
-    case = Path(case)
-    nx, ny, nz = params["cells_depth"], params["cells_width"], params["cells_height"]
-    n_cells = nx * ny * nz
-    volume = params["width"] * params["depth"] * params["height"] / n_cells
-    dt, rho = params["dt"], params["gas_density"]
-    ut = _global(case, t, UTRANS, n_cells, 3)
-    uc = _global(case, t, UCOEFF, n_cells, 1)
-    alpha = _global(case, t, ALPHA, n_cells, 1)
-    if ut is None or uc is None or alpha is None:
-        return None
-    force = (-ut[:, 2] / dt).reshape(nz, ny, nx)
-    diag = momentum_diagonal(alpha, uc, volume, dt, rho).reshape(nz, ny, nx)
-    return {"time": t, "drag_N": float(force.sum()),
-            "transmitted_N": transmitted_force(force, diag), "collision_fz_N": collision_fz}
+class BudgetReader:
+    """The budget of one case's written times. The mesh's shape and each rank's global
+    cell indices are read once (the reducer calls :meth:`at` at every snapshot)."""
 
+    def __init__(self, case: Path | str, params: dict[str, Any]):
+        self.case = Path(case)
+        nx, ny, nz = params["cells_depth"], params["cells_width"], params["cells_height"]
+        self.shape = (nz, ny, nx)
+        self.n_cells = nx * ny * nz
+        self.volume = params["width"] * params["depth"] * params["height"] / self.n_cells
+        self.dt, self.rho = params["dt"], params["gas_density"]
+        self._cells: list[tuple[Path, np.ndarray]] | None = None
 
-def append_budget(path: Path, row: dict[str, float], name: str) -> None:
-    """Append one row (time written as ``name``) to ``coupling.csv``, header first;
-    a failed write leaves no partial row."""
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    if not path.is_file():
-        w.writerow(BUDGET_COLUMNS)
-    w.writerow([name] + [f"{row[c]:.9g}" for c in BUDGET_COLUMNS[1:]])
-    with open(path, "a", newline="") as fh:
-        size = fh.tell()
-        try:
-            fh.write(buf.getvalue())
-            fh.flush()
-        except OSError:
-            fh.truncate(size)
-            raise
+    def _ranks(self) -> list[tuple[Path, np.ndarray]]:
+        """(root, its cells' global indices): read on first use, after decomposePar."""
+        if self._cells is None:
+            roots = field_roots(self.case)
+            self._cells = [(root, np.arange(self.n_cells) if len(roots) == 1 else
+                            read_label_list(root / "constant" / "polyMesh"
+                                            / "cellProcAddressing")) for root in roots]
+        return self._cells
+
+    def at(self, t: float, collision_fz: float) -> dict[str, float] | None:
+        """The drag and its face-weighted transmission at written time ``t`` (``None`` if
+        the time has no ``UTrans``, e.g. an uncoupled run), with the caller's Σ f_z."""
+        fields = {UTRANS: np.zeros((self.n_cells, 3)), UCOEFF: np.zeros(self.n_cells),
+                  ALPHA: np.zeros(self.n_cells)}
+        for root, cells in self._ranks():
+            tdir = budget_dir(root, t)
+            if tdir is None or not all((tdir / name).is_file() for name in fields):
+                return None
+            for name, out in fields.items():
+                out[cells] = np.broadcast_to(read_internal(tdir / name), out[cells].shape)
+        force = (-fields[UTRANS][:, 2] / self.dt).reshape(self.shape)
+        diag = momentum_diagonal(fields[ALPHA], fields[UCOEFF], self.volume, self.dt,
+                                 self.rho).reshape(self.shape)
+        return {"time": t, "drag_N": float(force.sum()),
+                "transmitted_N": transmitted_force(force, diag),
+                "collision_fz_N": collision_fz}

@@ -43,6 +43,13 @@ def bed_weight_pa(params: dict[str, Any]) -> float:
         params["particle_density"], params["gas_density"], params["gravity"])
 
 
+def gas_weight_n(params: dict[str, Any]) -> float:
+    """The gas column's weight ρ g A H [N]: DPMFoam's gas equation carries g over the whole
+    volume, so Δp·A holds it beside the drag (0.24 % of the Goldschmidt bed's weight)."""
+    return (params["gas_density"] * params["gravity"] * params["width"] * params["depth"]
+            * params["height"])
+
+
 def _read_decomposed_mean(case: Path, field: str) -> np.ndarray | None:
     """Internal field of ``field`` at the newest time, serial or reassembled from ranks."""
     def newest(root: Path) -> Path | None:

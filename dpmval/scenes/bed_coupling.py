@@ -20,9 +20,15 @@ import numpy as np
 from dpmval.errors import ParameterError
 from dpmval.foam.readers import cloud_times, read_case_cloud
 from dpmval.metrics import bed as bm
-from dpmval.metrics.coupling import mean_se
-from dpmval.scenes.bed_budget import BUDGET_COLUMNS, BUDGET_FILE, budget_at, budget_dir, field_roots
-from dpmval.scenes.bed_collect import bed_weight_pa
+from dpmval.metrics.coupling import budget_batches
+from dpmval.scenes.bed_budget import (
+    BUDGET_COLUMNS,
+    BUDGET_FILE,
+    BudgetReader,
+    budget_dir,
+    field_roots,
+)
+from dpmval.scenes.bed_collect import bed_weight_pa, gas_weight_n
 from dpmval.scenes.bed_reduce import REDUCED, read_pressure
 from dpmval.scenes.bed_state import case_params
 
@@ -64,12 +70,12 @@ def coupling_samples(case: Path | str) -> dict[str, np.ndarray]:
     dp_area = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], rho) * area
     rows: dict[str, list[float]] = {k: [] for k in (
         "time", "drag_N", "transmitted_N", "collision_fz_N", "momentum_z", "dp_area_N")}
+    reader = BudgetReader(case, params)
+    with_f = params["collisions"] and not params["fixed_bed"]
     for t in times:
-        with_f = params["collisions"] and not params["fixed_bed"]
         cloud = read_case_cloud(case, t, fields=("U", "d", "rho", "nParticle", "f")
                                 if with_f else ("U", "d", "rho", "nParticle"))
-        budget = budget_at(case, t, params,
-                           float(cloud["f"][:, 2].sum()) if with_f else 0.0)
+        budget = reader.at(t, float(cloud["f"][:, 2].sum()) if with_f else 0.0)
         if budget is None:
             continue
         mass = cloud["nParticle"] * cloud["rho"] * math.pi / 6 * cloud["d"] ** 3
@@ -93,42 +99,32 @@ def coupling_windows(case: Path | str, per_window: int = 10) -> list[dict[str, A
     params = _params(case)
     s = coupling_samples(case)
     weight = bed_weight_pa(params) * params["width"] * params["depth"]
-    gas_weight = (params["gas_density"] * params["gravity"] * params["width"]
-                  * params["depth"] * params["height"])
-    t, t_steps, dp_area = s["time"], s["steps_time"], s["steps_dp_area_N"]
-    out: list[dict[str, Any]] = []
+    gas_weight = gas_weight_n(params)
+    t = s["time"]
     if params["fixed_bed"]:
-        for i, ti in enumerate(t):
-            out.append({"start_s": ti, "end_s": ti, "samples": 1,
-                        "dp_area_N": s["dp_area_N"][i], "drag_N": s["drag_N"][i],
-                        "drag_se_N": math.nan, "transmitted_N": s["transmitted_N"][i],
-                        "gas_gap_pct_of_drag": 100 * (s["dp_area_N"][i] - gas_weight
-                                                      - s["drag_N"][i]) / s["drag_N"][i],
-                        "model_gap_pct_of_drag": 100 * (s["transmitted_N"][i]
-                                                        - s["drag_N"][i]) / s["drag_N"][i]})
-        return out
+        return [{"start_s": ti, "end_s": ti, "samples": 1,
+                 "dp_area_N": s["dp_area_N"][i], "drag_N": s["drag_N"][i],
+                 "drag_se_N": math.nan, "transmitted_N": s["transmitted_N"][i],
+                 "gas_gap_pct_of_drag": 100 * (s["dp_area_N"][i] - gas_weight
+                                               - s["drag_N"][i]) / s["drag_N"][i],
+                 "model_gap_pct_of_drag": 100 * (s["transmitted_N"][i]
+                                                 - s["drag_N"][i]) / s["drag_N"][i]}
+                for i, ti in enumerate(t)]
     # windows open at the first written time, not at t = 0: the injection step is not
     # in the budget (measured: the parcels DPMFoam injects at t = 0 lose 2 W dt in that
     # step with no drag recorded; every later step closes to round-off)
-    t0, p0 = t, s["momentum_z"]
-    for i in range(0, len(t0) - 1, per_window):
-        j = min(i + per_window, len(t0) - 1)
-        a, b = t0[i], t0[j]
-        sel = slice(i + 1, j + 1)
-        steps = (t_steps > a + 1e-12) & (t_steps <= b + 1e-12)
-        drag, se = mean_se(s["drag_N"][sel])
-        trans = float(np.mean(s["transmitted_N"][sel]))
-        fz = float(np.mean(s["collision_fz_N"][sel]))
-        dpa = float(dp_area[steps].mean()) if steps.any() else math.nan
-        bed = weight + (p0[j] - p0[i]) / (b - a)
-        out.append({"start_s": a, "end_s": b, "samples": j - i, "dp_area_N": dpa,
-                    "drag_N": drag, "drag_se_N": se, "transmitted_N": trans,
-                    "collision_fz_N": fz, "weight_plus_dPdt_N": bed,
-                    "gas_gap_pct_W": 100 * (dpa - gas_weight - drag) / weight,
-                    "model_gap_pct_W": 100 * (trans - drag) / weight,
-                    "particle_gap_pct_W": 100 * (bed - drag - fz) / weight,
-                    "se_pct_W": 100 * se / weight})
-    return out
+    edges = t[np.unique(np.r_[np.arange(0, len(t) - 1, per_window), len(t) - 1])]
+    batches = budget_batches(edges, t, s["drag_N"], s["transmitted_N"], s["collision_fz_N"],
+                             t, s["momentum_z"], s["steps_time"], s["steps_dp_area_N"],
+                             weight, gas_weight)
+    return [{"start_s": b["start_s"], "end_s": b["end_s"], "samples": int(b["samples"]),
+             "dp_area_N": b["dp_area"], "drag_N": b["drag"], "drag_se_N": b["drag_se"],
+             "transmitted_N": b["drag"] + b["transmission"],
+             "collision_fz_N": b["walls"], "weight_plus_dPdt_N": b["weight_plus_dPdt"],
+             "gas_gap_pct_W": 100 * b["gas_gap"] / weight,
+             "model_gap_pct_W": 100 * b["transmission"] / weight,
+             "particle_gap_pct_W": 100 * b["unrecorded"] / weight,
+             "se_pct_W": 100 * b["drag_se"] / weight} for b in batches]
 
 
 def read_budget(case: Path | str) -> dict[str, np.ndarray]:

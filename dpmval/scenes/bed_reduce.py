@@ -16,7 +16,6 @@ below it and never import it).
 from __future__ import annotations
 
 import csv
-import io
 import logging
 import math
 import shutil
@@ -29,7 +28,8 @@ import numpy as np
 
 from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
-from dpmval.scenes.bed_budget import BUDGET_FILE, append_budget, budget_at
+from dpmval.outdir import append_csv_row
+from dpmval.scenes.bed_budget import BUDGET_COLUMNS, BUDGET_FILE, BudgetReader, budget_row
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +116,7 @@ class BedReducer:
         self._lock = threading.Lock()
         # after each poll: (snapshots reduced, final) -> None (e.g. the live page)
         self.on_poll = on_poll
+        self.budget = BudgetReader(self.case, params) if params["coupled"] else None
 
     # -- progress from the solver ------------------------------------------------------
     def on_time(self, t: float) -> None:
@@ -152,28 +153,16 @@ class BedReducer:
         # (cast: mypy holds every value of a **dict to savez's allow_pickle: bool as well)
         np.savez_compressed(tmp, **cast("dict[str, Any]", payload))
         tmp.replace(self.snap_dir / f"{name}.npz")
-        new = not self.series_path.is_file()
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        if new:
-            w.writerow(SERIES_COLUMNS)
-        w.writerow([name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
-        with open(self.series_path, "a", newline="") as fh:
-            size = fh.tell()
-            try:
-                fh.write(buf.getvalue())
-                fh.flush()
-            except OSError:  # a full disk mid-row: no partial row for a resume to trip on
-                fh.truncate(size)
-                raise
+        append_csv_row(self.series_path, SERIES_COLUMNS,
+                       [name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
         self.done.add(name)
         # the momentum budget while the raw fields exist (after the series row: a cut
         # between the two leaves a gap in coupling.csv, never a duplicate)
-        if self.params["coupled"]:
+        if self.budget is not None:
             fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
-            budget = budget_at(self.case, t, self.params, fz)
+            budget = self.budget.at(t, fz)
             if budget is not None:
-                append_budget(self.out / BUDGET_FILE, budget, name)
+                append_csv_row(self.out / BUDGET_FILE, BUDGET_COLUMNS, budget_row(budget, name))
 
     def _delete(self, t: float) -> None:
         for root in raw_roots(self.case):

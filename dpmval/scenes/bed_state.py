@@ -395,29 +395,29 @@ def _read_state(dest: Path) -> dict[str, Any]:
     return json.loads((dest / STATE_FILE).read_text())
 
 
-def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float) -> None:
-    red = out / REDUCED
-    red.mkdir(parents=True)
-    series = case / REDUCED / "series.csv"
-    with open(series) as fin, open(red / "series.csv", "w", newline="") as fout:
+def _copy_rows_until(src: Path, dest: Path, t_last: float) -> None:
+    """Copy a CSV whose first column is the time: its header and the rows to ``t_last``."""
+    with open(src) as fin, open(dest, "w", newline="") as fout:
         rows = csv.reader(fin)
         w = csv.writer(fout)
         w.writerow(next(rows))
         for row in rows:
             if row and float(row[0]) <= t_last + 1e-9:
                 w.writerow(row)
+
+
+def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float) -> None:
+    red = out / REDUCED
+    red.mkdir(parents=True)
+    # one row per snapshot (the series; the momentum budget, if the run kept one): to t_last
+    for name in ("series.csv", BUDGET_FILE):
+        if (case / REDUCED / name).is_file():
+            _copy_rows_until(case / REDUCED / name, red / name, t_last)
     snaps = snapshot_files(case)
     fold_snapshots(snaps, t_last, red / "snap")
     (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}))
     if (case / REDUCED / CHANGES_FILE).is_file():
         shutil.copyfile(case / REDUCED / CHANGES_FILE, red / CHANGES_FILE)
-    budget = case / REDUCED / BUDGET_FILE  # one row per snapshot: kept whole, to t_last
-    if budget.is_file():
-        with open(budget) as fin, open(red / BUDGET_FILE, "w", newline="") as fout:
-            lines = fin.read().splitlines()
-            fout.write("\n".join([lines[0]] + [ln for ln in lines[1:] if ln and
-                                               float(ln.split(",")[0]) <= t_last + 1e-9])
-                       + "\n")
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))
