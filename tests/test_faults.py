@@ -308,11 +308,6 @@ def bed_reference(tmp_path_factory):
     return root / "out" / "u2umf" / "case"
 
 
-def _first_snapshot(case: Path) -> bool:
-    series = case / "reduced" / "series.csv"
-    return series.is_file() and len(series.read_text().splitlines()) >= 2
-
-
 def _first_write(case: Path) -> bool:
     """The solver has written its first snapshot *and started a step after it*: only then
     is the snapshot complete for the reducer (a later step started), so an interrupt from
@@ -378,13 +373,16 @@ def small_disk(tmp_path):
 
 
 def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_reference):
-    """Once the first snapshot is reduced, another writer fills the disk and keeps it
-    full (what a neighbour job does); space is freed afterwards and the run resumed."""
+    """Once the solver has written its first snapshot and gone on, another writer fills
+    the disk and keeps it full (what a neighbour job does); space is freed afterwards and
+    the run resumed. (Waiting for the first *reduced* snapshot raced the run's end on
+    quiet cores: the reducer polls every 5 s, the 200 steps take ~3 s, so the run could
+    finish and be cached before the disk filled, and only the summary then failed.)"""
     out, cache = small_disk / "bed", small_disk / "cache"  # the cache on the full disk too
     case = out / "u2umf" / "case"
     proc = subprocess.Popen([*DPMVAL, *SMALL_BED, "--out", str(out)], env=_env(cache),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: _first_snapshot(case), 900, "a reduced snapshot", proc)
+    _wait_for(lambda: _first_write(case), 900, "a written snapshot", proc)
     stop = threading.Event()
     ballast = small_disk / "ballast"
 
