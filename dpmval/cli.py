@@ -238,7 +238,7 @@ def _disk_full_message(exc: OSError, args: argparse.Namespace, argv: list[str]) 
             pass
     what = "quota exceeded" if exc.errno == errno.EDQUOT else "no space left on device"
     hint = _continue_hint(args, argv, when="once space is freed, ")
-    return f"dpmval: {what}{where}{space}; the unfinished run was not cached; {hint}"
+    return f"dpmval: {what}{where}{space}; nothing unfinished is cached; {hint}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -406,7 +406,7 @@ def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_refere
     written = Path(line.split(" writing ", 1)[1].split(" (file system ", 1)[0])
     assert small_disk in written.parents, line
     assert f"(file system {small_disk}: " in line and " free of 12." in line
-    assert "was not cached" in line and line.endswith("--resume")
+    assert "nothing unfinished is cached" in line and line.endswith("--resume")
     _assert_none_left(small_disk)
     assert _assert_cache_clean(cache) == []
     ballast.unlink()  # space freed

@@ -52,6 +52,21 @@ def test_energy_shares_and_their_se():
     assert 0 < s["E_gran_se_pct"] < 0.05 * s["E_conv_se_pct"]
 
 
+def test_energy_deviation_split_adds_up_to_the_deviation():
+    """The paper's 2.0 Umf DPMFoam split against a bed 3 % higher with 40 % more
+    convective energy: the parts are in points of the paper's E_tot and add up."""
+    ref = {"E_pot_pct": 92.6, "E_gran_pct": 0.93, "E_conv_pct": 6.37, "E_rot_pct": 0.1}
+    e_pot, e_conv = 0.627 * 0.926 * 1.03, 0.627 * 0.0637 * 1.4
+    e = {"E_pot": e_pot, "E_conv": e_conv, "E_gran": 0.627 * 0.0093, "E_rot": 0.627 * 0.001}
+    tot = sum(e.values())
+    pct = {f"{k}_pct": 100 * v / tot for k, v in e.items()}
+    split = bm.energy_deviation_split(tot, pct, 0.627, ref)
+    assert split["E_pot"] == pytest.approx(0.03 * 92.6)
+    assert split["E_conv"] == pytest.approx(0.4 * 6.37)
+    assert split["E_gran"] == pytest.approx(0) and split["E_rot"] == pytest.approx(0)
+    assert sum(split.values()) == pytest.approx(100 * (tot - 0.627) / 0.627)
+
+
 def test_window_rule():
     assert load.reference_window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
     assert load.reference_window(2.0) == (1.0, 2.0, False)
@@ -85,6 +100,7 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
     for c in found:
         assert c.status == expected if expected else c.status in ("pass", "fail")
         assert "vs 0.116" in c.measured or "vs 0.627" in c.measured
+    assert "by share" in found[1].detail and "E_conv" in found[1].detail
     assert ref["particles_lost"] == 0 and abs(ref["mass_error_rel"]) < 1e-9
 
 

@@ -98,6 +98,16 @@ def energy_percentages(mean_energies: dict[str, float]) -> dict[str, float]:
             for k in ENERGY_TERMS}
 
 
+def energy_deviation_split(e_tot: float, pct: dict[str, float], e_tot_ref: float,
+                           pct_ref: dict[str, float]) -> dict[str, float]:
+    """Where an E_tot deviation sits: each share's E_k − E_k,ref in % of E_tot,ref (they
+    add up to E_tot's deviation when both splits add up to 100 %). ``pct``: Table 5's
+    ``E_<k>_pct``. E_pot is m·g·⟨h_p⟩, so its part is the mean height's deviation: the
+    rest is the kinetic energy the bed carries, which no height check sees."""
+    return {k: (e_tot * pct[f"{k}_pct"] - e_tot_ref * pct_ref[f"{k}_pct"]) / e_tot_ref
+            for k in ENERGY_TERMS}
+
+
 def window(t: np.ndarray, t_start: float, t_end: float | None = None) -> np.ndarray:
     """Boolean mask of the samples in [t_start, t_end] (the averaging window)."""
     t = np.asarray(t, float)

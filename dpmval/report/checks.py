@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from dpmval import paper
-from dpmval.metrics.bed import MIN_WINDOW_S
+from dpmval.metrics.bed import ENERGY_TERMS, MIN_WINDOW_S, energy_deviation_split
 from dpmval.metrics.ergun import check_range, window_verdict
 from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
@@ -301,10 +301,21 @@ def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
         else:
             status = "pass" if abs(dev) <= tol else "fail"
             detail = window_text
+        if key == "E_tot_J":
+            detail += "; " + _energy_split_text(s, foam)
         out.append(Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)",
                          tol_text, status, measured=measured, detail=detail,
                          anchor="bed-reference"))
     return out
+
+
+def _energy_split_text(stats: dict[str, Any], foam: dict[str, str]) -> str:
+    """E_tot's deviation by share (percentage points of the paper's E_tot)."""
+    pct_ref = {f"{k}_pct": float(foam[f"{k}_pct"]) for k in ENERGY_TERMS}
+    split = energy_deviation_split(stats["E_tot_J"], stats, float(foam["E_tot_J"]), pct_ref)
+    parts = ", ".join(f"{k} {v:+.2f}" for k, v in split.items())
+    return (f"by share, in points of the paper's E_tot: {parts} (E_pot = m·g·⟨h_p⟩: its "
+            "part is the mean height's deviation, the rest kinetic)")
 
 
 def deviation(value: float, ref: float) -> float:
