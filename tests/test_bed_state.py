@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from dpmval.cli import main
+from dpmval.metrics import bed as bm
 from dpmval.scenes import bed_state, get_scene
 from dpmval.scenes.bed_collect import collect_bed
-from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed_reduce import read_pressure, read_pressure_blocks, read_series
 from tests.test_bed_solver import SMALL as SMALL_BED
 
 pytestmark = pytest.mark.solver
@@ -61,11 +62,37 @@ def test_fold_keeps_the_window_means_and_the_snapshot_planes(tmp_path, monkeypat
 
 def test_block_means_keep_a_linear_signal():
     t = np.arange(1, 121) * 2e-5  # 2.4 ms of steps: blocks (0, 1], (1, 2], (2, 3] ms
-    tm, (p,) = bed_state.block_means(t, [3.0 + 10 * t], 1e-3)
+    tm, (p,) = bm.block_means(t, [3.0 + 10 * t], 1e-3)
     np.testing.assert_allclose(p, 3.0 + 10 * tm, rtol=1e-12)
     assert len(tm) == 3
-    full = bed_state.block_means(t[:100], [t[:100] ** 2], 1e-3)[1][0]
+    full = bm.block_means(t[:100], [t[:100] ** 2], 1e-3)[1][0]
     assert full.mean() == pytest.approx(np.mean(t[:100] ** 2), rel=1e-12)
+
+
+def _probe(path, t, p):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("# Time\tareaAverage(p)\n" + "".join(f"{a:.9g}\t{b:.9g}\n"
+                                                       for a, b in zip(t, p, strict=True)))
+
+
+def test_window_means_weigh_time_not_rows(tmp_path):
+    """A restored case: 1 ms means before its restart at 10 ms, a row per 5e-5 s step
+    after. The rows' mean is pulled to the later part (20 rows per ms against 1); the
+    blocks' mean is the time mean, and a state's 1 ms rows are their own blocks."""
+    t_old = np.arange(10) * 1e-3 + 0.5e-3  # block-mean times of (0, 1] ... (9, 10] ms
+    t_new = 0.01 + np.arange(1, 201) * 5e-5  # (10, 20] ms, every step
+    t = np.r_[t_old, t_new]
+    p = np.where(t < 0.01, 100.0, 200.0)  # kinematic p: 100 before, 200 after
+    for name, values in (("pressureDrop", p), ("pressureTop", np.zeros_like(p))):
+        root = tmp_path / "postProcessing" / name
+        _probe(root / "0" / "surfaceFieldValue.dat", t_old, values[:10])
+        _probe(root / "0.01" / "surfaceFieldValue.dat", t_new, values[10:])
+    rows = read_pressure(tmp_path)
+    assert rows["p_bottom"].mean() == pytest.approx((10 * 100 + 200 * 200) / 210)
+    blocks = read_pressure_blocks(tmp_path)
+    assert len(blocks["time"]) == 20
+    assert blocks["p_bottom"].mean() == pytest.approx(150.0, rel=1e-12)
+    np.testing.assert_allclose(blocks["time"][:10], t_old, rtol=0, atol=1e-12)
 
 
 def test_saved_state_resumes_on_a_fresh_machine_exactly(tmp_path, monkeypatch):

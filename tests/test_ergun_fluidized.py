@@ -62,11 +62,12 @@ def test_case_window_balances_a_real_bed(bed_out, foam):
     assert pz == pytest.approx([x[1] for x in direct], rel=1e-5, abs=1e-12)
     assert b.dp_inertia == pytest.approx(
         (np.interp(b.end, t, pz) - np.interp(b.start, t, pz)) / (area * (b.end - b.start)))
-    # the window mean is the probes' (gas head removed)
+    # the window mean is the probes' time mean over (0.005, 0.03] (gas head removed),
+    # taken as 1 ms blocks: one step throughout here, so the blocks' mean is the rows'
     pr = read_pressure(case)
     dp = 1.2 * (pr["p_bottom"] - pr["p_top"]) - em.gas_head(1.2, 0.12, g)
-    sel = (pr["time"] >= 0.005) & (pr["time"] <= 0.03)
-    assert b.dp_mean == pytest.approx(dp[sel].mean()) and b.n == sel.sum()
+    sel = (pr["time"] > 0.005 + 1e-12) & (pr["time"] <= 0.03 + 1e-12)
+    assert b.dp_mean == pytest.approx(dp[sel].mean(), rel=1e-9) and b.n == 25
     assert 0 < b.dp_sem < b.dp_std
     # the bed is still falling: its downward momentum grows (dP_z/dt < 0), the drag is
     # below the weight by that rate, and removing it brings Δp towards the weight (the

@@ -223,6 +223,25 @@ def velocity_plane(velocity_flat: np.ndarray, count_flat: np.ndarray,
         return np.where(cnt[..., None] > 0, vel / cnt[..., None], np.nan)
 
 
+def block_means(t: np.ndarray, values: list[np.ndarray], width: float
+                ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Means over the time blocks ((k-1) width, k width] of samples at ``t``.
+
+    A write time is a block edge (``width`` divides the write interval), so every block of
+    a saved run is full and the mean of block means over a window starting on an edge is
+    the mean of the samples; a block's time is its samples' mean (a linear signal is kept
+    exactly).
+    """
+    t = np.asarray(t, float)
+    if len(t) == 0:
+        return t, values
+    k = np.ceil(t / width - 1e-6).astype(np.int64)
+    edges = np.flatnonzero(np.r_[True, np.diff(k) != 0])
+    counts = np.diff(np.append(edges, len(t)))
+    tm = np.add.reduceat(t, edges) / counts
+    return tm, [np.add.reduceat(np.asarray(v, float), edges) / counts for v in values]
+
+
 def pressure_drop(p_bottom: np.ndarray, p_top: np.ndarray, gas_density: float) -> np.ndarray:
     """Bed pressure drop in Pa from DPMFoam's kinematic pressure (p / rho) at the patches."""
     return (np.asarray(p_bottom, float) - np.asarray(p_top, float)) * gas_density

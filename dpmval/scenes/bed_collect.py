@@ -16,6 +16,7 @@ from dpmval.scenes.bed_reduce import (
     grid_of,
     numeric_name,
     read_pressure,
+    read_pressure_blocks,
     read_series,
     snapshot_files,
 )
@@ -118,8 +119,10 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
         stride = max(1, math.ceil(len(dp) / MAX_PRESSURE_SAMPLES))
         arrays["pressure_time"] = pressure["time"][::stride]
         arrays["pressure_drop_Pa"] = dp[::stride]
-        psel = bm.window(pressure["time"], w0, w1)
-        result["pressure_drop_mean_Pa"] = float(dp[psel].mean()) if psel.any() else math.nan
+        blocks = read_pressure_blocks(case)  # a time mean, however the rows are spaced
+        dpb = bm.pressure_drop(blocks["p_bottom"], blocks["p_top"], params["gas_density"])
+        psel = bm.window(blocks["time"], w0, w1)
+        result["pressure_drop_mean_Pa"] = float(dpb[psel].mean()) if psel.any() else math.nan
     result["bed_weight_pressure_Pa"] = bed_weight_pa(params)
 
     snaps = snapshot_files(case)
@@ -188,7 +191,7 @@ def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: fl
     area = params["width"] * params["depth"]
     weight = bed_weight_pa(params)
     out["bed_weight_pressure_Pa"] = weight
-    pressure = read_pressure(case)
+    pressure = read_pressure_blocks(case)
     if pressure:
         dp = bm.pressure_drop(pressure["p_bottom"], pressure["p_top"], params["gas_density"])
         s = bm.mean_se(pressure["time"], dp, t_start, t_end)

@@ -273,6 +273,28 @@ def snapshot_files(case: Path | str) -> list[tuple[float, Path]]:
     return sorted(out)
 
 
+# probe rows (every step) as 1 ms means (50 steps of 2e-5 s): what a saved state keeps, and
+# the form every window statistic reads (:func:`read_pressure_blocks`)
+PRESSURE_BLOCK_S = 1e-3
+
+
+def read_pressure_blocks(case: Path | str, width: float = PRESSURE_BLOCK_S
+                         ) -> dict[str, np.ndarray]:
+    """:func:`read_pressure` as means over time blocks of ``width``: what window means and
+    their SEs take, so that they weigh time, not rows. A case's rows are not evenly
+    spaced in time: a case restored from a saved state holds the state's 1 ms means
+    before its restart and one row per step after (measured on the reference run's case,
+    1.0-3.37 s: the row mean 2221 Pa against the time mean 2306 Pa, the rows after 2.22 s
+    outnumbering the earlier ones 20 to 1), and a gas-step switch changes the rows per
+    second. A saved state's rows are these blocks, so a case and its state give the same
+    statistics."""
+    p = read_pressure(case)
+    if not p:
+        return p
+    t, (pb, pt) = bm.block_means(p["time"], [p["p_bottom"], p["p_top"]], width)
+    return {"time": t, "p_bottom": pb, "p_top": pt}
+
+
 def read_pressure(case: Path | str) -> dict[str, np.ndarray]:
     """Inlet/outlet areaAverage(p) every step, stitched across restarts (kinematic p)."""
     case = Path(case)

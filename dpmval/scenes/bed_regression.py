@@ -34,11 +34,9 @@ import numpy as np
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
 from dpmval.scenes.bed_collect import bed_weight_pa
-from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed_reduce import PRESSURE_BLOCK_S, read_pressure, read_series
 from dpmval.scenes.bed_state import (
     NOISE_FILE,
-    PRESSURE_BLOCK_S,
-    block_means,
     case_params,
     mismatches,
     settings_at,
@@ -78,7 +76,7 @@ def deviations(case: Path, ref: Path, t_max: float) -> Deviations:
         for p in (pa, pb):
             sel = p["time"] <= t_max + 1e-9
             dp = bm.pressure_drop(p["p_bottom"][sel], p["p_top"][sel], gas_density)
-            tm, (dpm,) = block_means(p["time"][sel], [dp], PRESSURE_BLOCK_S)
+            tm, (dpm,) = bm.block_means(p["time"][sel], [dp], PRESSURE_BLOCK_S)
             # a block is named by its end time, the same in both whatever their steps
             blocks.append((np.round(np.ceil(tm / PRESSURE_BLOCK_S - 1e-6) * PRESSURE_BLOCK_S,
                                     9), dpm))

@@ -47,6 +47,7 @@ from dpmval.metrics import bed as bm
 from dpmval.outdir import write_atomic
 from dpmval.scenes.bed_budget import BUDGET_FILE
 from dpmval.scenes.bed_reduce import (
+    PRESSURE_BLOCK_S,
     REDUCED,
     raw_roots,
     read_pressure,
@@ -71,7 +72,6 @@ def restart_archives(state_dir: Path) -> list[Path]:
 
 
 BLOCK_S = 0.1  # snapshots [k BLOCK_S, (k+1) BLOCK_S) fold into one weighted file
-PRESSURE_BLOCK_S = 1e-3  # probe rows (every step) kept as 1 ms means: 50 steps of 2e-5 s
 PRESSURE_PATCHES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 MOMENTUM_FILE = "momentum.csv"
 # dynamics settings a run switched half-way (``dpmval bed --resume --switch-setting``):
@@ -215,25 +215,6 @@ def snapshot_momentum(snaps: list[tuple[float, Path]], particle_mass: float
                 continue
             out.append((ts, particle_mass * float(np.sum(z["velocity"][:, 2]))))
     return out
-
-
-def block_means(t: np.ndarray, values: list[np.ndarray], width: float
-                ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Means over the time blocks ((k-1) width, k width] of samples at ``t``.
-
-    A write time is a block edge (``width`` divides the write interval), so every block of
-    a saved run is full and the mean of block means over a window starting on an edge is
-    the mean of the samples; a block's time is its samples' mean (a linear signal is kept
-    exactly).
-    """
-    t = np.asarray(t, float)
-    if len(t) == 0:
-        return t, values
-    k = np.ceil(t / width - 1e-6).astype(np.int64)
-    edges = np.flatnonzero(np.r_[True, np.diff(k) != 0])
-    counts = np.diff(np.append(edges, len(t)))
-    tm = np.add.reduceat(t, edges) / counts
-    return tm, [np.add.reduceat(np.asarray(v, float), edges) / counts for v in values]
 
 
 def _write_probe(path: Path, t: np.ndarray, p: np.ndarray, note: str) -> None:
@@ -430,7 +411,7 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
     pressure = read_pressure(case)
     if pressure:
         sel = pressure["time"] <= t_last + 1e-9
-        tm, (pb, pt) = block_means(pressure["time"][sel],
+        tm, (pb, pt) = bm.block_means(pressure["time"][sel],
                                    [pressure["p_bottom"][sel], pressure["p_top"][sel]],
                                    PRESSURE_BLOCK_S)
         for (name, _), p in zip(PRESSURE_PATCHES, (pb, pt), strict=True):
@@ -617,4 +598,4 @@ def describe(state_dir: Path | str) -> str:
 
 __all__ = ["save_state", "restore_state", "find_state", "restart_key", "state_roots",
            "reference_root", "describe", "fold_snapshots", "momentum_series", "dynamics",
-           "mismatches", "block_means"]
+           "mismatches"]

@@ -24,7 +24,7 @@ from typing import Any
 from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
 from dpmval.scenes.bed_collect import STARTUP_S  # a window starting earlier is start-up
-from dpmval.scenes.bed_reduce import read_pressure
+from dpmval.scenes.bed_reduce import read_pressure_blocks
 from dpmval.scenes.bed_state import momentum_series
 
 log = logging.getLogger(__name__)
@@ -67,7 +67,7 @@ def case_window(case: Path | str, start: float | None = None, end: float | None 
     second half, to the last snapshot: the momentum change is known there)."""
     case = Path(case)
     p = case_parameters(case)
-    pr = read_pressure(case)
+    pr = read_pressure_blocks(case)  # time means, however the probe rows are spaced
     if not pr or len(pr["time"]) < 2 * n_batches:
         raise ParameterError("case", str(case), "pressure probes under postProcessing "
                              "(pressureDrop, pressureTop)")
