@@ -36,8 +36,26 @@ def test_batch_means_se_sees_correlation_that_naive_se_misses():
     h = bm.height_statistics_se(t, 0.12 + 0.01 * x, 0.0, 5.0)
     assert h["expansion_frequency_Hz"] == pytest.approx(2.0, rel=0.02)
     assert h["expansion_frequency_se_Hz"] < 0.05
+    assert h["n_cycles"] == 9 and h["cycle_frequency_Hz"] == pytest.approx(2.0, rel=0.01)
     assert h["rms_bed_height_m"] == pytest.approx(0.01 / math.sqrt(2), rel=0.02)
     assert 0 < h["rms_bed_height_se_m"] < 0.001
+
+
+def test_cycle_frequency_of_irregular_bubbling():
+    """Cycles of 0.5-0.9 s (the reference run's spread) with noise about the mean: the
+    hysteresis keeps noise from splitting a cycle; the SE is the periods' spread."""
+    rng = np.random.default_rng(3)
+    periods = np.array([0.55, 0.7, 0.9, 0.6, 0.8])
+    t = np.arange(0, periods.sum() - 0.1, 0.01)  # ends inside the last cycle
+    phase = np.interp(t, np.r_[0, np.cumsum(periods)], np.arange(len(periods) + 1))
+    x = np.sin(2 * np.pi * phase) + 0.1 * rng.normal(size=len(t))  # ups at each period's start
+    found = bm.cycle_periods(t, x)
+    # the first up-crossing (t = 0) is not armed and the last is past the end: 3 full cycles
+    np.testing.assert_allclose(found, periods[1:-1], atol=0.03)
+    c = bm.cycle_frequency(t, x)
+    se = np.std(found, ddof=1) / np.sqrt(3) / found.mean() ** 2
+    assert c["n_cycles"] == 3 and c["cycle_frequency_se_Hz"] == pytest.approx(se)
+    assert bm.cycle_frequency(t[:60], x[:60])["n_cycles"] == 0  # under one cycle: none
 
 
 def test_energy_shares_and_their_se():

@@ -177,18 +177,27 @@ def test_ergun_table(built):
 NOT_IN_FIXTURES = ("Reference run", "Quick bed", "Oblique")
 
 
+def _reference_statuses() -> tuple[str, ...]:
+    """What the shipped reference run's two checks may read: n/a until its window holds
+    3 s of bubbling, then a verdict."""
+    ref = load.load_reference()
+    return ("pass", "fail") if ref is not None and ref["decided"] else ("n/a",)
+
+
 def test_summary_lines_with_tolerances(built):
     all_rows = built["doc"].tables["table-checks"]["body"]
     rows = [r for r in all_rows if not r[1].startswith(NOT_IN_FIXTURES)]
     assert len(rows) == 8
     assert all(r[0].startswith("PASS") for r in rows), rows
     reference = [r for r in all_rows if r[1].startswith("Reference run")]
-    assert len(reference) == 2 and all(r[0].upper().startswith("N/A") for r in reference)
+    assert len(reference) == 2 and all(r[0].lower().startswith(_reference_statuses())
+                                       for r in reference)
     tolerances = " ".join(r[2] for r in rows)
     for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
         assert tol in tolerances
     assert any("8–10" in r[2] for r in rows)
-    assert built["summary"]["counts"]["pass"] == 8
+    ref_pass = sum(r[0].lower().startswith("pass") for r in reference)
+    assert built["summary"]["counts"]["pass"] == 8 + ref_pass
 
 
 def test_refdem_agreement_from_backend_rows(built):
@@ -219,8 +228,8 @@ def test_no_results_at_all(tmp_path):
     # every check misses its results, but the reference bed run's: it ships in the package
     assert all(c.status == "missing" for c in summary["checks"]
                if not c.name.startswith("Reference run"))
-    assert [c.status for c in summary["checks"] if c.name.startswith("Reference run")] \
-        == ["n/a", "n/a"]
+    reference = [c.status for c in summary["checks"] if c.name.startswith("Reference run")]
+    assert len(reference) == 2 and set(reference) <= set(_reference_statuses())
     for cmd in ("dpmval collisions", "dpmval bed --profile quick",
                 "dpmval ergun --profile quick", "dpmval bench"):
         assert cmd in html
@@ -254,7 +263,8 @@ def test_broken_files_do_not_crash(tmp_path):
     (results / "collisions" / "force_time.csv").write_text("case,t_s\n1,2\n")
     summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
     assert summary["html"].is_file()
-    assert all(c.status in ("missing", "n/a", "fail") for c in summary["checks"])
+    assert all(c.status in ("missing", "n/a", "fail") for c in summary["checks"]
+               if not c.name.startswith("Reference run"))  # it ships: not broken here
 
 
 def test_real_result_columns(tmp_path):

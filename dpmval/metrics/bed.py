@@ -270,7 +270,13 @@ BATCH_S = 0.5
 # a window's statistics are decided once it holds this much bubbling (issue 13's minimum;
 # the paper averages 5 s, 15-20 s): Tables 4-5 and the fluidized Δp alike, 6 batches
 MIN_WINDOW_S = 3.0
-FREQ_BATCH_S = 1.0  # a frequency needs >= 2 periods of the slowest (1.4 Hz) bubbling
+# The frequency's SE cannot come from batches: the spectral peak of a batch of T seconds
+# is resolved only above its main lobe, 2/T Hz (:func:`dominant_frequency`), so 1 s
+# batches never resolve the bed's 1.25-2 Hz and a 3 s window holds one batch long enough.
+# It comes from the bed's own cycles instead (:func:`cycle_periods`): an up-crossing of the
+# window mean counts once the signal has been below the mean by CYCLE_BAND times its RMS,
+# so noise about the mean does not split a cycle.
+CYCLE_BAND = 0.25
 
 
 def batches(t: np.ndarray, t_start: float, t_end: float, batch_s: float) -> list[np.ndarray]:
@@ -304,24 +310,61 @@ def mean_se(t: np.ndarray, x: np.ndarray, t_start: float, t_end: float,
             "se": batch_se([x[g].mean() for g in groups]), "n_batches": len(groups)}
 
 
+def cycle_periods(t: np.ndarray, x: np.ndarray, band: float = CYCLE_BAND) -> np.ndarray:
+    """Durations of the full cycles of ``x(t)``: the times between successive up-crossings
+    of its mean, with hysteresis (a Schmitt trigger): a crossing counts once ``x`` has gone
+    from below mean − ``band``·RMS to above mean + ``band``·RMS, and is timed at the last
+    crossing of the mean on the way (linear interpolation)."""
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    if len(t) < 3:
+        return np.zeros(0)
+    y = x - x.mean()
+    b = band * float(np.sqrt(np.mean(y**2)))
+    ups: list[float] = []
+    armed, last_zero = False, math.nan
+    for i in range(1, len(y)):
+        if y[i - 1] <= 0 < y[i]:
+            last_zero = float(t[i - 1] + (t[i] - t[i - 1]) * -y[i - 1] / (y[i] - y[i - 1]))
+        if y[i] < -b:
+            armed = True
+        elif armed and y[i] > b:
+            ups.append(last_zero)
+            armed = False
+    return np.diff(np.asarray(ups))
+
+
+def cycle_frequency(t: np.ndarray, x: np.ndarray) -> dict[str, float]:
+    """The mean cycle frequency 1 / mean period, its SE from the spread of the periods
+    (successive bubble cycles taken as independent; delta method), and the cycle count.
+    NaN SE below 2 full cycles."""
+    periods = cycle_periods(t, x)
+    n = len(periods)
+    if not n:
+        return {"cycle_frequency_Hz": math.nan, "cycle_frequency_se_Hz": math.nan,
+                "n_cycles": 0}
+    mean = float(periods.mean())
+    se = (float(np.std(periods, ddof=1) / math.sqrt(n)) / mean**2 if n >= 2 else math.nan)
+    return {"cycle_frequency_Hz": 1.0 / mean, "cycle_frequency_se_Hz": se, "n_cycles": n}
+
+
 def height_statistics_se(t: np.ndarray, h: np.ndarray, t_start: float, t_end: float,
-                         batch_s: float = BATCH_S,
-                         freq_batch_s: float = FREQ_BATCH_S) -> dict[str, float]:
+                         batch_s: float = BATCH_S) -> dict[str, float]:
     """Table 4 with standard errors: the mean (batch means), the RMS about the window mean
-    (per-batch mean squares about it; SE by the delta method), the frequency (per batch of
-    ``freq_batch_s``, the spread of those estimates)."""
+    (per-batch mean squares about it; SE by the delta method), the frequency (the spectral
+    peak over the window; its SE that of the mean cycle frequency, from the spread of the
+    window's cycle periods, which is given beside it: :data:`CYCLE_BAND`)."""
     t, h = np.asarray(t, float), np.asarray(h, float)
     base = height_statistics(t, h, t_start, t_end)
     hbar = base["mean_bed_height_m"]
     groups = batches(t, t_start, t_end, batch_s)
     ms = [float(np.mean((h[g] - hbar) ** 2)) for g in groups]
     rms = base["rms_bed_height_m"]
-    freqs = [dominant_frequency(t[g], h[g])
-             for g in batches(t, t_start, t_end, freq_batch_s)]
+    sel = window(t, t_start, t_end)
+    cycles = cycle_frequency(t[sel], h[sel])
     return {**base,
             "mean_bed_height_se_m": batch_se([h[g].mean() for g in groups]),
             "rms_bed_height_se_m": (batch_se(ms) / (2 * rms) if rms > 0 else math.nan),
-            "expansion_frequency_se_Hz": batch_se(freqs),
+            "expansion_frequency_se_Hz": cycles["cycle_frequency_se_Hz"], **cycles,
             "n_batches": len(groups)}
 
 

@@ -254,8 +254,11 @@ def reference_tables(ref: dict[str, Any]) -> list[Table]:
               for c in (num(st[f"{k}_pct"], 3), num(st[f"{k}_se_pct"], 2))], cls="run")
     note = (f"Window {st['window_start_s']:.2f}–{st['window_end_s']:.2f} s "
             f"({st['window_s']:.2f} s; the paper averages 15–20 s). SE: batch means over "
-            f"{st['n_batches']} batches of 0.5 s (frequency: batches of 1 s). dev. = against "
-            "the paper's DPMFoam row.")
+            f"{st['n_batches']} batches of 0.5 s. Frequency: the spectral peak over the "
+            f"window; its SE from the bed's {st.get('n_cycles', 0)} full cycles in it (the "
+            f"spread of their periods; mean cycle frequency "
+            f"{sig(st.get('cycle_frequency_Hz'), 3)} Hz), since a 0.5 or 1 s batch cannot "
+            "resolve a 1.3–2 Hz peak. dev. = against the paper's DPMFoam row.")
     changes = ref["state"].get("settings_changes") or []
     if changes:  # a run that switched a setting half-way says where
         note += " Settings switched during the run: " + "; ".join(
