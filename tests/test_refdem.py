@@ -155,23 +155,21 @@ def test_refdem_result_key_covers_the_code_it_runs() -> None:
     assert not names & {"scenes/collision.py", "scenes/base.py", "foam/runner.py"}
 
 
-def test_source_sets_from_many_threads_and_after_an_edit(tmp_path) -> None:
-    """Cases of one sweep compute their keys at once: the import graph read from 8 threads
-    is the one read from one (CPython 3.11 fails concurrent ast.parse, gh-106905), and
-    an edited file is read again, not served from the parse memo."""
-    import shutil
+def test_refdem_keys_from_many_threads() -> None:
+    """Cases of one sweep compute their keys at once: the reference DEM's producer id
+    read from 8 threads is the one read from one (CPython 3.11 can fail concurrent
+    ast.parse, gh-106905; the key serialises it)."""
     import threading
 
-    from dpmval.execution.refdem import result_sources
-    from dpmval.refdem.sources import module_sources
+    from dpmval.execution.key import producer_id
 
-    expected = result_sources()
+    expected = producer_id("refdem")
     got: list[object] = []
 
     def work() -> None:
         for _ in range(10):
             try:
-                got.append(result_sources())
+                got.append(producer_id("refdem"))
             except Exception as exc:  # noqa: BLE001 - what a worker thread would raise
                 got.append(exc)
 
@@ -181,16 +179,6 @@ def test_source_sets_from_many_threads_and_after_an_edit(tmp_path) -> None:
     for t in threads:
         t.join()
     assert len(got) == 80 and all(g == expected for g in got)
-    root = tmp_path / "pkg"
-    (root / "sub").mkdir(parents=True)
-    for f in ("__init__.py", "sub/__init__.py", "sub/b.py"):
-        (root / f).write_text("")
-    (root / "sub" / "a.py").write_text("x = 1\n")
-    assert module_sources("dpmval.sub.a", root=root) == [root / "sub" / "a.py"]
-    (root / "sub" / "a.py").write_text("from dpmval.sub import b\n")  # names sub and b
-    assert module_sources("dpmval.sub.a", root=root) == sorted(
-        [root / "sub" / "a.py", root / "sub" / "__init__.py", root / "sub" / "b.py"])
-    shutil.rmtree(root)
 
 
 def test_analytic_checks() -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import ast
 import hashlib
-import threading
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -50,30 +49,6 @@ def _imported(tree: ast.AST, name: str, is_package: bool) -> Iterable[str]:
             yield from (f"{mod}.{a.name}" for a in node.names)
 
 
-# CPython 3.11's AST constructor keeps its recursion depth in state that threads share
-# (python/cpython gh-106905): two threads parsing at once can fail with "SystemError: AST
-# constructor recursion depth mismatch". The concurrent cases of one sweep compute their
-# cache keys here at the same time (seen once in the oblique sweep's refdem cases, CI
-# 20 Dec 2026), so parsing is serialised, and each file's imports are parsed once per
-# content (a changed file is parsed again: its bytes are compared, not its time stamp).
-_PARSE_LOCK = threading.Lock()
-_IMPORTS: dict[tuple[Path, str], tuple[bytes, tuple[str, ...]]] = {}
-
-
-def _dpmval_imports(path: Path, name: str) -> tuple[str, ...]:
-    """The dpmval module names the source of module ``name`` at ``path`` imports."""
-    data = path.read_bytes()
-    with _PARSE_LOCK:
-        hit = _IMPORTS.get((path, name))
-        if hit is not None and hit[0] == data:
-            return hit[1]
-        tree = ast.parse(data, filename=str(path))
-        found = tuple(m for m in _imported(tree, name, path.name == "__init__.py")
-                      if m == "dpmval" or m.startswith("dpmval."))
-        _IMPORTS[(path, name)] = (data, found)
-        return found
-
-
 def module_sources(*roots: str, root: Path | None = None) -> list[Path]:
     """The source files of the modules ``roots`` and of every dpmval module they import,
     transitively, sorted."""
@@ -87,7 +62,9 @@ def module_sources(*roots: str, root: Path | None = None) -> list[Path]:
         if path is None:
             continue  # a name imported from a module, not a module of its own
         seen[name] = path
-        todo.extend(_dpmval_imports(path, name))
+        tree = ast.parse(path.read_text(), filename=str(path))
+        todo.extend(m for m in _imported(tree, name, path.name == "__init__.py")
+                    if m == "dpmval" or m.startswith("dpmval."))
     return sorted(set(seen.values()))
 
 
