@@ -274,8 +274,8 @@ MIN_WINDOW_S = 3.0
 # is resolved only above its main lobe, 2/T Hz (:func:`dominant_frequency`), so 1 s
 # batches never resolve the bed's 1.25-2 Hz and a 3 s window holds one batch long enough.
 # It comes from the bed's own cycles instead (:func:`cycle_periods`): an up-crossing of the
-# window mean counts once the signal has been below the mean by CYCLE_BAND times its RMS,
-# so noise about the mean does not split a cycle.
+# window mean counts once the signal has swung from below mean − CYCLE_BAND·RMS to above
+# mean + CYCLE_BAND·RMS, so noise about the mean does not split a cycle.
 CYCLE_BAND = 0.25
 
 
@@ -364,8 +364,9 @@ def height_statistics_se(t: np.ndarray, h: np.ndarray, t_start: float, t_end: fl
     return {**base,
             "mean_bed_height_se_m": batch_se([h[g].mean() for g in groups]),
             "rms_bed_height_se_m": (batch_se(ms) / (2 * rms) if rms > 0 else math.nan),
-            "expansion_frequency_se_Hz": cycles["cycle_frequency_se_Hz"], **cycles,
-            "n_batches": len(groups)}
+            "expansion_frequency_se_Hz": cycles["cycle_frequency_se_Hz"],
+            "cycle_frequency_Hz": cycles["cycle_frequency_Hz"],
+            "n_cycles": cycles["n_cycles"], "n_batches": len(groups)}
 
 
 def energy_statistics_se(t: np.ndarray, energies: dict[str, np.ndarray], t_start: float,

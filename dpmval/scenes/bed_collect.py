@@ -15,6 +15,7 @@ from dpmval.scenes.bed_reduce import (
     SERIES_COLUMNS,
     grid_of,
     numeric_name,
+    pressure_blocks,
     read_pressure,
     read_pressure_blocks,
     read_series,
@@ -119,7 +120,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
         stride = max(1, math.ceil(len(dp) / MAX_PRESSURE_SAMPLES))
         arrays["pressure_time"] = pressure["time"][::stride]
         arrays["pressure_drop_Pa"] = dp[::stride]
-        blocks = read_pressure_blocks(case)  # a time mean, however the rows are spaced
+        blocks = pressure_blocks(pressure)  # a time mean, however the rows are spaced
         dpb = bm.pressure_drop(blocks["p_bottom"], blocks["p_top"], params["gas_density"])
         psel = bm.window(blocks["time"], w0, w1)
         result["pressure_drop_mean_Pa"] = float(dpb[psel].mean()) if psel.any() else math.nan

@@ -288,7 +288,13 @@ def read_pressure_blocks(case: Path | str, width: float = PRESSURE_BLOCK_S
     outnumbering the earlier ones 20 to 1), and a gas-step switch changes the rows per
     second. A saved state's rows are these blocks, so a case and its state give the same
     statistics."""
-    p = read_pressure(case)
+    return pressure_blocks(read_pressure(case), width)
+
+
+def pressure_blocks(p: dict[str, np.ndarray], width: float = PRESSURE_BLOCK_S
+                    ) -> dict[str, np.ndarray]:
+    """Probes already read (:func:`read_pressure`'s dict) as means over blocks of
+    ``width`` ({} stays {})."""
     if not p:
         return p
     t, (pb, pt) = bm.block_means(p["time"], [p["p_bottom"], p["p_top"]], width)

@@ -49,6 +49,7 @@ from dpmval.scenes.bed_budget import BUDGET_FILE
 from dpmval.scenes.bed_reduce import (
     PRESSURE_BLOCK_S,
     REDUCED,
+    pressure_blocks,
     raw_roots,
     read_pressure,
     read_series,
@@ -411,11 +412,10 @@ def _write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float
     pressure = read_pressure(case)
     if pressure:
         sel = pressure["time"] <= t_last + 1e-9
-        tm, (pb, pt) = bm.block_means(pressure["time"][sel],
-                                   [pressure["p_bottom"][sel], pressure["p_top"][sel]],
-                                   PRESSURE_BLOCK_S)
-        for (name, _), p in zip(PRESSURE_PATCHES, (pb, pt), strict=True):
-            _write_probe(out / "postProcessing" / name / "0" / "surfaceFieldValue.dat", tm, p,
+        blocks = pressure_blocks({k: v[sel] for k, v in pressure.items()})
+        for name, key in PRESSURE_PATCHES:
+            _write_probe(out / "postProcessing" / name / "0" / "surfaceFieldValue.dat",
+                         blocks["time"], blocks[key],
                          f"dpmval state: means over {PRESSURE_BLOCK_S:g} s of solver steps")
 
 
