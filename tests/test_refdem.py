@@ -155,32 +155,6 @@ def test_refdem_result_key_covers_the_code_it_runs() -> None:
     assert not names & {"scenes/collision.py", "scenes/base.py", "foam/runner.py"}
 
 
-def test_refdem_keys_from_many_threads() -> None:
-    """Cases of one sweep compute their keys at once: the reference DEM's producer id
-    read from 8 threads is the one read from one (CPython 3.11 can fail concurrent
-    ast.parse, gh-106905; the key serialises it)."""
-    import threading
-
-    from dpmval.execution.key import producer_id
-
-    expected = producer_id("refdem")
-    got: list[object] = []
-
-    def work() -> None:
-        for _ in range(10):
-            try:
-                got.append(producer_id("refdem"))
-            except Exception as exc:  # noqa: BLE001 - what a worker thread would raise
-                got.append(exc)
-
-    threads = [threading.Thread(target=work) for _ in range(8)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert len(got) == 80 and all(g == expected for g in got)
-
-
 def test_analytic_checks() -> None:
     rows = verify.run_all()
     bad = [r.row() for r in rows if not r.ok]

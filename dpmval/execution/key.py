@@ -10,7 +10,6 @@ added here, because finding them needs the OpenFOAM installation and the referen
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -18,23 +17,14 @@ from dpmval.cache import case_key
 from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
 
-# The reference DEM's digest parses its sources (ast.parse). CPython 3.11's AST
-# constructor keeps its recursion depth in state that threads share (python/cpython
-# gh-106905): two threads parsing at once can fail with "SystemError: AST constructor
-# recursion depth mismatch", and the concurrent cases of one sweep key themselves at
-# the same time (seen once: the oblique smoke test's refdem cases, clean-clone make test,
-# 20 Dec 2026). So one thread at a time. (The lock is here, not in refdem.sources: that
-# file is one of the settled packing's key sources, and the shipped packing is keyed.)
-_DIGEST_LOCK = threading.Lock()
-
 
 def producer_id(backend: str) -> str:
     """What produced a result: the OpenFOAM build, or for the reference DEM a digest of
-    its own source (a change to its contact model invalidates what it computed)."""
+    its own source (a change to its contact model invalidates what it computed; the
+    digest parses those sources, safe in a sweep's threads by :mod:`dpmval.ast_guard`)."""
     if backend == "openfoam":
         return find_foam().build
-    with _DIGEST_LOCK:
-        return f"backend={backend}:{source_digest()}"
+    return f"backend={backend}:{source_digest()}"
 
 
 def rendered_key(case_dir: Path | str, scene: Any, np: int, backend: str = "openfoam",

@@ -13,12 +13,15 @@ import time
 from collections.abc import Sequence
 from typing import Any, cast
 
+from dpmval import ast_guard
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError
 from dpmval.execution.case import execute
 from dpmval.execution.jobs import CaseJob, Executor
 from dpmval.foam.env import usable_cores
 from dpmval.scenes import get_scene
+
+ast_guard.install()  # this module runs cases in threads, and they parse (see ast_guard)
 
 log = logging.getLogger(__name__)
 

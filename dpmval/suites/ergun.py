@@ -76,7 +76,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpmval import paper
+from dpmval import ast_guard, paper
 from dpmval.metrics import ergun as em
 from dpmval.plotting import pyplot
 from dpmval.scenes.ergun_fluidized import windows as fluidized_windows
@@ -90,6 +90,8 @@ from dpmval.suites.ergun_points import (
     run_point,
     setup_sweep,
 )
+
+ast_guard.install()  # this module runs cases in threads, and they parse (see ast_guard)
 
 log = logging.getLogger(__name__)
 
