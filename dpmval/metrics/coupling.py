@@ -68,9 +68,11 @@ def budget_batches(edges: np.ndarray, t: np.ndarray, drag: np.ndarray,
 
     so that ``excess`` = Δp·A − (W + dP_z/dt) = gas weight + gas_gap − walls − unrecorded.
     The drag, its transmission and Σ f_z are one instantaneous sample per snapshot (their
-    mean and its naive SE ``drag_se`` over the interval); Δp·A is the mean of every step
-    in it (NaN if none); dP_z/dt the momentum change across it. An interval without a
-    sample, or whose edges are not snapshot times, is left out."""
+    mean and its naive SE ``drag_se`` over the interval); Δp·A is the mean of the
+    pressure samples in it (NaN if none; a time mean when they are evenly spaced, as the
+    report's 1 ms means or the steps of a window at one gas step are); dP_z/dt the
+    momentum change across it. An interval without a sample, or whose edges are not
+    snapshot times, is left out."""
     t, t_mom, t_dp = (np.asarray(x, float) for x in (t, t_mom, t_dp))
     rows: list[dict[str, float]] = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):

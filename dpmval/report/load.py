@@ -38,7 +38,7 @@ from dpmval.scenes.bed_collect import (
 )
 from dpmval.scenes.bed_coupling import read_budget
 from dpmval.scenes.bed_outputs import TABLE4, TABLE5
-from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed_reduce import read_pressure, read_pressure_blocks, read_series
 from dpmval.scenes.bed_regression import (
     ALL_QUANTITIES,
     deviations,
@@ -536,7 +536,7 @@ def reference_budget(sdir: Path, params: dict[str, Any]) -> dict[str, float] | N
     b = read_budget(sdir)
     sel = b["time"] > STARTUP_S
     t = b["time"][sel]
-    pressure = read_pressure(sdir)
+    pressure = read_pressure_blocks(sdir)  # time means, a live case's steps or a state's
     if len(t) < 2 or not pressure:
         return None
     t_mom, pz = momentum_series(sdir, params)

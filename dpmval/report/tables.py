@@ -289,7 +289,7 @@ def budget_table(b: dict[str, Any]) -> Table:
         t.add([cell(label), num(value, 4), num(100 * value / w, 3),
                num(100 * se / w, 2) if se is not None else cell("")])
 
-    row("Δp·A (mean of every step)", b["dp_area"], b["dp_area_se"])
+    row("Δp·A (time mean)", b["dp_area"], b["dp_area_se"])
     row("W + dP_z/dt (the particles' weight and momentum change)", b["weight_plus_dPdt"],
         b["weight_plus_dPdt_se"])
     row("drag on the particles, −ΣUTrans/Δt", b["drag"], b["drag_se"])
