@@ -15,9 +15,10 @@ parsing alone.
 So :func:`install` replaces ``ast.parse`` (which ``ast.literal_eval`` and those
 libraries call through the module) by the same function under one re-entrant lock (a
 collection inside a parse may itself parse, on the same thread). Every module that
-starts threads installs it at import. Parsing is a small part of any case (a trace
-header, a few dozen source files per key), so serialising it costs nothing measurable;
-it is installed on every interpreter rather than on the releases known to race.
+starts threads installs it at import (the local executor, the Ergun suites' pools, the
+bed's reducer thread). Parsing is a small part of any case (a trace header, a few dozen
+source files per key), so serialising it costs nothing measurable; it is installed on
+every interpreter rather than on the releases known to race.
 """
 
 from __future__ import annotations

@@ -26,10 +26,13 @@ from typing import Any, cast
 
 import numpy as np
 
+from dpmval import ast_guard
 from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
 from dpmval.outdir import append_csv_row
 from dpmval.scenes.bed_budget import BUDGET_COLUMNS, BUDGET_FILE, BudgetReader, budget_row
+
+ast_guard.install()  # the reducer thread runs beside the case's own (see ast_guard)
 
 log = logging.getLogger(__name__)
 
