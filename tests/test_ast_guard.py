@@ -3,8 +3,8 @@
 The race needs a thread switch in the middle of building a parsed tree. A garbage
 collection callback that yields the GIL (``time.sleep(0)``) at every collection, with a
 low collection threshold, makes that switch happen in every parse, so the unguarded
-failure is reproduced on demand (8 of 8 runs at these sizes on the 3.11 interpreter), not
-left to luck.
+failure is reproduced on demand (10 of 10 runs at these sizes on the 3.11 interpreter, in
+0.5 s beside a running bed case), not left to luck.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def switching_inside_collections() -> Iterator[None]:
 
     old = gc.get_threshold()
     gc.callbacks.append(yield_gil)
-    gc.set_threshold(50)
+    gc.set_threshold(1000)
     try:
         yield
     finally:

@@ -155,6 +155,45 @@ def test_refdem_result_key_covers_the_code_it_runs() -> None:
     assert not names & {"scenes/collision.py", "scenes/base.py", "foam/runner.py"}
 
 
+def test_package_fingerprint_sees_every_edit(tmp_path: Path) -> None:
+    """What the refdem digest's memo is keyed by changes with a file's content, a new
+    file and a renamed one (each can change which modules the digest hashes)."""
+    from dpmval.execution.key import package_fingerprint
+
+    (tmp_path / "refdem").mkdir()
+    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics\n")
+    seen = {package_fingerprint(tmp_path)}
+    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics  # \n")
+    seen.add(package_fingerprint(tmp_path))
+    (tmp_path / "physics.py").write_text("")
+    seen.add(package_fingerprint(tmp_path))
+    (tmp_path / "physics.py").rename(tmp_path / "params.py")
+    seen.add(package_fingerprint(tmp_path))
+    assert len(seen) == 4
+
+
+def test_refdem_digest_parses_once_per_state_of_the_sources(monkeypatch) -> None:
+    """The producer id of a refdem result is the digest of its sources, found by parsing
+    them only when the package's files changed (the memo's key), not once per case."""
+    from dpmval.execution import key
+    from dpmval.execution.refdem import source_digest
+
+    assert key.producer_id("refdem") == f"backend=refdem:{source_digest()}"
+    state = {"fingerprint": "a", "parses": 0}
+
+    def counted() -> str:
+        state["parses"] += 1
+        return f"digest-{state['fingerprint']}"
+
+    monkeypatch.setattr(key, "_REFDEM_DIGESTS", {})
+    monkeypatch.setattr(key, "source_digest", counted)
+    monkeypatch.setattr(key, "package_fingerprint", lambda: state["fingerprint"])
+    assert {key.refdem_digest() for _ in range(5)} == {"digest-a"}
+    state["fingerprint"] = "b"  # a source file changed
+    assert key.producer_id("refdem-kept") == "backend=refdem-kept:digest-b"
+    assert state["parses"] == 2
+
+
 def test_analytic_checks() -> None:
     rows = verify.run_all()
     bad = [r.row() for r in rows if not r.ok]

@@ -10,21 +10,53 @@ added here, because finding them needs the OpenFOAM installation and the referen
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import Any
 
 from dpmval.cache import case_key
 from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
+from dpmval.refdem.sources import PACKAGE_ROOT
+
+# the reference DEM's source digest by the state of the package's sources it was found
+# in (refdem_digest)
+_REFDEM_DIGESTS: dict[str, str] = {}
 
 
 def producer_id(backend: str) -> str:
     """What produced a result: the OpenFOAM build, or for the reference DEM a digest of
-    its own source (a change to its contact model invalidates what it computed; the
-    digest parses those sources, safe in a sweep's threads by :mod:`dpmval.ast_guard`)."""
+    its own source (a change to its contact model invalidates what it computed)."""
     if backend == "openfoam":
         return find_foam().build
-    return f"backend={backend}:{source_digest()}"
+    return f"backend={backend}:{refdem_digest()}"
+
+
+def package_fingerprint(root: Path = PACKAGE_ROOT) -> str:
+    """SHA-256 of every ``.py`` file's path and content below ``root``: everything the
+    reference DEM's digest is found from (which files exist, what they import, what
+    they hold)."""
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes()
+                 + b"\0")
+    return h.hexdigest()
+
+
+def refdem_digest() -> str:
+    """:func:`~dpmval.execution.refdem.source_digest`, found once per state of the sources.
+
+    Finding it parses the two dozen modules the reference DEM runs through (their imports
+    decide which files count): 85-130 ms per call (measured 20 Dec 2026, one core beside
+    the reference run), paid by each of the 576 refdem impacts of the quick oblique sweep.
+    Reading and hashing all 136 source files takes 9 ms and decides the answer completely,
+    so the parse runs again only when a file changed (and is safe in a sweep's threads by
+    :mod:`dpmval.ast_guard`)."""
+    fingerprint = package_fingerprint()
+    digest = _REFDEM_DIGESTS.get(fingerprint)
+    if digest is None:
+        digest = _REFDEM_DIGESTS[fingerprint] = source_digest()
+    return digest
 
 
 def rendered_key(case_dir: Path | str, scene: Any, np: int, backend: str = "openfoam",
