@@ -132,7 +132,7 @@ class BedScene(Scene):
     profiles = {
         # the paper's bed and material, 0.01 s (500 steps): the pipeline end to end,
         # ~2 min on 2 free cores (~0.17 s/step at E = 1e8: 3 collision sub-cycles) where
-        # the profiles were set, 6.8 min on a 2.45 GHz AMD EPYC (0.75 s/step; docs/bed.md)
+        # the profiles were set, 3.9-6.8 min on a 2.45 GHz AMD EPYC (0.46-0.75 s/step; docs/bed.md)
         "smoke": {"end_time": 0.01, "write_interval": 0.002,
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
