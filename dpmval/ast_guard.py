@@ -8,8 +8,8 @@ constructor recursion depth mismatch". dpmval runs the cases of a sweep in threa
 more than dpmval's own code parses there: numpy reads every ``.npz`` header with
 ``ast.literal_eval`` (a cached collision trace), numba parses a function's source while
 compiling it, and a refdem cache key parses the reference DEM's sources
-(:mod:`dpmval.refdem.sources`). Seen twice in clean-clone ``make test`` runs (the
-oblique smoke test's refdem cases, 20 Dec 2026), once after a lock around dpmval's own
+(:mod:`dpmval.refdem.sources`). Seen twice in the oblique smoke test's refdem cases,
+20 Dec 2026: in a clean-clone ``make test``, then in CI after a lock around dpmval's own
 parsing alone.
 
 So :func:`install` replaces ``ast.parse`` (which ``ast.literal_eval`` and those
