@@ -10,14 +10,13 @@ added here, because finding them needs the OpenFOAM installation and the referen
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
 from dpmval.cache import case_key
 from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
-from dpmval.refdem.sources import PACKAGE_ROOT
+from dpmval.refdem.sources import PACKAGE_ROOT, sources_digest
 
 # the reference DEM's source digest by the state of the package's sources it was found
 # in (refdem_digest)
@@ -36,11 +35,7 @@ def package_fingerprint(root: Path = PACKAGE_ROOT) -> str:
     """SHA-256 of every ``.py`` file's path and content below ``root``: everything the
     reference DEM's digest is found from (which files exist, what they import, what
     they hold)."""
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes()
-                 + b"\0")
-    return h.hexdigest()
+    return sources_digest(root.rglob("*.py"), root)
 
 
 def refdem_digest() -> str:
