@@ -14,8 +14,9 @@ import io
 import os
 import tempfile
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 from dpmval.errors import ParameterError
 
@@ -85,3 +86,20 @@ def append_csv_row(path: Path | str, header: Sequence[str], row: Sequence[str]) 
         except OSError:
             fh.truncate(size)
             raise
+
+
+def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]) -> None:
+    """A CSV of ``rows`` in ``fields`` order, floats to 6 significant figures."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k))
+                        for k in fields})
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The rows :func:`write_rows` wrote (strings; a reanalysis converts what it needs)."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))

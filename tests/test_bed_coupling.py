@@ -7,7 +7,7 @@ import pytest
 
 from dpmval.cli import main
 from dpmval.metrics.coupling import budget_split, transmitted_force
-from dpmval.scenes.bed_coupling import coupling_samples, coupling_windows, read_budget
+from dpmval.scenes.bed.coupling import coupling_samples, coupling_windows, read_budget
 from tests.test_bed_solver import SMALL
 
 # every step written and kept; no collisions and no friction on any rebound, so nothing

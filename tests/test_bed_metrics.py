@@ -10,8 +10,8 @@ import pytest
 
 from dpmval.metrics import bed as bm
 from dpmval.scenes import get_scene
-from dpmval.scenes.bed import check_packing, initial_positions
-from dpmval.scenes.bed_reduce import grid_of
+from dpmval.scenes.bed.reduce import grid_of
+from dpmval.scenes.bed.scene import check_packing, initial_positions
 
 GRID = bm.Grid(lo=(-0.0075, -0.075, 0.0), hi=(0.0075, 0.075, 0.45), cells=(2, 30, 90))
 
@@ -162,7 +162,7 @@ def test_a_too_short_bed_is_refused():
 
 def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
     from dpmval.commands.bed import _velocities
-    from dpmval.scenes.bed_outputs import paper_setup, write_run_outputs, write_summary
+    from dpmval.scenes.bed.outputs import paper_setup, write_run_outputs, write_summary
 
     assert _velocities(["1.25,1.5", "2"]) == [1.25, 1.5, 2.0]
     scene = get_scene("bed")
@@ -199,7 +199,7 @@ def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
 
 
 def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
-    from dpmval.scenes.bed import segment_end, set_end_time
+    from dpmval.scenes.bed.scene import segment_end, set_end_time
 
     scene = get_scene("bed")
     params = scene.resolve({"end_time": 20.0, "write_interval": 0.01}, profile="paper")
@@ -216,7 +216,7 @@ def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
 
 def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
     import dpmval.refdem.packing_store as refpack
-    from dpmval.scenes.bed import settled_packing
+    from dpmval.scenes.bed.scene import settled_packing
 
     params = get_scene("bed").resolve({"n_particles": 500, "bed_height": 0.01,
                                        "packing": "dense"})
@@ -238,7 +238,7 @@ def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
 def test_pressure_files_are_stitched_across_restarts(tmp_path):
     import os
 
-    from dpmval.scenes.bed_reduce import read_pressure
+    from dpmval.scenes.bed.reduce import read_pressure
 
     def dat(path, times, value, mtime):
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -259,7 +259,7 @@ def test_pressure_files_are_stitched_across_restarts(tmp_path):
 
 def test_decomposition_across_the_width_or_as_given():
     from dpmval.errors import ParameterError
-    from dpmval.scenes.bed import decomposition
+    from dpmval.scenes.bed.scene import decomposition
 
     scene = get_scene("bed")
     assert decomposition(scene.resolve({"np": 16})) == (1, 16, 1)

@@ -17,8 +17,8 @@ from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
 from dpmval.report import checks, load
-from dpmval.scenes import bed_regression as br
-from dpmval.scenes import bed_state
+from dpmval.scenes.bed import regression as br
+from dpmval.scenes.bed import state as bed_state
 
 
 @pytest.fixture()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dpmval.cli import main
-from dpmval.scenes.bed_reduce import read_series
+from dpmval.scenes.bed.reduce import read_series
 
 pytestmark = pytest.mark.solver
 

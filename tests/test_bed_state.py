@@ -10,9 +10,10 @@ import pytest
 
 from dpmval.cli import main
 from dpmval.metrics import bed as bm
-from dpmval.scenes import bed_state, get_scene
-from dpmval.scenes.bed_collect import collect_bed
-from dpmval.scenes.bed_reduce import read_pressure, read_pressure_blocks, read_series
+from dpmval.scenes import get_scene
+from dpmval.scenes.bed import state as bed_state
+from dpmval.scenes.bed.collect import collect_bed
+from dpmval.scenes.bed.reduce import read_pressure, read_pressure_blocks, read_series
 from tests.test_bed_solver import SMALL as SMALL_BED
 
 pytestmark = pytest.mark.solver

@@ -17,12 +17,12 @@ from dpmval.execution import execute
 from dpmval.metrics.collision import collision_metrics, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.physics import alpha_from_restitution, hertz_impact, restitution_from_alpha
-from dpmval.scenes.collision import CollisionScene
-from dpmval.scenes.collision_params import (
+from dpmval.scenes.collision.params import (
     PAPER_MASS,
     contact_constants,
     initial_geometry,
 )
+from dpmval.scenes.collision.scene import CollisionScene
 
 pytestmark = pytest.mark.solver
 
@@ -221,7 +221,7 @@ def test_collisions_cli_rejects_bad_case_list(tmp_path):
 
 
 def test_paper_cases_carry_references():
-    from dpmval.scenes.paper_cases import load_cases, parse_case_list
+    from dpmval.scenes.collision.paper_cases import load_cases, parse_case_list
 
     cases = load_cases()
     assert sorted(cases) == list(range(1, 38))

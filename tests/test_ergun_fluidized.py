@@ -16,9 +16,9 @@ from dpmval.commands.validate import steps
 from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
 from dpmval.metrics.bed import MIN_WINDOW_S
-from dpmval.scenes import ergun_fluidized as ef
-from dpmval.scenes.bed_reduce import read_pressure, snapshot_files
-from dpmval.scenes.bed_state import REFERENCE_BED, momentum_series, reference_root
+from dpmval.scenes.bed.reduce import read_pressure, snapshot_files
+from dpmval.scenes.bed.state import REFERENCE_BED, momentum_series, reference_root
+from dpmval.scenes.ergun import fluidized as ef
 
 pytestmark = pytest.mark.solver
 

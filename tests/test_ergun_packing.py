@@ -98,7 +98,7 @@ def test_packing_key_covers_every_module_the_settle_imports(monkeypatch, tmp_pat
     assert {"refdem/packing.py", "refdem/integrate.py", "refdem/contact.py", "refdem/cells.py",
             "physics/__init__.py", "physics/contact.py"} <= names
     assert not names & {"execution/refdem.py", "refdem/pour.py", "refdem/verify.py",
-                        "scenes/collision_params.py", "scenes/collision.py",
+                        "scenes/collision/params.py", "scenes/collision/scene.py",
                         "refdem/packing_store.py", "cache.py"}  # storing is not settling
     copy = _py_tree(sources.PACKAGE_ROOT, tmp_path / "dpmval")
     monkeypatch.setattr(sources, "PACKAGE_ROOT", copy)
@@ -163,7 +163,7 @@ def test_a_stored_packing_is_returned_only_when_it_verifies(monkeypatch, tmp_pat
 def test_the_shipped_packings_verify_and_one_is_the_quick_ergun_beds():
     """Every packing in the package hashes to its digest, and the quick Ergun sweep's
     (the paper bed's random pour) is among them: a bare clone does not settle for minutes."""
-    from dpmval.scenes.ergun import settle_call
+    from dpmval.scenes.ergun.scene import settle_call
 
     shipped = sorted(ps.shipped_dir().glob("*.npz"))
     assert shipped

@@ -29,7 +29,7 @@ import pytest
 from dpmval.cache import MANIFEST, ResultCache, default_cache_dir
 from dpmval.cli import main
 from dpmval.lock import folder_lock, lock_path
-from dpmval.scenes.bed_reduce import read_series
+from dpmval.scenes.bed.reduce import read_series
 
 pytestmark = pytest.mark.solver
 

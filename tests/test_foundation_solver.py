@@ -16,7 +16,7 @@ from dpmval.execution import execute
 from dpmval.foam.readers import read_case_cloud
 from dpmval.foam.runner import run_app, run_solver
 from dpmval.scenes import get_scene
-from dpmval.scenes.bed import read_positions_text
+from dpmval.scenes.bed.scene import read_positions_text
 
 pytestmark = pytest.mark.solver
 

@@ -170,5 +170,30 @@ def test_the_cycle_finder_finds_cycles(edge, expect):
 
 def test_the_layering_catches_a_backward_edge():
     groups = layering()
-    assert layer_of("dpmval.metrics.bed", groups) > layer_of("dpmval.scenes.bed", groups)
+    assert layer_of("dpmval.metrics.bed", groups) > layer_of("dpmval.scenes.bed.scene", groups)
     assert layer_of("dpmval.errors", groups) == len(groups) - 1
+
+
+SCENE_PACKAGES = ("bed", "collision", "ergun")
+
+
+def test_scene_modules_live_in_their_scene_package():
+    """A scene's modules are a package (``scenes/bed/state.py``), never a prefix in the
+    flat ``scenes/`` folder (``scenes/bed_state.py``): a newcomer looking for the bed opens
+    one folder."""
+    flat = sorted(p.name for p in (PACKAGE / "scenes").glob("*.py")
+                  if any(p.stem == s or p.stem.startswith(s + "_") for s in SCENE_PACKAGES))
+    assert not flat, f"scene modules outside their package: {flat}"
+    for s in SCENE_PACKAGES:
+        assert (PACKAGE / "scenes" / s / "__init__.py").is_file(), f"scenes/{s}/ is no package"
+
+
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_over_600_lines():
+    """A module is one concept; past 600 lines it is several (split by concept, not by
+    line count)."""
+    long = sorted(f"{p.relative_to(ROOT)}: {n}" for p in modules().values()
+                  if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES)
+    assert not long, "modules over 600 lines:\n" + "\n".join(long)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dpmval.metrics import oblique as th
-from dpmval.scenes.collision_params import g_star
+from dpmval.scenes.collision.params import g_star
 
 # -- theory, by hand -------------------------------------------------------------------
 
@@ -104,7 +104,7 @@ def test_tangential_numbers_dpmfoam_vs_refdem(tmp_path: Path) -> None:
     rigid-body theory in gross sliding where the reset misses it."""
     from dpmval.cache import ResultCache
     from dpmval.execution import execute
-    from dpmval.scenes.collision import CollisionScene
+    from dpmval.scenes.collision.scene import CollisionScene
     from dpmval.suites.oblique import AGREE_FIELDS, SLIP_SCALE, case_params, rel_diff
 
     scene = CollisionScene()

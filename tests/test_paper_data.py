@@ -9,8 +9,8 @@ from dpmval import paper
 from dpmval.execution.refdem import paper_cases
 from dpmval.report import checks as report_checks
 from dpmval.report import load as report_load
-from dpmval.scenes.bed import BED_SPEC
-from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
+from dpmval.scenes.bed.scene import BED_SPEC
+from dpmval.scenes.collision.paper_cases import PAPER_FIT_SPEED, load_cases
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "paper"  # where the tables were transcribed, when present

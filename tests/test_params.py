@@ -10,7 +10,8 @@ import pytest
 
 from dpmval.cli import main
 from dpmval.errors import ParameterError
-from dpmval.scenes import bed_state, get_scene
+from dpmval.scenes import get_scene
+from dpmval.scenes.bed import state as bed_state
 
 
 @pytest.mark.parametrize(

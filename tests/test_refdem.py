@@ -88,8 +88,8 @@ def test_37_paper_cases_agree_with_dpmfoam() -> None:
     import json
 
     from dpmval.refdem.reference import load_reference
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.scenes.paper_cases import load_cases
+    from dpmval.scenes.collision.paper_cases import load_cases
+    from dpmval.scenes.collision.scene import CollisionScene
 
     ref, meta = load_reference(DATA)
     cases = load_cases()
@@ -113,9 +113,9 @@ def test_37_paper_cases_agree_with_dpmfoam() -> None:
 def test_default_gap_puts_first_contact_mid_sub_cycle() -> None:
     """The default gap: ~2.5 steps, first contact half a sub-step after a boundary (an
     even sub-cycle count with a plain 2.5 steps would put it exactly on one)."""
-    from dpmval.scenes.collision import CollisionScene
-    from dpmval.scenes.collision_params import initial_geometry, initial_sub_cycles
-    from dpmval.scenes.paper_cases import load_cases
+    from dpmval.scenes.collision.paper_cases import load_cases
+    from dpmval.scenes.collision.params import initial_geometry, initial_sub_cycles
+    from dpmval.scenes.collision.scene import CollisionScene
 
     scene = CollisionScene()
     seen_even = False
@@ -151,8 +151,8 @@ def test_refdem_result_key_covers_the_code_it_runs() -> None:
 
     names = {p.relative_to(PACKAGE_ROOT).as_posix() for p in result_sources()}
     assert {"execution/refdem.py", "refdem/pour.py", "refdem/contact.py", "refdem/integrate.py",
-            "physics/contact.py", "scenes/collision_params.py"} <= names
-    assert not names & {"scenes/collision.py", "scenes/base.py", "foam/runner.py"}
+            "physics/contact.py", "scenes/collision/params.py"} <= names
+    assert not names & {"scenes/collision/scene.py", "scenes/base.py", "foam/runner.py"}
 
 
 def test_package_fingerprint_sees_every_edit(tmp_path: Path) -> None:

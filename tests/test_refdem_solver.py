@@ -76,7 +76,7 @@ def test_refdem_bench_measures_dpmfoam_on_the_same_bed(tmp_path: Path, capsys) -
     import numpy as np
 
     from dpmval.cli import main
-    from dpmval.scenes.bed import BedScene, dense_packing
+    from dpmval.scenes.bed.scene import BedScene, dense_packing
 
     packing = tmp_path / "bed.npy"
     np.save(packing, dense_packing(BedScene().spec.resolve({"n_particles": 3000})))

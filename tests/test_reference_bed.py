@@ -14,7 +14,7 @@ from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
 from dpmval.report import checks, load, tables
-from dpmval.scenes import bed_state
+from dpmval.scenes.bed import state as bed_state
 
 
 def test_batch_means_se_of_white_noise_is_sigma_over_root_n():

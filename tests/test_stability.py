@@ -23,14 +23,14 @@ from dpmval.stability import classify as ms
 
 @pytest.fixture(scope="module")
 def cases():
-    from dpmval.scenes.paper_cases import load_cases
+    from dpmval.scenes.collision.paper_cases import load_cases
 
     return load_cases()
 
 
 @pytest.fixture(scope="module")
 def scene():
-    from dpmval.scenes.collision import CollisionScene
+    from dpmval.scenes.collision.scene import CollisionScene
 
     return CollisionScene()
 
@@ -44,7 +44,7 @@ def case1_trace(cases, scene) -> CollisionTrace:
 
 def _metrics(trace: CollisionTrace, scene, params):
     from dpmval.metrics.collision import collision_metrics, theoretical_impulse
-    from dpmval.scenes.collision_params import contact_constants
+    from dpmval.scenes.collision.params import contact_constants
 
     cc = contact_constants(params)
     return collision_metrics(trace, theoretical_impulse(cc["m_star"], cc["v_n"], cc["e"])), cc
@@ -82,7 +82,7 @@ def test_tiny_crs_with_stiff_contact_predicted_unstable(cases, scene):
 
 
 def test_bed_predictions():
-    from dpmval.scenes.bed import BedScene
+    from dpmval.scenes.bed.scene import BedScene
 
     bed = BedScene()
     assert predict("bed", bed.resolve({})) == []  # the tutorial's settings
@@ -229,7 +229,7 @@ def test_stress_boundary_and_overlapping_start():
 def test_execute_refuses_predicted_inaccurate_settings_when_strict(tmp_path):
     """Paper case 8's settings (E = 5e10, dt = 1e-5) never reach the solver with strict."""
     from dpmval.execution import execute
-    from dpmval.scenes.collision import CollisionScene
+    from dpmval.scenes.collision.scene import CollisionScene
     from dpmval.stability import PredictedUnstable
 
     scene = CollisionScene()

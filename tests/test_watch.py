@@ -34,7 +34,7 @@ from dpmval.live.watch import watch
 from dpmval.metrics import bed as bm
 from dpmval.outdir import write_atomic
 from dpmval.report.pdf import chromium, find_chromium
-from dpmval.scenes.bed_reduce import read_pressure, read_series
+from dpmval.scenes.bed.reduce import read_pressure, read_series
 from tests.test_report_render import assert_not_blank
 
 SMALL_BED = ["--set", "width=0.03", "--set", "cells_width=6", "--set", "n_particles=4950",
@@ -154,8 +154,8 @@ def test_interval_means():
 
 def _fake_case(case: Path, times, mtimes, end_time=1.0) -> dict:
     """A bed case's store without a solver: case.json, series.csv, snap/*.npz."""
-    from dpmval.scenes.bed import BED_SPEC
-    from dpmval.scenes.bed_reduce import SERIES_COLUMNS, grid_of
+    from dpmval.scenes.bed.reduce import SERIES_COLUMNS, grid_of
+    from dpmval.scenes.bed.scene import BED_SPEC
 
     params = {**BED_SPEC.defaults(), "end_time": end_time, "write_interval": 0.01}
     (case / "reduced" / "snap").mkdir(parents=True)

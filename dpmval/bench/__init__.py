@@ -3,34 +3,16 @@ assertions; the helpers every one of them times its cases with."""
 
 from __future__ import annotations
 
-import csv
 import os
 import resource
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dpmval.execution.local import LocalExecutor
 from dpmval.foam.logs import read_solver_log
-
-
-def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]) -> None:
-    """A CSV of ``rows`` in ``fields`` order, floats to 6 significant figures."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k))
-                        for k in fields})
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    """The rows :func:`write_rows` wrote (strings; a reanalysis converts what it needs)."""
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 @dataclass

@@ -33,12 +33,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from dpmval.bench import iter_timed, node_cpu_s, read_rows, write_rows
+from dpmval.bench import iter_timed, node_cpu_s
 from dpmval.cache import ResultCache
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.execution import CaseJob
 from dpmval.foam.logs import read_solver_log
 from dpmval.metrics.bed import sphere_mass, time_average
+from dpmval.outdir import read_rows, write_rows
 from dpmval.plotting import pyplot
 from dpmval.scenes import get_scene
 from dpmval.scenes.predict import bed_particle_speed, predict

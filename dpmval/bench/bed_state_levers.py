@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.bench import cpu_children_s, read_rows, write_rows
+from dpmval.bench import cpu_children_s
 from dpmval.bench.bed_levers import (
     FIELDS,
     SNAPSHOT_STATS,
@@ -55,8 +55,9 @@ from dpmval.bench.bed_levers import (
 )
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.logs import read_solver_log
+from dpmval.outdir import read_rows, write_rows
 from dpmval.scenes import get_scene
-from dpmval.scenes.bed_state import (
+from dpmval.scenes.bed.state import (
     REFERENCE_BED,
     changed_settings,
     reference_root,

@@ -32,8 +32,8 @@ from dpmval.foam.logs import read_solver_log
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.physics import pair_e_star, sub_cycles
 from dpmval.plotting import pyplot
-from dpmval.scenes.collision import CollisionScene
-from dpmval.scenes.paper_cases import base_params as paper_base
+from dpmval.scenes.collision.paper_cases import impact_base_params as base_params
+from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.scenes.predict import predict
 from dpmval.stability import worst
 from dpmval.stability.classify import classify_collision, collision_errors
@@ -50,13 +50,6 @@ FIELDS = ("backend", "youngs_modulus", "dt", "collision_resolution_steps", "stat
           "overlap_error_pct", "e_error_pct", "impulse_Ns", "peak_force_N", "interp_max_m",
           "e_estimated", "substeps_total", "wall_s", "cpu_s", "pareto_cpu",
           "pareto_substeps")
-
-
-def base_params() -> dict[str, Any]:
-    """Paper case 1's inferred set-up (head-on, 1 m/s each, alpha 0.02)."""
-    p = paper_base()
-    p.update(cohesion_energy_density=0.0)
-    return p
 
 
 def point_job(overrides: dict[str, Any], backend: str, work: Path, *, force: bool = True,

@@ -21,7 +21,7 @@ from typing import Any
 from dpmval.cache import ResultCache
 from dpmval.execution.local import LocalExecutor
 from dpmval.foam.env import usable_cores
-from dpmval.scenes.paper_cases import parse_case_list
+from dpmval.scenes.collision.paper_cases import parse_case_list
 from dpmval.suites.collisions import run_collisions
 
 

@@ -38,7 +38,7 @@ from dpmval.foam.runner import run_app, run_solver
 from dpmval.refdem.integrate import DemSystem
 from dpmval.refdem.packing import box_planes, settle_packing
 from dpmval.refdem.pour import RHO, TUTORIAL, D, tutorial_material
-from dpmval.scenes.bed import OverlapBedScene
+from dpmval.scenes.bed.scene import OverlapBedScene
 from dpmval.suites.packing import GOLDSCHMIDT
 
 DT = 2e-5  # the paper's fluid step [s]

@@ -30,7 +30,7 @@ from typing import Any
 from dpmval.bench import bed_levers as bl
 from dpmval.bench import collision_grid as cg
 from dpmval.errors import CheckFailed, HarnessError, ParameterError
-from dpmval.scenes.collision import CollisionScene
+from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.stability.classify import classify_collision, collision_errors
 
 log = logging.getLogger(__name__)

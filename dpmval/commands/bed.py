@@ -12,8 +12,8 @@ from dpmval.execution import add_executor_options, get_executor
 from dpmval.lock import add_wait_option, hold_folder
 from dpmval.outdir import check_writable
 from dpmval.params import parse_assignments
-from dpmval.scenes.bed import BED_SPEC
-from dpmval.scenes.bed_state import NEUTRAL_PARAMS
+from dpmval.scenes.bed.scene import BED_SPEC
+from dpmval.scenes.bed.state import NEUTRAL_PARAMS
 from dpmval.suites.bed import plan, run_velocities
 
 

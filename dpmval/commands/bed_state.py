@@ -1,11 +1,11 @@
 """``dpmval bed-state``: save a long bed run's committable state, or show saved ones.
 
 ``save CASE --to DIR`` writes the restart folders (with collision records) and the folded
-reduced store (see :mod:`dpmval.scenes.bed_state`); ``dpmval bed --resume`` on a machine
+reduced store (see :mod:`dpmval.scenes.bed.state`); ``dpmval bed --resume`` on a machine
 without the case restores it from there. ``show`` lists the states ``--resume`` finds.
 ``noise MEMBER...`` measures the round-off noise the quick bed's regression is held to,
 from quick beds that differ from the reference run in round-off only, and keeps it with
-the state (see :mod:`dpmval.scenes.bed_regression`).
+the state (see :mod:`dpmval.scenes.bed.regression`).
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import argparse
 from pathlib import Path
 
 from dpmval.errors import ParameterError
-from dpmval.scenes.bed_reduce import read_series
-from dpmval.scenes.bed_regression import ROUND_OFF_PARAMS, measure_noise, write_noise
-from dpmval.scenes.bed_state import (
+from dpmval.scenes.bed.reduce import read_series
+from dpmval.scenes.bed.regression import ROUND_OFF_PARAMS, measure_noise, write_noise
+from dpmval.scenes.bed.state import (
     REFERENCE_BED,
     STATE_FILE,
     case_params,

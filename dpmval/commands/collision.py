@@ -15,7 +15,7 @@ from dpmval.execution import add_executor_options, get_executor
 from dpmval.lock import add_wait_option, hold_folder
 from dpmval.outdir import check_writable
 from dpmval.params import parse_assignments
-from dpmval.scenes.collision import CollisionScene
+from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.suites.collisions import impact_lines, run_impact
 
 

@@ -11,7 +11,7 @@ from dpmval.errors import ParameterError
 from dpmval.execution import add_executor_options, get_executor
 from dpmval.lock import add_wait_option, hold_folder
 from dpmval.outdir import check_writable
-from dpmval.scenes.paper_cases import parse_case_list
+from dpmval.scenes.collision.paper_cases import parse_case_list
 from dpmval.suites.collisions import check_bounds, run_collisions, summary
 
 

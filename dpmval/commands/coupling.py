@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from dpmval.scenes.bed_coupling import coupling_windows
+from dpmval.scenes.bed.coupling import coupling_windows
 
 
 def add_args(p: argparse.ArgumentParser) -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from dpmval.execution import add_executor_options, executor_argv
 from dpmval.outdir import check_writable
-from dpmval.scenes.bed_state import REFERENCE_BED, reference_root
+from dpmval.scenes.bed.state import REFERENCE_BED, reference_root
 
 log = logging.getLogger(__name__)
 

@@ -59,6 +59,6 @@ def rendered_key(case_dir: Path | str, scene: Any, np: int, backend: str = "open
     """The key of ``scene``'s case in ``case_dir`` right after rendering it: its files,
     the producer, the scene's name and ``result_version``, the rank count, and
     ``suffix`` for what the files do not say (a bed resumed from an approximate restart,
-    :func:`dpmval.scenes.bed_state.restart_key`)."""
+    :func:`dpmval.scenes.bed.state.restart_key`)."""
     return case_key(case_dir, producer_id(backend),
                     extra=f"{scene.name}:{scene.result_version}:np={np}{suffix}")

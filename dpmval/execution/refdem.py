@@ -1,13 +1,13 @@
 """The impact scene run on the reference DEM: ``backend="refdem"`` (and ``refdem-kept``).
 
 The execution layer's adapter between the collision scene's parameters
-(:mod:`dpmval.scenes.collision_params`) and the reference DEM's core
+(:mod:`dpmval.scenes.collision.params`) and the reference DEM's core
 (:mod:`dpmval.refdem`, which knows no scene). Importing it registers
 :func:`run_collision` as the scene's trace backend
-(:mod:`dpmval.scenes.collision_backends`); the scene sits below and cannot import it.
+(:mod:`dpmval.scenes.collision.backends`); the scene sits below and cannot import it.
 
-Positions come from :func:`~dpmval.scenes.collision_params.initial_geometry` and the run
-length from :func:`~dpmval.scenes.collision_params.n_steps`, the functions the DPMFoam
+Positions come from :func:`~dpmval.scenes.collision.params.initial_geometry` and the run
+length from :func:`~dpmval.scenes.collision.params.n_steps`, the functions the DPMFoam
 scene renders its case from, so both backends start from the same state and sample the
 same steps. The trace is sampled like DPMFoam's written fields, at the end of every fluid
 step after all sub-cycles, with index 0 the initial state (f = torque = 0, as for a
@@ -29,8 +29,9 @@ from dpmval.metrics.trace import CollisionTrace
 from dpmval.refdem.contact import pair_material, wall_material
 from dpmval.refdem.integrate import DemSystem, Material
 from dpmval.refdem.sources import PACKAGE_ROOT, module_sources, sources_digest
-from dpmval.scenes.collision_backends import register
-from dpmval.scenes.collision_params import (
+from dpmval.scenes.collision.backends import register
+from dpmval.scenes.collision.paper_cases import PAPER_FIT_SPEED, load_cases
+from dpmval.scenes.collision.params import (
     COLLISION_SPEC,
     check_collision_params,
     initial_geometry,
@@ -38,7 +39,6 @@ from dpmval.scenes.collision_params import (
     pair_alpha,
     wall_alpha,
 )
-from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
 
 #: backend name -> keep the tangential history at the Coulomb limit
 BACKENDS = {"refdem": False, "refdem-kept": True}
@@ -141,7 +141,7 @@ def run_collision(params: dict[str, Any], backend: str = "refdem") -> CollisionT
 
 def paper_cases(approach_speed: float = PAPER_FIT_SPEED) -> dict[int, dict[str, Any]]:
     """The paper's 37 cases as plain dicts for refdem, from the collision suite's one
-    loader (:func:`dpmval.scenes.paper_cases.load_cases`): case number ->
+    loader (:func:`dpmval.scenes.collision.paper_cases.load_cases`): case number ->
     ``{"params": scene parameters, "paper": the paper's values}``."""
     return {n: {"params": dict(c.params), "paper": dict(c.paper)}
             for n, c in load_cases(approach_speed).items()}

@@ -1,6 +1,6 @@
 """The inlet/outlet pressure function objects, read incrementally.
 
-:func:`dpmval.scenes.bed_reduce.read_pressure` parses every row each call (1.3 CPU s for
+:func:`dpmval.scenes.bed.reduce.read_pressure` parses every row each call (1.3 CPU s for
 the 300 000 steps of a 6 s run); a page refreshed every few minutes during a 10^6-step
 run would spend that again and again. :class:`PressureTail` keeps what it has parsed and
 reads only the bytes appended since (a file that shrank or was replaced is read again),
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpmval.scenes.bed_reduce import numeric_name, pair_probes, stitch_restarts
+from dpmval.scenes.bed.reduce import numeric_name, pair_probes, stitch_restarts
 
 PROBES = (("pressureDrop", "p_bottom"), ("pressureTop", "p_top"))
 

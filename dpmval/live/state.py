@@ -29,9 +29,9 @@ from dpmval.errors import ParameterError
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
-from dpmval.scenes.bed_collect import averaging_window, bed_weight_pa
-from dpmval.scenes.bed_outputs import paper_setup, paper_values
-from dpmval.scenes.bed_reduce import (
+from dpmval.scenes.bed.collect import averaging_window, bed_weight_pa
+from dpmval.scenes.bed.outputs import paper_setup, paper_values
+from dpmval.scenes.bed.reduce import (
     REDUCED,
     SERIES_COLUMNS,
     grid_of,

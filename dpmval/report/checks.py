@@ -25,10 +25,10 @@ from dpmval.metrics.bed import ENERGY_TERMS, MIN_WINDOW_S, energy_deviation_spli
 from dpmval.metrics.ergun import check_range, window_verdict
 from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
-from dpmval.scenes.bed_collect import STARTUP_S
-from dpmval.scenes.bed_outputs import TABLE4, TABLE5
-from dpmval.scenes.bed_regression import judge
-from dpmval.scenes.bed_state import REFERENCE_BED
+from dpmval.scenes.bed.collect import STARTUP_S
+from dpmval.scenes.bed.outputs import TABLE4, TABLE5
+from dpmval.scenes.bed.regression import judge
+from dpmval.scenes.bed.state import REFERENCE_BED
 from dpmval.suites import oblique as oblique_suite
 
 log = logging.getLogger(__name__)

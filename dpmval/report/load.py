@@ -29,24 +29,24 @@ from dpmval.report.checks import MIN_WINDOW_S, ergun_range
 from dpmval.report.fmt import is_num, to_float
 from dpmval.report.model import Curve, Results, SectionData, col
 from dpmval.report.provenance import freshness
-from dpmval.scenes.bed_collect import (
+from dpmval.scenes.bed.collect import (
     STARTUP_S,
     bed_weight_pa,
     collect_bed,
     gas_weight_n,
     statistics_with_se,
 )
-from dpmval.scenes.bed_coupling import read_budget
-from dpmval.scenes.bed_outputs import TABLE4, TABLE5
-from dpmval.scenes.bed_reduce import read_pressure, read_pressure_blocks, read_series
-from dpmval.scenes.bed_regression import (
+from dpmval.scenes.bed.coupling import read_budget
+from dpmval.scenes.bed.outputs import TABLE4, TABLE5
+from dpmval.scenes.bed.reduce import read_pressure, read_pressure_blocks, read_series
+from dpmval.scenes.bed.regression import (
     ALL_QUANTITIES,
     deviations,
     noise_members,
     not_round_off,
     read_noise,
 )
-from dpmval.scenes.bed_state import (
+from dpmval.scenes.bed.state import (
     NOISE_FILE,
     REFERENCE_BED,
     STATE_FILE,
@@ -54,7 +54,7 @@ from dpmval.scenes.bed_state import (
     momentum_series,
     reference_root,
 )
-from dpmval.scenes.paper_cases import load_cases
+from dpmval.scenes.collision.paper_cases import load_cases
 from dpmval.suites.oblique import continuous_theory
 
 log = logging.getLogger(__name__)

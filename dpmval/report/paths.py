@@ -80,7 +80,7 @@ SECTIONS: dict[str, Section] = {
 
 # Notes written by other scenes that the report quotes verbatim (relative to the repo root).
 NOTES = {
-    "collision_inferences": "dpmval/scenes/collision_inferences.md",
+    "collision_inferences": "dpmval/scenes/collision/inferences.md",
 }
 
 

@@ -8,12 +8,12 @@ from dpmval.errors import ParameterError
 
 # name -> "module:Class"; imported lazily so `dpmval doctor` stays fast
 SCENES = {
-    "collision": "dpmval.scenes.collision:CollisionScene",
-    "bed": "dpmval.scenes.bed:BedScene",
+    "collision": "dpmval.scenes.collision.scene:CollisionScene",
+    "bed": "dpmval.scenes.bed.scene:BedScene",
     "pour": "dpmval.scenes.pour:PourScene",
-    "ergun": "dpmval.scenes.ergun:ErgunPointScene",
-    "ergun-settle": "dpmval.scenes.ergun:ErgunSettleScene",
-    "bed-overlap": "dpmval.scenes.bed:OverlapBedScene",
+    "ergun": "dpmval.scenes.ergun.scene:ErgunPointScene",
+    "ergun-settle": "dpmval.scenes.ergun.scene:ErgunSettleScene",
+    "bed-overlap": "dpmval.scenes.bed.scene:OverlapBedScene",
 }
 
 

@@ -13,8 +13,8 @@ import logging
 import math
 from typing import Any
 
-from dpmval.scenes.bed import initial_positions, inlet_velocity
-from dpmval.scenes.collision_params import contact_constants
+from dpmval.scenes.bed.scene import initial_positions, inlet_velocity
+from dpmval.scenes.collision.params import contact_constants
 from dpmval.stability.predict import (
     StabilityWarning,
     bed_speed,

@@ -29,9 +29,9 @@ from dpmval.execution.key import rendered_key
 from dpmval.execution.result import collect_and_store
 from dpmval.foam.runner import processor_dirs
 from dpmval.outdir import write_atomic
-from dpmval.scenes.bed import BedScene, inlet_velocity
-from dpmval.scenes.bed_outputs import write_run_outputs, write_summary
-from dpmval.scenes.bed_state import (
+from dpmval.scenes.bed.outputs import write_run_outputs, write_summary
+from dpmval.scenes.bed.scene import BedScene, inlet_velocity
+from dpmval.scenes.bed.state import (
     find_state,
     record_change,
     refresh_case,
@@ -110,7 +110,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
 
     Like the executors' one case (``dpmval.execution.execute``) but an interrupted case is
     continued instead of rendered afresh (from its own folder, or on a fresh machine from a
-    committed state, :mod:`dpmval.scenes.bed_state`); its wall time adds up over the
+    committed state, :mod:`dpmval.scenes.bed.state`); its wall time adds up over the
     interrupted segments; a finished run is stored in the result cache under the case's
     key. A resumed run must keep its dynamics settings, but for those named in ``switch``
     (e.g. a faster gas step a lever bench cleared): they change from the restart time on,

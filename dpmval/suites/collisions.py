@@ -25,8 +25,8 @@ from dpmval.execution.local import LocalExecutor
 from dpmval.metrics.collision import force_curve
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.plotting import pyplot
-from dpmval.scenes.collision import CollisionScene
-from dpmval.scenes.paper_cases import PAPER_FIT_SPEED, load_cases
+from dpmval.scenes.collision.paper_cases import PAPER_FIT_SPEED, load_cases
+from dpmval.scenes.collision.scene import CollisionScene
 
 log = logging.getLogger(__name__)
 

@@ -15,14 +15,14 @@ Profiles: ``quick`` (``make validate``) is the paper's own bed below Umf: 24 750
 2 x 30 x 90 cells, ``cellPoint``, a random pour settled by refdem between the six walls
 to the paper's solid fraction (0.60 over 150 mm), fixed-bed points 0.1-0.8 Umf and a
 mesh study; its fluidized half comes from the bed runs
-(:mod:`dpmval.scenes.ergun_fluidized`). ``test``/``smoke`` is a narrow proxy bed that
+(:mod:`dpmval.scenes.ergun.fluidized`). ``test``/``smoke`` is a narrow proxy bed that
 runs every mode in ~3 minutes (the test suite's). ``paper`` is the paper's whole sweep on
 its bed (a cluster). docs/ergun.md has the measured numbers.
 
-The bed: a refdem packing (:func:`dpmval.scenes.ergun.packing_for`), then (profiles whose
+The bed: a refdem packing (:func:`dpmval.scenes.ergun.scene.packing_for`), then (profiles whose
 points move the bed) brought to rest by DPMFoam itself with the gas off
 (:func:`dpmval.suites.ergun_points.dpm_settled_packing`, cached by content hash);
-every point, fixed or full (:mod:`dpmval.scenes.ergun` has the two modes), starts from
+every point, fixed or full (:mod:`dpmval.scenes.ergun.scene` has the two modes), starts from
 those positions, and the voidages are measured on them.
 
 ``auto`` runs the cheap fixed bed first and keeps it when its Δp is below ``fixed_below``
@@ -79,7 +79,7 @@ import numpy as np
 from dpmval import ast_guard, paper
 from dpmval.metrics import ergun as em
 from dpmval.plotting import pyplot
-from dpmval.scenes.ergun_fluidized import windows as fluidized_windows
+from dpmval.scenes.ergun.fluidized import windows as fluidized_windows
 from dpmval.suites.ergun_points import (
     PROFILES,
     estimate_umf,

@@ -23,8 +23,8 @@ from dpmval.cache import default_cache_dir
 from dpmval.errors import ParameterError
 from dpmval.execution import run_case
 from dpmval.metrics import ergun as em
-from dpmval.scenes.bed import UMF_PAPER, BedScene
-from dpmval.scenes.ergun import ErgunPointScene, ErgunSettleScene, packing_for
+from dpmval.scenes.bed.scene import UMF_PAPER, BedScene
+from dpmval.scenes.ergun.scene import ErgunPointScene, ErgunSettleScene, packing_for
 
 ast_guard.install()  # this module runs cases in threads, and they parse (see ast_guard)
 

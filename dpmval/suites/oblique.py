@@ -1,6 +1,6 @@
 """``dpmval oblique``: incidence 0-85 deg x contact resolution, pair and wall, two materials.
 
-Every case is the generic impact scene (:mod:`dpmval.scenes.collision`) run through the
+Every case is the generic impact scene (:mod:`dpmval.scenes.collision.scene`) run through the
 executor layer (so the result cache and ``--executor slurm`` apply), on three backends:
 ``openfoam`` (DPMFoam v1912), ``refdem`` (its contact model transcribed; must agree to
 round-off) and ``refdem-kept`` (the same with the tangential spring kept at the Coulomb
@@ -44,13 +44,13 @@ from dpmval.metrics.oblique import (
     stiffness_ratio,
 )
 from dpmval.physics import alpha_from_restitution, hertz_impact
-from dpmval.scenes.collision import CollisionScene
-from dpmval.scenes.collision_params import (
+from dpmval.scenes.collision.params import (
     COLLISION_SPEC,
     contact_constants,
     g_star,
     initial_sub_cycles,
 )
+from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.suites.oblique_figures import convergence_figure, psi_figure
 
 log = logging.getLogger(__name__)

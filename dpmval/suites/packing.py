@@ -2,7 +2,7 @@
 
 The keyword arguments are built from the bed scene's own defaults (:data:`BED_DEFAULTS`:
 walls, restitution, gravity) exactly as its ``packing=settled`` builds them
-(:func:`dpmval.scenes.bed.settled_packing`), so the default bed reuses this entry of the
+(:func:`dpmval.scenes.bed.scene.settled_packing`), so the default bed reuses this entry of the
 packing cache; :data:`GOLDSCHMIDT` is that bed's box (paper Table 3).
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 
 from dpmval.physics import alpha_from_restitution
 from dpmval.refdem.packing_store import cached_settle_packing
-from dpmval.scenes.bed import BED_SPEC
+from dpmval.scenes.bed.scene import BED_SPEC
 
 BED_DEFAULTS = BED_SPEC.defaults()
 GOLDSCHMIDT = {"n": BED_DEFAULTS["n_particles"],

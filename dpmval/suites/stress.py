@@ -31,8 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.bench import write_rows
-from dpmval.bench.collision_grid import base_params
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.execution import CaseJob
 from dpmval.execution.local import LocalExecutor
@@ -40,9 +38,11 @@ from dpmval.foam.logs import read_solver_log
 from dpmval.foam.readers import read_case_cloud
 from dpmval.metrics.bed import sphere_mass
 from dpmval.metrics.trace import CollisionTrace
+from dpmval.outdir import write_rows
 from dpmval.plotting import pyplot
-from dpmval.scenes.bed import OverlapBedScene
-from dpmval.scenes.collision import CollisionScene
+from dpmval.scenes.bed.scene import OverlapBedScene
+from dpmval.scenes.collision.paper_cases import impact_base_params as base_params
+from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.scenes.predict import bed_particle_speed, predict
 from dpmval.stability.classify import classify_bed, classify_collision
 from dpmval.stability.predict import positions_overlap_fraction, worst

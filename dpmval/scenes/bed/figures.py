@@ -1,6 +1,6 @@
 """PNG figures of a bed run (matplotlib Agg): Figs. 7-11 analogues and the pressure drop.
 
-Written beside the run's CSVs by :func:`dpmval.scenes.bed_outputs.write_run_outputs`;
+Written beside the run's CSVs by :func:`dpmval.scenes.bed.outputs.write_run_outputs`;
 the report embeds the files, it does not draw them again.
 """
 
@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.plotting import pyplot
-from dpmval.scenes.bed import FIG7_TIMES
+from dpmval.scenes.bed.scene import FIG7_TIMES
 
 
 def snapshot_indices(times: np.ndarray, u_over_umf: float, n: int = 6) -> list[int]:

@@ -11,7 +11,7 @@ import numpy as np
 from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
 from dpmval.metrics.ergun import bed_weight_dp_from_particles
-from dpmval.scenes.bed_reduce import (
+from dpmval.scenes.bed.reduce import (
     SERIES_COLUMNS,
     grid_of,
     numeric_name,
@@ -21,7 +21,7 @@ from dpmval.scenes.bed_reduce import (
     read_series,
     snapshot_files,
 )
-from dpmval.scenes.bed_state import momentum_series
+from dpmval.scenes.bed.state import momentum_series
 
 # the paper bed's start-up at 2.0 Umf: the packed bed lifts as a plug, collapses (0.61 s)
 # and bubbles from ~0.6 s on (docs/bed.md); fluidized-state statistics start after it
@@ -136,7 +136,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     particle_times = []
     for ts, path in snaps:
         with np.load(path) as z:
-            # a folded block of a saved state (dpmval.scenes.bed_state): the means of
+            # a folded block of a saved state (dpmval.scenes.bed.state): the means of
             # ``weight`` snapshots from ts to t_last, and its first snapshot for the planes
             weight = float(z["weight"]) if "weight" in z.files else 1.0
             t_end = float(z["t_last"]) if "t_last" in z.files else ts

@@ -33,9 +33,9 @@ import numpy as np
 
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
-from dpmval.scenes.bed_collect import bed_weight_pa
-from dpmval.scenes.bed_reduce import PRESSURE_BLOCK_S, read_pressure, read_series
-from dpmval.scenes.bed_state import (
+from dpmval.scenes.bed.collect import bed_weight_pa
+from dpmval.scenes.bed.reduce import PRESSURE_BLOCK_S, read_pressure, read_series
+from dpmval.scenes.bed.state import (
     NOISE_FILE,
     case_params,
     mismatches,

@@ -16,7 +16,7 @@ machine it runs on is not kept. What lets another machine continue it is small:
   particles' vertical momentum per snapshot (the inertia term of the Δp balance), and
   ``state.json`` with the provenance (settings, OpenFOAM build, commit, wall time).
 
-The skeleton reads like a case: :func:`dpmval.scenes.bed_collect.collect_bed` turns it into
+The skeleton reads like a case: :func:`dpmval.scenes.bed.collect.collect_bed` turns it into
 Tables 4-5 directly (the report does so), and :func:`restore_state` renders the case anew,
 meshes and decomposes it, then lays the skeleton and the restart folders into it, so that
 ``dpmval bed --resume`` continues from the committed time.
@@ -45,8 +45,8 @@ from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.runner import run_app
 from dpmval.metrics import bed as bm
 from dpmval.outdir import write_atomic
-from dpmval.scenes.bed_budget import BUDGET_FILE
-from dpmval.scenes.bed_reduce import (
+from dpmval.scenes.bed.budget import BUDGET_FILE
+from dpmval.scenes.bed.reduce import (
     PRESSURE_BLOCK_S,
     REDUCED,
     pressure_blocks,
@@ -98,7 +98,7 @@ def restart_key(case: Path) -> str:
 
 
 # the quick bed's tolerance against the reference run: the round-off noise of an ensemble,
-# per quantity and time, kept with the reference run (dpmval.scenes.bed_regression)
+# per quantity and time, kept with the reference run (dpmval.scenes.bed.regression)
 NOISE_FILE = "regression_noise.csv"
 # files about the run that a later save keeps
 KEPT_FILES = (NOISE_FILE,)

@@ -23,8 +23,8 @@ from dpmval.foam.runner import run_app, run_solver
 from dpmval.params import Param, ParamSpec
 from dpmval.physics import alpha_from_restitution
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene, foam_value
-from dpmval.scenes.bed_collect import collect_bed
-from dpmval.scenes.bed_reduce import BedReducer, PollHook, ReducerThread
+from dpmval.scenes.bed.collect import collect_bed
+from dpmval.scenes.bed.reduce import BedReducer, PollHook, ReducerThread
 
 UMF_PAPER = 1.25  # m/s, Goldschmidt's minimum fluidization velocity
 # the paper's velocities (U/Umf) and its Fig. 7 bubble-eruption snapshot time at each
@@ -262,7 +262,7 @@ class BedScene(Scene):
 
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
-        """Metrics and arrays from the reduced store (see :mod:`dpmval.scenes.bed_reduce`)."""
+        """Metrics and arrays from the reduced store (see :mod:`dpmval.scenes.bed.reduce`)."""
         return collect_bed(case_dir, params)
 
 

@@ -21,16 +21,16 @@ from dpmval.errors import ParameterError
 from dpmval.foam.readers import cloud_times, read_case_cloud
 from dpmval.metrics import bed as bm
 from dpmval.metrics.coupling import budget_batches
-from dpmval.scenes.bed_budget import (
+from dpmval.scenes.bed.budget import (
     BUDGET_COLUMNS,
     BUDGET_FILE,
     BudgetReader,
     budget_dir,
     field_roots,
 )
-from dpmval.scenes.bed_collect import bed_weight_pa, gas_weight_n
-from dpmval.scenes.bed_reduce import REDUCED, read_pressure
-from dpmval.scenes.bed_state import case_params
+from dpmval.scenes.bed.collect import bed_weight_pa, gas_weight_n
+from dpmval.scenes.bed.reduce import REDUCED, read_pressure
+from dpmval.scenes.bed.state import case_params
 
 
 def coupling_times(case: Path | str) -> list[float]:

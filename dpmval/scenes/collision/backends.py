@@ -1,6 +1,6 @@
 """The impact scene's trace backends besides DPMFoam, by ``--backend`` name.
 
-:class:`~dpmval.scenes.collision.CollisionScene` runs DPMFoam itself. The reference DEM's
+:class:`~dpmval.scenes.collision.scene.CollisionScene` runs DPMFoam itself. The reference DEM's
 adapter (:mod:`dpmval.execution.refdem`) sits above the scenes, in the execution layer,
 so the scene cannot import it; the adapter registers its runners here when it is
 imported (``dpmval.execution.key`` imports it for its cache key), and the scene looks a

@@ -2,7 +2,7 @@
 values and tolerances, ReFrame style (each case carries what it must reproduce).
 
 The tables give dt, CED, E, CRS (and mu in Table 2); everything else is inferred - see
-``collision_inferences.md`` and ``dpmval/paper/inferred_setup.csv``: d = 2.5 mm,
+``inferences.md`` and ``dpmval/paper/inferred_setup.csv``: d = 2.5 mm,
 rho = 2526 kg/m^3, nu = 0.35, alpha = 0.02, both spheres moving towards each other;
 Table 2 has the line of centres at 30 degrees to the relative velocity. The paper states
 1 m/s, but its converged impulses and overlaps both say the spheres met at 0.9932 m/s
@@ -91,6 +91,15 @@ def base_params(approach_speed: float = PAPER_FIT_SPEED) -> dict[str, Any]:
             "poisson_ratio": paper.setup("poisson_ratio"), "alpha": paper.setup("alpha"),
             "b": paper.setup("hertz_exponent_b"), "u1": (v, 0.0, 0.0), "u2": (-v, 0.0, 0.0),
             "friction": paper.setup("friction_normal_cases")}
+
+
+def impact_base_params() -> dict[str, Any]:
+    """Paper case 1's inferred set-up (head-on, alpha 0.02) without cohesion: the base of
+    every single-impact sweep (the collision-grid benchmark, the tuner, the stress maps),
+    so a sweep varies only what it names."""
+    p = base_params()
+    p.update(cohesion_energy_density=0.0)
+    return p
 
 
 def load_cases(approach_speed: float = PAPER_FIT_SPEED) -> dict[int, PaperCase]:

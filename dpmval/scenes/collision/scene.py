@@ -42,11 +42,12 @@ from dpmval.foam.writers import write_initial_cloud
 from dpmval.metrics.collision import collision_metrics, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
 from dpmval.physics import hertz_impact, restitution_from_alpha
-from dpmval.scenes import collision_params
 from dpmval.scenes.base import Scene
-from dpmval.scenes.collision_backends import get_runner
-from dpmval.scenes.collision_oblique import oblique_fields
-from dpmval.scenes.collision_params import (
+from dpmval.scenes.collision import params as collision_params
+from dpmval.scenes.collision.backends import get_runner
+from dpmval.scenes.collision.oblique import oblique_fields
+from dpmval.scenes.collision.paper_cases import base_params
+from dpmval.scenes.collision.params import (
     COLLISION_SPEC,
     check_collision_params,
     contact_constants,
@@ -54,7 +55,6 @@ from dpmval.scenes.collision_params import (
     pair_alpha,
     wall_alpha,
 )
-from dpmval.scenes.paper_cases import base_params
 
 TRACE_DIR = "postProcessing/trace"
 TRACE_FIELDS = ("U", "f", "angularMomentum", "torque")
@@ -66,7 +66,7 @@ class CollisionScene(Scene):
 
     name = "collision"
     spec = COLLISION_SPEC
-    #: "paper": Table 1 case 1's inferred set-up (see collision_inferences.md)
+    #: "paper": Table 1 case 1's inferred set-up (see inferences.md)
     profiles = {"smoke": {}, "quick": {"dt": 1e-6}, "paper": base_params()}
     result_version = "2"  # 2: tangential fields (collision_oblique.oblique_fields)
 
@@ -84,7 +84,7 @@ class CollisionScene(Scene):
         return collision_params.timing(params)
 
     def n_steps(self, params: dict[str, Any]) -> int:
-        """Fluid steps of the run (:func:`dpmval.scenes.collision_params.n_steps`)."""
+        """Fluid steps of the run (:func:`dpmval.scenes.collision.params.n_steps`)."""
         return collision_params.n_steps(params)
 
     # -- rendering -------------------------------------------------------------------

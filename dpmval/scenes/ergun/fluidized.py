@@ -5,7 +5,7 @@ first second is a plug lifting and collapsing: docs/bed.md), so the fluidized ha
 Fig. 12 comes from the bed runs themselves (``dpmval bed``: the quick profile's 0.1 s,
 the long 2.0 Umf reference run). :func:`case_window` reads a bed case's reduced store
 (read-only: the pressure probes under ``postProcessing`` and the particles' vertical
-momentum from ``reduced/``, :func:`dpmval.scenes.bed_state.momentum_series`: a live case
+momentum from ``reduced/``, :func:`dpmval.scenes.bed.state.momentum_series`: a live case
 or a saved reference-run state alike) and hands them to :func:`dpmval.metrics.ergun.window_balance`.
 
 A window that starts before the run's own ``average_start`` (the time it declares its
@@ -23,9 +23,9 @@ from typing import Any
 
 from dpmval.errors import ParameterError
 from dpmval.metrics import ergun as em
-from dpmval.scenes.bed_collect import STARTUP_S  # a window starting earlier is start-up
-from dpmval.scenes.bed_reduce import read_pressure_blocks
-from dpmval.scenes.bed_state import momentum_series
+from dpmval.scenes.bed.collect import STARTUP_S  # a window starting earlier is start-up
+from dpmval.scenes.bed.reduce import read_pressure_blocks
+from dpmval.scenes.bed.state import momentum_series
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """Files a bed run leaves for the report: summary row, time-series CSVs, maps, figures.
 
-The PNGs come from :mod:`dpmval.scenes.bed_figures` (which needs nothing from here); the
+The PNGs come from :mod:`dpmval.scenes.bed.figures` (which needs nothing from here); the
 report embeds them as they are.
 """
 
@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from dpmval import paper
-from dpmval.scenes.bed import BED_SPEC, FIG7_TIMES
-from dpmval.scenes.bed_figures import write_figures
+from dpmval.scenes.bed.figures import write_figures
+from dpmval.scenes.bed.scene import BED_SPEC, FIG7_TIMES
 
 SUMMARY_COLUMNS = (
     "u_over_umf", "mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",

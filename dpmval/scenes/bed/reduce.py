@@ -30,7 +30,7 @@ from dpmval import ast_guard
 from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
 from dpmval.outdir import append_csv_row
-from dpmval.scenes.bed_budget import BUDGET_COLUMNS, BUDGET_FILE, BudgetReader, budget_row
+from dpmval.scenes.bed.budget import BUDGET_COLUMNS, BUDGET_FILE, BudgetReader, budget_row
 
 ast_guard.install()  # the reducer thread runs beside the case's own (see ast_guard)
 

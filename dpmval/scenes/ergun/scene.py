@@ -37,7 +37,7 @@ from dpmval.foam.readers import read_case_cloud, read_postprocessing, read_vol_f
 from dpmval.metrics import ergun as em
 from dpmval.refdem.packing_store import cached_settle_packing, packing_key
 from dpmval.scenes.base import Scene
-from dpmval.scenes.bed import BedScene, initial_positions
+from dpmval.scenes.bed.scene import BedScene, initial_positions
 
 log = logging.getLogger(__name__)
 

@@ -36,7 +36,7 @@ from dpmval.metrics.oblique import (
     stiffness_ratio,
 )
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.scenes.collision_params import contact_constants, g_star
+from dpmval.scenes.collision.params import contact_constants, g_star
 
 NAN = float("nan")
 
