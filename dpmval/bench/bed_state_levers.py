@@ -76,8 +76,8 @@ STATE_ENV = "DPMVAL_LEVER_STATE"  # another saved state to start from (default: 
 P_TOL = {r"(\n\s*\"\(p\|kinematicCloud:theta\)(?:Final)?\"\s*\{[^}]*?tolerance\s+)1e-06;":
          r"\g<1>1e-05;"}
 ONE_CORRECTOR = {r"(\n\s*nCorrectors\s+)2;": r"\g<1>1;"}
-COLUMNS = (*FIELDS, *(f"{s}_dev_ref_pct" for s in STATS), "max_dev_ref_pct", "edits",
-           "start_s")
+COLUMNS = (*FIELDS, *(f"{s}_dev_ref_pct" for s in STATS), "max_dev_ref_pct",
+           *(f"{s}_dev_run_pct" for s in STATS), "max_dev_run_pct", "edits", "start_s")
 REF: dict[str, Any] = {}  # the reference run's settings: E = 1e7, CRS 6 (at dt 2e-5)
 REFERENCE_LABEL = "reference (E=1e7+CRS=6)"  # the state continued as it was computed
 SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
@@ -91,7 +91,21 @@ SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
     ("reference+nCorrectors=1", REF, ONE_CORRECTOR),
     ("reference+p_tol=1e-5", REF, P_TOL),
     ("reference (again)", REF, {}),
+    # from the run's own settings (dt 5e-5, 3 sub-cycles per step): the sub-cycle count
+    # ceil(dt / tau_min) (PairSpringSliderDashpot::nSubCycles, tau_min from the fastest
+    # particle) and its rounding, the contact resolution, the stiffness (cost only: a
+    # state computed at E = 1e7 releases its overlaps' energy at another E)
+    ("run+dt=2e-4", {"dt": 2e-4}, {}),
+    ("run+CRS=5", {"dt": 5e-5, "collision_resolution_steps": 5}, {}),
+    ("run+CRS=4", {"dt": 5e-5, "collision_resolution_steps": 4}, {}),
+    ("run+dt=1e-4+CRS=4", {"dt": 1e-4, "collision_resolution_steps": 4}, {}),
+    ("run+E=3e6", {"dt": 5e-5, "youngs_modulus": 3e6, "wall_youngs_modulus": 3e6}, {}),
+    ("run (again)", {"dt": 5e-5}, {}),
 )
+# the reference runs' settings since 1.59 s (E = 1e7, CRS 6, dt 5e-5): the base the
+# three-velocity runs' levers are judged against (issue 25: within 3 % of these)
+RUN_LABEL = "reference+dt=5e-5"
+DEV_KEYS = ("max_dev_ref_pct", "max_dev_run_pct")
 
 
 def state_dir() -> Path:
@@ -184,23 +198,25 @@ def case_row(case: Path, params: dict[str, Any], t0: float) -> dict[str, Any]:
 
 
 def against_reference(rows: list[dict[str, Any]]) -> None:
-    """Each row's deviations from the reference setting's run as well as from stock's.
+    """Each row's deviations from the reference setting's run (dt 2e-5) and from the
+    run's own settings since 1.59 s (dt 5e-5) as well as from stock's.
 
     Stock continues a state computed at E = 1e7 with ten times stiffer contacts: the
     overlaps it inherits hold ten times the elastic energy, released in the first steps
     (measured: E_gran +35 % at 0.5 ms, still +13 % at 5 ms). Against stock an E lever's
     deviation is that switch; against the reference setting (the state's own settings,
     no switch) a lever that keeps E is judged on what it changes itself."""
-    ref = next((r for r in rows if r["setting"] == REFERENCE_LABEL and "_series" in r), None)
-    if ref is None:
-        return
-    for r in rows:
-        if "_series" not in r:
+    for label, tag in ((REFERENCE_LABEL, "ref"), (RUN_LABEL, "run")):
+        ref = next((r for r in rows if r["setting"] == label and "_series" in r), None)
+        if ref is None:
             continue
-        stats, base = on_shared_times(r, ref)
-        devs = bed_deviations(stats, base)
-        r.update({f"{k}_dev_ref_pct": d for k, d in devs.items()})
-        r["max_dev_ref_pct"] = max((abs(d) for d in devs.values()), default=math.nan)
+        for r in rows:
+            if "_series" not in r:
+                continue
+            stats, base = on_shared_times(r, ref)
+            devs = bed_deviations(stats, base)
+            r.update({f"{k}_dev_{tag}_pct": d for k, d in devs.items()})
+            r[f"max_dev_{tag}_pct"] = max((abs(d) for d in devs.values()), default=math.nan)
 
 
 def write_table(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -240,7 +256,7 @@ def bench_bed_state_levers(out_dir: Path, window_s: float = WINDOW_S,
     summary.update(benchmark="bed-state-levers", state=str(src),
                    start_s=rows[0].get("start_s"), window_s=window_s, sample_s=SAMPLE_S,
                    elapsed_s=time.monotonic() - t0, csv=str(out / "levers.csv"),
-                   rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, "max_dev_ref_pct", "edits")}
+                   rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, *DEV_KEYS, "edits")}
                          for r in rows])
     return summary
 
@@ -263,6 +279,6 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
     against_reference(rows)
     write_table(out / "levers.csv", rows)
     plot(rows, out / "levers.png")
-    summary.update(rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, "max_dev_ref_pct")}
+    summary.update(rows=[{k: r.get(k) for k in (*SUMMARY_KEYS, *DEV_KEYS)}
                          for r in rows])
     return summary

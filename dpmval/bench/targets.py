@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dpmval.bench.bed_cost import bench_bed_cost
 from dpmval.bench.bed_levers import bench_bed_levers, select_settings
+from dpmval.bench.bed_profile import bench_bed_profile
 from dpmval.bench.bed_state_levers import bench_bed_state_levers
 from dpmval.bench.bed_state_levers import select as select_state_settings
 from dpmval.bench.collision_grid import bench_collision_grid
@@ -31,6 +33,7 @@ class Target:
     run: Callable[..., dict[str, Any]]   # run(out_dir, **kw) -> the summary
     executor: bool = False               # takes ``executor`` (its cases may run remotely)
     levers: Callable[[Sequence[str]], Any] | None = None  # checks a subset of its settings
+    cases: bool = False                  # reads given bed cases (--case); not part of ``all``
 
 
 BENCHES: dict[str, Target] = {
@@ -40,6 +43,10 @@ BENCHES: dict[str, Target] = {
     "bed-levers": Target(bench_bed_levers, executor=True, levers=select_settings),
     # the same levers continuing the reference run's bubbling state (here, 2 ranks)
     "bed-state-levers": Target(bench_bed_state_levers, levers=select_state_settings),
+    # the cost model fitted to running or finished bed cases (their logs and occupancy)
+    "bed-cost": Target(bench_bed_cost, cases=True),
+    # perf samples of a running bed's solver, grouped by what the functions do
+    "bed-profile": Target(bench_bed_profile, cases=True),
 }
 
 
@@ -54,7 +61,8 @@ def check_levers(targets: Sequence[str], levers: Sequence[str]) -> None:
 
 def select_targets(names: Sequence[str]) -> list[str]:
     """``names`` checked (``all``: every benchmark), in the order given."""
-    targets = list(BENCHES) if list(names) == ["all"] else list(names)
+    targets = ([t for t, spec in BENCHES.items() if not spec.cases]
+               if list(names) == ["all"] else list(names))
     for target in targets:
         if target not in BENCHES:
             raise ParameterError("target", target, "one of " + ", ".join(BENCHES) + ", all")
@@ -62,7 +70,8 @@ def select_targets(names: Sequence[str]) -> list[str]:
 
 
 def run_bench(target: str, out_dir: Path, *, executor: Any = None,
-              levers: Sequence[str] | None = None) -> dict[str, Any]:
+              levers: Sequence[str] | None = None,
+              cases: Sequence[Path] | None = None) -> dict[str, Any]:
     """Run one benchmark into ``out_dir`` and write its summary to ``<target>.json``."""
     spec = BENCHES[target]
     kw: dict[str, Any] = {}
@@ -72,6 +81,10 @@ def run_bench(target: str, out_dir: Path, *, executor: Any = None,
         log.warning("bench %s measures this machine: it runs here", target)
     if levers and spec.levers:
         kw["levers"] = levers
+    if spec.cases:
+        if not cases:
+            raise ParameterError("--case", "", f"bench {target}: one or more bed case folders")
+        kw["cases"] = list(cases)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = spec.run(out_dir, **kw)

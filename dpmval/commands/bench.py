@@ -23,6 +23,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reanalyze", action="store_true",
                    help="bed-levers, bed-state-levers: rebuild levers.csv/png from the "
                         "finished bench's cases in OUT (no solver run)")
+    p.add_argument("--case", type=Path, action="append", default=[], metavar="DIR",
+                   help="bed-cost: a running or finished bed case (repeatable)")
     # collision-grid, bed-levers: here one case at a time (timings must not compete),
     # with --executor slurm as one job array timed by the nodes
     add_executor_options(p)
@@ -46,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
     args.progress = False
     executor = get_executor(args)
     for target in targets:
-        result = run_bench(target, args.out, executor=executor, levers=levers)
-        print(json.dumps(result, indent=2, default=str))
+        result = run_bench(target, args.out, executor=executor, levers=levers,
+                           cases=args.case)
+        lines = result.pop("lines", None)
+        print("\n".join(lines) if lines else json.dumps(result, indent=2, default=str))
     return 0
