@@ -50,6 +50,7 @@ report: venv
 	$(DPMVAL) report --results $(RESULTS) --out $(REPORTS)
 
 bench: setup
+	-tools/ensure-debian-packages perf=linux-perf
 	$(DPMVAL) bench all --out $(RESULTS)/bench
 
 lint: venv
