@@ -16,7 +16,9 @@ import pytest
 from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
-from dpmval.report import checks, load
+from dpmval.report import checks
+from dpmval.report.load.quick_bed import load_quick_bed
+from dpmval.report.load.reference import reference_dir
 from dpmval.scenes.bed import regression as br
 from dpmval.scenes.bed import state as bed_state
 
@@ -25,7 +27,7 @@ from dpmval.scenes.bed import state as bed_state
 def ref(tmp_path) -> Path:
     """A copy of the shipped reference state (its store and parameters)."""
     dest = tmp_path / "states" / bed_state.REFERENCE_BED
-    shutil.copytree(load.reference_dir(), dest)
+    shutil.copytree(reference_dir(), dest)
     return dest
 
 
@@ -56,14 +58,14 @@ def _member(ref: Path, dest: Path, shift: float = 0.0, **params) -> Path:
 
 def test_settings_at_undoes_the_switches_made_later():
     """The reference run switched its gas step at 1.59 s: its first 0.1 s ran at 2e-5 s."""
-    ref = load.reference_dir()
+    ref = reference_dir()
     assert bed_state.case_params(ref)["dt"] == pytest.approx(5e-5)
     assert bed_state.settings_at(ref, 0.1)["dt"] == pytest.approx(2e-5)
     assert bed_state.settings_at(ref, 2.0)["dt"] == pytest.approx(5e-5)
 
 
 def test_the_reference_deviates_from_itself_by_nothing():
-    ref = load.reference_dir()
+    ref = reference_dir()
     dev = br.deviations(ref, ref, 0.1)
     assert set(dev) == set(br.ALL_QUANTITIES)
     assert len(dev["mean_height_m"][0]) >= 5 and len(dev["pressure_drop"][0]) >= 50
@@ -98,7 +100,7 @@ def test_noise_from_members_and_the_check_it_sets(ref, tmp_path):
         results = case.parent / "results"
         (results / "bed" / "u2umf").mkdir(parents=True)
         (results / "bed" / "u2umf" / "case").symlink_to(case)
-        q = load.load_quick_bed(results, ref_root=ref.parent)
+        q = load_quick_bed(results, ref_root=ref.parent)
         return checks.quick_bed_checks(q)[0]
 
     assert verdict(_member(ref, tmp_path / "c", shift=-3e-3)).status == "pass"
@@ -120,7 +122,7 @@ def test_the_shipped_noise_has_every_kind_of_member_over_the_whole_window():
     check judges: 2 ranks across the width, and 1 rank), every quantity on every
     shared time up to 0.1 s, a bound that never shrinks, and a spread that is zero nowhere
     after the first snapshot for Δp's 1 ms means (the 1-rank member departs at once)."""
-    ref = load.reference_dir()
+    ref = reference_dir()
     members = br.noise_members(ref)
     assert len(members) >= 3
     assert any("1 rank" in m for m in members) and any("width" in m for m in members)

@@ -13,8 +13,12 @@ from dpmval.bench import bed_state_levers as sl
 from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
-from dpmval.report import checks, load, tables
+from dpmval.report import checks
+from dpmval.report.load import quick_bed
+from dpmval.report.load import reference as ref_load
+from dpmval.report.tables import reference as ref_tables
 from dpmval.scenes.bed import state as bed_state
+from dpmval.scenes.bed.collect import STARTUP_S
 
 
 def test_batch_means_se_of_white_noise_is_sigma_over_root_n():
@@ -86,10 +90,10 @@ def test_energy_deviation_split_adds_up_to_the_deviation():
 
 
 def test_window_rule():
-    assert load.reference_window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
-    assert load.reference_window(2.0) == (1.0, 2.0, False)
-    assert load.reference_window(4.0) == (1.0, 4.0, True)
-    assert load.reference_window(8.0) == (3.0, 8.0, True)  # the last 5 s
+    assert ref_load.reference_window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
+    assert ref_load.reference_window(2.0) == (1.0, 2.0, False)
+    assert ref_load.reference_window(4.0) == (1.0, 4.0, True)
+    assert ref_load.reference_window(8.0) == (3.0, 8.0, True)  # the last 5 s
 
 
 def test_momentum_balance_closes_for_a_bed_in_free_flight():
@@ -104,7 +108,7 @@ def test_momentum_balance_closes_for_a_bed_in_free_flight():
 
 
 def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
-    ref = load.load_reference()
+    ref = ref_load.load_reference()
     assert ref is not None, "dpmval/reference_runs/bed-u2umf must ship with the package"
     state = ref["state"]
     assert state["parameters"]["youngs_modulus"] == 1e7
@@ -114,7 +118,7 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
     found = checks.reference_checks(ref)
     assert [c.name.split(":")[1].split(" vs")[0].strip() for c in found] == ["⟨h_p⟩_t",
                                                                               "E_tot"]
-    expected = "n/a" if ref["t_last"] < load.STARTUP_S + 3 else None
+    expected = "n/a" if ref["t_last"] < STARTUP_S + 3 else None
     for c in found:
         assert c.status == expected if expected else c.status in ("pass", "fail")
         assert "vs 0.116" in c.measured or "vs 0.627" in c.measured
@@ -125,8 +129,8 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
 def test_quick_balances_of_the_reference_store(tmp_path):
     """The shipped reference store's balances: mass to round-off, momentum reported
     (its deviations from itself: tests/test_bed_regression.py)."""
-    ref = load.reference_dir()
-    bal = load.balances(ref)
+    ref = ref_load.reference_dir()
+    bal = quick_bed.balances(ref)
     assert bal["mass_error_rel"] < checks.TOL_MASS_REL
     assert len(bal["momentum"]["time"]) >= 4
 
@@ -139,7 +143,7 @@ def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foa
     state's time, the lever's edit is in its fvSolution, the rows carry a speedup and
     deviations from stock and from the state's own settings; a reanalysis rebuilds them."""
     monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache"))
-    t0 = json.loads((load.reference_dir() / "state.json").read_text())["restart_time_s"]
+    t0 = json.loads((ref_load.reference_dir() / "state.json").read_text())["restart_time_s"]
     window = 5e-4
     summary = sl.bench_bed_state_levers(tmp_path, window_s=window,
                                         levers=[sl.REFERENCE_LABEL,
@@ -189,10 +193,10 @@ def test_state_lever_names_are_checked_before_anything_runs(tmp_path):
 def test_reference_tables_say_where_a_setting_was_switched(tmp_path):
     """A reference run that switched its gas step half-way (``--switch-setting``) says so
     under Tables 4-5: the switch time and the values before and after."""
-    ref = load.load_reference()
+    ref = ref_load.load_reference()
     assert ref is not None
-    plain = tables.reference_tables(ref)[0].note
+    plain = ref_tables.reference_tables(ref)[0].note
     state = {**ref["state"], "settings_changes": [
         {"at_s": 1.59, "changed": {"dt": [2e-5, 5e-5]}, "recorded_at": "x"}]}
-    note = tables.reference_tables({**ref, "state": state})[0].note
+    note = ref_tables.reference_tables({**ref, "state": state})[0].note
     assert note.startswith(plain) and "from 1.59 s dt 2e-05 → 5e-05" in note

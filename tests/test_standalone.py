@@ -85,7 +85,7 @@ def test_wheel_runs_collisions_and_renders_the_bed_from_an_empty_folder(tmp_path
         assert Path(line).is_relative_to(tmp_path / "venv"), line
     # the settled packings and the reference run's store that make validate reads
     shipped = _run([str(bin_dir / "python"), "-c",
-                    "import dpmval.refdem.packing_store as s, dpmval.report.load as l; "
+                    "import dpmval.refdem.packing_store as s, dpmval.report.load.reference as l; "
                     "print(len(list(s.shipped_dir().glob('*.npz')))); "
                     "print((l.reference_dir() / 'reduced' / 'series.csv').is_file())"],
                    work, env)

@@ -21,7 +21,6 @@ import dpmval
 from dpmval import paper as paper_data
 from dpmval.report import figures as F
 from dpmval.report import paths
-from dpmval.report import tables as T
 from dpmval.report.checks import (
     BED_WEIGHT_ABOVE_UMF,
     ERGUN_BELOW_UMF,
@@ -32,9 +31,15 @@ from dpmval.report.checks import (
 )
 from dpmval.report.figures import FigureMaker, embedded
 from dpmval.report.fmt import fixed, pct, seconds, short_key, sig, when
-from dpmval.report.load import THEORY_IMPULSE_NORMAL, THEORY_IMPULSE_TANGENTIAL
+from dpmval.report.load.collisions import THEORY_IMPULSE_NORMAL, THEORY_IMPULSE_TANGENTIAL
 from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.report.provenance import foam_info, git_info, provenance_rows
+from dpmval.report.tables import bed as TB
+from dpmval.report.tables import bench as TN
+from dpmval.report.tables import collisions as TC
+from dpmval.report.tables import ergun as TE
+from dpmval.report.tables import oblique as TO
+from dpmval.report.tables import reference as TR
 
 log = logging.getLogger(__name__)
 
@@ -158,7 +163,7 @@ def collisions_view(c: SectionData, paper: dict[str, Any], results: Path,
                           "notes": markdown_lite(c.extra["inferences"])
                           if c.extra.get("inferences") else None}
     if c.present:
-        cv["tables"] = T.collision_tables(c) + [T.collision_run_table(c)]
+        cv["tables"] = TC.collision_tables(c) + [TC.collision_run_table(c)]
         params = {int(r["case"]): {k[2:]: r[k] for k in r.index if k.startswith("p_")}
                   for _, r in c.frame.iterrows()}
         for p in (paper.get("table1"), paper.get("table2")):
@@ -181,7 +186,7 @@ def collisions_view(c: SectionData, paper: dict[str, Any], results: Path,
                             main)
         agree = c.extra.get("agreement")
         if agree is not None and not agree.empty:
-            cv["agreement"] = T.agreement_table(agree)
+            cv["agreement"] = TC.agreement_table(agree)
         theory = []
         for tab in (1, 2):
             vals = col(c.frame[c.frame["table"] == tab], "impulse_theory_Ns").dropna().unique()
@@ -193,7 +198,7 @@ def collisions_view(c: SectionData, paper: dict[str, Any], results: Path,
         if sc is not None and len(sc):
             failed = sc[~sc["passed"]]
             cv["scene_checks"] = {"n": len(sc), "passed": int(sc["passed"].sum()),
-                                  "table": T.scene_check_table(failed) if len(failed)
+                                  "table": TC.scene_check_table(failed) if len(failed)
                                   else None}
     elif c.extra.get("curves"):
         cv["figures"] = [f for f in (fig("fig-force", "Force–time curves.",
@@ -218,7 +223,7 @@ def _oblique_view(ob: dict[str, Any]) -> dict[str, Any]:
     v: dict[str, Any] = {"present": ob["present"], "command": ob["command"], "tables": [],
                          "figures": [], "problems": ob["problems"], "table2": None}
     if ob["table2"] is not None:
-        v["table2"] = T.oblique_table2(ob["table2"], ob["table2_params"])
+        v["table2"] = TO.oblique_table2(ob["table2"], ob["table2_params"])
     if not ob["present"]:
         return v
     df, summ = ob["df"], ob["summary"]
@@ -226,8 +231,8 @@ def _oblique_view(ob: dict[str, Any]) -> dict[str, Any]:
              n_runs=len(df))
     v["figures"] = [F.Figure(f"fig-oblique-{i}", uri, cap)
                     for i, (p, cap) in enumerate(ob["images"]) if (uri := F.file_uri(p))]
-    v["tables"] = [T.oblique_ab_table(summ), T.oblique_verdict_table(summ),
-                   T.oblique_sliding_table(df)]
+    v["tables"] = [TO.oblique_ab_table(summ), TO.oblique_verdict_table(summ),
+                   TO.oblique_sliding_table(df)]
     return v
 
 
@@ -241,9 +246,9 @@ def bed_view(b: SectionData, reference: dict[str, Any] | None, results: Path,
                           "other_images": embedded([p for p in b.images if p not in maps],
                                                    results, "bedimg")}
     rows = b.extra["comparison"]
-    bed_tabs = T.bed_tables(rows["rows4"], rows["rows5"])
+    bed_tabs = TB.bed_tables(rows["rows4"], rows["rows5"])
     if b.present:
-        bv["tables"] = bed_tabs + [T.bed_run_table(b)]
+        bv["tables"] = bed_tabs + [TB.bed_run_table(b)]
         bv["figures"] = [f for f in (
             fig("fig-bed-h", "Table 4: ⟨h_p⟩_t by source.", F.bed_bars, rows["rows4"],
                 "mean_bed_height_m", "⟨h_p⟩_t (mm)", 1e3),
@@ -263,7 +268,7 @@ def bed_view(b: SectionData, reference: dict[str, Any] | None, results: Path,
     ) if f]
     if reference is not None:
         bv["reference"] = {
-            "tables": T.reference_tables(reference),
+            "tables": TR.reference_tables(reference),
             "figures": [f for f in (fig(
                 "fig-bed-ref", "Reference run at 2.0 Umf: ⟨h_p⟩ against time with the "
                 "averaging window, and the window's time-averaged solid fraction and vertical "
@@ -279,7 +284,7 @@ def ergun_view(e: SectionData, results: Path, fig: FigureMaker) -> dict[str, Any
     ev: dict[str, Any] = {"data": e, "fresh": freshness_view(e, results), "tables": [],
                           "figures": [], "images": embedded(e.images, results, "erg")}
     if e.present:
-        ev["tables"] = [T.ergun_table(e)] + T.ergun_extra_tables(e)
+        ev["tables"] = [TE.ergun_table(e)] + TE.ergun_extra_tables(e)
         ev["figures"] = [f for f in (fig(
             "fig-ergun", "Fig. 12 analogue: bed pressure drop against superficial velocity, "
             "with Ergun's correlation and the bed weight per unit area.", F.ergun, e.frame,
@@ -289,7 +294,7 @@ def ergun_view(e: SectionData, results: Path, fig: FigureMaker) -> dict[str, Any
 
 def bench_view(bn: SectionData, results: Path, fig: FigureMaker) -> dict[str, Any]:
     nv: dict[str, Any] = {"data": bn, "fresh": freshness_view(bn, results),
-                          "tables": T.bench_tables(bn) if bn.present else [], "figures": [],
+                          "tables": TN.bench_tables(bn) if bn.present else [], "figures": [],
                           "images": embedded(bn.images, results, "bench")}
     for i, t in enumerate(bn.extra.get("tables", [])):
         if BENCH_SKIP.search(t["path"].name):
@@ -303,7 +308,7 @@ def bench_view(bn: SectionData, results: Path, fig: FigureMaker) -> dict[str, An
             if f:
                 nv["figures"].append(f)
         if len(t["df"]) <= 30:
-            nv["tables"].append(T.csv_table(f"table-bench-csv-{i}", f"bench/{rel}", t["df"]))
+            nv["tables"].append(TN.csv_table(f"table-bench-csv-{i}", f"bench/{rel}", t["df"]))
     return nv
 
 
