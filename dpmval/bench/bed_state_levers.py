@@ -100,6 +100,8 @@ SETTINGS: tuple[tuple[str, dict[str, Any], dict[str, str]], ...] = (
     ("run+CRS=4", {"dt": 5e-5, "collision_resolution_steps": 4}, {}),
     ("run+dt=1e-4+CRS=4", {"dt": 1e-4, "collision_resolution_steps": 4}, {}),
     ("run+E=3e6", {"dt": 5e-5, "youngs_modulus": 3e6, "wall_youngs_modulus": 3e6}, {}),
+    # the paper's stiffness with the run's other levers (issue 25 item 6: its cost first)
+    ("run+E=1e8", {"dt": 5e-5, "youngs_modulus": 1e8, "wall_youngs_modulus": 1e8}, {}),
     ("run (again)", {"dt": 5e-5}, {}),
 )
 # the reference runs' settings since 1.59 s (E = 1e7, CRS 6, dt 5e-5): the base the
