@@ -31,9 +31,13 @@ openfoam:
 	tools/ensure-debian-packages $(DEBS_SOLVER)
 
 ## make test: the whole test suite against the real DPMFoam (CI runs this)
+# two workers, a test file each (pytest-xdist, --dist loadfile): most solver tests are one
+# process, so one worker leaves a core idle; a file's module fixtures (the Ergun sweep, the
+# SLURM node) are built once, in one worker. TEST_WORKERS=0 runs them in this process.
+TEST_WORKERS ?= 2
 test: venv
 	tools/ensure-debian-packages $(DEBS_TEST)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 ## make validate: every validation at its quick profile, then the report (~15 min)
 validate: setup
