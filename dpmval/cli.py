@@ -22,6 +22,7 @@ from pathlib import Path
 
 from dpmval import __version__
 from dpmval.commands import (
+    baseline,
     bed,
     bed_state,
     bench,
@@ -64,6 +65,8 @@ class Terminated(KeyboardInterrupt):
 
 # name, module (add_args + run), one-line help: in the order `dpmval -h` lists them
 COMMANDS = (
+    ("baseline", baseline, "show or re-measure the baseline of DPMFoam v1912's known "
+     "deviations (the report's second verdict)"),
     ("bed", bed, "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
     ("bed-state", bed_state, "save or list the committable state of a long bed run "
      "(resumed by `dpmval bed --resume` on another machine)"),

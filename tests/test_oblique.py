@@ -177,3 +177,19 @@ def test_oblique_command_smoke(tmp_path: Path) -> None:
     assert {"table-oblique-ab", "table-oblique-verdicts", "table-oblique-sliding"} <= set(
         tables)
     assert html.count('id="fig-oblique-') == 2
+
+
+def test_single_collision_says_when_friction_misses_theory(tmp_path: Path, capsys) -> None:
+    """``dpmval collision`` at Table 2's 30° (μ = 0.1, the contact sticks): J_t is ~10 %
+    below the continuous-time theory on DPMFoam, and one line under the numbers says so
+    and names the cause; a head-on impact (no slip) has no such line."""
+    from dpmval.cli import main
+
+    assert main(["collision", "--set", "impact_angle_deg=30", "--out",
+                 str(tmp_path / "oblique")]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "verdict:" in ln]
+    assert len(lines) == 1, lines
+    assert "beyond ±2 %" in lines[0] and "resets the tangential spring" in lines[0]
+    assert "docs/oblique.md" in lines[0]
+    assert main(["collision", "--out", str(tmp_path / "normal")]) == 0
+    assert "verdict:" not in capsys.readouterr().out

@@ -71,8 +71,22 @@ def test_progress_lines_when_not_a_terminal(caplog):
         time.sleep(0.01)
         bar.update(1.0)
     messages = [r.getMessage() for r in caplog.records]
-    assert any("t=0.5/2" in m and "25.0%" in m for m in messages)
-    assert any("50.0%" in m and "ETA" in m for m in messages)
+    assert any("t=0.5/2" in m and "25.0 %" in m for m in messages)
+    assert any("50.0 %" in m and "ETA" in m for m in messages)
+
+
+def test_progress_after_a_resume_counts_from_the_restart():
+    """A bed resumed at 4.63 s whose segment ends at 5.13 s and whose run ends at 6 s,
+    stepping at 2.6 h per simulated second: the ETA is that rate times the 1.36 s left of
+    the run (3.5 h), not the time so far scaled by t/endTime counted from 0 (the old line
+    read "t=4.6407/5.13 (90.5 %) ... ETA 13 s")."""
+    bar = _Progress("DPMFoam case", start=0.0, end=6.0, enabled=True)
+    rate = 2.6 * 3600
+    bar.first = (4.63, 1000.0)  # the first step the resumed solver reports
+    frac, text = bar.line(4.6407, 1000.0 + rate * 0.0107)
+    assert "t=4.6407/6 (77.3 %)" in text
+    assert "2.6 h per simulated s since t=4.63" in text and text.endswith("ETA 3.5 h")
+    assert frac == pytest.approx(4.6407 / 6)
 
 
 def test_signal_app_reaches_the_running_solver(tmp_path, foam):

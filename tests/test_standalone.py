@@ -176,7 +176,8 @@ def test_machine_path_pattern():
 # ---------------------------------------------------------------------------- bad outputs
 
 # what a command needs besides --out to get past argument parsing
-POSITIONAL = {"bench": ["readers"], "export": [".", "--vtk"], "run": ["bed", "--render-only"],
+POSITIONAL = {"baseline update": ["--results", "."], "bench": ["readers"],
+              "export": [".", "--vtk"], "run": ["bed", "--render-only"],
               "slurm submit": ["collision"], "stress": ["collision"], "tune": ["collision"],
               "watch": ["."]}
 
@@ -224,3 +225,13 @@ def test_report_on_a_missing_results_folder_is_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(missing) in err and "does not exist" in err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("bad", ["abc", "1.5,x", ","])
+def test_bed_velocity_that_is_not_a_number_is_bad_input(bad, tmp_path, capsys):
+    """``dpmval bed --u-umf abc``: one line naming the option and the word, exit 2, nothing
+    written (it was a ValueError traceback, exit 1)."""
+    assert main(["bed", "--u-umf", bad, "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--u-umf" in err and "Traceback" not in err, err
+    assert not (tmp_path / "b").exists()

@@ -201,6 +201,45 @@ def test_status_rate_and_wall_from_file_times(tmp_path):
     assert live_state(case3, now=now).data["status"] == "finished"
 
 
+def test_rate_after_a_resume_is_the_resumed_runs_own(tmp_path):
+    """A store restored from a saved state (463 snapshots to 4.63 s, all written within
+    80 s by the restore), resumed at 4.63 s and stepping at 2.6 h per simulated second for
+    10 snapshots, then stopped: the rate, per step and ETA are the resumed run's, not the
+    restore's (the old table read 17 s per simulated second and an ETA of 24 s)."""
+    now = time.time()
+    rate = 2.6 * 3600
+    restored = np.arange(1, 464) * 0.01
+    new = 4.63 + np.arange(1, 11) * 0.01
+    t_restore = now - 10 * 0.01 * rate - 3600  # stopped an hour ago
+    mtimes = np.concatenate([t_restore + np.linspace(0, 80, len(restored)),
+                             t_restore + 300 + np.arange(1, 11) * 0.01 * rate])
+    params = _fake_case(tmp_path, np.concatenate([restored, new]), mtimes, end_time=6.0)
+    (tmp_path / "reduced" / "wall_s.json").write_text(json.dumps(
+        {"wall_s": 50_000.0, "restart_s": 4.63, "resumed_at": t_restore + 200,
+         "ended_at": mtimes[-1] + 30}))
+    d = live_state(tmp_path, now=now).data
+    assert d["status"] == "stalled"
+    assert d["wall_per_simulated_s"] == pytest.approx(rate, rel=1e-6)
+    assert d["wall_per_step_s"] == pytest.approx(rate * params["dt"], rel=1e-6)
+    assert d["eta_s"] == pytest.approx(rate * (6.0 - 4.73), rel=1e-6)
+    text = io.StringIO()
+    assert watch(tmp_path, terminal=True, once=True, stream=text) == 0
+    assert re.search(r"wall per simulated s\s+2\.6 h \(since the restart at t = 4\.63 s\)",
+                     text.getvalue()), text.getvalue()
+    # running, one snapshot of its own so far: from the run's start to its newest step
+    case2 = tmp_path / "running"
+    case2.mkdir()
+    t0 = now - 0.02 * rate - 120
+    _fake_case(case2, np.concatenate([restored, new[:1]]),
+               np.concatenate([t0 - 500 + np.linspace(0, 80, len(restored)),
+                               [now - 10]]), end_time=6.0)
+    (case2 / "reduced" / "wall_s.json").write_text(json.dumps(
+        {"wall_s": 50_000.0, "restart_s": 4.63, "running_since": t0}))
+    d = live_state(case2, now=now).data
+    assert d["status"] == "running"
+    assert d["wall_per_simulated_s"] == pytest.approx((now - t0) / 0.01, rel=1e-6)
+
+
 def test_watch_loops_until_told(tmp_path):
     now = time.time()
     _fake_case(tmp_path, np.arange(1, 6) * 0.01, now - np.arange(5)[::-1] * 60)

@@ -18,9 +18,19 @@ from dpmval.suites.bed import plan, run_velocities
 
 
 def _velocities(items: list[str]) -> list[float]:
+    """``--u-umf 1.25,1.5 --u-umf 2`` as numbers; a word or an empty list is bad input."""
     out: list[float] = []
     for item in items:
-        out += [float(v) for v in item.split(",") if v.strip()]
+        for v in item.split(","):
+            if not v.strip():
+                continue
+            try:
+                out.append(float(v))
+            except ValueError:
+                raise ParameterError("--u-umf", v.strip(), "a number (a multiple of Umf, "
+                                     "e.g. 1.25,1.5,2.0)") from None
+    if items and not out:
+        raise ParameterError("--u-umf", ",".join(items), "at least one number")
     return out
 
 

@@ -17,6 +17,7 @@ from dpmval.outdir import check_writable
 from dpmval.params import parse_assignments
 from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.suites.collisions import impact_lines, run_impact
+from dpmval.suites.oblique import tangential_verdict
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -51,4 +52,7 @@ def run(args: argparse.Namespace) -> int:
                              indent=2, default=str))
         else:
             print("\n".join(impact_lines(backend, args.out / backend, result)))
+            verdict = tangential_verdict(params, backend, result)
+            if verdict:
+                print(f"  {verdict}")
     return 0

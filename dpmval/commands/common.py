@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
+
+from dpmval.baseline import GATES
 
 
 def add_case_options(p: argparse.ArgumentParser, *, default_np: int | None = None) -> None:
@@ -33,3 +36,15 @@ def size_text(n: float) -> str:
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
         n /= 1000
     return f"{n:.1f} TB"  # pragma: no cover
+
+
+def add_gate_args(p: argparse.ArgumentParser, default: str | None) -> None:
+    """``--gate`` and ``--baseline`` (``dpmval report``, ``dpmval validate``)."""
+    p.add_argument("--gate", choices=GATES, default=default,
+                   help="exit 1 when a check fails against the paper/theory (paper), or only "
+                   "on a new failure or a value outside its baseline band, in either "
+                   "direction (baseline)" + (f"; default {default}" if default else
+                                             "; default: exit 0 whenever the report was built"))
+    p.add_argument("--baseline", type=Path, default=None, metavar="FILE",
+                   help="the baseline to judge against (default $DPMVAL_BASELINE, else the "
+                   "shipped one of DPMFoam v1912; `dpmval baseline update` writes one)")

@@ -141,8 +141,26 @@ def read_start_time(case: Path) -> float:
     return 0.0 if start is None else start
 
 
+def _duration(s: float) -> str:
+    """Seconds as '42 s', '17 min', '3.2 h' or '1.5 d'."""
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.0f} min"
+    if s < 172800:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.1f} d"
+
+
 class _Progress:
-    """Renders simulated-time progress: a bar on a TTY, a log line every ``every_s`` otherwise."""
+    """Renders simulated-time progress: a bar on a TTY, a log line every ``every_s`` otherwise.
+
+    The rate is measured from the first step this solver reports (a resumed run starts
+    at its restart time, not at 0; start-up costs before the first step are not stepping)
+    and the ETA is that rate times what is left to ``end``: the run's end, which a
+    segmented run (a bed's ``segment_time``) passes in, since its controlDict's endTime is
+    only the segment's.
+    """
 
     def __init__(self, label: str, start: float, end: float | None, enabled: bool,
                  every_s: float = 30.0):
@@ -154,34 +172,52 @@ class _Progress:
         self.every_s = every_s
         self.t0 = time.monotonic()
         self.last_emit = self.t0
+        self.first: tuple[float, float] | None = None  # (sim time, monotonic) of step one
+
+    def rate(self, sim_time: float, now: float) -> float | None:
+        """Wall seconds per simulated second since the first step (None: not yet known)."""
+        if self.first is None or sim_time <= self.first[0]:
+            return None
+        return (now - self.first[1]) / (sim_time - self.first[0])
+
+    def line(self, sim_time: float, now: float) -> tuple[float | None, str]:
+        """(fraction of the run done, the text after the bar)."""
+        elapsed = now - self.t0
+        frac = None
+        if self.end is not None and self.end > 0:
+            frac = min(max(sim_time / self.end, 0.0), 1.0)
+        rate = self.rate(sim_time, now)
+        end_txt = f"{self.end:g}" if self.end is not None else "?"
+        if rate is None or self.end is None:
+            eta_txt, rate_txt = "ETA ?", ""
+        else:
+            eta_txt = f"ETA {_duration(rate * max(self.end - sim_time, 0.0))}"
+            rate_txt = (f", {_duration(rate)} per simulated s since t="
+                        f"{self.first[0]:.6g}" if self.first else "")
+        pct = f"{100 * frac:.1f} %" if frac is not None else "?"
+        return frac, (f"t={sim_time:.6g}/{end_txt} ({pct}) elapsed {_duration(elapsed)}"
+                      f"{rate_txt} {eta_txt}")
 
     def update(self, sim_time: float) -> None:
         if not self.enabled:
             return
         now = time.monotonic()
+        if self.first is None:
+            self.first = (sim_time, now)
         if not self.tty and now - self.last_emit < self.every_s:
             return
         if self.tty and now - self.last_emit < 0.2:
             return
         self.last_emit = now
-        elapsed = now - self.t0
-        frac = None
-        if self.end is not None and self.end > self.start:
-            frac = min(max((sim_time - self.start) / (self.end - self.start), 0.0), 1.0)
-        eta = elapsed * (1 - frac) / frac if frac else None
-        eta_txt = f"ETA {eta:6.0f}s" if eta is not None else "ETA    ?"
-        end_txt = f"{self.end:g}" if self.end is not None else "?"
+        frac, text = self.line(sim_time, now)
         if self.tty:
             width = 30
             filled = int(width * (frac or 0))
             bar = "#" * filled + "-" * (width - filled)
-            sys.stderr.write(f"\r{self.label} [{bar}] t={sim_time:.6g}/{end_txt} "
-                             f"{elapsed:6.0f}s {eta_txt}")
+            sys.stderr.write(f"\r{self.label} [{bar}] {text}\x1b[K")
             sys.stderr.flush()
         else:
-            pct = f"{100 * frac:5.1f}%" if frac is not None else "  ?"
-            log.info("%s t=%.6g/%s (%s) elapsed %.0fs %s", self.label, sim_time, end_txt,
-                     pct, elapsed, eta_txt)
+            log.info("%s %s", self.label, text)
 
     def close(self) -> None:
         if self.tty:
@@ -237,8 +273,12 @@ def run_app(
     foam: FoamEnv | None = None,
     on_time: ProgressCallback | None = None,
     check_nan: bool = True,
+    run_end: float | None = None,
 ) -> RunResult:
     """Run ``app`` in ``case``; with ``np > 1`` under ``mpirun -np N ... -parallel``.
+
+    ``run_end``: the end of the whole run when this invocation is one segment of it (the
+    progress line's ETA is to that end; default the controlDict's endTime).
 
     Raises :class:`SolverError` (with a log excerpt) on any failure and
     :class:`SolverTimeout` after killing the process group when ``timeout`` expires.
@@ -251,8 +291,8 @@ def run_app(
         if foam.mpirun is None:
             raise SolverError(app, case, f"np={np} requested but mpirun is not installed")
         cmd = [str(foam.mpirun), "-np", str(np), *cmd, "-parallel"]
-    bar = _Progress(f"{app} {case.name}", read_start_time(case), read_end_time(case),
-                    enabled=progress)
+    bar = _Progress(f"{app} {case.name}", read_start_time(case),
+                    run_end if run_end is not None else read_end_time(case), enabled=progress)
     t0 = time.monotonic()
     last_time: float | None = None
     fatal_line: int | None = None
@@ -378,8 +418,10 @@ def run_solver(
     resume: bool = False,
     on_time: ProgressCallback | None = None,
     foam: FoamEnv | None = None,
+    run_end: float | None = None,
 ) -> RunResult:
-    """Run a solver serially or decomposed over ``np`` MPI ranks.
+    """Run a solver serially or decomposed over ``np`` MPI ranks (``run_end``: see
+    :func:`run_app`).
 
     With ``resume`` a decomposed case keeps its processor folders (the controlDict's
     ``startFrom latestTime`` picks up the last written time); otherwise it is decomposed
@@ -393,7 +435,7 @@ def run_solver(
             run_app(case, "decomposePar", ["-force"], progress=False, foam=foam,
                     timeout=timeout)
     result = run_app(case, app, np=np, timeout=timeout, progress=progress, on_time=on_time,
-                     foam=foam)
+                     foam=foam, run_end=run_end)
     if np > 1 and reconstruct:
         run_app(case, "reconstructPar", ["-newTimes"], progress=False, foam=foam,
                 timeout=timeout)

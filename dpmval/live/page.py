@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.live.pressure import PressureTail
-from dpmval.live.state import LiveState, ago, duration, live_state, load_params
+from dpmval.live.state import LiveState, ago, duration, live_state, load_params, since_text
 from dpmval.live.svg import COLORS, Plot, esc, fmt, map_svg, thin
 from dpmval.outdir import write_atomic
 
@@ -105,7 +105,8 @@ def _now_table(d: dict[str, Any]) -> str:
              "–" if inbox is None else f"{inbox} of {n0}"
              + (f" ({d['particles_lost']} lost)" if d["particles_lost"] else "")),
         _row("wall_per_simulated_s", "wall time per simulated second",
-             d["wall_per_simulated_s"], duration(d["wall_per_simulated_s"])),
+             d["wall_per_simulated_s"], duration(d["wall_per_simulated_s"])
+             + since_text(d)),
         _row("wall_per_step_s", "wall time per step", d["wall_per_step_s"],
              f"{fmt(d['wall_per_step_s'], 3)} s (dt = {fmt(d['dt_s'])} s)"
              if math.isfinite(d["wall_per_step_s"]) else "–"),

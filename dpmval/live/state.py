@@ -119,6 +119,39 @@ def wall_rate(snaps: list[tuple[float, Path]], t_solver: float = math.nan,
     return rate, float(mtimes[-1])
 
 
+def last_invocation(case: Path) -> dict[str, float]:
+    """Where and when the newest ``dpmval bed`` invocation on the case started
+    (``restart_s``: the simulated time it restarted from, 0 for a fresh run; ``since``:
+    its unix start), from ``reduced/wall_s.json``; NaN where a case predates them."""
+    try:
+        meta = json.loads((case / REDUCED / "wall_s.json").read_text())
+    except (OSError, ValueError):
+        meta = {}
+    def num(key: str) -> float:
+        try:
+            return float(meta[key])
+        except (KeyError, TypeError, ValueError):
+            return math.nan
+    since = num("running_since")
+    return {"restart_s": num("restart_s"),
+            "since": since if math.isfinite(since) else num("resumed_at")}
+
+
+def rate_since_restart(snaps: list[tuple[float, Path]], run: dict[str, float],
+                       t_solver: float = math.nan, beat: float = math.nan,
+                       solver_start: float = math.inf) -> float:
+    """Wall s per simulated s of the newest invocation: :func:`wall_rate` over the
+    snapshots it wrote (after its restart). The ones before were written by another run,
+    or all at once by a restore (``dpmval bed-state``), so their file times say nothing
+    of this run's speed: counted in, a resumed run stopped after 10 snapshots read
+    17 s per simulated second for a run at 2.6 h. A case without a restart record is
+    measured over all its snapshots, as before."""
+    restart = run["restart_s"]
+    if math.isfinite(restart):
+        snaps = [(t, p) for t, p in snaps if t > restart + 1e-9]
+    return wall_rate(snaps, t_solver, beat, solver_start)[0]
+
+
 def interval_means(t_snap: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Mean of the per-step ``x`` over each snapshot interval (t_{i-1}, t_i] (NaN: none)."""
     if not len(t) or not len(t_snap):
@@ -183,6 +216,12 @@ def _age(now: float, mtime: float) -> float:
     return max(now - mtime, 0.0) if math.isfinite(mtime) else math.nan
 
 
+def since_text(d: dict[str, Any]) -> str:
+    """' since the restart at t = 4.63 s' when the rate is a resumed run's own."""
+    t = d.get("rate_since_s")
+    return f" (since the restart at t = {t:.6g} s)" if t else ""
+
+
 def ago(s: float) -> str:
     """'3 min ago', or '–' when unknown."""
     return f"{duration(s)} ago" if s is not None and math.isfinite(s) else "–"
@@ -216,10 +255,18 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
     snaps = snapshot_files(case)
     p = pressure.read()
     t_solver = float(p["time"][-1]) if p else t_last  # the step the solver is at
-    rate, _ = wall_rate(snaps, t_solver, pressure.mtime, pressure.start)
+    run = last_invocation(case)
+    rate = rate_since_restart(snaps, run, t_solver, pressure.mtime, pressure.start)
     newest = snaps[-1][1].stat().st_mtime if snaps else math.nan
     status, why = _status(t_last, params, rate, newest, pressure.mtime, now, n)
     wall_total = wall_so_far(case, status, pressure.mtime, now)
+    if not math.isfinite(rate) and math.isfinite(run["since"]):
+        # fewer than two snapshots of this run: from its start to its newest step
+        end = ((now, t_solver) if status == "running" else
+               max(((p.stat().st_mtime, t) for t, p in snaps if t > run["restart_s"]),
+                   default=(math.nan, math.nan)))
+        if end[1] > run["restart_s"]:
+            rate = (end[0] - run["since"]) / (end[1] - run["restart_s"])
     if not math.isfinite(rate) and math.isfinite(wall_total) and t_last > 0:
         rate = wall_total / t_last
     remaining = max(params["end_time"] - max(t_solver, t_last), 0.0)
@@ -243,6 +290,8 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
         "n_snapshots": n, "n_particles_initial": n0,
         "particles_in_box": int(series["n_particles"][-1]) if n else None,
         "wall_per_simulated_s": rate,
+        # the rate's origin: the restart of the newest invocation (None: the whole store)
+        "rate_since_s": run["restart_s"] if math.isfinite(run["restart_s"]) else None,
         "wall_per_step_s": rate * params["dt"],
         "wall_s_json": wall_total,
         "remaining_simulated_s": remaining, "eta_s": eta,

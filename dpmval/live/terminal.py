@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from dpmval.live.state import LiveState, ago, duration
+from dpmval.live.state import LiveState, ago, duration, since_text
 from dpmval.live.svg import fmt
 
 CLEAR = "\x1b[H\x1b[2J"  # cursor home, clear screen (a terminal that updates in place)
@@ -42,7 +42,7 @@ def table(state: LiveState) -> str:
         ["snapshots reduced", str(d["n_snapshots"])],
         ["particles in the box", "–" if inbox is None else
          f"{inbox} of {d['n_particles_initial']}"],
-        ["wall per simulated s", duration(d["wall_per_simulated_s"])],
+        ["wall per simulated s", duration(d["wall_per_simulated_s"]) + since_text(d)],
         ["wall per step", f"{fmt(d['wall_per_step_s'], 3)} s"
          if math.isfinite(d["wall_per_step_s"]) else "–"],
         ["time left (ETA)", duration(d["eta_s"]) + (f" -> {d['eta_utc']}"

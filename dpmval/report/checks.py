@@ -23,6 +23,7 @@ import pandas as pd
 from dpmval import paper
 from dpmval.metrics.bed import ENERGY_TERMS, MIN_WINDOW_S, energy_deviation_split
 from dpmval.metrics.ergun import check_range, window_verdict
+from dpmval.report.baseline import check_key
 from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.scenes.bed.collect import STARTUP_S
@@ -114,7 +115,30 @@ def evaluate(res: Results) -> list[Check]:
         log.exception("quick bed checks failed")
         checks.append(_quick_bed_failed(exc))
     checks.extend(oblique_checks(res.oblique, res.sections["collisions"]))
+    seen: set[str] = set()
+    for c in checks:
+        c.short = c.short or short_form(c.measured)
+        key = check_key(c)
+        c.key = next(k for k in (key, *(f"{key}-{i}" for i in range(2, len(checks) + 2)))
+                     if k not in seen)
+        seen.add(c.key)
     return checks
+
+
+SHORT_MAX = 28  # characters of a value in the summary table (its full text: the section)
+
+
+def short_form(text: str, limit: int = SHORT_MAX) -> str:
+    """A value's summary-table form: itself when short, else its first clause (up to a
+    ';', ',' or '(' within ``limit``), else cut at a word, ending in '…'."""
+    text = text.strip()
+    if len(text) <= limit:
+        return text
+    head = text[:limit]
+    cut = max(head.rfind(sep) for sep in (";", ",", " ("))
+    if cut < limit // 3:
+        cut = head.rfind(" ")
+    return (head[:cut] if cut > 0 else head).rstrip(" ,;(") + " …"
 
 
 def summary(checks: list[Check]) -> tuple[dict[str, int], str]:
@@ -146,12 +170,17 @@ def collision_checks(data: SectionData) -> list[Check]:
     df = data.frame
     out = []
     sel = df[~df["case"].isin(IMPULSE_EXEMPT)]
-    out.append(_worst_check("collisions", *names[0], sel, "impulse_error_pct",
-                            TOL_IMPULSE_THEORY_PCT, "impulse error"))
-    out.append(_worst_check("collisions", *names[1], sel, "dev_impulse_pct",
-                            TOL_IMPULSE_PAPER_PCT, "impulse deviation"))
-    out.append(_worst_check("collisions", *names[2], sel, "dev_interp_pct",
-                            TOL_INTERP_PAPER_PCT, "interpenetration deviation"))
+    scope = "cases " + case_range(tuple(sorted(int(c) for c in df["case"])))
+    for (name, tol_text), key, column, tol, what in (
+            (names[0], "impulse_vs_theory", "impulse_error_pct", TOL_IMPULSE_THEORY_PCT,
+             "impulse error"),
+            (names[1], "impulse_vs_paper", "dev_impulse_pct", TOL_IMPULSE_PAPER_PCT,
+             "impulse deviation"),
+            (names[2], "interp_vs_paper", "dev_interp_pct", TOL_INTERP_PAPER_PCT,
+             "interpenetration deviation")):
+        c = _worst_check("collisions", name, tol_text, sel, column, tol, what)
+        c.key, c.scope = f"collisions.{key}", scope
+        out.append(c)
     agree = data.extra.get("agreement")
     if agree is None or agree.empty:
         out.append(Check("collisions", *names[3], "missing",
@@ -167,7 +196,10 @@ def collision_checks(data: SectionData) -> list[Check]:
         out.append(Check("collisions", *names[3], status, measured=sig(worst, 2),
                          detail=f"worst: case {case} ({agree.at[i, 'quantity']}); "
                          f"{len(agree)} case(s) compared, {n_bad} outside",
-                         anchor="collisions-refdem"))
+                         anchor="collisions-refdem", key="collisions.refdem_vs_dpmfoam",
+                         scope="cases " + case_range(tuple(sorted(
+                             int(c) for c in agree["case"] if is_num(c)))),
+                         value=worst))
     return out
 
 
@@ -189,7 +221,7 @@ def _worst_check(section: str, name: str, tol_text: str, df: pd.DataFrame, colum
         detail += f", {n_bad} outside (cases {', '.join(str(c) for c in bad_cases[:12])}"
         detail += "…)" if len(bad_cases) > 12 else ")"
     return Check(section, name, tol_text, status, measured=pct(worst), detail=detail,
-                 anchor=section)
+                 anchor=section, value=float(worst))
 
 
 # ---------------------------------------------------------------------------- bed
@@ -237,8 +269,10 @@ def bed_checks(data: SectionData) -> list[Check]:
                    "2 periods of the paper's 1.4-2.6 Hz): " + ", ".join(unresolved[:6]))
     if missing_cols:
         detail += "; columns absent: " + ", ".join(missing_cols)
+    scope = bed_scope(df)
     checks = [Check("bed", *n1, status, measured=f"{len(bad)} non-finite", detail=detail,
-                    anchor="bed")]
+                    anchor="bed", key="bed.metrics_finite", scope=scope,
+                    value=float(len(bad)))]
     lost = None
     how = ""
     if "particles_lost" in df.columns:
@@ -255,19 +289,29 @@ def bed_checks(data: SectionData) -> list[Check]:
         total = int(lost.fillna(0).clip(lower=0).sum())
         checks.append(Check("bed", *n2, "pass" if total == 0 and lost.notna().all()
                             else "fail", measured=f"{total} lost",
-                            detail=f"from {how}, {len(df)} run(s)", anchor="bed"))
+                            detail=f"from {how}, {len(df)} run(s)", anchor="bed",
+                            key="bed.no_particle_lost", scope=scope, value=float(total)))
     elif counts:
         total = sum(max(c["first"] - c["min"], 0) for c in counts)
         checks.append(Check("bed", *n2, "pass" if total == 0 else "fail",
                             measured=f"{total} lost",
                             detail=f"particle count over time in {len(counts)} series",
-                            anchor="bed"))
+                            anchor="bed", key="bed.no_particle_lost", scope=scope,
+                            value=float(total)))
     else:
         checks.append(Check("bed", *n2, "n/a",
                             detail="results carry no particle count at start and end "
                             "(particles_lost or n_particles_start/n_particles_end)",
                             anchor="bed"))
     return checks
+
+
+def bed_scope(df: pd.DataFrame) -> str:
+    """What a bed_summary.csv's checks are measured over: its profiles and velocities."""
+    prof = sorted({str(p) for p in df["profile"].dropna()}) if "profile" in df else []
+    us = sorted({float(u) for u in col(df, "u_over_umf").dropna()})
+    return " ".join(filter(None, ["/".join(prof), ", ".join(f"{u:g}" for u in us)
+                                  + " Umf" if us else ""]))
 
 
 def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
@@ -305,7 +349,7 @@ def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
             detail += "; " + _energy_split_text(s, foam)
         out.append(Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)",
                          tol_text, status, measured=measured, detail=detail,
-                         anchor="bed-reference"))
+                         anchor="bed-reference", value=dev))
     return out
 
 
@@ -351,11 +395,13 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
         bad = [k for k in q["quantities"] if not (verdict[k]["ratio"] <= 1.0)]
         members = q.get("members") or []
         other = q.get("not_round_off") or []
+        worst_ratio = max(v["ratio"] for v in verdict.values())
         out.append(Check(
             "bed", names[0],
             f"|dev(t)| ≤ {NOISE_K:g} × the round-off spread reached by t ({len(members)} "
             f"members' RMS; floor {NOISE_FLOOR:g})",
-            "fail" if bad or other else "pass",
+            "fail" if bad or other else "pass", key="bed.quick.regression", scope="quick",
+            value=float(worst_ratio), short=f"{worst_ratio:.2f} of the bound",
             measured="; ".join(
                 f"{k} {v['ratio']:.2f} of the bound at {v['time_s']:g} s "
                 f"(max |dev| {v.get('max_abs_dev', math.nan):.2g})"
@@ -370,7 +416,8 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
     me = bal["mass_error_rel"]
     out.append(Check("bed", names[1], f"≤ {TOL_MASS_REL:g} relative (round-off)",
                      "pass" if me <= TOL_MASS_REL else "fail", measured=f"{me:.2g}",
-                     detail="max over every snapshot", anchor="bed"))
+                     detail="max over every snapshot", anchor="bed", key="bed.quick.mass",
+                     scope="quick", value=float(me)))
     mb = bal.get("momentum")
     if mb is None or not len(mb["time"]):
         out.append(Check("bed", names[2], f"|residual| ≤ {TOL_BALANCE_PCT:g} % of W",
@@ -381,6 +428,8 @@ def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
         out.append(Check(
             "bed", names[2], f"|residual| ≤ {TOL_BALANCE_PCT:g} % of W per interval",
             "pass" if np.all(np.abs(r) <= TOL_BALANCE_PCT) else "fail",
+            key="bed.quick.momentum_balance", scope="quick", value=float(r[k]),
+            short=f"worst {r[k]:+.1f} % of W",
             measured=f"worst {r[k]:+.1f} % at {mb['time'][k]:.4f} s; median "
                      f"{np.median(r):+.1f} %",
             detail=(f"{len(r)} intervals between snapshots; Δp·A {mb['dp_area_N'][k]:.3f} N "
@@ -408,9 +457,11 @@ def ergun_checks(data: SectionData) -> list[Check]:
     df = data.frame.copy()
     df["case"] = range(1, len(df) + 1)
     out = []
-    for (name, tol_text), sel, column, tol in (
-            (n1, df["check"] == "ergun", "dev_ergun_pct", TOL_ERGUN_PCT),
-            (n2, df["check"] == "weight", "dev_weight_pct", TOL_BED_WEIGHT_PCT)):
+    profile = (data.extra.get("ergun", {}).get("summary") or {}).get("profile")
+    for (name, tol_text), sel, column, tol, key in (
+            (n1, df["check"] == "ergun", "dev_ergun_pct", TOL_ERGUN_PCT, "ergun.vs_ergun"),
+            (n2, df["check"] == "weight", "dev_weight_pct", TOL_BED_WEIGHT_PCT,
+             "ergun.vs_bed_weight")):
         sub = df[sel]
         vals = col(sub, column).dropna()
         if vals.empty:
@@ -419,10 +470,13 @@ def ergun_checks(data: SectionData) -> list[Check]:
             continue
         i = vals.abs().idxmax()
         n_bad = int((vals.abs() > tol).sum())
+        points = ", ".join(sig(u, 3) for u in col(sub.loc[vals.index], "u_over_umf"))
         out.append(Check("ergun", name, tol_text, "pass" if n_bad == 0 else "fail",
                          measured=pct(vals.at[i]),
                          detail=f"worst at u/Umf = {sig(sub.at[i, 'u_over_umf'], 3)}; "
-                         f"{len(vals)} point(s), {n_bad} outside", anchor="ergun"))
+                         f"{len(vals)} point(s), {n_bad} outside", anchor="ergun", key=key,
+                         scope=" ".join(filter(None, [profile, f"U/Umf {points}"])),
+                         value=float(vals.at[i])))
     out.extend(fluidized_checks(data))
     return out
 
@@ -467,7 +521,9 @@ def fluidized_checks(sec: SectionData) -> list[Check]:
     bad = sum(v == "fail" for v, _ in judged)
     return [Check("ergun", *name, "pass" if bad == 0 else "fail",
                   measured=f"{worst:+.1f} %", detail=f"{len(judged)} window(s) judged "
-                  f"(momentum-corrected mean), {bad} outside: {desc}", anchor="ergun")]
+                  f"(momentum-corrected mean), {bad} outside: {desc}", anchor="ergun",
+                  key="ergun.fluidized_windows", value=float(worst),
+                  scope="; ".join(sorted(run_name(c) for c in steady["case"])))]
 
 
 # ---------------------------------------------------------------------------- oblique
@@ -494,6 +550,7 @@ def _oblique_checks(ob: dict[str, Any]) -> list[Check]:
                       anchor="oblique")]
     df, summ = ob["df"], ob["summary"]
     out = []
+    scope = f"{summ.get('profile', '?')} profile"
     for metric, what in (("jt_error_pct", "tangential impulse"),
                          ("spin1_error_pct", "spin after the impact")):
         for backend, label in (("openfoam", "DPMFoam"), ("refdem-kept", "refdem, kept")):
@@ -506,7 +563,8 @@ def _oblique_checks(ob: dict[str, Any]) -> list[Check]:
             out.append(Check(
                 name, f"Gross sliding: {what} vs rigid-body theory ({label})",
                 f"{tol:g} %", "pass" if bad.empty else "fail",
-                measured=f"{worst[metric]:+.2f} %",
+                measured=f"{worst[metric]:+.2f} %", value=float(worst[metric]), scope=scope,
+                key=f"oblique.sliding.{metric.split('_')[0]}.{backend}",
                 detail=(f"{len(sel) - len(bad)}/{len(sel)} cases within; worst at "
                         f"{worst['material']} {worst['target']} {worst['angle_deg']:g}°, "
                         f"N = {worst['steps_per_contact']:.0f} steps per contact"
@@ -520,10 +578,12 @@ def _oblique_checks(ob: dict[str, Any]) -> list[Check]:
         if v["backend"] != "openfoam":
             continue
         ok = v["verdict"].startswith("converges to theory")
+        finest = float(v["per_resolution"][-1]["max_abs_jt_error_pct"])
         out.append(Check(name, f"dt-convergence, {v['regime']} (DPMFoam)",
                          f"→ theory within {tol:g} %", "pass" if ok else "fail",
-                         measured=f"{v['per_resolution'][-1]['max_abs_jt_error_pct']:.2f} %",
-                         detail=v["verdict"], anchor="oblique"))
+                         measured=f"{finest:.2f} %", detail=v["verdict"], anchor="oblique",
+                         key=f"oblique.convergence.{v['regime']}", scope=scope,
+                         value=finest))
     ag = summ.get("agreement", {})
     if ag.get("cases"):
         worst = max(v for k, v in ag.items() if k.startswith("max_rel_"))
@@ -532,7 +592,8 @@ def _oblique_checks(ob: dict[str, Any]) -> list[Check]:
                          "pass" if worst <= TOL_OBLIQUE_ROUND_OFF else "fail",
                          measured=f"{worst:.1e}",
                          detail=f"{ag['cases']} cases; J_t, spins, restitutions, rebound "
-                                "angle, ψ2", anchor="oblique"))
+                                "angle, ψ2", anchor="oblique", key="oblique.refdem_agreement",
+                         scope=scope, value=float(worst)))
     out.extend(table2_checks(ob["table2"]))
     return out
 
@@ -546,6 +607,7 @@ def table2_checks(rows: pd.DataFrame | None) -> list[Check]:
                       "missing", detail="no Table 2 rows with tangential fields in "
                       "collisions.csv; run `dpmval collisions`", anchor="oblique-table2")]
     out = []
+    scope = "cases " + case_range(tuple(sorted(int(c) for c in rows["case"])))
     fric = rows[rows["jt_theory_Ns"].astype(float) > 0]
     if len(fric):
         err = fric["jt_vs_continuous_pct"].astype(float)
@@ -553,7 +615,8 @@ def table2_checks(rows: pd.DataFrame | None) -> list[Check]:
         out.append(Check(
             "oblique", "Table 2 (μ = 0.1): tangential impulse vs continuous-time theory",
             f"{tol:g} %", "pass" if (err.abs() <= tol).all() else "fail",
-            measured=f"{worst['jt_vs_continuous_pct']:+.2f} %",
+            measured=f"{worst['jt_vs_continuous_pct']:+.2f} %", key="oblique.table2.jt",
+            scope=scope, value=float(worst["jt_vs_continuous_pct"]),
             detail=f"{int((err.abs() <= tol).sum())}/{len(fric)} cases within; worst "
                    f"case {int(worst['case'])}; rigid-body regime: "
                    f"{', '.join(sorted(set(fric['regime'].astype(str))))}",
@@ -564,5 +627,6 @@ def table2_checks(rows: pd.DataFrame | None) -> list[Check]:
         out.append(Check("oblique", "Table 2 (μ = 0): no tangential impulse",
                          f"{TOL_OBLIQUE_ROUND_OFF:g} of J_n",
                          "pass" if ratio <= TOL_OBLIQUE_ROUND_OFF else "fail",
-                         measured=f"{ratio:.1e}", anchor="oblique-table2"))
+                         measured=f"{ratio:.1e}", anchor="oblique-table2",
+                         key="oblique.table2.no_friction", scope=scope, value=float(ratio)))
     return out

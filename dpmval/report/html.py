@@ -19,8 +19,11 @@ import markupsafe
 
 import dpmval
 from dpmval import paper as paper_data
+from dpmval.baseline import Baseline
 from dpmval.report import figures as F
 from dpmval.report import paths
+from dpmval.report.baseline import counts as baseline_counts
+from dpmval.report.baseline import gate, sentence
 from dpmval.report.checks import (
     BED_WEIGHT_ABOVE_UMF,
     ERGUN_BELOW_UMF,
@@ -130,12 +133,31 @@ def freshness_view(sec: SectionData, root: Path) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------- sections
 
-def context(res: Results, checks: list[Check], fig: FigureMaker) -> dict[str, Any]:
-    """Everything the template needs, from the loaded results and evaluated checks."""
+def banner(overall: str, checks: list[Check], base: Baseline | None) -> str:
+    """The banner's colour: green all pass, red a failure the baseline does not know (or
+    no baseline), blue-grey failures that are all known deviations, amber incomplete."""
+    if overall == "fail" and base is not None and not gate(checks, "baseline"):
+        return "known"
+    return overall
+
+
+def context(res: Results, checks: list[Check], fig: FigureMaker,
+            base: Baseline | None = None) -> dict[str, Any]:
+    """Everything the template needs, from the loaded results and evaluated checks (each
+    judged against ``base`` already, :func:`dpmval.report.baseline.compare`)."""
     results, paper, secs = res.root, res.paper, res.sections
     counts, overall = summary(checks)
+    by_section: dict[str, list[Check]] = {}
+    for c in checks:
+        by_section.setdefault(c.section, []).append(c)
     ctx: dict[str, Any] = {"checks": checks, "problems": res.problems, "sections": {},
                            "counts": counts, "overall": overall,
+                           "sentence": sentence(checks, base), "section_checks": by_section,
+                           "bcounts": baseline_counts(checks),
+                           "banner": banner(overall, checks, base),
+                           "baseline": {"label": base.label, "path": base.path,
+                                        "file": Path(base.path).name,
+                                        "provenance": base.provenance} if base else None,
                            "theory_impulse": {"normal": THEORY_IMPULSE_NORMAL,
                                               "tangential": THEORY_IMPULSE_TANGENTIAL}}
     ctx["sections"]["collisions"] = collisions_view(secs["collisions"], paper, results, fig)

@@ -36,6 +36,15 @@ class Check:
     anchor: str = ""
     stale: bool = False  # the results behind it may be older than the code producing them
     computed: str = ""  # when the results behind it were written
+    # the baseline's handle on it (:mod:`dpmval.report.baseline`): a stable id, what the
+    # value was measured over (a profile, a case set: a band holds for one scope only)
+    # and the number the verdict is about (|value| smaller is better: every value is an
+    # error, a deviation, a ratio to a bound or a count)
+    key: str = ""
+    scope: str = ""
+    value: float | None = None
+    short: str = ""  # the summary table's form of ``measured`` when that is long
+    baseline: Any = None  # the verdict against the baseline (report.baseline.Verdict)
 
 
 @dataclass

@@ -30,6 +30,7 @@ from dpmval.execution.result import collect_and_store
 from dpmval.foam.runner import processor_dirs
 from dpmval.outdir import write_atomic
 from dpmval.scenes.bed.outputs import write_run_outputs, write_summary
+from dpmval.scenes.bed.reduce import read_series
 from dpmval.scenes.bed.scene import BedScene, inlet_velocity
 from dpmval.scenes.bed.state import (
     find_state,
@@ -164,17 +165,23 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     wall_file = case / "reduced" / "wall_s.json"
     spent = spent_wall_s(case) if existing else 0.0
     previous = spent if math.isfinite(spent) else 0.0
-    t0 = time.monotonic()
+    t0, started = time.monotonic(), time.time()
+    # where this invocation starts (its run restarts from the newest reduced snapshot):
+    # the live page and `dpmval watch` take the run's speed from what came after it
+    reduced = read_series(case)["time"] if existing else None
+    restart = float(reduced[-1]) if reduced is not None and len(reduced) else 0.0
     wall_file.parent.mkdir(parents=True, exist_ok=True)
     # while it runs, a saved state (dpmval bed-state save) adds the time since this start
-    write_atomic(wall_file, json.dumps({"wall_s": previous, "running_since": time.time()}))
+    write_atomic(wall_file, json.dumps({"wall_s": previous, "running_since": started,
+                                        "restart_s": restart}))
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
                        resume=existing, **live_monitor(scene, case, params))
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(wall_file, json.dumps({"wall_s": wall_total}))
+        write_atomic(wall_file, json.dumps({"wall_s": wall_total, "restart_s": restart,
+                                            "resumed_at": started, "ended_at": time.time()}))
     return collect_and_store(scene, case, params, key=key, wall_s=wall_total, np=np_ranks,
                              backend="openfoam", predicted=None, cache=cache)
 

@@ -461,3 +461,39 @@ def check_gross_sliding(result: dict[str, Any]) -> None:
             f"{worst['material']} {worst['target']} {worst['angle_deg']:g} deg, "
             f"N = {worst['steps_per_contact']:.0f} steps per contact): the tangential "
             "spring is reset to zero when the contact slides (docs/oblique.md)")
+
+
+def tangential_verdict(params: dict[str, Any], backend: str, result: dict[str, Any]
+                       ) -> str | None:
+    """The one line ``dpmval collision`` prints under an impact's numbers when it has
+    friction and slip: its tangential impulse (and spin) against theory within
+    :data:`TOL_PCT` — rigid-body theory in gross sliding, the continuous-time theory
+    when the contact sticks (rigid-body 'sticking' assumes it ends rolling; a compliant
+    contact need not) — and, when one misses on DPMFoam's contact model, the cause.
+    None for an impact without friction or slip."""
+    regime = result.get("regime")
+    mu = params.get("wall_friction" if params.get("target") == "wall" else "friction")
+    if regime not in ("sliding", "sticking") or not mu:
+        return None
+    if regime == "sliding":
+        errs = {"J_t": result.get("jt_error_pct"), "spin": result.get("spin1_error_pct")}
+        against = "rigid-body theory (gross sliding)"
+    else:
+        measured = [result.get(k) for k in ("vn_in_m_s", "slip_in_m_s")]
+        ok = all(isinstance(v, float) and math.isfinite(v) for v in measured)
+        jt = continuous_theory(params, *measured)["jt_Ns"] if ok else \
+            continuous_theory(params)["jt_Ns"]
+        errs = {"J_t": _pct(float(result["jt_Ns"]), jt)}
+        against = "the continuous-time theory (the contact sticks)"
+    found = {k: float(v) for k, v in errs.items() if isinstance(v, float) and math.isfinite(v)}
+    if not found:
+        return None
+    worst = max(found, key=lambda k: abs(found[k]))
+    text = ", ".join(f"{k} {v:+.1f} %" for k, v in found.items())
+    if abs(found[worst]) <= TOL_PCT:
+        return f"verdict: {text} off {against}, within ±{TOL_PCT:g} %"
+    cause = ("" if backend == "refdem-kept" else
+             ": DPMFoam v1912 resets the tangential spring to zero whenever the contact "
+             "slides (PairSpringSliderDashpot.C 265–274, WallSpringSliderDashpot.C 135–143; "
+             "docs/oblique.md)")
+    return f"verdict: {text} off {against}, beyond ±{TOL_PCT:g} %{cause}"

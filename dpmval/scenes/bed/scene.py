@@ -245,7 +245,7 @@ class BedScene(Scene):
                     try:
                         run_solver(case_dir, "DPMFoam", np=np, timeout=timeout,
                                    progress=progress, resume=started,
-                                   on_time=reducer.on_time)
+                                   on_time=reducer.on_time, run_end=end)
                     except KeyboardInterrupt:  # SIGINT/SIGTERM: keep what is complete
                         reducer.poll()
                         raise

@@ -1,0 +1,68 @@
+"""``dpmval baseline show|update``: the baseline of DPMFoam v1912's known deviations.
+
+``show`` prints the rows (value, band, cause) of the baseline the report judges against;
+``update --results R [--member M ...] --out FILE`` re-measures one from results folders
+(the band: the range over R and its members) with its provenance.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dpmval import baseline as baseline_data
+from dpmval.errors import DpmvalError, ParameterError
+from dpmval.outdir import check_parent_writable
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="baseline_cmd", required=True)
+    show = sub.add_parser("show", help="print the baseline's rows and provenance")
+    show.add_argument("--baseline", type=Path, default=None, metavar="FILE",
+                      help="default $DPMVAL_BASELINE, else the shipped one")
+    up = sub.add_parser("update", help="re-measure a baseline from results folders")
+    up.add_argument("--results", type=Path, required=True,
+                    help="the main results folder (its values are the baseline's)")
+    up.add_argument("--member", type=Path, action="append", default=[], metavar="DIR",
+                    help="a results folder of the same validations rerun on another rank "
+                    "count, machine or with a round-off perturbation: the band is the range "
+                    "over --results and every member (repeatable)")
+    up.add_argument("--out", type=Path, required=True, metavar="FILE",
+                    help="where to write it (the shipped one: dpmval/baseline/"
+                    f"{baseline_data.SHIPPED})")
+    up.add_argument("--previous", type=Path, default=None, metavar="FILE",
+                    help="the baseline whose causes (and, for checks no member measured, "
+                    "band widths) to keep (default: --out if it exists, else the shipped one)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.baseline_cmd == "show":
+        base = baseline_data.load(args.baseline)
+        print(f"baseline {base.path}")
+        for k, v in base.provenance.items():
+            print(f"  {k}: {v}")
+        for (key, scope), r in sorted(base.rows.items()):
+            band = "from the shipped state" if r.from_state else f"{r.low:.6g} … {r.high:.6g}"
+            print(f"{r.status.upper():<5} {key} [{scope}] value {r.value:.6g}, band {band}"
+                  f" ({r.band_source})" + (f"; cause: {r.cause} ({r.reference})"
+                                           if r.cause else ""))
+        return 0
+    check_parent_writable(args.out)
+    for folder in (args.results, *args.member):
+        if not folder.is_dir():
+            raise ParameterError("--results" if folder == args.results else "--member",
+                                 str(folder), "an existing results folder (this one does "
+                                 "not exist)")
+    from dpmval.report.baseline_update import update  # heavy (the report): `update` only
+
+    prev_path = args.previous or (args.out if args.out.is_file() else None)
+    try:
+        previous = baseline_data.load(prev_path)
+    except DpmvalError:
+        if args.previous is not None:
+            raise
+        previous = None
+    rows = update(args.results, args.member, args.out, previous)
+    print(f"wrote {args.out}: {len(rows)} rows, {sum(r.status == 'fail' for r in rows)} "
+          "failing against the paper")
+    return 0

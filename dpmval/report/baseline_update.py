@@ -1,0 +1,43 @@
+"""``dpmval baseline update``: re-measure the baseline from results folders.
+
+The value of each check comes from the main results folder, its band from the range over
+that folder and every *member*: the same validations rerun on another rank count, another
+machine or with a round-off perturbation (``--approach-speed`` × (1 + 1e-12), ``dpmval
+oblique --perturb 1e-12``, ``dpmval bed --np 1``). A member's folder may hold a one-line
+``MEMBER`` file saying what it is; it is quoted in each row's band source. The file is
+written with its provenance (commit, OpenFOAM build, date, the folders measured), so a
+user with another solver build can keep their own baseline.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import dpmval
+from dpmval import baseline as baseline_data
+from dpmval.baseline import Baseline, Row
+from dpmval.errors import ParameterError
+from dpmval.report.baseline import measure, member_note, provenance
+from dpmval.report.build import checks_of
+from dpmval.report.provenance import foam_info, git_info
+
+
+def update(results: Path, members: list[Path], out: Path,
+           previous: Baseline | None) -> list[Row]:
+    """Measure and write the baseline ``out`` (atomically); the rows written."""
+    _, main = checks_of(results)
+    member_checks = {member_note(Path(m)): checks_of(m)[1] for m in members}
+    rows = measure(main, member_checks, previous)
+    if not rows:
+        raise ParameterError("--results", str(results), "a results folder with at least one "
+                             "check that passed or failed (this one has none)")
+    prov = provenance(Path(results).resolve(), member_checks, git_info(), foam_info(),
+                      dpmval.__version__)
+    prov["members"] = [f"{note}: {Path(m).resolve()}" for note, m in
+                       zip(member_checks, members, strict=True)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(baseline_data.dumps(rows, prov), encoding="utf-8")
+    os.replace(tmp, out)
+    return rows
