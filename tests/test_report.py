@@ -185,17 +185,19 @@ def _reference_statuses() -> tuple[str, ...]:
 
 
 def test_summary_lines_with_tolerances(built):
+    # columns: against the paper, against the baseline, check (and its scope), value,
+    # tolerance
     all_rows = built["doc"].tables["table-checks"]["body"]
-    rows = [r for r in all_rows if not r[1].startswith(NOT_IN_FIXTURES)]
+    rows = [r for r in all_rows if not r[2].startswith(NOT_IN_FIXTURES)]
     assert len(rows) == 8
     assert all(r[0].startswith("PASS") for r in rows), rows
-    reference = [r for r in all_rows if r[1].startswith("Reference run")]
+    reference = [r for r in all_rows if r[2].startswith("Reference run")]
     assert len(reference) == 2 and all(r[0].lower().startswith(_reference_statuses())
                                        for r in reference)
-    tolerances = " ".join(r[2] for r in rows)
+    tolerances = " ".join(r[4] for r in rows)
     for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
         assert tol in tolerances
-    assert any("8–10" in r[2] for r in rows)
+    assert any("8–10" in r[4] for r in rows)
     ref_pass = sum(r[0].lower().startswith("pass") for r in reference)
     assert built["summary"]["counts"]["pass"] == 8 + ref_pass
 

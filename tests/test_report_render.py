@@ -7,6 +7,8 @@ install.
 
 from __future__ import annotations
 
+import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -106,3 +108,81 @@ def test_missing_chromium_falls_back(tmp_path, monkeypatch):
     summary = build_report(tmp_path / "none", tmp_path / "reports", pdf=True, figures=False)
     assert summary["pdf_engine"] == "matplotlib (fallback)"
     assert summary["pdf"].read_bytes()[:4] == b"%PDF"
+
+
+# what a reader at a 1280 px window sees: the document's width against the window's, and
+# every element that sticks out on the right (named in the failure)
+MEASURE = """<script>addEventListener("load", () => {
+  const w = innerWidth, out = [];
+  for (const e of document.body.querySelectorAll("*")) {
+    const r = e.getBoundingClientRect();
+    if (r.right > w + 1 && !e.closest(".scroll")) out.push(e.tagName.toLowerCase() +
+      (e.id ? "#" + e.id : "") + (e.className ? "." + e.className : "") + ":" +
+      Math.round(r.right));
+  }
+  document.body.setAttribute("data-measure", JSON.stringify(
+    {scroll: document.documentElement.scrollWidth, window: w, out: out.slice(0, 12)}));
+});</script>"""
+
+
+def page_width(html: Path, tmp: Path, width: int = 1280) -> dict:
+    """The document's scroll width and the window's, in headless Chromium at ``width``
+    (a copy of the page with a measuring script; the page itself has none)."""
+    probe = tmp / f"probe-{width}.html"
+    probe.write_text(html.read_text().replace("</body>", MEASURE + "</body>"))
+    proc = chromium([f"--window-size={width},900", "--virtual-time-budget=5000", "--dump-dom",
+                     probe.resolve().as_uri()], timeout=180)
+    m = re.search(r'data-measure="([^"]*)"', proc.stdout)
+    assert m, f"no measurement in Chromium's DOM: {proc.stderr[-500:]}"
+    return json.loads(m.group(1).replace("&quot;", '"'))
+
+
+def pdf_text(pdf: Path, first: int, last: int) -> str:
+    """``pdftotext`` of pages first..last, whitespace collapsed (a cell may wrap)."""
+    _need("pdftotext", "poppler-utils")
+    out = subprocess.run(["pdftotext", "-f", str(first), "-l", str(last), str(pdf), "-"],
+                         check=True, capture_output=True, text=True, timeout=120).stdout
+    return " ".join(out.split())
+
+
+def assert_summary_fits(summary: dict, tmp: Path) -> None:
+    """No horizontal scrolling at a 1280 px window; every summary value (and the verdict
+    sentence) in the text of PDF pages 1-2."""
+    m = page_width(summary["html"], tmp)
+    assert m["scroll"] <= m["window"] == 1280, f"page {m['scroll']} px wide: {m['out']}"
+    text = pdf_text(summary["pdf"], 1, 2)
+    assert " ".join(summary["sentence"].split()) in text
+    for c in summary["checks"]:
+        value = " ".join((c.short or "–").split())
+        assert value in text, f"{c.name}: {value!r} not on PDF pages 1-2"
+
+
+def test_summary_fits_the_window_and_the_page(rendered):
+    tmp, summary = rendered
+    assert_summary_fits(summary, tmp)
+
+
+def test_a_long_value_gets_a_short_form_and_still_fits(tmp_path, monkeypatch):
+    """A check whose value is a paragraph (the quick bed's regression over four
+    quantities, say): the summary shows its short form, the section its full text, and
+    the page still fits."""
+    from dpmval.report import build
+    from dpmval.report.checks import short_form
+
+    long_value = "; ".join(f"quantity_{i} 0.{i}3 of the bound at 0.0{i} s (max |dev| "
+                           f"{i}.2e-03)" for i in range(1, 5))
+    original = build.evaluate
+
+    def with_a_long_value(res):
+        checks = original(res)
+        checks[0].measured, checks[0].short = long_value, short_form(long_value)
+        return checks
+
+    results = copy_fixtures(tmp_path / "results")
+    monkeypatch.setattr(build, "evaluate", with_a_long_value)
+    summary = build_report(results, tmp_path / "reports", pdf=True)
+    c = summary["checks"][0]
+    assert len(c.short) <= 30 and c.short.endswith("…")
+    html = summary["html"].read_text()
+    assert long_value in html  # its full text, in its section
+    assert_summary_fits(summary, tmp_path)

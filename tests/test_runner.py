@@ -104,3 +104,45 @@ for i in $(seq 1 600); do sleep 0.1; done
     result = run_app(case, "segFoam", foam=fake, progress=False)
     assert sent == [1] and result.last_time == 2.0
     assert time.monotonic() - t0 < 30  # stopped by the signal, not after the loop
+
+
+def test_kill_9_of_dpmval_ends_a_silent_application(tmp_path, foam):
+    """dpmval killed with SIGKILL: its application gets the parent-death signal at once,
+    even one that prints nothing (before, only its next write to the closed pipe ended it,
+    and this one would have slept on for two minutes)."""
+    import os
+    import subprocess
+    import sys
+
+    case, _ = _fake_app(tmp_path, foam, "quietFoam",
+                        f'echo $$ > {tmp_path}/app.pid\nexec sleep 120\n')
+    script = ("import dataclasses, sys\nfrom pathlib import Path\n"
+              "from dpmval.foam.env import find_foam\nfrom dpmval.foam.runner import run_app\n"
+              "foam = find_foam()\n"
+              "env = dict(foam.env, PATH=sys.argv[1] + ':' + foam.env['PATH'])\n"
+              "run_app(Path(sys.argv[2]), 'quietFoam', foam=dataclasses.replace(foam, env=env),"
+              " progress=False)\n")
+    runner = subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "bin"), str(case)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    pidfile = tmp_path / "app.pid"
+    deadline = time.monotonic() + 120
+    while not (pidfile.is_file() and pidfile.read_text().strip()):
+        assert runner.poll() is None, runner.stderr.read() if runner.stderr else ""
+        assert time.monotonic() < deadline, "the application never started"
+        time.sleep(0.1)
+    app = int(pidfile.read_text())
+    try:
+        runner.kill()  # SIGKILL: nothing in dpmval runs
+        runner.wait(timeout=30)
+        t0 = time.monotonic()
+        while os.path.exists(f"/proc/{app}") and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        alive = os.path.exists(f"/proc/{app}") and "zombie" not in \
+            open(f"/proc/{app}/status").read()
+        assert not alive, f"pid {app} outlived its killed dpmval"
+        print(f"application gone {time.monotonic() - t0:.2f} s after the kill -9")
+    finally:
+        try:
+            os.kill(app, signal.SIGKILL)
+        except ProcessLookupError:
+            pass

@@ -11,6 +11,7 @@ rigid-body theory by more than 2 % (tangential impulse or spin).
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from dpmval.errors import ParameterError
@@ -24,6 +25,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", choices=("smoke", "quick", "paper"), default="quick")
     p.add_argument("--out", type=Path, default=Path("results/oblique"))
     p.add_argument("--force", action="store_true", help="rerun even if cached")
+    p.add_argument("--perturb", type=float, default=0.0, metavar="REL",
+                   help="scale every impact speed by (1 + REL): a round-off member of the "
+                   "baseline's noise band, e.g. 1e-12 (`dpmval baseline update --member`)")
     add_executor_options(p)
     add_wait_option(p)
 
@@ -31,10 +35,14 @@ def add_args(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.max_cores is not None and args.max_cores < 1:
         raise ParameterError("max-cores", args.max_cores, "an integer >= 1")
+    if not (math.isfinite(args.perturb) and abs(args.perturb) < 1e-3):
+        raise ParameterError("--perturb", args.perturb, "a relative change below 1e-3 (a "
+                             "round-off member: 1e-12)")
     check_writable(args.out)
     hold_folder(args.out, wait=args.wait_lock)  # one dpmval per folder, until we return
     args.progress = False
-    result = run_oblique(args.profile, args.out, executor=get_executor(args), force=args.force)
+    result = run_oblique(args.profile, args.out, executor=get_executor(args), force=args.force,
+                         perturb=args.perturb)
     print(summary(result))
     print(f"{len(result['rows'])} runs; wrote {args.out / 'oblique.csv'}")
     check_gross_sliding(result)

@@ -8,7 +8,11 @@ a log excerpt.
 
 Every running application is registered here, so an interrupt (SIGINT, or the SIGTERM
 that ``kill`` and SLURM send) stops all of their process groups at once - also those
-started by worker threads of a concurrent sweep - and no new one starts after it.
+started by worker threads of a concurrent sweep - and no new one starts after it. A
+``kill -9`` of dpmval cannot be handled, so every application is started with a
+parent-death signal (:data:`PARENT_DEATH`, Linux's ``PR_SET_PDEATHSIG`` through
+util-linux's ``setpriv``): when dpmval dies, its solver gets SIGTERM at once, and mpirun
+passes it to its ranks.
 :func:`signal_app` reaches a running solver through the same registry (a chained segment's
 "write now and stop"), and :func:`run_command` runs the short commands whose output is
 read (``sbatch``, ``squeue``, ``sinfo``), so no other module starts processes itself.
@@ -17,9 +21,11 @@ read (``sbatch``, ``squeue``, ``sinfo``), so no other module starts processes it
 from __future__ import annotations
 
 import collections
+import functools
 import logging
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -46,6 +52,17 @@ NAN_CONTEXT_RE = re.compile(r"residual|Courant|continuity|momentum|energy|mass|"
                             r"Linear|Rotational|Time =", re.IGNORECASE)
 
 ProgressCallback = Callable[[float], None]
+
+# Why a parent-death signal, measured (strace of a 2-rank bed whose dpmval got kill -9):
+# without it the solvers died only by accident - mpirun's next write to its stdout, a
+# pipe to the dead dpmval, failed with EPIPE and mpirun's SIGPIPE handler aborted the job
+# (SIGTERM to the ranks 1 s later); a serial solver dies of SIGPIPE on its next line. One
+# silent for a while (reading a mesh, a long step) ran on until it printed. The signal
+# makes it immediate and independent of output. ``setpriv`` sets it and execs the
+# application (same pid: the process group, the registry and signal_app are unchanged).
+# Linux sends it when the *thread* that started the child ends: run_app waits for its
+# child in that thread, so it never ends first.
+PARENT_DEATH = "TERM"
 
 _LIVE: set[subprocess.Popen] = set()  # applications running now, in any thread
 # re-entrant: stop_all() runs in a signal handler, maybe while this thread holds it
@@ -128,6 +145,23 @@ def _control_number(case: Path, entry: str) -> float | None:
         return None
     match = re.search(rf"^\s*{entry}\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
     return float(match.group(1)) if match else None
+
+
+@functools.cache
+def parent_death_prefix() -> tuple[str, ...]:
+    """``setpriv --pdeathsig TERM --`` (empty where setpriv or its option is missing: the
+    applications then run as before, and a kill -9 of dpmval leaves them to SIGPIPE)."""
+    exe = shutil.which("setpriv")
+    if exe is None:
+        log.warning("setpriv not found (util-linux): a solver outlives a kill -9 of dpmval "
+                    "until it next writes output")
+        return ()
+    try:
+        ok = subprocess.run([exe, "--pdeathsig", PARENT_DEATH, "--", "true"],
+                            capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        ok = False
+    return (exe, "--pdeathsig", PARENT_DEATH, "--") if ok else ()
 
 
 def read_end_time(case: Path) -> float | None:
@@ -291,6 +325,7 @@ def run_app(
         if foam.mpirun is None:
             raise SolverError(app, case, f"np={np} requested but mpirun is not installed")
         cmd = [str(foam.mpirun), "-np", str(np), *cmd, "-parallel"]
+    cmd = [*parent_death_prefix(), *cmd]  # it ends when dpmval does, even by kill -9
     bar = _Progress(f"{app} {case.name}", read_start_time(case),
                     run_end if run_end is not None else read_end_time(case), enabled=progress)
     t0 = time.monotonic()

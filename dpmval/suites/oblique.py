@@ -95,11 +95,15 @@ ROW_FIELDS = (
 )
 
 
-def case_params(material: str, target: str, angle_deg: float, crs: int) -> dict[str, Any]:
+def case_params(material: str, target: str, angle_deg: float, crs: int,
+                perturb: float = 0.0) -> dict[str, Any]:
     """Scene parameters of one impact: relative speed SPEED at ``angle_deg`` to the
     normal; pair: both spheres at SPEED/2, line of centres at the angle; wall: u1 at the
-    angle to the wall normal (+x)."""
+    angle to the wall normal (+x). ``perturb``: the speed scaled by (1 + perturb), a
+    round-off member of the baseline's noise band (1e-12: the step, rounded to 3 digits,
+    is unchanged)."""
     m = MATERIALS[material]
+    speed = SPEED * (1.0 + perturb)
     th = math.radians(angle_deg)
     p: dict[str, Any] = {
         "target": target, "d1": DIAMETER, "d2": DIAMETER, "rho1": m["rho"], "rho2": m["rho"],
@@ -110,9 +114,9 @@ def case_params(material: str, target: str, angle_deg: float, crs: int) -> dict[
         "collision_resolution_steps": int(crs),
     }
     if target == "wall":
-        p["u1"] = (SPEED * math.cos(th), SPEED * math.sin(th), 0.0)
+        p["u1"] = (speed * math.cos(th), speed * math.sin(th), 0.0)
     else:
-        p.update(u1=(0.5 * SPEED, 0.0, 0.0), u2=(-0.5 * SPEED, 0.0, 0.0),
+        p.update(u1=(0.5 * speed, 0.0, 0.0), u2=(-0.5 * speed, 0.0, 0.0),
                  impact_angle_deg=angle_deg)
     p["dt"] = fluid_step(p)
     return p
@@ -128,13 +132,13 @@ def fluid_step(p: dict[str, Any]) -> float:
     return float(f"{dt:.3g}")
 
 
-def plan(profile: str) -> list[dict[str, Any]]:
+def plan(profile: str, perturb: float = 0.0) -> list[dict[str, Any]]:
     """The sweep of a profile: one entry per (material, target, angle, crs)."""
     if profile not in PROFILES:
         raise ParameterError("profile", profile, "one of " + ", ".join(PROFILES))
     pr = PROFILES[profile]
     return [{"material": m, "target": t, "angle_deg": a, "crs": c,
-             "params": case_params(m, t, a, c)}
+             "params": case_params(m, t, a, c, perturb)}
             for m in pr["materials"] for t in pr["targets"] for a in pr["angles"]
             for c in pr["crs"]]
 
@@ -145,10 +149,10 @@ def label(entry: dict[str, Any], backend: str) -> str:
 
 
 def run_oblique(profile: str, out_dir: Path, *, executor: Any = None, force: bool = False,
-                backends: tuple[str, ...] = BACKENDS) -> dict[str, Any]:
+                backends: tuple[str, ...] = BACKENDS, perturb: float = 0.0) -> dict[str, Any]:
     """Run (or fetch from the cache) the sweep and write every output; returns the rows,
-    checks, verdicts and the A/B table."""
-    entries = plan(profile)
+    checks, verdicts and the A/B table (``perturb``: see :func:`case_params`)."""
+    entries = plan(profile, perturb)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     scene = CollisionScene()
@@ -164,7 +168,8 @@ def run_oblique(profile: str, out_dir: Path, *, executor: Any = None, force: boo
     analysis = analyse(rows)
     write_csv(out_dir / "oblique.csv", rows)
     tmp = out_dir / ".oblique_summary.json.tmp"
-    tmp.write_text(json.dumps({"profile": profile, **analysis}, indent=2, default=float))
+    tmp.write_text(json.dumps({"profile": profile, "perturb": perturb, **analysis}, indent=2,
+                              default=float))
     tmp.replace(out_dir / "oblique_summary.json")
     curves = theory_curves(entries)
     psi_figure(rows, curves, out_dir / "fig_oblique_psi.png")
