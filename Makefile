@@ -39,15 +39,19 @@ test: venv
 	tools/ensure-debian-packages $(DEBS_TEST)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
+# the exit code's verdict: baseline (DPMFoam v1912's known deviations, README "Two
+# verdicts") or paper (any failure against the paper/theory)
+GATE ?= baseline
+
 ## make validate: every validation at its quick profile, then the report (~15 min)
 validate: setup
 	-tools/ensure-debian-packages $(DEBS_REPORT)
-	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS)
+	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS) --gate $(GATE)
 
 ## make validate-full: the paper's exact set-up (meant for a cluster; hours to days)
 validate-full: setup
 	-tools/ensure-debian-packages $(DEBS_REPORT)
-	$(DPMVAL) validate --profile paper --results $(RESULTS) --reports $(REPORTS)
+	$(DPMVAL) validate --profile paper --results $(RESULTS) --reports $(REPORTS) --gate $(GATE)
 
 report: venv
 	-tools/ensure-debian-packages $(DEBS_REPORT)

@@ -14,7 +14,9 @@ and ``rows``, one per (check key, scope):
 * ``value``: the number the check's verdict is about, measured on the main results;
 * ``low``/``high``: the noise band, the range of that number over the main results and
   the *members* (the same validations rerun on another rank count, another machine or
-  with a round-off perturbation); a count or an exact quantity has ``low == high``;
+  with a round-off perturbation); a count or an exact quantity has ``low == high``; both
+  null where no spread has been measured yet (then only pass/fail is compared: a band
+  from one realisation would be a guess);
 * ``band_source``: which members the band was measured over;
 * ``status``: pass or fail against the paper/theory when measured;
 * ``cause``, ``reference``: why v1912 gives it (kept over updates: knowledge, not a

@@ -21,8 +21,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     show.add_argument("--baseline", type=Path, default=None, metavar="FILE",
                       help="default $DPMVAL_BASELINE, else the shipped one")
     up = sub.add_parser("update", help="re-measure a baseline from results folders")
-    up.add_argument("--results", type=Path, required=True,
-                    help="the main results folder (its values are the baseline's)")
+    up.add_argument("--results", type=Path, action="append", required=True, metavar="DIR",
+                    help="a main results folder: its values are the baseline's (repeatable: "
+                    "one per profile, e.g. the smoke and the quick validations; the first "
+                    "holding a check's scope gives its value)")
     up.add_argument("--member", type=Path, action="append", default=[], metavar="DIR",
                     help="a results folder of the same validations rerun on another rank "
                     "count, machine or with a round-off perturbation: the band is the range "
@@ -42,17 +44,19 @@ def run(args: argparse.Namespace) -> int:
         for k, v in base.provenance.items():
             print(f"  {k}: {v}")
         for (key, scope), r in sorted(base.rows.items()):
-            band = "from the shipped state" if r.from_state else f"{r.low:.6g} … {r.high:.6g}"
-            print(f"{r.status.upper():<5} {key} [{scope}] value {r.value:.6g}, band {band}"
+            band = ("from the shipped state" if r.from_state else "not measured"
+                    if r.low is None or r.high is None else f"{r.low:.9g} … {r.high:.9g}")
+            value = "–" if r.value is None else f"{r.value:.9g}"
+            print(f"{r.status.upper():<5} {key} [{scope}] value {value}, band {band}"
                   f" ({r.band_source})" + (f"; cause: {r.cause} ({r.reference})"
                                            if r.cause else ""))
         return 0
     check_parent_writable(args.out)
-    for folder in (args.results, *args.member):
-        if not folder.is_dir():
-            raise ParameterError("--results" if folder == args.results else "--member",
-                                 str(folder), "an existing results folder (this one does "
-                                 "not exist)")
+    for option, folders in (("--results", args.results), ("--member", args.member)):
+        for folder in folders:
+            if not folder.is_dir():
+                raise ParameterError(option, str(folder), "an existing results folder (this "
+                                     "one does not exist)")
     from dpmval.report.baseline_update import update  # heavy (the report): `update` only
 
     prev_path = args.previous or (args.out if args.out.is_file() else None)

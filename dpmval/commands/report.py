@@ -56,10 +56,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  pdf : {summary['pdf']} [{summary['pdf_engine']}]")
     elif not args.no_pdf:
         print("  pdf : not written (see the warnings above)")
-    print(f"report: {summary['sentence']}")
-    if gate is None:
-        return 0
-    failed = gate_lines(summary["checks"], gate)
+    failed = gate_lines(summary["checks"], gate) if gate else []
     for line in failed:
         print(f"  gate {gate}: {line}")
+    print(f"report: {summary['sentence']}")  # both verdicts, the last line
     return 1 if failed else 0

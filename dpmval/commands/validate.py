@@ -92,10 +92,16 @@ def run(args: argparse.Namespace) -> int:
         status = {0: "ok", 1: "CHECK FAILED", 2: "USAGE ERROR"}.get(code, "HARNESS ERROR")
         print(f"  {name:<11} {status:<14} {wall:8.1f} s")
     verdict = last_verdict(args.reports, report_started) if report_started else None
-    if verdict is not None:
-        for line in verdict["gates"].get(args.gate, []):
-            print(f"  gate {args.gate}: {line}")
-        print(f"validate: {verdict['sentence']} (gate: {args.gate})")
+    broke = [f"{name} exited {code}" for name, code, _ in summary
+             if code not in (0, 1)]
+    gated = verdict["gates"].get(args.gate, []) if verdict else []
+    for line in gated:
+        print(f"  gate {args.gate}: {line}")
+    # the last line: both verdicts in one sentence, then what the exit code follows
+    head = f"validate: {verdict['sentence']}" if verdict else "validate: no report written"
+    gate_text = (f"gate {args.gate}: {'fails' if gated else 'passes'}" if verdict
+                 else f"gate {args.gate}: not judged")
+    print(f"{head} ({gate_text}" + (f"; {', '.join(broke)}" if broke else "") + ")")
     return worst
 
 

@@ -77,13 +77,15 @@ def fmt_value(v: float | None, unit: str = "") -> str:
 
 
 def band_text(row: Row) -> str:
+    """The band as a reader can tell its ends apart: 'exactly 0', '15.98 ± 2e-11' (a
+    round-off band, far below the value's printed digits), or '2.9e-12 … 3.2e-12'."""
     if row.low is None or row.high is None:
         return "no band"
     if row.low == row.high:
         return f"exactly {fmt_value(row.low)}"
-    if row.value is not None and math.isclose(row.high - row.value, row.value - row.low,
-                                              rel_tol=1e-6, abs_tol=1e-300):
-        return f"{fmt_value(row.value)} ± {row.high - row.value:.2g}"
+    if f"{row.low:.4g}" == f"{row.high:.4g}" and row.value is not None:
+        half = max(row.high - row.value, row.value - row.low)
+        return f"{fmt_value(row.value)} ± {half:.1g}"
     return f"{fmt_value(row.low)} … {fmt_value(row.high)}"
 
 
@@ -109,6 +111,12 @@ def verdict(c: Check, base: Baseline) -> Verdict:
                  else "not in the baseline")
         return (Verdict("new failure", f"fails; {where}") if c.status == "fail"
                 else Verdict("new", where))
+    if row.low is None or row.high is None:  # a value no member has measured a spread of
+        if c.status == row.status:
+            return Verdict("as known", f"{c.status}s as known; its band is not measured yet, "
+                           "so only pass/fail is compared", row)
+        return Verdict("new failure" if c.status == "fail" else "better",
+                       f"{c.status}s now (the baseline: {row.status}); band not measured", row)
     if row.within(c.value):
         if c.status == row.status:
             return Verdict("as known", f"{fmt_value(c.value)} within {band_text(row)}", row)
@@ -209,8 +217,8 @@ def measure(main: list[Check], members: dict[str, list[Check]],
     checks): the value is the main results', the band the range over all of them.
 
     A check no member measured keeps the previous baseline's band width around its new
-    value (saying so), or gets a zero-width band. Causes and references are carried over
-    from the previous baseline (knowledge, not measurement)."""
+    value (saying so), or gets no band (then only its pass/fail is compared). Causes and
+    references are carried over from the previous baseline (knowledge, not measurement)."""
     rows = []
     for c in main:
         if c.status not in ("pass", "fail"):
@@ -235,6 +243,8 @@ def measure(main: list[Check], members: dict[str, list[Check]],
             if v is not None:
                 vals.append(float(v))
                 who.append(name)
+        low: float | None
+        high: float | None
         if who:
             low, high = min(vals), max(vals)
             source = f"range over {len(vals)} realisations: the main results and " + \
@@ -243,21 +253,21 @@ def measure(main: list[Check], members: dict[str, list[Check]],
                 and prev.value is not None:
             low, high = value + prev.low - prev.value, value + prev.high - prev.value
             source = prev.band_source + " (width kept from the previous baseline)"
-        else:
-            low = high = value
-            source = "one realisation: no member measured a spread"
+        else:  # a band from one realisation would be a guess: pass/fail only, until one is
+            low = high = None
+            source = "not measured: one realisation, no member (only pass/fail is compared)"
         rows.append(Row(key, c.scope, c.name, c.status, value, low, high, source, cause, ref))
     return rows
 
 
-def provenance(results: Path, members: dict[str, list[Check]], git: dict[str, str],
+def provenance(results: list[Path], members: dict[str, list[Check]], git: dict[str, str],
                foam: dict[str, Any], version: str) -> dict[str, Any]:
     """What the measured baseline came from (written into its file)."""
     return {"label": f"DPMFoam {foam.get('version', '?')}",
             "measured": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "commit": git.get("commit", "?"), "uncommitted_changes": git.get("dirty", "?"),
             "dpmval": version, "openfoam": foam.get("version", "?"),
-            "openfoam_build": foam.get("build", "?"), "results": str(results),
+            "openfoam_build": foam.get("build", "?"), "results": [str(r) for r in results],
             "members": list(members)}
 
 

@@ -23,17 +23,24 @@ from dpmval.report.build import checks_of
 from dpmval.report.provenance import foam_info, git_info
 
 
-def update(results: Path, members: list[Path], out: Path,
+def update(results: list[Path], members: list[Path], out: Path,
            previous: Baseline | None) -> list[Row]:
-    """Measure and write the baseline ``out`` (atomically); the rows written."""
-    _, main = checks_of(results)
+    """Measure and write the baseline ``out`` (atomically) from the main results folders
+    (the first holding a check's scope gives its value) and the members; the rows
+    written."""
+    main, seen = [], set()
+    for folder in results:
+        for c in checks_of(folder)[1]:
+            if c.status in ("pass", "fail") and (c.key, c.scope) not in seen:
+                seen.add((c.key, c.scope))
+                main.append(c)
     member_checks = {member_note(Path(m)): checks_of(m)[1] for m in members}
     rows = measure(main, member_checks, previous)
     if not rows:
-        raise ParameterError("--results", str(results), "a results folder with at least one "
-                             "check that passed or failed (this one has none)")
-    prov = provenance(Path(results).resolve(), member_checks, git_info(), foam_info(),
-                      dpmval.__version__)
+        raise ParameterError("--results", ", ".join(map(str, results)), "results folders "
+                             "with at least one check that passed or failed (these have none)")
+    prov = provenance([Path(r).resolve() for r in results], member_checks, git_info(),
+                      foam_info(), dpmval.__version__)
     prov["members"] = [f"{note}: {Path(m).resolve()}" for note, m in
                        zip(member_checks, members, strict=True)]
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -130,11 +130,10 @@ def impulse_errors(df: pd.DataFrame, tol: float, exempt: tuple[int, ...]) -> str
             ax.plot(cases, np.clip(perr, -lim, lim), "D", ms=4, color=C_PAPER,
                     label="paper (Tables 1–2)")
         for c, v in zip(cases, err, strict=True):
-            if np.isfinite(v) and abs(v) > lim:
-                ax.annotate(f"{v:.1f} %\n(clipped)", (c, np.sign(v) * lim * 0.97),
-                            xytext=(4, 8 if v < 0 else -8), textcoords="offset points",
-                            ha="left", va="bottom" if v < 0 else "top", fontsize=7,
-                            color="#444444")
+            if np.isfinite(v) and abs(v) > lim:  # its value, upright inside its clipped bar
+                ax.text(c, np.sign(v) * lim * 0.95, f"{v:+.0f} % (clipped)", rotation=90,
+                        ha="center", va="top" if v > 0 else "bottom", fontsize=6.5,
+                        color="#222222")
         ax.set_ylim(-lim * 1.1, lim * 1.1)
         ax.axhline(0, color="k", lw=0.6)
         if (df["case"] >= 26).any() and (df["case"] <= 25).any():
@@ -189,7 +188,7 @@ def force_curves(curves: list[Any], params: dict[int, dict[str, Any]],
             groups["a  normal, no cohesion"].append(c)
     groups = {k: v for k, v in groups.items() if v}
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(groups), 1, figsize=(7.6, 3.0 * len(groups)),
+        fig, axes = plt.subplots(len(groups), 1, figsize=(9.0, 2.8 * len(groups)),
                                  constrained_layout=True, squeeze=False)
         for ax, (title, cs) in zip(axes[:, 0], groups.items(), strict=True):
             cs = sorted(cs, key=lambda c: (c.case or 0))
@@ -200,10 +199,12 @@ def force_curves(curves: list[Any], params: dict[int, dict[str, Any]],
             ax.set_title(title, loc="left", fontsize=9.5)
             ax.set_xlabel("time from the last sample before contact (µs)")
             ax.set_ylabel("contact force (N)")
-            ax.legend(loc="best", ncol=1 if len(cs) <= 4 else 2)
+            # beside the panel, not over the curves (a legend inside covered half of them)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                      frameon=False, borderaxespad=0)
             if len(cs) > max_per_panel:
-                ax.text(0.99, 0.02, f"{len(cs) - max_per_panel} more case(s) not drawn",
-                        transform=ax.transAxes, ha="right", fontsize=7)
+                ax.text(1.01, 0.0, f"{len(cs) - max_per_panel} more case(s) not drawn",
+                        transform=ax.transAxes, ha="left", va="bottom", fontsize=7)
         return to_uri(fig)
 
 

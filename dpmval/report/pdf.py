@@ -79,14 +79,17 @@ def pdf_matplotlib(ctx: dict[str, Any], pdf_path: Path) -> None:
         fig.text(0.07, 0.925, f"generated {ctx['generated']} · dpmval {ctx['version']} · "
                  f"commit {ctx['git']['commit'][:12]} · OpenFOAM {ctx['foam'].get('version')}",
                  fontsize=8)
-        y = 0.88
+        for k, part in enumerate(textwrap.wrap(ctx.get("sentence", ""), 95)[:3]):
+            fig.text(0.07, 0.9 - k * 0.018, part, fontsize=10, weight="bold")
+        y = 0.83
         for c in ctx["checks"]:
             colour = {"pass": "#1e7b34", "fail": "#b3261e"}.get(c.status, "#8a6d00")
             fig.text(0.07, y, c.status.upper(), fontsize=9, color=colour, weight="bold")
-            line = f"{c.name}  [{c.tolerance}]  {c.measured}  {c.detail}"
+            vs = f"  [baseline: {c.baseline.kind}]" if c.baseline is not None else ""
+            line = f"{c.name}  [{c.tolerance}]  {c.short or c.measured}{vs}"
             for k, part in enumerate(textwrap.wrap(line, 105)[:2]):
                 fig.text(0.17, y - k * 0.016, part, fontsize=8)
-            y -= 0.04
+            y -= 0.034
         fig.text(0.07, 0.04, "Fallback PDF (Chromium unavailable): tables are in index.html.",
                  fontsize=8, style="italic")
         pdf.savefig(fig)

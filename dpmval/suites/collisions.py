@@ -165,11 +165,13 @@ def _figures(results: list[dict[str, Any]], curves: dict, out_dir: Path) -> None
                                         if r["parameters"]["youngs_modulus"] == modulus)
                         * 1e6)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
+            # under the panel: inside, 16 entries covered the curves they name
+            ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.14),
+                      frameon=False)
         axes[0][0].set_ylabel("normal contact force on particle 1 [N]")
         fig.suptitle(title + " (DPMFoam samples, one per time step)", fontsize=11)
         fig.tight_layout()
-        fig.savefig(out_dir / name, dpi=130)
+        fig.savefig(out_dir / name, dpi=130, bbox_inches="tight")
         plt.close(fig)
 
 

@@ -1,0 +1,275 @@
+"""The baseline of DPMFoam v1912's known deviations: its data, the second verdict, the gates
+and the one-sentence summary; then, on the real solver, the gates on real results.
+
+The pure tests build :class:`~dpmval.report.model.Check` rows by hand; the solver test runs
+``dpmval collisions`` and ``dpmval oblique --profile smoke`` (cached after the first run)
+and judges them against the shipped baseline, as the issue's "how it is checked" says.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from dpmval import baseline as baseline_data
+from dpmval.baseline import Baseline, Row
+from dpmval.cli import main
+from dpmval.errors import ParameterError
+from dpmval.report import baseline as rb
+from dpmval.report.model import Check
+
+
+def check(key: str, status: str, value: float, scope: str = "s", name: str = "") -> Check:
+    return Check("oblique", name or key, "2 %", status, measured=f"{value:+.2f} %", key=key,
+                 scope=scope, value=value)
+
+
+def base(*rows: Row) -> Baseline:
+    return Baseline({(r.key, r.scope): r for r in rows}, {"label": "DPMFoam v1912"})
+
+
+def row(key: str, status: str, value: float, half: float, scope: str = "s",
+        cause: str = "") -> Row:
+    return Row(key, scope, key, status, value, value - half, value + half, "members", cause,
+               "docs/oblique.md" if cause else "")
+
+
+KNOWN = row("jt", "fail", -15.96, 1e-9, cause="the spring reset")
+FINE = row("agree", "pass", 3e-12, 2e-13)
+
+
+def kinds(checks: list[Check], b: Baseline) -> list[str]:
+    rb.compare(checks, b)
+    return [c.baseline.kind for c in checks]
+
+
+def test_verdicts_against_the_baseline():
+    b = base(KNOWN, FINE)
+    assert kinds([check("jt", "fail", -15.96), check("agree", "pass", 3.1e-12)], b) == \
+        ["as known", "as known"]
+    # outside the band in either direction is news, named with the move
+    worse, better = check("jt", "fail", -18.0), check("jt", "fail", -12.0)
+    assert kinds([worse, better], b) == ["worse", "better"]
+    assert "-15.96 → -18" in worse.baseline.text and "band" in worse.baseline.text
+    assert kinds([check("jt", "pass", -1.0)], b) == ["better"]
+    assert kinds([check("agree", "fail", 2e-9)], b) == ["new failure"]
+    # a scope the baseline never measured: a pass is only new, a failure a new failure
+    other = [check("jt", "fail", -15.96, scope="paper profile"),
+             check("agree", "pass", 3e-12, scope="paper profile"),
+             check("unknown", "fail", 1.0)]
+    assert kinds(other, b) == ["new failure", "new", "new failure"]
+    assert "measured it over s only" in other[0].baseline.text
+    missing = Check("bed", "quick", "–", "missing", key="q")
+    assert kinds([missing], b) == ["no result"]
+
+
+def test_reference_run_checks_are_the_shipped_states_own():
+    """A check of the shipped reference run (anchor bed-reference) follows the state: known
+    whatever its value, its name or its row (the windows may change under it)."""
+    c = Check("bed", "Reference run: RMS⟨h_p⟩ vs paper DPMFoam (2.0 Umf)", "5 %", "fail",
+              measured="+30 %", anchor="bed-reference", value=30.0)
+    assert kinds([c], base()) == ["as known"]
+    assert c.baseline.row.from_state and "docs/bed.md" in c.baseline.row.reference
+
+
+def test_the_gates():
+    b = base(KNOWN, FINE)
+    known = [check("jt", "fail", -15.96), check("agree", "pass", 3e-12)]
+    rb.compare(known, b)
+    assert [c.key for c in rb.gate(known, "paper")] == ["jt"]
+    assert rb.gate(known, "baseline") == []
+    moved = [check("jt", "fail", -15.96), check("agree", "pass", 9e-12)]
+    rb.compare(moved, b)
+    assert [c.key for c in rb.gate(moved, "baseline")] == ["agree"]
+    (line,) = rb.gate_lines(moved, "baseline")
+    assert line.startswith("agree [s]: worse,") and "→" in line
+    with pytest.raises(ValueError):
+        rb.gate(moved, "none")
+
+
+def test_one_sentence_says_both_verdicts():
+    b = base(KNOWN, row("spin", "fail", -15.96, 1e-9), FINE)
+    checks = [check("jt", "fail", -15.96), check("spin", "fail", -15.96),
+              check("agree", "pass", 3e-12),
+              Check("bed", "quick", "–", "missing", key="q")]
+    rb.compare(checks, b)
+    assert rb.sentence(checks, b) == ("1 pass, 2 fail, 1 missing against the paper — all 2 "
+                                      "known deviations of DPMFoam v1912, unchanged")
+    checks[1].value = -20.0
+    checks[2].status, checks[2].value = "fail", 1e-8
+    rb.compare(checks, b)
+    text = rb.sentence(checks, b)
+    assert text.startswith("0 pass, 3 fail, 1 missing against the paper — 1 known deviation "
+                           "of DPMFoam v1912, unchanged; 1 new failure: agree; 1 value "
+                           "outside the baseline band: spin worse, -15.96 → -20")
+    assert rb.sentence(checks, None).endswith("(no baseline to compare with)")
+
+
+def test_measure_takes_the_band_from_the_members():
+    main = [check("jt", "fail", -15.96), check("agree", "pass", 3.0e-12),
+            check("lonely", "pass", 1.0), check("alone", "fail", 45.0),
+            Check("bed", "x", "–", "missing", key="x")]
+    members = {"m1 (round-off)": [check("jt", "fail", -15.97), check("agree", "pass", 3.2e-12)],
+               "m2 (1 rank)": [check("agree", "pass", 2.9e-12),
+                               check("jt", "fail", -15.0, scope="other")]}
+    previous = base(row("jt", "fail", -15.0, 0.1, cause="the spring reset"),
+                    row("lonely", "pass", 0.5, 0.25))
+    rows = {r.key: r for r in rb.measure(main, members, previous)}
+    assert set(rows) == {"jt", "agree", "lonely", "alone"}  # nothing for a missing check
+    jt = rows["jt"]
+    assert (jt.value, jt.low, jt.high) == (-15.96, -15.97, -15.96)
+    assert jt.cause == "the spring reset" and "m1 (round-off)" in jt.band_source
+    assert (rows["agree"].low, rows["agree"].high) == (2.9e-12, 3.2e-12)
+    assert "m2 (1 rank)" in rows["agree"].band_source
+    lonely = rows["lonely"]  # no member: the previous width, around the new value
+    assert (lonely.low, lonely.high) == (0.75, 1.25) and "kept" in lonely.band_source
+    alone = rows["alone"]  # one realisation and nothing before: no band, pass/fail only
+    assert alone.low is None and alone.high is None and "not measured" in alone.band_source
+    later = [check("alone", "fail", 38.0), check("alone2", "fail", 1.0)]
+    assert kinds(later[:1], base(alone)) == ["as known"]
+    assert "only pass/fail" in later[0].baseline.text
+    assert kinds([check("alone", "pass", 1.0)], base(alone)) == ["better"]
+
+
+def test_baseline_file_round_trip_and_bad_files(tmp_path):
+    rows = [KNOWN, FINE]
+    path = tmp_path / "b.json"
+    path.write_text(baseline_data.dumps(rows, {"label": "DPMFoam v1912", "commit": "abc"}))
+    b = baseline_data.load(path)
+    assert b.label == "DPMFoam v1912" and b.row("jt", "s") == KNOWN
+    assert json.loads(path.read_text())["provenance"]["commit"] == "abc"
+    for bad in ("", "{}", '{"rows": [{"key": 1}]}'):
+        path.write_text(bad)
+        with pytest.raises(ParameterError):
+            baseline_data.load(path)
+
+
+def test_the_shipped_baseline():
+    """Every row: a band that holds its value, measured over members (or the shipped
+    state), and a cause with its reference for every check v1912 fails."""
+    b = baseline_data.load(baseline_data.shipped_path())
+    assert b.label == "DPMFoam v1912"
+    prov = b.provenance
+    assert prov["openfoam"] == "v1912" and len(prov["commit"]) == 40 and prov["members"]
+    for (key, scope), r in b.rows.items():
+        if r.low is None:  # not measured yet: says so, and is judged on pass/fail only
+            assert r.high is None and "not measured" in r.band_source, key
+        else:
+            assert r.within(r.value), key
+            assert r.from_state or "realisations" in r.band_source, (key, r.band_source)
+        if r.status == "fail":
+            assert r.cause and r.reference.startswith("docs/"), (key, scope)
+    failing = {k for (k, _), r in b.rows.items() if r.status == "fail"}
+    assert {"oblique.sliding.jt.openfoam", "oblique.sliding.spin1.openfoam",
+            "oblique.convergence.sliding", "oblique.convergence.sticking",
+            "oblique.table2.jt"} <= failing
+
+
+def test_show_and_bad_update_arguments(tmp_path, capsys):
+    assert main(["baseline", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "oblique.table2.jt" in out and "cause:" in out
+    assert main(["baseline", "update", "--results", str(tmp_path / "none"), "--out",
+                 str(tmp_path / "b.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--results" in err and "does not exist" in err
+    assert main(["report", "--results", str(tmp_path), "--out", str(tmp_path / "r"),
+                 "--gate", "baseline", "--baseline", str(tmp_path / "nope.json")]) == 2
+    assert "--baseline" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- on the solver
+
+def _dpmval(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dpmval", *argv], capture_output=True,
+                          text=True, timeout=3600)
+
+
+@pytest.mark.solver
+def test_gates_on_real_results(tmp_path):
+    """The issue's check: on results of ``dpmval collisions`` and ``dpmval oblique
+    --profile smoke``, ``report --gate baseline`` exits 0 and ``--gate paper`` 1; after
+    ``dpmval collisions --approach-speed 1`` (the paper's stated 1 m/s, a real set-up
+    change) ``--gate baseline`` exits 1 and names what moved."""
+    res = tmp_path / "results"
+    for argv in (["collisions", "--out", str(res / "collisions")],
+                 ["oblique", "--profile", "smoke", "--out", str(res / "oblique")]):
+        done = _dpmval(*argv)
+        assert done.returncode in (0, 1), done.stderr[-2000:]  # oblique: 1, v1912 fails
+    base_run = _dpmval("report", "--results", str(res), "--out", str(tmp_path / "r0"),
+                       "--no-pdf", "--gate", "baseline")
+    assert base_run.returncode == 0, base_run.stdout[-3000:]
+    last = base_run.stdout.strip().splitlines()[-1]
+    assert last.startswith("report: ") and "fail against the paper — all 5 known deviations "\
+        "of DPMFoam v1912, unchanged" in last, last
+    verdict = json.loads((tmp_path / "r0" / "verdict.json").read_text())
+    assert verdict["gates"]["baseline"] == [] and verdict["gates"]["paper"]
+    paper = _dpmval("report", "--results", str(res), "--out", str(tmp_path / "r1"),
+                    "--no-pdf", "--gate", "paper")
+    assert paper.returncode == 1
+    assert "gate paper: Gross sliding" in paper.stdout
+    moved = tmp_path / "at-1-m-s"
+    assert _dpmval("collisions", "--approach-speed", "1", "--out",
+                   str(moved / "collisions")).returncode in (0, 1)
+    shutil.copytree(res / "oblique", moved / "oblique")
+    gate = _dpmval("report", "--results", str(moved), "--out", str(tmp_path / "r2"),
+                   "--no-pdf", "--gate", "baseline")
+    assert gate.returncode == 1, gate.stdout[-3000:]
+    named = [ln for ln in gate.stdout.splitlines() if ln.strip().startswith("gate baseline:")]
+    assert any("Impulse vs paper's DPMFoam" in ln and "→" in ln for ln in named), named
+    last = gate.stdout.strip().splitlines()[-1]
+    assert last.startswith("report: ") and "outside the baseline band" in last, last
+
+
+def _validate(tmp_path, gate: list[str], codes: dict[str, int], gated: list[str]):
+    """``dpmval validate`` with each step's exit code given (no solver: a stand-in for the
+    CLI entry point), its report step writing the verdict a real one would."""
+    from dpmval.cli import build_parser
+    from dpmval.commands import validate
+
+    reports = tmp_path / "reports"
+    seen = []
+
+    def fake_main(argv):
+        seen.append(argv)
+        name = argv[0]
+        if name == "report":
+            mode = argv[argv.index("--gate") + 1]
+            reports.mkdir(exist_ok=True)
+            (reports / "verdict.json").write_text(json.dumps({
+                "sentence": "16 pass, 6 fail against the paper — all 6 known deviations of "
+                            "DPMFoam v1912, unchanged",
+                "gates": {"paper": ["Gross sliding …"], "baseline": gated}}))
+            lines = ["Gross sliding …"] if mode == "paper" else gated
+            return 1 if lines else 0
+        return codes.get(name, 0)
+
+    args = build_parser().parse_args(["validate", "--results", str(tmp_path / "results"),
+                                      "--reports", str(reports), *gate])
+    args.main = fake_main
+    return validate.run(args), seen
+
+
+def test_validate_gates_on_the_baseline_by_default(tmp_path, capsys):
+    """The default gate is the baseline: the oblique step's own exit 1 (v1912's known
+    failure) does not fail the validation; the last line says both verdicts."""
+    code, seen = _validate(tmp_path, [], {"oblique": 1}, [])
+    assert code == 0
+    assert seen[-1][-2:] == ["--gate", "baseline"]
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == ("validate: 16 pass, 6 fail against the paper — all 6 known deviations "
+                    "of DPMFoam v1912, unchanged (gate baseline: passes)")
+    code, _ = _validate(tmp_path, ["--gate", "paper"], {"oblique": 1}, [])
+    assert code == 1
+    assert capsys.readouterr().out.strip().endswith("(gate paper: fails)")
+    moved = ["Impulse vs paper's DPMFoam [cases 1–37]: new failure, 0.6054 → 1.301"]
+    code, _ = _validate(tmp_path, [], {}, moved)
+    out = capsys.readouterr().out
+    assert code == 1 and f"  gate baseline: {moved[0]}" in out
+    code, _ = _validate(tmp_path, [], {"bed": 3}, [])  # a broken step fails either gate
+    assert code == 3
+    assert capsys.readouterr().out.strip().endswith("(gate baseline: passes; bed exited 3)")
