@@ -204,8 +204,9 @@ def test_gates_on_real_results(tmp_path):
                        "--no-pdf", "--gate", "baseline")
     assert base_run.returncode == 0, base_run.stdout[-3000:]
     last = base_run.stdout.strip().splitlines()[-1]
-    assert last.startswith("report: ") and "fail against the paper — all 5 known deviations "\
-        "of DPMFoam v1912, unchanged" in last, last
+    assert last.startswith("report: ") and last.endswith(
+        "5 fail, 8 missing against the paper — all 5 known deviations of DPMFoam v1912, "
+        "unchanged"), last
     verdict = json.loads((tmp_path / "r0" / "verdict.json").read_text())
     assert verdict["gates"]["baseline"] == [] and verdict["gates"]["paper"]
     paper = _dpmval("report", "--results", str(res), "--out", str(tmp_path / "r1"),

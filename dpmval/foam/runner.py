@@ -23,6 +23,7 @@ from __future__ import annotations
 import collections
 import functools
 import logging
+import math
 import os
 import re
 import shutil
@@ -175,8 +176,11 @@ def read_start_time(case: Path) -> float:
     return 0.0 if start is None else start
 
 
-def _duration(s: float) -> str:
-    """Seconds as '42 s', '17 min', '3.2 h' or '1.5 d'."""
+def duration(s: float | None) -> str:
+    """Seconds as '42 s', '17 min', '3.2 h' or '1.5 d' ('–' when unknown)."""
+    if s is None or not math.isfinite(s):
+        return "–"
+    s = float(s)
     if s < 120:
         return f"{s:.0f} s"
     if s < 7200:
@@ -225,11 +229,11 @@ class _Progress:
         if rate is None or self.end is None:
             eta_txt, rate_txt = "ETA ?", ""
         else:
-            eta_txt = f"ETA {_duration(rate * max(self.end - sim_time, 0.0))}"
-            rate_txt = (f", {_duration(rate)} per simulated s since t="
+            eta_txt = f"ETA {duration(rate * max(self.end - sim_time, 0.0))}"
+            rate_txt = (f", {duration(rate)} per simulated s since t="
                         f"{self.first[0]:.6g}" if self.first else "")
         pct = f"{100 * frac:.1f} %" if frac is not None else "?"
-        return frac, (f"t={sim_time:.6g}/{end_txt} ({pct}) elapsed {_duration(elapsed)}"
+        return frac, (f"t={sim_time:.6g}/{end_txt} ({pct}) elapsed {duration(elapsed)}"
                       f"{rate_txt} {eta_txt}")
 
     def update(self, sim_time: float) -> None:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import ParameterError
+from dpmval.foam.runner import duration
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
@@ -225,20 +226,6 @@ def since_text(d: dict[str, Any]) -> str:
 def ago(s: float) -> str:
     """'3 min ago', or '–' when unknown."""
     return f"{duration(s)} ago" if s is not None and math.isfinite(s) else "–"
-
-
-def duration(s: float) -> str:
-    """Seconds as '42 s', '17 min', '3.2 h' or '1.5 d' ('–' when unknown)."""
-    if s is None or not math.isfinite(s):
-        return "–"
-    s = float(s)
-    if s < 120:
-        return f"{s:.0f} s"
-    if s < 7200:
-        return f"{s / 60:.0f} min"
-    if s < 172800:
-        return f"{s / 3600:.1f} h"
-    return f"{s / 86400:.1f} d"
 
 
 def live_state(case: Path | str, params: dict[str, Any] | None = None,

@@ -8,12 +8,10 @@ from typing import Any
 
 import pandas as pd
 
-from dpmval.report.checks import (
-    TOL_OBLIQUE_PCT,
-)
 from dpmval.report.fmt import (
     to_float,
 )
+from dpmval.report.oblique_checks import TOL_OBLIQUE_PCT
 from dpmval.report.tables.cells import Table, cell, dev_cell, num
 
 
