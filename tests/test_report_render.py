@@ -167,7 +167,7 @@ def test_a_long_value_gets_a_short_form_and_still_fits(tmp_path, monkeypatch):
     quantities, say): the summary shows its short form, the section its full text, and
     the page still fits."""
     from dpmval.report import build
-    from dpmval.report.checks import short_form
+    from dpmval.report.fmt import short_form
 
     long_value = "; ".join(f"quantity_{i} 0.{i}3 of the bound at 0.0{i} s (max |dev| "
                            f"{i}.2e-03)" for i in range(1, 5))

@@ -89,7 +89,9 @@ def run(args: argparse.Namespace) -> int:
             worst = max(worst, code)
     print("\nvalidation summary")
     for name, code, wall in summary:
-        status = {0: "ok", 1: "CHECK FAILED", 2: "USAGE ERROR"}.get(code, "HARNESS ERROR")
+        failed = ("CHECK FAILED" if args.gate == "paper" or name == "report" else
+                  "fails vs paper")  # a known deviation or not: the report's gate says
+        status = {0: "ok", 1: failed, 2: "USAGE ERROR"}.get(code, "HARNESS ERROR")
         print(f"  {name:<11} {status:<14} {wall:8.1f} s")
     verdict = last_verdict(args.reports, report_started) if report_started else None
     broke = [f"{name} exited {code}" for name, code, _ in summary

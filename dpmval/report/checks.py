@@ -24,7 +24,16 @@ from dpmval import paper
 from dpmval.metrics.bed import ENERGY_TERMS, MIN_WINDOW_S, energy_deviation_split
 from dpmval.metrics.ergun import check_range, window_verdict
 from dpmval.report.baseline import check_key
-from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
+from dpmval.report.fmt import (
+    case_range,
+    is_num,
+    pct,
+    run_name,
+    short_form,
+    sig,
+    to_float,
+    when,
+)
 from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.report.oblique_checks import oblique_checks
 from dpmval.scenes.bed.collect import STARTUP_S
@@ -111,30 +120,13 @@ def evaluate(res: Results) -> list[Check]:
         log.exception("quick bed checks failed")
         checks.append(_quick_bed_failed(exc))
     checks.extend(oblique_checks(res.oblique, res.sections["collisions"]))
-    seen: set[str] = set()
-    for c in checks:
+    seen: dict[str, int] = {}
+    for c in checks:  # a short value for the summary; a key unique in the report
         c.short = c.short or short_form(c.measured)
         key = check_key(c)
-        c.key = next(k for k in (key, *(f"{key}-{i}" for i in range(2, len(checks) + 2)))
-                     if k not in seen)
-        seen.add(c.key)
+        seen[key] = seen.get(key, 0) + 1
+        c.key = key if seen[key] == 1 else f"{key}-{seen[key]}"
     return checks
-
-
-SHORT_MAX = 28  # characters of a value in the summary table (its full text: the section)
-
-
-def short_form(text: str, limit: int = SHORT_MAX) -> str:
-    """A value's summary-table form: itself when short, else its first clause (up to a
-    ';', ',' or '(' within ``limit``), else cut at a word, ending in '…'."""
-    text = text.strip()
-    if len(text) <= limit:
-        return text
-    head = text[:limit]
-    cut = max(head.rfind(sep) for sep in (";", ",", " ("))
-    if cut < limit // 3:
-        cut = head.rfind(" ")
-    return (head[:cut] if cut > 0 else head).rstrip(" ,;(") + " …"
 
 
 def summary(checks: list[Check]) -> tuple[dict[str, int], str]:

@@ -90,3 +90,19 @@ def run_name(case: Any) -> str:
     a saved state ``.../reference_runs/bed-u2umf`` → ``bed-u2umf``."""
     path = Path(str(case))
     return (path.parent.name if path.name == "case" else path.name) or str(case)
+
+
+SHORT_MAX = 28  # characters of a value in the summary table (its full text: the section)
+
+
+def short_form(text: str, limit: int = SHORT_MAX) -> str:
+    """A value's summary-table form: itself when short, else its first clause (up to a
+    ';', ',' or '(' within ``limit``), else cut at a word, ending in '…'."""
+    text = text.strip()
+    if len(text) <= limit:
+        return text
+    head = text[:limit]
+    cut = max(head.rfind(sep) for sep in (";", ",", " ("))
+    if cut < limit // 3:
+        cut = head.rfind(" ")
+    return (head[:cut] if cut > 0 else head).rstrip(" ,;(") + " …"
