@@ -39,9 +39,9 @@ def update(results: list[Path], members: list[Path], out: Path,
     if not rows:
         raise ParameterError("--results", ", ".join(map(str, results)), "results folders "
                              "with at least one check that passed or failed (these have none)")
-    prov = provenance([Path(r).resolve() for r in results], member_checks, git_info(),
+    prov = provenance([Path(r) for r in results], member_checks, git_info(),
                       foam_info(), dpmval.__version__)
-    prov["members"] = [f"{note}: {Path(m).resolve()}" for note, m in
+    prov["members"] = [f"{note}: {m}" for note, m in
                        zip(member_checks, members, strict=True)]
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
