@@ -130,11 +130,12 @@ def test_tangential_numbers_dpmfoam_vs_refdem(tmp_path: Path) -> None:
 
 
 @pytest.mark.solver
-def test_oblique_command_smoke(tmp_path: Path) -> None:
+def test_oblique_command_smoke(tmp_path: Path, capsys) -> None:
     """`dpmval oblique --profile smoke`: 8 impacts x 3 backends through the executor;
     oblique.csv, the summary and both figures; DPMFoam's gross-sliding check fails at
     N ~ 1000 steps per contact (exit 1, the measured gap), refdem-kept's passes; a
-    second run is served from the cache."""
+    second run is served from the cache; ``report --gate paper`` exits 1 on it while the
+    baseline gate would pass (v1912's known deviations, unchanged)."""
     from dpmval.cli import main
 
     out = tmp_path / "results" / "oblique"
@@ -161,18 +162,27 @@ def test_oblique_command_smoke(tmp_path: Path) -> None:
     with open(out / "oblique.csv", newline="") as fh:
         again = list(csv.DictReader(fh))
     assert code == 1 and all(r["cached"] == "True" for r in again)
-    # the report's section: its checks, the A/B and verdict tables, the two figures
-    from dpmval.report.build import build_report
+    # the report on this run, judged against the shipped baseline (its smoke-profile rows):
+    # v1912's known failures fail the paper's gate and pass the baseline's; then the
+    # report's section: its checks, the A/B and verdict tables, the two figures
     from tests.report_helpers import parse
 
-    built = build_report(tmp_path / "results", tmp_path / "report", pdf=False)
-    status = {c.name: c.status for c in built["checks"] if c.section == "oblique"}
+    capsys.readouterr()
+    assert main(["report", "--results", str(tmp_path / "results"), "--out",
+                 str(tmp_path / "report"), "--no-pdf", "--gate", "paper"]) == 1
+    printed = capsys.readouterr().out
+    assert "gate paper: Gross sliding: tangential impulse" in printed
+    verdict = json.loads((tmp_path / "report" / "verdict.json").read_text())
+    assert verdict["gates"]["baseline"] == [], verdict["gates"]["baseline"]
+    assert verdict["sentence"].endswith("known deviations of DPMFoam v1912, unchanged"), \
+        verdict["sentence"]
+    status = {c["name"]: c["paper"] for c in verdict["checks"]}
     assert status["Gross sliding: spin after the impact vs rigid-body theory (DPMFoam)"] \
         == "fail"
     assert status["Gross sliding: spin after the impact vs rigid-body theory "
                   "(refdem, kept)"] == "pass"
     assert status["refdem reproduces DPMFoam's tangential numbers"] == "pass"
-    html = built["html"].read_text()
+    html = (tmp_path / "report" / "index.html").read_text()
     tables = parse(html).tables
     assert {"table-oblique-ab", "table-oblique-verdicts", "table-oblique-sliding"} <= set(
         tables)
