@@ -356,27 +356,6 @@ def test_sigterm_to_a_2_rank_bed_then_resume(tmp_path, bed_reference):
     assert len(_assert_cache_clean(cache)) == 1
 
 
-def test_kill_9_of_dpmval_ends_its_2_rank_bed(tmp_path):
-    """A kill -9 of dpmval cannot be handled, but its solvers end with it: mpirun gets the
-    parent-death signal (SIGTERM) and ends its ranks; the folder's lock ends with the
-    process. Nothing is left running (docs/faults.md)."""
-    out, cache = tmp_path / "bed", tmp_path / "cache"
-    case = out / "u2umf" / "case"
-    longer = [a if a != "end_time=0.01" else "end_time=1" for a in SMALL_BED]
-    proc = subprocess.Popen([*DPMVAL, *longer, "--out", str(out)], env=_env(cache),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: _first_write(case), 900, "a written snapshot", proc)
-    solvers = [p for p in _own_processes(case) if "DPMFoam" in p]
-    assert len(solvers) >= 3, solvers  # mpirun and both ranks
-    proc.kill()
-    proc.wait(timeout=60)
-    t0 = time.monotonic()
-    _assert_none_left(tmp_path, grace_s=20)
-    print(f"mpirun and its ranks gone {time.monotonic() - t0:.1f} s after the kill -9")
-    with folder_lock(out, wait=False):  # the lock died with its holder
-        pass
-
-
 @pytest.fixture()
 def small_disk(tmp_path):
     """A real 12 MB file system (tmpfs), unmounted whatever happens."""

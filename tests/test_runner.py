@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -106,43 +109,49 @@ for i in $(seq 1 600); do sleep 0.1; done
     assert time.monotonic() - t0 < 30  # stopped by the signal, not after the loop
 
 
-def test_kill_9_of_dpmval_ends_a_silent_application(tmp_path, foam):
+@pytest.mark.parametrize("np_", [1, 2])
+def test_kill_9_of_dpmval_ends_a_silent_application(tmp_path, foam, np_):
     """dpmval killed with SIGKILL: its application gets the parent-death signal at once,
     even one that prints nothing (before, only its next write to the closed pipe ended it,
-    and this one would have slept on for two minutes)."""
-    import os
-    import subprocess
-    import sys
-
+    and this one would have slept on for two minutes). With 2 ranks the signal goes to
+    mpirun, which ends both (the real 2-rank bed did the same, 1.5 s after the kill:
+    docs/faults.md)."""
     case, _ = _fake_app(tmp_path, foam, "quietFoam",
-                        f'echo $$ > {tmp_path}/app.pid\nexec sleep 120\n')
+                        f'echo $$ >> {tmp_path}/app.pids\nexec sleep 120\n')
     script = ("import dataclasses, sys\nfrom pathlib import Path\n"
               "from dpmval.foam.env import find_foam\nfrom dpmval.foam.runner import run_app\n"
               "foam = find_foam()\n"
               "env = dict(foam.env, PATH=sys.argv[1] + ':' + foam.env['PATH'])\n"
               "run_app(Path(sys.argv[2]), 'quietFoam', foam=dataclasses.replace(foam, env=env),"
-              " progress=False)\n")
+              f" progress=False, np={np_})\n")
     runner = subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "bin"), str(case)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    pidfile = tmp_path / "app.pid"
+    pidfile = tmp_path / "app.pids"
     deadline = time.monotonic() + 120
-    while not (pidfile.is_file() and pidfile.read_text().strip()):
+    while not (pidfile.is_file() and len(pidfile.read_text().split()) == np_):
         assert runner.poll() is None, runner.stderr.read() if runner.stderr else ""
         assert time.monotonic() < deadline, "the application never started"
         time.sleep(0.1)
-    app = int(pidfile.read_text())
+    apps = [int(p) for p in pidfile.read_text().split()]
+
+    def alive(pid: int) -> bool:
+        try:
+            return "zombie" not in open(f"/proc/{pid}/status").read()
+        except OSError:
+            return False
+
     try:
         runner.kill()  # SIGKILL: nothing in dpmval runs
         runner.wait(timeout=30)
         t0 = time.monotonic()
-        while os.path.exists(f"/proc/{app}") and time.monotonic() - t0 < 10:
+        while any(map(alive, apps)) and time.monotonic() - t0 < 20:
             time.sleep(0.05)
-        alive = os.path.exists(f"/proc/{app}") and "zombie" not in \
-            open(f"/proc/{app}/status").read()
-        assert not alive, f"pid {app} outlived its killed dpmval"
-        print(f"application gone {time.monotonic() - t0:.2f} s after the kill -9")
+        left = [p for p in apps if alive(p)]
+        assert not left, f"pids {left} outlived their killed dpmval"
+        print(f"{np_} rank(s) gone {time.monotonic() - t0:.2f} s after the kill -9")
     finally:
-        try:
-            os.kill(app, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        for pid in apps:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
