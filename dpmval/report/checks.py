@@ -337,7 +337,8 @@ def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
             detail += "; " + _energy_split_text(s, foam)
         out.append(Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)",
                          tol_text, status, measured=measured, detail=detail,
-                         anchor="bed-reference", value=dev))
+                         anchor="bed-reference", value=dev,
+                         short=f"{dev:+.2f} %" if math.isfinite(dev) else "–"))
     return out
 
 
