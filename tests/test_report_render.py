@@ -180,7 +180,8 @@ def test_a_long_value_gets_a_short_form_and_still_fits(tmp_path, monkeypatch):
 
     results = copy_fixtures(tmp_path / "results")
     monkeypatch.setattr(build, "evaluate", with_a_long_value)
-    summary = build_report(results, tmp_path / "reports", pdf=True)
+    # no figures: the summary's fit does not depend on them, and they are most of the cost
+    summary = build_report(results, tmp_path / "reports", pdf=True, figures=False)
     c = summary["checks"][0]
     assert len(c.short) <= 30 and c.short.endswith("…")
     html = summary["html"].read_text()
