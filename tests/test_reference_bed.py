@@ -14,11 +14,11 @@ from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.metrics import bed as bm
 from dpmval.report import checks
+from dpmval.report import reference_checks as rc
 from dpmval.report.load import quick_bed
 from dpmval.report.load import reference as ref_load
 from dpmval.report.tables import reference as ref_tables
 from dpmval.scenes.bed import state as bed_state
-from dpmval.scenes.bed.collect import STARTUP_S
 
 
 def test_batch_means_se_of_white_noise_is_sigma_over_root_n():
@@ -39,7 +39,10 @@ def test_batch_means_se_sees_correlation_that_naive_se_misses():
     assert s["n_batches"] == 10 and s["se"] < 5 * naive  # whole periods per batch: small
     h = bm.height_statistics_se(t, 0.12 + 0.01 * x, 0.0, 5.0)
     assert h["expansion_frequency_Hz"] == pytest.approx(2.0, rel=0.02)
-    assert h["expansion_frequency_se_Hz"] < 0.05
+    # its SE: the frequency study's RMS error at the window's length (metrics.frequency)
+    assert h["expansion_frequency_se_Hz"] == pytest.approx(
+        bm.frequency_se(h["expansion_frequency_Hz"], t[-1] - t[0]))
+    assert h["spectral_peak_Hz"] == pytest.approx(2.0, rel=0.02)
     assert h["n_cycles"] == 9 and h["cycle_frequency_Hz"] == pytest.approx(2.0, rel=0.01)
     assert h["rms_bed_height_m"] == pytest.approx(0.01 / math.sqrt(2), rel=0.02)
     assert 0 < h["rms_bed_height_se_m"] < 0.001
@@ -89,13 +92,6 @@ def test_energy_deviation_split_adds_up_to_the_deviation():
     assert sum(split.values()) == pytest.approx(100 * (tot - 0.627) / 0.627)
 
 
-def test_window_rule():
-    assert ref_load.reference_window(0.3) == (0.15, 0.3, False)  # start-up: shown, not checked
-    assert ref_load.reference_window(2.0) == (1.0, 2.0, False)
-    assert ref_load.reference_window(4.0) == (1.0, 4.0, True)
-    assert ref_load.reference_window(8.0) == (3.0, 8.0, True)  # the last 5 s
-
-
 def test_momentum_balance_closes_for_a_bed_in_free_flight():
     t_snap = np.array([0.0, 0.01, 0.02])
     pz = np.array([0.0, 0.02, 0.06])  # dP/dt = 2 N then 4 N
@@ -108,6 +104,8 @@ def test_momentum_balance_closes_for_a_bed_in_free_flight():
 
 
 def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
+    """The 2.0 Umf state: its window is the rule's (tests/test_bed_windows.py), and its
+    Tables 4-5 row reads n/a until that window holds 3 s."""
     ref = ref_load.load_reference()
     assert ref is not None, "dpmval/reference_runs/bed-u2umf must ship with the package"
     state = ref["state"]
@@ -115,14 +113,15 @@ def test_shipped_reference_state_loads_and_its_checks_wait_for_the_window():
     assert state["parameters"]["collision_resolution_steps"] == 6 and state["n_ranks"] == 2
     assert bed_state.dynamics(state["parameters"]) == bed_state.dynamics(
         {**state["parameters"], "end_time": 99.0})
-    found = checks.reference_checks(ref)
-    assert [c.name.split(":")[1].split(" vs")[0].strip() for c in found] == ["⟨h_p⟩_t",
-                                                                              "E_tot"]
-    expected = "n/a" if ref["t_last"] < STARTUP_S + 3 else None
-    for c in found:
-        assert c.status == expected if expected else c.status in ("pass", "fail")
-        assert "vs 0.116" in c.measured or "vs 0.627" in c.measured
-    assert "by share" in found[1].detail and "E_conv" in found[1].detail
+    c = rc.velocity_check(2.0, ref)
+    assert c.name == rc.check_name(2.0)
+    w = ref["window"]
+    if w["decided"]:
+        assert c.status in ("pass", "fail")
+    else:
+        assert c.status == "n/a" and c.measured == w["status"]
+    assert "vs 0.116" in c.detail and "vs 0.627" in c.detail
+    assert "by share" in c.detail and "E_conv" in c.detail
     assert ref["particles_lost"] == 0 and abs(ref["mass_error_rel"]) < 1e-9
 
 
@@ -191,12 +190,16 @@ def test_state_lever_names_are_checked_before_anything_runs(tmp_path):
 
 
 def test_reference_tables_say_where_a_setting_was_switched(tmp_path):
-    """A reference run that switched its gas step half-way (``--switch-setting``) says so
+    """A reference run that switched a setting half-way (``--switch-setting``) says so
     under Tables 4-5: the switch time and the values before and after."""
-    ref = ref_load.load_reference()
-    assert ref is not None
-    plain = ref_tables.reference_tables(ref)[0].note
-    state = {**ref["state"], "settings_changes": [
-        {"at_s": 1.59, "changed": {"dt": [2e-5, 5e-5]}, "recorded_at": "x"}]}
-    note = ref_tables.reference_tables({**ref, "state": state})[0].note
-    assert note.startswith(plain) and "from 1.59 s dt 2e-05 → 5e-05" in note
+    refs = ref_load.load_references()
+    run = refs["runs"][2.0]
+    assert run is not None
+    note = ref_tables.reference_tables(refs)[0].note
+    assert "from 1.59 s dt 2e-05 → 5e-05" in note
+    state = {**run["state"], "settings_changes": [
+        *run["state"]["settings_changes"],
+        {"at_s": 4.63, "changed": {"u_over_umf": [2.0, 1.5]}, "recorded_at": "x"}]}
+    again = ref_tables.reference_tables({**refs, "runs": {**refs["runs"],
+                                                         2.0: {**run, "state": state}}})
+    assert "from 4.63 s u_over_umf 2 → 1.5" in again[0].note

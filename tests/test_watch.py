@@ -75,7 +75,9 @@ def _ar1(rng, n, a):
 
 
 def test_stationarity_verdict_rates():
-    """The rates the stats docstring states, on 60 draws each (fixed seed)."""
+    """The rates the stats docstring states, on 60 draws each (fixed seed): a trace's
+    verdict over its window is its trend test (the window's start-up is cut by the one
+    rule before, tests/test_bed_windows.py)."""
     rng = np.random.default_rng(7)
     t = np.arange(500) * 0.01
 
@@ -88,10 +90,8 @@ def test_stationarity_verdict_rates():
 
     calm = verdicts(bubbling)
     drift = verdicts(lambda: bubbling() * (1 + 0.1 * t / 5))
-    startup = verdicts(lambda: bubbling() - 0.03 * np.exp(-t / (5 / 12)))
-    assert calm.count("stationary") >= 0.75 * 60, calm
+    assert calm.count("stationary") >= 0.8 * 60, calm
     assert sum(v != "stationary" for v in drift) >= 0.85 * 60, drift
-    assert sum(v != "stationary" for v in startup) >= 0.75 * 60, startup
     assert ls.window_stats("h", "m", t[:20], bubbling()[:20], 0, 5).verdict == "too short"
 
 
@@ -104,7 +104,7 @@ def test_batch_means_and_trend_by_hand():
     slope, tstat = ls.trend(mid, means)
     assert slope == pytest.approx(2.0) and abs(tstat) > 1e6
     s = ls.window_stats("x", "m", t, x, 0, 100)
-    assert s.verdict in ("drifting", "transient") and s.mean == pytest.approx(x.mean())
+    assert s.verdict == "drifting" and s.mean == pytest.approx(x.mean())
 
 
 def _dat(path: Path, rows, header=True, tail=""):
@@ -349,7 +349,10 @@ def check_finished_page(case: Path, tmp: Path) -> None:
     m = len(h) // 10
     np.testing.assert_allclose(hs["batch_means"], h[len(h) - m * 10:].reshape(10, m)
                                .mean(axis=1), rtol=1e-12)
-    assert hs["verdict"] in ("stationary", "transient", "drifting")
+    assert hs["verdict"] in ("stationary", "drifting")
+    rule = data["window_rule"]  # the one rule's window (metrics.stationarity)
+    assert data["window"] == [rule["start"], rule["end"]] and rule["verdict"] in (
+        "stationary", "transient", "drifting", "too short")
     p = read_pressure(case)
     dp = bm.pressure_drop(p["p_bottom"], p["p_top"], 1.2)
     assert data["pressure_steps"] == len(dp) and data["pressure_last_Pa"] == dp[-1]

@@ -22,6 +22,7 @@ from dpmval.bench.bed_state_levers import bench_bed_state_levers
 from dpmval.bench.bed_state_levers import select as select_state_settings
 from dpmval.bench.collision_grid import bench_collision_grid
 from dpmval.bench.collisions import bench_collisions
+from dpmval.bench.frequency import bench_frequency
 from dpmval.bench.readers import bench_readers
 from dpmval.errors import ParameterError
 
@@ -47,6 +48,8 @@ BENCHES: dict[str, Target] = {
     "bed-cost": Target(bench_bed_cost, cases=True),
     # perf samples of a running bed's solver, grouped by what the functions do
     "bed-profile": Target(bench_bed_profile, cases=True),
+    # the expansion-frequency estimators on synthetic bubbling (no solver; ~80 CPU s)
+    "frequency": Target(bench_frequency),
 }
 
 

@@ -132,7 +132,7 @@ def _now_table(d: dict[str, Any]) -> str:
 
 def _stats_table(d: dict[str, Any]) -> str:
     head = ("<thead><tr><th>quantity</th><th>n</th><th>window mean ± SE</th><th>std</th>"
-            "<th>MSER-5 keeps from</th><th>trend (/s), t</th><th>verdict</th></tr></thead>")
+            "<th>trend (/s), t</th><th>verdict</th></tr></thead>")
     body = []
     for s in d["stats"]:
         unit = s["unit"]
@@ -145,7 +145,6 @@ def _stats_table(d: dict[str, Any]) -> str:
             f'<td class="num" data-mean="{s["mean"]!r}" data-sem="{s["sem"]!r}">'
             f'{_pm(mean, sem)}</td>'
             f'{_td(s["std"], fmt(s["std"] * scale if math.isfinite(s["std"]) else math.nan))}'
-            f'{_td(s["mser_start"], fmt(s["mser_start"]) + " s")}'
             f'{_td(s["slope_t"], _trend(s["slope"] * scale, s["slope_t"]))}'
             f'<td class="{esc(s["verdict"].replace(" ", "-"))}" title="{esc(s["reason"])}">'
             f'{esc(s["verdict"])}</td></tr>')
@@ -193,15 +192,18 @@ def _plots(state: LiveState) -> list[str]:
     xlim = (0.0, max(d["simulated_s"], 1e-9))
     p = Plot("mean particle height <h_p>(t) (Eq. 32)", "t (s)", "<h_p> (mm)", xlim=xlim,
              pid="plot-height")
-    if not d["window_note"]:  # shade a window that is not yet the whole run
-        p.vspan(w0, w1, "averaging window")
+    rule = d["window_rule"]
+    if rule["n"]:  # the window the rule decided (metrics.stationarity)
+        p.vspan(w0, w1, "stationary window" if rule["decided"] else "window (not decided)")
     p.line(t, _arr(d, "mean_height_m") * 1e3, "this run")
     if h["batch_means"]:
         e = h["batch_edges"]
         p.segments(e[:-1], e[1:], [m * 1e3 for m in h["batch_means"]], "batch means",
                    COLORS[3])
-        if h["mser_drop"]:
-            p.vline(h["mser_start"], "MSER-5 truncation")
+    if rule["switch_at"] is not None:
+        p.vline(rule["switch_at"], "last switch")
+    if rule["mser_drop"]:
+        p.vline(rule["start"], "MSER-5 cut")
     p.hline((d["paper"].get("paper_DPMFoam_mean_bed_height_m") or math.nan) * 1e3,
             "paper DPMFoam", COLORS[1])
     p.hline((d["paper"].get("paper_Experiment_mean_bed_height_m") or math.nan) * 1e3,
@@ -225,7 +227,7 @@ def _plots(state: LiveState) -> list[str]:
 
     p = Plot("energy shares of E_tot (Eqs. 33-38)", "t (s)", "% of E_tot", logy=True,
              xlim=xlim, pid="plot-energy")
-    if not d["window_note"]:
+    if d["window_rule"]["n"]:
         p.vspan(w0, w1)
     tot = _arr(d, "E_tot_J")
     for k, c in (("E_conv", COLORS[1]), ("E_gran", COLORS[2]), ("E_rot", COLORS[3])):
@@ -248,12 +250,16 @@ def render_page(state: LiveState) -> str:
     hstat = next(s for s in d["stats"] if s["key"] == "mean_bed_height")
     mean = (_pm(hstat["mean"] * 1e3, (hstat["sem"] or math.nan) * 1e3) + " mm"
             if hstat["n"] else "–")
-    w0, w1 = d["window"]
-    verdict = (f'<div class="verdict" id="verdict">Window {fmt(w0)}–{fmt(w1)} s '
-               f'{("(" + esc(d["window_note"]) + ")") if d["window_note"] else ""}: '
-               f'&lt;h_p&gt; = {esc(mean)} — '
-               f'<span class="{esc(hstat["verdict"].replace(" ", "-"))}">'
-               f'{esc(hstat["verdict"])}</span>: {esc(hstat["reason"])}.</div>')
+    rule = d["window_rule"]
+    cls = ("stationary" if rule["decided"] else
+           "too-short" if rule["verdict"] in ("stationary", "too short") else rule["verdict"])
+    shown = ("decided: Tables 4-5 verdicts apply" if rule["decided"] else
+             f"Tables 4-5 verdicts n/a until the stationary window holds "
+             f"{fmt(rule['min_window_s'])} s")
+    verdict = (f'<div class="verdict" id="verdict">{esc(rule["status"][:1].upper())}'
+               f'{esc(rule["status"][1:])}: &lt;h_p&gt; = {esc(mean)} — '
+               f'<span class="{esc(cls)}">{esc(rule["verdict"])}</span>: '
+               f'{esc(rule["reason"])}; {esc(shown)}.</div>')
     mapfig = ""
     if state.solid_fraction is not None:
         mapfig = map_svg(state.solid_fraction, 1e3 * d["width_m"], 1e3 * d["height_m"],
@@ -274,8 +280,11 @@ def render_page(state: LiveState) -> str:
         verdict,
         '<div class="cols"><div>', "<h2>Now</h2>", _now_table(d),
         "<h2>Running statistics</h2>", _stats_table(d),
-        '<div class="note">SE from 10 batch means; MSER-5 and the trend of the batch means '
-        "decide the verdict (dpmval/live/stats.py). Hover a verdict for its reason.</div>",
+        '<div class="note">The window: after the last recorded switch, from where MSER-5 on '
+        "&lt;h_p&gt; puts the end of the transient, no trend in its 10 batch means "
+        "(dpmval/metrics/stationarity.py, the rule of the report and bed_summary.csv too); "
+        "SE from 10 batch means; a trace's verdict is its own trend over the window. Hover "
+        "a verdict for its reason.</div>",
         "</div>", f"<div>{mapfig}</div>", "</div>",
         '<div class="cols">', *plots[:2], "</div>",
         '<div class="cols">', *plots[2:],

@@ -29,7 +29,8 @@ from dpmval.errors import ParameterError
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
-from dpmval.scenes.bed.collect import averaging_window, bed_weight_pa
+from dpmval.metrics.stationarity import stationary_window
+from dpmval.scenes.bed.collect import bed_weight_pa
 from dpmval.scenes.bed.outputs import paper_setup, paper_values
 from dpmval.scenes.bed.reduce import (
     REDUCED,
@@ -38,6 +39,7 @@ from dpmval.scenes.bed.reduce import (
     read_series,
     snapshot_files,
 )
+from dpmval.scenes.bed.state import read_changes
 
 RATE_INTERVALS = 20
 GAP_FACTOR, GAP_MIN_S = 3.0, 60.0  # an interval > 3 x the median + 60 s is a stop
@@ -225,10 +227,10 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
     remaining = max(params["end_time"] - max(t_solver, t_last), 0.0)
     eta = rate * remaining if status != "finished" else 0.0
     n0 = params["n_particles"]
-    w0, w1 = averaging_window(params, t_last)
-    note = ("" if w0 == params["average_start"] else
-            f"average_start = {params['average_start']:g} s not reached yet: the whole run "
-            "so far")
+    # the one window rule (metrics.stationarity): after the last switch, from MSER-5's cut
+    rule = stationary_window(t, series["mean_height_m"], read_changes(case))
+    w0, w1 = (rule.start, rule.end) if rule.n else (0.0, t_last)
+    note = "" if rule.decided else rule.status
 
     data: dict[str, Any] = {
         "case": str(case.resolve()), "generated_utc": _iso(now), "generated_unix": now,
@@ -248,7 +250,7 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
         "remaining_simulated_s": remaining, "eta_s": eta,
         "eta_utc": _iso(now + eta) if status == "running" and math.isfinite(eta) else None,
         "last_snapshot_age_s": _age(now, newest),
-        "window": [w0, w1], "window_note": note,
+        "window": [w0, w1], "window_note": note, "window_rule": rule.as_dict(),
     }
     data["particles_lost"] = (n0 - data["particles_in_box"]
                               if data["particles_in_box"] is not None else None)

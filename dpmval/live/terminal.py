@@ -61,14 +61,16 @@ def table(state: LiveState) -> str:
     for s in d["stats"]:
         scale, unit = (1e3, "mm") if s["unit"] == "m" else (1.0, s["unit"])
         rows.append([f"{s['name']} ({unit})", str(s["n"]), _pm(s["mean"], s["sem"], scale),
-                     fmt(s["mser_start"]), fmt(s["slope_t"], 3), s["verdict"]])
-    lines += _grid(rows, ["quantity", "n", "mean ± SE", "MSER-5 from (s)", "trend t",
-                          "verdict"])
+                     fmt(s["slope_t"], 3), s["verdict"]])
+    lines += _grid(rows, ["quantity", "n", "mean ± SE", "trend t", "verdict"])
     h = next(s for s in d["stats"] if s["key"] == "mean_bed_height")
     if h["batch_means"]:
         lines.append("batch means <h_p> (mm): "
                      + " ".join(f"{m * 1e3:.2f}" for m in h["batch_means"]))
-    lines.append(f"verdict <h_p>: {h['verdict']}: {h['reason']}")
+    rule = d["window_rule"]
+    lines.append(f"verdict <h_p>: {rule['verdict']}: {rule['reason']}"
+                 + ("" if rule["decided"] else
+                    f"; Tables 4-5 n/a until the window holds {fmt(rule['min_window_s'])} s"))
     shares = d["energy_shares_pct"]
     if shares:
         lines.append("energy shares (% of E_tot): " + ", ".join(

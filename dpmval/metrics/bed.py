@@ -14,7 +14,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpmval import paper
+from dpmval.metrics.frequency import (  # re-exported: the bed's metrics in one namespace
+    CYCLE_BAND,
+    cycle_frequency,
+    cycle_periods,
+    dominant_frequency,
+    expansion_frequency,
+    frequency_se,
+)
+
 ENERGY_TERMS = ("E_pot", "E_conv", "E_gran", "E_rot")
+__all__ = ["CYCLE_BAND", "cycle_frequency", "cycle_periods", "dominant_frequency",
+           "expansion_frequency", "frequency_se"]
 
 
 @dataclass(frozen=True)
@@ -122,52 +134,11 @@ def time_average(t: np.ndarray, x: np.ndarray, t_start: float,
     return float(np.mean(np.asarray(x, float)[sel])) if sel.any() else math.nan
 
 
-def dominant_frequency(t: np.ndarray, x: np.ndarray, pad: int = 16) -> float:
-    """Frequency of the highest spectral peak of ``x(t)`` (mean removed), in Hz.
-
-    A Hann-windowed periodogram, zero-padded ``pad`` times, with a parabolic fit through
-    the peak bin: over a 5 s window the raw resolution is 0.2 Hz, too coarse for
-    Table 4's 2.1 vs 2.6 Hz. Uneven samples are first interpolated onto an even grid.
-    The zero bin is excluded; NaN when fewer than 4 samples, a constant signal, or no
-    peak above the main lobe (the power still rising towards f = 0 at the lobe's edge:
-    a trend, or a window shorter than ~2 periods - 0.5 s of a collapsing bed gave -0.29 Hz
-    before this rule, a parabola through a monotone edge).
-    """
-    t = np.asarray(t, float)
-    x = np.asarray(x, float)
-    if len(t) < 4:
-        return math.nan
-    dt = float(np.median(np.diff(t)))
-    if dt <= 0:
-        return math.nan
-    if np.ptp(np.diff(t)) > 1e-6 * dt:
-        even = np.arange(t[0], t[-1] + dt / 2, dt)
-        x = np.interp(even, t, x)
-    y = x - x.mean()
-    if not np.any(np.abs(y) > 1e-15 * max(1.0, float(np.abs(x).max()))):
-        return math.nan
-    y = y * np.hanning(len(y))
-    nfft = int(2 ** math.ceil(math.log2(len(y) * pad)))
-    power = np.abs(np.fft.rfft(y, nfft)) ** 2
-    freqs = np.fft.rfftfreq(nfft, dt)
-    # skip the main lobe around f = 0 left by the mean removal and the window
-    lobe = int(math.ceil(2 * nfft / len(y)))
-    if lobe >= len(power) - 1:
-        return math.nan
-    k = lobe + int(np.argmax(power[lobe:]))
-    if power[k - 1] > power[k]:  # not a peak: the spectrum still rises below the lobe
-        return math.nan
-    if k < len(power) - 1:
-        a, b, c = np.log(power[k - 1:k + 2] + 1e-300)
-        denom = a - 2 * b + c
-        shift = 0.5 * (a - c) / denom if denom < 0 else 0.0
-        return float((k + min(max(shift, -0.5), 0.5)) * (freqs[1] - freqs[0]))
-    return float(freqs[k])
-
-
 def height_statistics(t: np.ndarray, h: np.ndarray, t_start: float,
                       t_end: float | None = None) -> dict[str, float]:
-    """Table 4 over the window: <h_p>_t, RMS of <h_p> about its mean, dominant frequency."""
+    """Table 4 over the window: <h_p>_t, RMS of <h_p> about its mean, expansion frequency
+    (:func:`~dpmval.metrics.frequency.expansion_frequency`, the estimator the frequency
+    study chose)."""
     sel = window(t, t_start, t_end)
     tt, hh = np.asarray(t, float)[sel], np.asarray(h, float)[sel]
     if not len(hh):
@@ -175,7 +146,7 @@ def height_statistics(t: np.ndarray, h: np.ndarray, t_start: float,
                 "expansion_frequency_Hz": math.nan}
     return {"mean_bed_height_m": float(hh.mean()),
             "rms_bed_height_m": float(np.sqrt(np.mean((hh - hh.mean()) ** 2))),
-            "expansion_frequency_Hz": dominant_frequency(tt, hh)}
+            "expansion_frequency_Hz": expansion_frequency(tt, hh)}
 
 
 def cell_sums(xyz: np.ndarray, v: np.ndarray, d: np.ndarray | float,
@@ -267,18 +238,9 @@ def mass_balance(n_initial: int, n: np.ndarray, mass: np.ndarray,
 # about one bubble period, so their means are nearly independent, and the paper's 5 s
 # window still gives B = 10.
 BATCH_S = 0.5
-# a window's statistics are decided once it holds this much bubbling (issue 13's minimum;
-# the paper averages 5 s, 15-20 s): Tables 4-5 and the fluidized Δp alike, 6 batches
-MIN_WINDOW_S = 3.0
-# The frequency's SE cannot come from batches: the spectral peak of a batch of T seconds
-# is resolved only above its main lobe, 2/T Hz (:func:`dominant_frequency`), so 1 s
-# batches never resolve the bed's 1.25-2 Hz and a 3 s window holds one batch long enough.
-# It comes from the bed's own cycles instead (:func:`cycle_periods`): an up-crossing of the
-# window mean counts once the signal has swung from below mean − CYCLE_BAND·RMS to above
-# mean + CYCLE_BAND·RMS, so noise about the mean does not split a cycle.
-CYCLE_BAND = 0.25
-
-
+# a window's statistics are decided once it holds this much bubbling (the paper averages
+# 5 s, 15-20 s): Tables 4-5 and the fluidized Δp alike, 6 batches (tolerances.csv says why)
+MIN_WINDOW_S = paper.tolerance("bed_min_window_s")
 def batches(t: np.ndarray, t_start: float, t_end: float, batch_s: float) -> list[np.ndarray]:
     """Index arrays of the samples in each whole batch of ``batch_s`` from ``t_start``."""
     t = np.asarray(t, float)
@@ -310,49 +272,13 @@ def mean_se(t: np.ndarray, x: np.ndarray, t_start: float, t_end: float,
             "se": batch_se([x[g].mean() for g in groups]), "n_batches": len(groups)}
 
 
-def cycle_periods(t: np.ndarray, x: np.ndarray, band: float = CYCLE_BAND) -> np.ndarray:
-    """Durations of the full cycles of ``x(t)``: the times between successive up-crossings
-    of its mean, with hysteresis (a Schmitt trigger): a crossing counts once ``x`` has gone
-    from below mean − ``band``·RMS to above mean + ``band``·RMS, and is timed at the last
-    crossing of the mean on the way (linear interpolation)."""
-    t, x = np.asarray(t, float), np.asarray(x, float)
-    if len(t) < 3:
-        return np.zeros(0)
-    y = x - x.mean()
-    b = band * float(np.sqrt(np.mean(y**2)))
-    ups: list[float] = []
-    armed, last_zero = False, math.nan
-    for i in range(1, len(y)):
-        if y[i - 1] <= 0 < y[i]:
-            last_zero = float(t[i - 1] + (t[i] - t[i - 1]) * -y[i - 1] / (y[i] - y[i - 1]))
-        if y[i] < -b:
-            armed = True
-        elif armed and y[i] > b:
-            ups.append(last_zero)
-            armed = False
-    return np.diff(np.asarray(ups))
-
-
-def cycle_frequency(t: np.ndarray, x: np.ndarray) -> dict[str, float]:
-    """The mean cycle frequency 1 / mean period, its SE from the spread of the periods
-    (successive bubble cycles taken as independent; delta method), and the cycle count.
-    NaN SE below 2 full cycles."""
-    periods = cycle_periods(t, x)
-    n = len(periods)
-    if not n:
-        return {"cycle_frequency_Hz": math.nan, "cycle_frequency_se_Hz": math.nan,
-                "n_cycles": 0}
-    mean = float(periods.mean())
-    se = (float(np.std(periods, ddof=1) / math.sqrt(n)) / mean**2 if n >= 2 else math.nan)
-    return {"cycle_frequency_Hz": 1.0 / mean, "cycle_frequency_se_Hz": se, "n_cycles": n}
-
-
 def height_statistics_se(t: np.ndarray, h: np.ndarray, t_start: float, t_end: float,
                          batch_s: float = BATCH_S) -> dict[str, float]:
     """Table 4 with standard errors: the mean (batch means), the RMS about the window mean
-    (per-batch mean squares about it; SE by the delta method), the frequency (the spectral
-    peak over the window; its SE that of the mean cycle frequency, from the spread of the
-    window's cycle periods, which is given beside it: :data:`CYCLE_BAND`)."""
+    (per-batch mean squares about it; SE by the delta method), the frequency (its SE from
+    the frequency study at the window's length, :func:`frequency_se`: a batch of 0.5-1 s
+    cannot resolve a 1.3-2 Hz bed). The spectral peak (the paper's "dominant frequency")
+    and the cycle count are given beside it for comparison, not used."""
     t, h = np.asarray(t, float), np.asarray(h, float)
     base = height_statistics(t, h, t_start, t_end)
     hbar = base["mean_bed_height_m"]
@@ -361,10 +287,12 @@ def height_statistics_se(t: np.ndarray, h: np.ndarray, t_start: float, t_end: fl
     rms = base["rms_bed_height_m"]
     sel = window(t, t_start, t_end)
     cycles = cycle_frequency(t[sel], h[sel])
+    span = float(t[sel][-1] - t[sel][0]) if sel.sum() > 1 else 0.0
     return {**base,
             "mean_bed_height_se_m": batch_se([h[g].mean() for g in groups]),
             "rms_bed_height_se_m": (batch_se(ms) / (2 * rms) if rms > 0 else math.nan),
-            "expansion_frequency_se_Hz": cycles["cycle_frequency_se_Hz"],
+            "expansion_frequency_se_Hz": frequency_se(base["expansion_frequency_Hz"], span),
+            "spectral_peak_Hz": dominant_frequency(t[sel], h[sel]),
             "cycle_frequency_Hz": cycles["cycle_frequency_Hz"],
             "n_cycles": cycles["n_cycles"], "n_batches": len(groups)}
 

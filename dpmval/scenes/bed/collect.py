@@ -11,6 +11,7 @@ import numpy as np
 from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
 from dpmval.metrics.ergun import bed_weight_dp_from_particles
+from dpmval.metrics.stationarity import StationaryWindow, stationary_window
 from dpmval.scenes.bed.reduce import (
     SERIES_COLUMNS,
     grid_of,
@@ -21,7 +22,7 @@ from dpmval.scenes.bed.reduce import (
     read_series,
     snapshot_files,
 )
-from dpmval.scenes.bed.state import momentum_series
+from dpmval.scenes.bed.state import momentum_series, read_changes
 
 # the paper bed's start-up at 2.0 Umf: the packed bed lifts as a plug, collapses (0.61 s)
 # and bubbles from ~0.6 s on (docs/bed.md); fluidized-state statistics start after it
@@ -29,12 +30,17 @@ STARTUP_S = 1.0
 MAX_PRESSURE_SAMPLES = 200_000  # every step of 20 s is 1e6 rows: thin for the cache
 
 
-def averaging_window(params: dict[str, Any], t_last: float) -> tuple[float, float]:
-    """[average_start, end]; a run that ended before average_start averages all of it."""
-    start = params["average_start"]
-    if start >= t_last:
-        start = 0.0
-    return start, t_last
+def run_window(case_dir: Path | str, series: dict[str, np.ndarray] | None = None
+               ) -> StationaryWindow:
+    """The run's window by the one rule (:func:`dpmval.metrics.stationarity.
+    stationary_window`): after its last recorded switch, from MSER-5's cut on ⟨h_p⟩."""
+    series = series if series is not None else read_series(case_dir)
+    return stationary_window(series["time"], series["mean_height_m"], read_changes(case_dir))
+
+
+def window_span(rule: StationaryWindow, t_last: float) -> tuple[float, float]:
+    """[start, end] of a rule's window ([0, t_last] before any sample)."""
+    return (rule.start, rule.end) if rule.n else (0.0, t_last)
 
 
 def bed_weight_pa(params: dict[str, Any]) -> float:
@@ -89,20 +95,27 @@ def _read_labels(path: Path) -> np.ndarray:
     return np.asarray(arr, np.int64)
 
 
-def collect_bed(case_dir: Path | str, params: dict[str, Any]
+def collect_bed(case_dir: Path | str, params: dict[str, Any],
+                window: tuple[float, float] | None = None
                 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Result dict (JSON-able) and arrays (series, pressure, maps) of one bed run."""
+    """Result dict (JSON-able) and arrays (series, pressure, maps) of one bed run, over
+    its window by the one rule (:func:`run_window`) unless ``window`` is given; Tables
+    4-5 with their standard errors and the window's verdict beside them."""
     case = Path(case_dir)
     grid = grid_of(params)
     series = read_series(case)
     t = series["time"]
     t_last = float(t[-1]) if len(t) else 0.0
-    w0, w1 = averaging_window(params, t_last)
+    rule = run_window(case, series)
+    w0, w1 = window if window is not None else window_span(rule, t_last)
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     n0 = params["n_particles"]
     result: dict[str, Any] = {
         "simulated_s": t_last, "n_snapshots": int(len(t)), "n_particles": n0,
         "window_start_s": w0, "window_end_s": w1,
+        "window_verdict": rule.verdict, "window_decided": rule.decided,
+        "window_status": rule.status, "window_reason": rule.reason,
+        "last_switch_s": rule.switch_at,
         "n_particles_end": int(series["n_particles"][-1]) if len(t) else 0,
     }
     result.update(bm.mass_balance(n0, series["n_particles"], series["mass_kg"], n0 * m_p))
@@ -111,6 +124,10 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
              for k in ("E_pot", "E_kin", "E_conv", "E_gran", "E_rot", "E_tot")}
     result.update({f"{k}_J": v for k, v in means.items()})
     result.update(bm.energy_percentages(means))
+    if len(t):  # the standard errors of Tables 4-5 (the same window, batch means)
+        se = _table_se(series, w0, w1)
+        result.update({k: v for k, v in se.items() if k.endswith(("_se_m", "_se_Hz",
+                                                                  "_se_J", "_se_pct"))})
 
     arrays: dict[str, np.ndarray] = {f"series_{c}": series[c] for c in SERIES_COLUMNS}
     arrays["times"], arrays["mean_height"] = t, series["mean_height_m"]  # short names
@@ -171,6 +188,18 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     return result, arrays
 
 
+def _table_se(series: dict[str, np.ndarray], t_start: float, t_end: float
+              ) -> dict[str, Any]:
+    """Tables 4-5 over [t_start, t_end] of a reduced series, each with its SE."""
+    t = series["time"]
+    out: dict[str, Any] = {}
+    out.update(bm.height_statistics_se(t, series["mean_height_m"], t_start, t_end))
+    out.update(bm.energy_statistics_se(
+        t, {k: series[f"{k}_J"] for k in ("E_pot", "E_conv", "E_gran", "E_rot", "E_tot")},
+        t_start, t_end))
+    return out
+
+
 def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: float,
                        t_end: float) -> dict[str, Any]:
     """Tables 4-5, Δp and its balance over [t_start, t_end], each with its batch-means SE.
@@ -185,10 +214,7 @@ def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: fl
     out: dict[str, Any] = {"window_start_s": t_start, "window_end_s": t_end,
                            "window_s": t_end - t_start,
                            "n_samples": int(bm.window(t, t_start, t_end).sum())}
-    out.update(bm.height_statistics_se(t, series["mean_height_m"], t_start, t_end))
-    out.update(bm.energy_statistics_se(
-        t, {k: series[f"{k}_J"] for k in ("E_pot", "E_conv", "E_gran", "E_rot", "E_tot")},
-        t_start, t_end))
+    out.update(_table_se(series, t_start, t_end))
     area = params["width"] * params["depth"]
     weight = bed_weight_pa(params)
     out["bed_weight_pressure_Pa"] = weight

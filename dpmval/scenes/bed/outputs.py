@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from dpmval import paper
+from dpmval.metrics.tables45 import COLUMNS, verdicts
 from dpmval.scenes.bed.figures import write_figures
 from dpmval.scenes.bed.scene import BED_SPEC, FIG7_TIMES
 
@@ -25,6 +26,11 @@ SUMMARY_COLUMNS = (
     "label", "profile", "paper_setup", "youngs_modulus", "dt", "window_start_s",
     "window_end_s", "particles_lost", "mass_error_rel", "pressure_drop_mean_Pa",
     "bed_weight_pressure_Pa", "wall_s_per_simulated_s", "case_disk_MB",
+    # the window by the one rule (metrics.stationarity) and whether Tables 4-5 are decided
+    "window_verdict", "window_decided", "window_status", "last_switch_s",
+    *(c.se_key for c in COLUMNS),
+    # per column against the paper's DPMFoam (metrics.tables45): pass | fail | n/a
+    *(f"{c.key}_{x}" for c in COLUMNS for x in ("verdict", "dev_pct", "tol_pct")),
 )
 TABLE4 = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz")
 TABLE5 = ("E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct")
@@ -101,6 +107,10 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
     row["wall_s_per_simulated_s"] = (result.get("wall_s") or math.nan) / sim if sim else math.nan
     if row["paper_setup"] != "no":
         row.update(paper_values(params["u_over_umf"]))
+        for v in verdicts(result, params["u_over_umf"], bool(result.get("window_decided")),
+                          str(result.get("window_status") or "")):
+            row.update({f"{v.key}_verdict": v.status, f"{v.key}_dev_pct": v.dev_pct,
+                        f"{v.key}_tol_pct": v.tol_pct})
     shown = {k: v for k, v in result.items() if k != "arrays"}
     (out / "result.json").write_text(json.dumps(shown, indent=2, default=str) + "\n")
     try:

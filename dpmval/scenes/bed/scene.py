@@ -128,7 +128,8 @@ class BedScene(Scene):
 
     name = "bed"
     spec = BED_SPEC
-    result_version = "3"  # reduced store + Sect. 4.2 metrics; no frequency without a peak
+    # 4: the window by the one rule (metrics.stationarity), Tables 4-5 SEs in the result
+    result_version = "4"
     profiles = {
         # the paper's bed and material, 0.01 s (500 steps): the pipeline end to end,
         # ~2 min on 2 free cores (~0.17 s/step at E = 1e8: 3 collision sub-cycles) where
