@@ -6,7 +6,6 @@ traces, on the shipped 2.0 Umf state, and on a 1.5 Umf fixture built from it in 
 from __future__ import annotations
 
 import json
-import math
 import shutil
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import numpy as np
 import pytest
 
 from dpmval import paper
+from dpmval.bench.frequency import ar1
 from dpmval.metrics import stationarity as st
 from dpmval.metrics import tables45 as t45
 from dpmval.report import reference_checks as rc
@@ -25,18 +25,9 @@ from dpmval.scenes.bed.state import STATE_ENV, case_params
 T = np.arange(1, 601) * 0.01  # 6 s at the bed's 0.01 s snapshots
 
 
-def _ar1(rng, n, a):
-    e = rng.normal(size=n) * math.sqrt(1 - a * a)
-    x = np.empty(n)
-    x[0] = rng.normal()
-    for i in range(1, n):
-        x[i] = a * x[i - 1] + e[i]
-    return x
-
-
 def _bubbling(rng, t=T):
     return (0.1 + 0.005 * np.sin(2 * np.pi * 2 * t + rng.uniform(0, 2 * np.pi))
-            + 0.004 * _ar1(rng, len(t), math.exp(-0.01 / 0.1)))
+            + 0.004 * ar1(len(t), 0.1, rng))
 
 
 # ---------------------------------------------------------------------------- the rule

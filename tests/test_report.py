@@ -178,10 +178,14 @@ NOT_IN_FIXTURES = ("Reference run", "Quick bed", "Oblique")
 
 
 def _reference_statuses() -> tuple[str, ...]:
-    """What the shipped reference run's two checks may read: n/a until its window holds
-    3 s of bubbling, then a verdict."""
-    ref = load.load_reference()
-    return ("pass", "fail") if ref is not None and ref["decided"] else ("n/a",)
+    """What the reference runs' checks may read: n/a for a velocity not run yet or whose
+    window is not decided (the shipped 2.0 Umf state's 1.84 s), a verdict once it is."""
+    refs = load.load_references()
+    decided = any(r and r["decided"] for r in refs["runs"].values())
+    return ("n/a", "pass", "fail") if decided else ("n/a",)
+
+
+N_REFERENCE_CHECKS = 5  # a row per velocity (1.25, 1.5, 2.0 Umf), the two trend rows
 
 
 def test_summary_lines_with_tolerances(built):
@@ -190,8 +194,8 @@ def test_summary_lines_with_tolerances(built):
     assert len(rows) == 8
     assert all(r[0].startswith("PASS") for r in rows), rows
     reference = [r for r in all_rows if r[1].startswith("Reference run")]
-    assert len(reference) == 2 and all(r[0].lower().startswith(_reference_statuses())
-                                       for r in reference)
+    assert len(reference) == N_REFERENCE_CHECKS and all(
+        r[0].lower().startswith(_reference_statuses()) for r in reference)
     tolerances = " ".join(r[2] for r in rows)
     for tol in ("≤ 2 %", "≤ 1 %", "≤ 1e-06", "≤ 5 %", "≤ 3 %"):
         assert tol in tolerances
@@ -229,7 +233,7 @@ def test_no_results_at_all(tmp_path):
     assert all(c.status == "missing" for c in summary["checks"]
                if not c.name.startswith("Reference run"))
     reference = [c.status for c in summary["checks"] if c.name.startswith("Reference run")]
-    assert len(reference) == 2 and set(reference) <= set(_reference_statuses())
+    assert len(reference) == N_REFERENCE_CHECKS and set(reference) <= set(_reference_statuses())
     for cmd in ("dpmval collisions", "dpmval bed --profile quick",
                 "dpmval ergun --profile quick", "dpmval bench"):
         assert cmd in html

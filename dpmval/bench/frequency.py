@@ -64,7 +64,7 @@ class BubblingModel:
     mean: float = 0.11  # m (irrelevant to every estimator: each removes the mean)
 
 
-def _ar1(n: int, tau: float, rng: np.random.Generator) -> np.ndarray:
+def ar1(n: int, tau: float, rng: np.random.Generator) -> np.ndarray:
     """A stationary unit-variance OU process sampled every DT (AR(1))."""
     a = math.exp(-DT / tau)
     e = rng.standard_normal(n) * math.sqrt(1 - a * a)
@@ -77,11 +77,11 @@ def synthetic(model: BubblingModel, f0: float, window_s: float,
     """One draw: (t, ⟨h_p⟩) over ``window_s`` at 100 Hz, oscillation at ``f0`` Hz."""
     n = int(round(window_s / DT)) + 1
     burn = int(10 * max(model.tau_red, 1 / f0) / DT)  # start the filters in their state
-    freq = f0 * np.clip(1 + model.jitter * _ar1(n, 1 / f0, rng), 0.2, None)
+    freq = f0 * np.clip(1 + model.jitter * ar1(n, 1 / f0, rng), 0.2, None)
     phase = 2 * np.pi * np.cumsum(freq) * DT + rng.uniform(0, 2 * np.pi)
     osc = math.sqrt(2) * np.sin(phase)
     b = math.exp(-DT / model.tau_smooth)
-    red = lfilter([1 - b], [1.0, -b], _ar1(n + burn, model.tau_red, rng))[burn:]
+    red = lfilter([1 - b], [1.0, -b], ar1(n + burn, model.tau_red, rng))[burn:]
     red = red / math.sqrt(_smoothed_variance(model))
     x = math.sqrt(model.share) * osc + math.sqrt(1 - model.share) * red
     return np.arange(n) * DT, model.mean + model.rms * x

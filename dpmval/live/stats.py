@@ -36,6 +36,7 @@ from dpmval.metrics.stationarity import (
     T_CRIT_8DOF,
     batch_means,
     trend,
+    trend_test,
 )
 
 __all__ = ["WindowStats", "window_stats", "batch_means", "trend", "N_BATCHES",
@@ -85,14 +86,7 @@ def window_stats(name: str, unit: str, t: np.ndarray, x: np.ndarray, start: floa
                            f"{n} samples in the window; {MIN_SAMPLES} are needed for "
                            f"{N_BATCHES} batch means")
     sem = batch_sem(xw, N_BATCHES)
-    means, mid, edges = batch_means(tw, xw)
-    slope, tstat = trend(mid, means)
-    if abs(tstat) > T_CRIT_8DOF:
-        verdict = "drifting"
-        reason = (f"the batch means trend by {slope:.3g} {unit}/s, |t| = {abs(tstat):.2f} "
-                  f"> {T_CRIT_8DOF} (5 %, 8 dof)")
-    else:
-        verdict = "stationary"
-        reason = f"no trend in the batch means (|t| = {abs(tstat):.2f} <= {T_CRIT_8DOF})"
+    means, _, edges = batch_means(tw, xw)
+    slope, tstat, verdict, reason = trend_test(tw, xw, unit)
     return WindowStats(name, unit, start, end, n, mean, sem, std, slope, tstat, verdict,
                        reason, [float(v) for v in means], [float(v) for v in edges])

@@ -81,6 +81,21 @@ def trend(mid: np.ndarray, means: np.ndarray) -> tuple[float, float]:
     return slope, slope / se
 
 
+def trend_test(t: np.ndarray, x: np.ndarray, unit: str = ""
+               ) -> tuple[float, float, str, str]:
+    """(slope, t, verdict, reason) of the trend of 10 batch means of ``x(t)``: "drifting"
+    when |t| > :data:`T_CRIT_8DOF`, else "stationary"."""
+    means, mid, _ = batch_means(t, x)
+    slope, tstat = trend(mid, means)
+    per = f" {unit}/s" if unit else "/s"
+    if abs(tstat) > T_CRIT_8DOF:
+        return slope, tstat, "drifting", (f"the batch means trend by {slope:.3g}{per}, "
+                                          f"|t| = {abs(tstat):.2f} > {T_CRIT_8DOF} "
+                                          "(5 %, 8 dof)")
+    return slope, tstat, "stationary", (f"no trend in the batch means (|t| = "
+                                        f"{abs(tstat):.2f} ≤ {T_CRIT_8DOF})")
+
+
 def mser_bound(n: int, batch: int = MSER_BATCH,
                max_fraction: float = MSER_MAX_FRACTION) -> int:
     """The largest truncation :func:`mser_truncation` can return for ``n`` samples."""
@@ -162,20 +177,13 @@ def stationary_window(t: np.ndarray, h: np.ndarray,
     drop = mser_truncation(hs, batch=MSER_BATCH, max_fraction=MSER_MAX_FRACTION)
     at_bound = drop >= mser_bound(n) > 0
     tw, hw = ts[drop:], hs[drop:]
-    means, mid, _ = batch_means(tw, hw)
-    slope, tstat = trend(mid, means)
-    searched = last - first
+    slope, tstat, verdict, trend_reason = trend_test(tw, hw)
+    cut = f"MSER-5 cuts {tw[0] - first:.2f} s of the {last - first:.2f} s {where}"
     if at_bound:
         verdict = "transient"
-        reason = (f"MSER-5 cuts {tw[0] - first:.2f} s of the {searched:.2f} s {where}, "
-                  f"its limit ({MSER_MAX_FRACTION:.0%}): the transient may not be over")
-    elif abs(tstat) > T_CRIT_8DOF:
-        verdict = "drifting"
-        reason = (f"after the MSER-5 cut the batch means trend by {slope:.3g}/s, "
-                  f"|t| = {abs(tstat):.2f} > {T_CRIT_8DOF} (5 %, 8 dof)")
+        reason = (f"{cut}, its limit ({MSER_MAX_FRACTION:.0%}): the transient may not be "
+                  "over")
     else:
-        verdict = "stationary"
-        reason = (f"MSER-5 cuts {tw[0] - first:.2f} s of the {searched:.2f} s {where}; "
-                  f"no trend after it (|t| = {abs(tstat):.2f} ≤ {T_CRIT_8DOF})")
+        reason = f"{cut}; after it {trend_reason}"
     return StationaryWindow(first, switch, float(tw[0]), last, len(hw), int(drop),
                             bool(at_bound), slope, tstat, verdict, reason, min_window_s)

@@ -21,14 +21,13 @@ import numpy as np
 import pandas as pd
 
 from dpmval import paper
-from dpmval.metrics.bed import ENERGY_TERMS, MIN_WINDOW_S, energy_deviation_split
+from dpmval.metrics.bed import MIN_WINDOW_S
 from dpmval.metrics.ergun import check_range, window_verdict
 from dpmval.report.fmt import case_range, is_num, pct, run_name, sig, to_float, when
 from dpmval.report.model import Check, Results, SectionData, col
-from dpmval.scenes.bed.collect import STARTUP_S
+from dpmval.report.reference_checks import reference_checks
 from dpmval.scenes.bed.outputs import TABLE4, TABLE5
 from dpmval.scenes.bed.regression import judge
-from dpmval.scenes.bed.state import REFERENCE_BED
 from dpmval.suites import oblique as oblique_suite
 
 log = logging.getLogger(__name__)
@@ -47,10 +46,8 @@ TOL_ERGUN_PCT = paper.tolerance("ergun_pct")
 ERGUN_BELOW_UMF = paper.tolerance("ergun_below_umf")
 TOL_BED_WEIGHT_PCT = paper.tolerance("bed_weight_pct")
 BED_WEIGHT_ABOVE_UMF = paper.tolerance("bed_weight_above_umf")
-# the reference bed run (Tables 4-5 at 2.0 Umf): within max(5 %, 2 SE) of the paper's
-# DPMFoam, decided once the window holds MIN_WINDOW_S of bubbling after the start-up
-TOL_BED_REFERENCE_PCT = paper.tolerance("bed_reference_pct")
-TOL_BED_REFERENCE_SE = paper.tolerance("bed_reference_se")
+# the reference bed runs (Tables 4-5 at each velocity): the rule and its tolerances are
+# dpmval.metrics.tables45's (tolerances.csv), the checks dpmval.report.reference_checks'
 # the expansion frequency needs >= 2 periods above the spectrum's main lobe (2 / T):
 # a shorter averaging window leaves it undefined (NaN), which is not a failure
 FREQ_WINDOW_S = 2.0
@@ -107,7 +104,7 @@ def evaluate(res: Results) -> list[Check]:
             c.computed = when(sec.freshness.written_at) if c.status in (
                 "pass", "fail", "n/a") else ""
         checks.extend(new)
-    checks.extend(reference_checks(res.reference))
+    checks.extend(reference_checks(res.references))
     try:
         checks.extend(quick_bed_checks(res.quick_bed))
     except Exception as exc:  # noqa: BLE001 - a broken check must not break the report
@@ -268,54 +265,6 @@ def bed_checks(data: SectionData) -> list[Check]:
                             "(particles_lost or n_particles_start/n_particles_end)",
                             anchor="bed"))
     return checks
-
-
-def reference_checks(ref: dict[str, Any] | None) -> list[Check]:
-    """⟨h_p⟩ and E_tot of the reference run against the paper's DPMFoam, within
-    max(5 %, 2 SE)."""
-    names = (("mean_bed_height_m", "mean_bed_height_se_m", "⟨h_p⟩_t", "m"),
-             ("E_tot_J", "E_tot_se_J", "E_tot", "J"))
-    tol_text = f"|dev| ≤ max({TOL_BED_REFERENCE_PCT:g} %, {TOL_BED_REFERENCE_SE:g} SE)"
-    if ref is None:
-        return [Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)", tol_text,
-                      "missing", detail=f"no reference state {REFERENCE_BED} in the package",
-                      anchor="bed-reference") for _, _, label, _ in names]
-    foam = ref["paper_rows"]["DPMFoam"]
-    s = ref["stats"]
-    out = []
-    for key, se_key, label, unit in names:
-        value, se, target = s[key], s.get(se_key, math.nan), float(foam[key])
-        dev = deviation(value, target)
-        tol = max(TOL_BED_REFERENCE_PCT,
-                  TOL_BED_REFERENCE_SE * 100 * se / target if math.isfinite(se) else 0.0)
-        measured = (f"{value:.4g} ± {se:.2g} {unit} vs {foam[key]} ({dev:+.1f} %, "
-                    f"tolerance {tol:.1f} %)")
-        window_text = (f"window {s['window_start_s']:.2f}–{s['window_end_s']:.2f} s "
-                       f"({s['window_s']:.2f} s, {s['n_batches']} batches of 0.5 s)")
-        if not ref["decided"]:
-            status = "n/a"
-            detail = (f"the reference run has reached {ref['t_last']:.2f} s; the check needs "
-                      f"{MIN_WINDOW_S:g} s of bubbling after {STARTUP_S:g} s, i.e. "
-                      f"≥ {STARTUP_S + MIN_WINDOW_S:g} s ({window_text}); resume it with "
-                      "`dpmval bed --resume` (docs/bed.md)")
-        else:
-            status = "pass" if abs(dev) <= tol else "fail"
-            detail = window_text
-        if key == "E_tot_J":
-            detail += "; " + _energy_split_text(s, foam)
-        out.append(Check("bed", f"Reference run: {label} vs paper DPMFoam (2.0 Umf)",
-                         tol_text, status, measured=measured, detail=detail,
-                         anchor="bed-reference"))
-    return out
-
-
-def _energy_split_text(stats: dict[str, Any], foam: dict[str, str]) -> str:
-    """E_tot's deviation by share (percentage points of the paper's E_tot)."""
-    pct_ref = {f"{k}_pct": float(foam[f"{k}_pct"]) for k in ENERGY_TERMS}
-    split = energy_deviation_split(stats["E_tot_J"], stats, float(foam["E_tot_J"]), pct_ref)
-    parts = ", ".join(f"{k} {v:+.2f}" for k, v in split.items())
-    return (f"by share, in points of the paper's E_tot: {parts} (E_pot = m·g·⟨h_p⟩: its "
-            "part is the mean height's deviation, the rest kinetic)")
 
 
 def deviation(value: float, ref: float) -> float:

@@ -311,50 +311,6 @@ def bed_bars(rows: list[dict[str, Any]], metric: str, ylabel: str, scale: float 
         return to_uri(fig)
 
 
-def reference_run(ref: dict[str, Any]) -> str | None:
-    """The reference bed run: ⟨h_p⟩(t) with the window and its mean ± SE, and the
-    window's time-averaged solid fraction and vertical particle velocity (Figs. 8-10
-    analogues)."""
-    s, st = ref["series"], ref["stats"]
-    t, h = s["time"], s["mean_height_m"]
-    p = ref["params"]
-    extent = (-p["width"] / 2 * 1e3, p["width"] / 2 * 1e3, 0, p["height"] * 1e3)
-    with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, 3, figsize=(10.5, 3.6),
-                                 gridspec_kw={"width_ratios": [2.2, 1, 1]})
-        ax = axes[0]
-        ax.plot(t, h * 1e3, lw=1.0, color="#1f4e79")
-        ax.axvspan(st["window_start_s"], st["window_end_s"], color="#f2c14e", alpha=0.25,
-                   label="window")
-        m, se = st["mean_bed_height_m"] * 1e3, st["mean_bed_height_se_m"] * 1e3
-        se_text = f" ± {se:.1f}" if math.isfinite(se) else ""
-        ax.axhline(m, color="#c0392b", lw=1, label=f"window mean {m:.1f}{se_text} mm")
-        foam = float(ref["paper_rows"]["DPMFoam"]["mean_bed_height_m"]) * 1e3
-        ax.axhline(foam, color="k", ls="--", lw=1, label=f"paper DPMFoam {foam:.0f} mm")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("⟨h_p⟩ (mm)")
-        ax.legend(loc="best", fontsize=8)
-        arr = ref["arrays"]
-        for ax, key, title, cmap in ((axes[1], "solid_fraction_mean", "solid fraction",
-                                      "viridis"),
-                                     (axes[2], "particle_velocity_mean", "v_z (m/s)",
-                                      "coolwarm")):
-            if key not in arr:
-                ax.set_axis_off()
-                continue
-            data = arr[key] if key == "solid_fraction_mean" else arr[key][..., 2]
-            lim = np.nanmax(np.abs(data)) if key != "solid_fraction_mean" else None
-            im = ax.imshow(data, origin="lower", extent=extent, aspect="auto", cmap=cmap,
-                           vmin=-lim if lim else 0, vmax=lim if lim else 0.64)
-            ax.set_title(f"time-averaged {title}", fontsize=9)
-            ax.set_xlabel("y (mm)")
-            ax.set_ylim(0, min(p["height"], 0.3) * 1e3)
-            fig.colorbar(im, ax=ax, shrink=0.8)
-        axes[1].set_ylabel("z (mm)")
-        fig.tight_layout()
-        return to_uri(fig)
-
-
 # ---------------------------------------------------------------------------- ergun
 
 def ergun(df: pd.DataFrame, below: float, above: float) -> str | None:

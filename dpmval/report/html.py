@@ -19,8 +19,10 @@ import markupsafe
 
 import dpmval
 from dpmval import paper as paper_data
+from dpmval.metrics.tables45 import u_label
 from dpmval.report import figures as F
 from dpmval.report import paths
+from dpmval.report import reference_figures as RF
 from dpmval.report.checks import (
     BED_WEIGHT_ABOVE_UMF,
     ERGUN_BELOW_UMF,
@@ -140,7 +142,7 @@ def context(res: Results, checks: list[Check], fig: FigureMaker) -> dict[str, An
                                               "tangential": THEORY_IMPULSE_TANGENTIAL}}
     ctx["sections"]["collisions"] = collisions_view(secs["collisions"], paper, results, fig)
     ctx["sections"]["oblique"] = oblique_view(res.oblique)
-    ctx["sections"]["bed"] = bed_view(secs["bed"], res.reference, results, fig)
+    ctx["sections"]["bed"] = bed_view(secs["bed"], res.references, results, fig)
     ctx["sections"]["ergun"] = ergun_view(secs["ergun"], results, fig)
     ctx["sections"]["bench"] = bench_view(secs["bench"], results, fig)
     ctx["provenance"] = provenance_rows(secs)
@@ -236,7 +238,7 @@ def _oblique_view(ob: dict[str, Any]) -> dict[str, Any]:
     return v
 
 
-def bed_view(b: SectionData, reference: dict[str, Any] | None, results: Path,
+def bed_view(b: SectionData, references: dict[str, Any] | None, results: Path,
              fig: FigureMaker) -> dict[str, Any]:
     # maps grouped by kind, so one quantity's maps at each velocity sit side by side
     maps = sorted((p for p in b.images if MAP_WORDS.search(p.stem)),
@@ -266,18 +268,43 @@ def bed_view(b: SectionData, reference: dict[str, Any] | None, results: Path,
             "against time, log scale so granular and rotational parts are visible.",
             F.bed_energies, b.extra.get("energies", [])),
     ) if f]
-    if reference is not None:
-        bv["reference"] = {
-            "tables": TR.reference_tables(reference),
-            "figures": [f for f in (fig(
-                "fig-bed-ref", "Reference run at 2.0 Umf: ⟨h_p⟩ against time with the "
-                "averaging window, and the window's time-averaged solid fraction and vertical "
-                "particle velocity (Figs. 8–10 analogues).", F.reference_run, reference),)
-                if f],
-            "state": reference["state"], "dir": reference["dir"],
-            "t_last": reference["t_last"], "decided": reference["decided"],
-            "min_window_s": MIN_WINDOW_S}
+    if references is not None:
+        bv["reference"] = reference_view(references, fig)
     return bv
+
+
+def reference_view(refs: dict[str, Any], fig: FigureMaker) -> dict[str, Any]:
+    """The reference runs in the paper's layout: Tables 4-5 with a block per velocity,
+    Figs. 10-11 at 1.5 Umf, Figs. 7-9 per velocity, the trend across velocities."""
+    runs = refs["runs"]
+    u10 = RF.FIG10_U
+
+    def status(u: float) -> str:
+        run = runs.get(u)
+        return "not run yet" if run is None else run["window"]["status"]
+
+    maps = []
+    for u in TR.VELOCITIES:
+        f = fig(f"fig-bed-maps-{u_label(u)}", f"Figs. 7–9 analogues at {u_label(u)} Umf: "
+                "solid-fraction snapshots inside the window (Fig. 7), the window's "
+                "time-averaged solid fraction (Fig. 8) and particle velocity per cell "
+                "(Fig. 9; arrows (v_y, v_z), colour v_z), from the folded store's 0.1 s "
+                f"blocks inside the window ({status(u)}).", RF.maps, runs.get(u))
+        maps.append({"u": u, "figure": f, "status": status(u)})
+    return {
+        "tables": TR.reference_tables(refs),
+        "fig10": fig("fig-bed-10", f"Fig. 10 analogue: ⟨h_p⟩(t) at {u_label(u10)} Umf with the "
+                     "paper's time-averaged levels (experiment, DPM, DPMFoam, TFM) and this "
+                     f"project's window mean ± SE ({status(u10)}).", RF.fig10, refs),
+        "fig11": fig("fig-bed-11", f"Fig. 11 analogue: E_pot, E_kin, E_gran, E_rot against "
+                     f"time at {u_label(u10)} Umf, and the close-up of E_gran and E_rot (Fig. 11c) "
+                     f"({status(u10)}).", RF.fig11, refs),
+        "trend": fig("fig-bed-trend", "⟨h_p⟩_t and E_tot against the inflow velocity: the "
+                     "paper's four sources and this project (± 2 SE; an open marker: its "
+                     "window is not decided yet).", RF.trend, refs),
+        "maps": maps, "u10": u10, "status10": status(u10),
+        "runs": [{"u": u, "run": runs.get(u), "status": status(u)} for u in TR.VELOCITIES],
+        "min_window_s": refs.get("min_window_s", MIN_WINDOW_S)}
 
 
 def ergun_view(e: SectionData, results: Path, fig: FigureMaker) -> dict[str, Any]:

@@ -99,3 +99,5 @@ class Results:
     reference: dict[str, Any] | None  # the reference bed run (None: not shipped / broken)
     quick_bed: dict[str, Any]  # the quick bed against the reference run (see load_quick_bed)
     problems: list[str] = field(default_factory=list)
+    # the reference runs per velocity and their trend (load.reference.load_references)
+    references: dict[str, Any] | None = None

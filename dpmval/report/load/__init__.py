@@ -22,7 +22,7 @@ from dpmval.report.load.ergun import load_ergun
 from dpmval.report.load.oblique import load_oblique
 from dpmval.report.load.paper import load_paper
 from dpmval.report.load.quick_bed import load_quick_bed
-from dpmval.report.load.reference import load_reference
+from dpmval.report.load.reference import load_references
 from dpmval.report.model import Results, SectionData
 from dpmval.scenes.bed.outputs import TABLE4, TABLE5
 
@@ -50,11 +50,12 @@ def load_all(results: Path) -> Results:
             s.problems.append(f"could not load the results: {type(exc).__name__}: {exc}")
             secs[name] = s
     try:
-        reference = load_reference()
+        references: dict | None = load_references()
     except Exception as exc:  # noqa: BLE001 - a broken state must not break the report
-        log.exception("loading the reference bed run failed")
-        problems.append(f"reference bed run: {type(exc).__name__}: {exc}")
-        reference = None
+        log.exception("loading the reference bed runs failed")
+        problems.append(f"reference bed runs: {type(exc).__name__}: {exc}")
+        references = None
+    reference = (references or {}).get("runs", {}).get(2.0)
     try:
         quick = load_quick_bed(results)
     except Exception as exc:  # noqa: BLE001 - the checks then say it raised
@@ -66,4 +67,5 @@ def load_all(results: Path) -> Results:
         "rows5": bed_comparison(secs["bed"], paper, "table5", TABLE5)}
     oblique = load_oblique(results, secs["collisions"])
     return Results(root=results, paper=paper, sections=secs, oblique=oblique,
-                   reference=reference, quick_bed=quick, problems=problems)
+                   reference=reference, quick_bed=quick, problems=problems,
+                   references=references)

@@ -1,94 +1,160 @@
-"""The reference bed run the package ships (``dpmval/reference_runs/``): its window,
-statistics with standard errors, maps, momentum budget and the paper's rows at 2.0 Umf.
+"""The reference bed runs: one saved state per velocity of the paper (1.25, 1.5, 2.0 Umf).
+
+A state is found by its parameters, not its folder name: every ``*/state.json`` under
+:func:`~dpmval.scenes.bed.state.state_roots` (``$DPMVAL_STATE_DIR`` first, then the
+package's ``dpmval/reference_runs/``) whose run is the paper's bed at one of its
+velocities; per velocity the first root that has one, and in it the newest restart. Each
+is averaged over its window by the one rule (:func:`dpmval.scenes.bed.collect.run_window`:
+after its last switch, from MSER-5's cut) and every Tables 4-5 column gets its verdict
+(:mod:`dpmval.metrics.tables45`); a velocity with no state is "not run yet".
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 from dpmval import paper as paper_data
 from dpmval.metrics import bed as bm
 from dpmval.metrics.coupling import budget_split
+from dpmval.metrics.tables45 import TREND_KEYS, VELOCITIES, trend_check, verdicts
 from dpmval.report.checks import MIN_WINDOW_S
 from dpmval.scenes.bed.collect import (
     STARTUP_S,
     bed_weight_pa,
     collect_bed,
     gas_weight_n,
+    run_window,
     statistics_with_se,
+    window_span,
 )
 from dpmval.scenes.bed.coupling import read_budget
+from dpmval.scenes.bed.outputs import paper_setup
 from dpmval.scenes.bed.reduce import read_pressure_blocks, read_series
 from dpmval.scenes.bed.state import (
     REFERENCE_BED,
     STATE_FILE,
     momentum_series,
     reference_root,
+    state_roots,
 )
 
-REFERENCE_U_OVER_UMF = 2.0
-GOAL_WINDOW_S = 5.0  # the reference run's statistics: its last 5 s, as the paper's 15-20 s
+REFERENCE_U_OVER_UMF = 2.0  # the first reference run's velocity (its quick-bed checks)
 
 
 def reference_dir(root: Path | None = None) -> Path:
-    """The reference run's saved state (the package's, unless ``root`` is given)."""
+    """The 2.0 Umf reference run's saved state (the package's, unless ``root`` is given)."""
     return (root or reference_root()) / REFERENCE_BED
 
 
-def reference_window(t_last: float) -> tuple[float, float, bool]:
-    """(start, end, decided): the last GOAL_WINDOW_S s after the start-up, and whether it
-    is long enough (MIN_WINDOW_S) for the checks; a run still in its start-up averages
-    its second half, shown but not checked."""
-    if t_last - STARTUP_S >= 0.5:
-        start = max(STARTUP_S, t_last - GOAL_WINDOW_S)
-    else:
-        start = t_last / 2
-    return start, t_last, t_last - start >= MIN_WINDOW_S - 1e-9
+def _velocity_of(state: dict[str, Any]) -> float | None:
+    """The paper velocity a saved state ran at, if it is the paper's bed at one."""
+    params = state.get("parameters") or {}
+    u = params.get("u_over_umf")
+    if state.get("scene") != "bed" or not isinstance(u, int | float):
+        return None
+    try:
+        if paper_setup(params) == "no":
+            return None
+    except KeyError:  # a state of an older parameter set: not one of these runs
+        return None
+    return next((v for v in VELOCITIES if math.isclose(float(u), v)), None)
 
 
-def reference_paper_rows() -> dict[str, dict[str, str]]:
-    """Table 4 and 5 rows at the reference run's 2.0 Umf by source (values as printed)."""
+def find_states(roots: list[Path] | None = None) -> dict[float, Path]:
+    """Velocity -> the saved state the report reads (module docstring)."""
+    out: dict[float, Path] = {}
+    for root in roots if roots is not None else state_roots():
+        best: dict[float, tuple[float, Path]] = {}
+        for sf in sorted(Path(root).glob(f"*/{STATE_FILE}")) if Path(root).is_dir() else []:
+            try:
+                state = json.loads(sf.read_text())
+                t = float(state["restart_time_s"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+            u = _velocity_of(state)
+            if u is None or not (sf.parent / "reduced" / "series.csv").is_file():
+                continue
+            if u not in best or t > best[u][0]:
+                best[u] = (t, sf.parent)
+        for u, (_, path) in best.items():
+            out.setdefault(u, path)
+    return out
+
+
+def paper_rows(u_over_umf: float) -> dict[str, dict[str, str]]:
+    """Table 4 and 5 rows at one velocity by source (values as printed)."""
     out: dict[str, dict[str, str]] = {}
     for key in ("table4", "table5"):
         for r in paper_data.table(key):
-            if abs(float(r["u_over_umf"]) - REFERENCE_U_OVER_UMF) < 1e-6:
+            if abs(float(r["u_over_umf"]) - u_over_umf) < 1e-6:
                 out.setdefault(r["source"], {}).update(r)
     return out
 
 
-def load_reference(root: Path | None = None) -> dict[str, Any] | None:
-    """Statistics, maps and provenance of the reference run (None when not shipped)."""
-    sdir = reference_dir(root)
-    if not (sdir / STATE_FILE).is_file():
-        return None
+def reference_paper_rows() -> dict[str, dict[str, str]]:
+    """Table 4 and 5 rows at the first reference run's 2.0 Umf."""
+    return paper_rows(REFERENCE_U_OVER_UMF)
+
+
+def load_state(sdir: Path) -> dict[str, Any] | None:
+    """One velocity's statistics over its window, verdicts, maps and provenance (None
+    for a state without samples)."""
     state = json.loads((sdir / STATE_FILE).read_text())
     params = dict(state["parameters"])
     series = read_series(sdir)
     if not len(series["time"]):
         return None
+    u = float(params["u_over_umf"])
     t_last = float(series["time"][-1])
-    w0, w1, decided = reference_window(t_last)
+    rule = run_window(sdir, series)
+    w0, w1 = window_span(rule, t_last)
     stats = statistics_with_se(sdir, params, w0, w1)
-    result, arrays = collect_bed(sdir, {**params, "average_start": w0})
-    return {"dir": sdir, "state": state, "params": params, "stats": stats,
-            "budget": reference_budget(sdir, params),
-            "decided": decided, "t_last": t_last, "series": series, "arrays": arrays,
+    result, arrays = collect_bed(sdir, params, window=(w0, w1))
+    return {"dir": sdir, "state": state, "params": params, "u": u, "stats": stats,
+            "window": rule.as_dict(), "decided": rule.decided,
+            "verdicts": [v.as_dict() for v in verdicts(stats, u, rule.decided,
+                                                       rule.status)],
+            "budget": reference_budget(sdir, params, w0, w1),
+            "t_last": t_last, "series": series, "arrays": arrays,
             "particles_lost": result.get("particles_lost"),
             "mass_error_rel": result.get("mass_error_rel"),
-            "paper_rows": reference_paper_rows(), "min_window_s": MIN_WINDOW_S}
+            "paper_rows": paper_rows(u), "min_window_s": MIN_WINDOW_S}
+
+
+def load_references(roots: list[Path] | None = None) -> dict[str, Any]:
+    """Every velocity of the paper: its loaded state or None ("not run yet"), and the
+    check that ⟨h_p⟩ and E_tot grow with the velocity."""
+    found = find_states(roots)
+    runs: dict[float, dict[str, Any] | None] = {}
+    for u in VELOCITIES:
+        runs[u] = load_state(found[u]) if u in found else None
+    stats = {u: (r["stats"] if r else None) for u, r in runs.items()}
+    decided = {u: bool(r and r["decided"]) for u, r in runs.items()}
+    return {"runs": runs, "trend": [trend_check(stats, decided, k) for k in TREND_KEYS],
+            "paper_rows": {u: paper_rows(u) for u in VELOCITIES}, "min_window_s": MIN_WINDOW_S}
+
+
+def load_reference(root: Path | None = None) -> dict[str, Any] | None:
+    """The 2.0 Umf reference run (None when not shipped): the quick bed's reference."""
+    sdir = reference_dir(root)
+    if not (sdir / STATE_FILE).is_file():
+        return None
+    return load_state(sdir)
 
 
 BUDGET_BATCH_S = 0.25  # a few bubble cycles (~3 Hz): the budget's batches
 
 
-def reference_budget(sdir: Path, params: dict[str, Any]) -> dict[str, float] | None:
-    """Where the reference run's Δp·A − (W + dP_z/dt) goes, from the budget its reducer
-    kept at every snapshot (``reduced/coupling.csv``; recorded from 2.49 s on), over
-    everything recorded after the start-up (None when nothing was)."""
+def reference_budget(sdir: Path, params: dict[str, Any], t_start: float = STARTUP_S,
+                     t_end: float = math.inf) -> dict[str, float] | None:
+    """Where a reference run's Δp·A − (W + dP_z/dt) goes, from the budget its reducer
+    kept at every snapshot (``reduced/coupling.csv``; the 2.0 Umf run's from 2.49 s on),
+    over what was recorded inside [t_start, t_end] (None when nothing was)."""
     b = read_budget(sdir)
-    sel = b["time"] > STARTUP_S
+    sel = (b["time"] > t_start) & (b["time"] <= t_end + 1e-9)
     t = b["time"][sel]
     pressure = read_pressure_blocks(sdir)  # time means, a live case's steps or a state's
     if len(t) < 2 or not pressure:

@@ -1,87 +1,137 @@
-"""The reference run's tables: Tables 4-5 at 2.0 Umf with standard errors under the
-paper's four rows, and its momentum budget.
+"""The reference runs' tables: Tables 4-5 in the paper's layout (a block per velocity:
+experiment, DPM, DPMFoam, TFM from the paper, then this project ± SE and its verdict per
+column), the window each velocity was averaged over, and the 2.0 Umf momentum budget.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-from dpmval.report.checks import (
-    deviation,
-)
+from dpmval.metrics.tables45 import COLUMNS, VELOCITIES, u_label
 from dpmval.report.fmt import (
     pct,
     sig,
 )
-from dpmval.report.tables.cells import Table, cell, dev_cell, num
+from dpmval.report.tables.cells import Table, cell, num
+
+SOURCES = ("Experiment", "DPM", "DPMFoam", "TFM")
+TABLE_COLUMNS = {"table4": [c for c in COLUMNS if c.table == "table4"],
+                 "table5": [c for c in COLUMNS if c.table == "table5"]}
+DIGITS = {"mean_bed_height_m": 4, "rms_bed_height_m": 3, "expansion_frequency_Hz": 3,
+          "E_tot_J": 4, "E_pot_pct": 3, "E_gran_pct": 3, "E_conv_pct": 3, "E_rot_pct": 2}
+HEADS = {"mean_bed_height_m": "⟨h_p⟩_t (m)", "rms_bed_height_m": "RMS⟨h_p⟩ (m)",
+         "expansion_frequency_Hz": "expansion freq. (Hz)", "E_tot_J": "E_tot (J)",
+         "E_pot_pct": "E_pot (%)", "E_gran_pct": "E_gran (%)", "E_conv_pct": "E_conv (%)",
+         "E_rot_pct": "E_rot (%)"}
 
 
-def reference_tables(ref: dict[str, Any]) -> list[Table]:
-    """Tables 4-5 of the reference run (± SE) under the paper's four rows at 2.0 Umf."""
-    st, rows = ref["stats"], ref["paper_rows"]
-    label = f"this project's reference run ({ref['t_last']:.2f} s simulated)"
-    t4 = Table("table-bed-ref-4", "Reference run, Table 4 at 2.0 Umf: bed expansion",
-               ["source", "⟨h_p⟩_t (m)", "± SE", "dev.", "RMS⟨h_p⟩ (m)", "± SE", "dev.",
-                "frequency (Hz)", "± SE", "dev."])
-    t5 = Table("table-bed-ref-5", "Reference run, Table 5 at 2.0 Umf: particle-phase energy",
-               ["source", "E_tot (J)", "± SE", "dev.", "E_pot (%)", "± SE", "E_gran (%)",
-                "± SE", "E_conv (%)", "± SE", "E_rot (%)", "± SE"])
-    for src in ("Experiment", "DPM", "DPMFoam", "TFM"):
-        r = rows.get(src, {})
-        if "mean_bed_height_m" in r:
-            t4.add([cell(src if src != "DPMFoam" else "DPMFoam (paper)"),
-                    cell(r["mean_bed_height_m"], "num"), cell(""), cell(""),
-                    cell(r["rms_bed_height_m"], "num"), cell(""), cell(""),
-                    cell(r["expansion_frequency_Hz"], "num"), cell(""), cell("")])
-        if "E_tot_J" in r:
-            t5.add([cell(src if src != "DPMFoam" else "DPMFoam (paper)"),
-                    cell(r["E_tot_J"], "num"), cell(""), cell("")]
-                   + [c for k in ("E_pot", "E_gran", "E_conv", "E_rot")
-                      for c in (cell(r.get(f"{k}_pct") or "–", "num"), cell(""))])
-    foam = rows["DPMFoam"]
+def _fin(v: Any) -> bool:
+    return isinstance(v, int | float) and math.isfinite(float(v))
 
-    def dev(key: str) -> dict[str, Any]:
-        return dev_cell(deviation(st[key], float(foam[key])), None, 1)
 
-    t4.add([cell(label), num(st["mean_bed_height_m"], 4), num(st["mean_bed_height_se_m"], 2),
-            dev("mean_bed_height_m"), num(st["rms_bed_height_m"], 3),
-            num(st["rms_bed_height_se_m"], 2), dev("rms_bed_height_m"),
-            num(st["expansion_frequency_Hz"], 3), num(st["expansion_frequency_se_Hz"], 2),
-            dev("expansion_frequency_Hz")], cls="run")
-    t5.add([cell(label), num(st["E_tot_J"], 4), num(st["E_tot_se_J"], 2), dev("E_tot_J")]
-           + [c for k in ("E_pot", "E_gran", "E_conv", "E_rot")
-              for c in (num(st[f"{k}_pct"], 3), num(st[f"{k}_se_pct"], 2))], cls="run")
-    note = (f"Window {st['window_start_s']:.2f}–{st['window_end_s']:.2f} s "
-            f"({st['window_s']:.2f} s; the paper averages 15–20 s). SE: batch means over "
-            f"{st['n_batches']} batches of 0.5 s. Frequency: the spectral peak over the "
-            f"window; its SE from the bed's {st.get('n_cycles', 0)} full cycles in it (the "
-            f"spread of their periods; mean cycle frequency "
-            f"{sig(st.get('cycle_frequency_Hz'), 3)} Hz), since a 0.5 or 1 s batch cannot "
-            "resolve a 1.3–2 Hz peak. dev. = against the paper's DPMFoam row.")
-    changes = ref["state"].get("settings_changes") or []
+def _value(st: dict[str, Any], key: str, se_key: str) -> str:
+    v, se = st.get(key), st.get(se_key)
+    if not _fin(v):
+        return "–"
+    return sig(v, DIGITS[key]) + (f" ± {sig(se, 2)}" if _fin(se) else "")
+
+
+def _verdict_cell(v: dict[str, Any]) -> dict[str, Any]:
+    """dev. against the paper's DPMFoam, the tolerance and the verdict of one column."""
+    if not _fin(v["dev_pct"]):
+        return cell("n/a", "num", v["detail"])
+    text = f"{pct(v['dev_pct'], 1)} (±{v['tol_pct']:.1f} %) {v['status']}"
+    cls = {"pass": "num good", "fail": "num bad"}.get(v["status"], "num")
+    return cell(text, cls, f"{v['basis']}: {v['detail']}")
+
+
+def velocity_label(run: dict[str, Any] | None) -> str:
+    """The project's row label: what it is and how far the run has got."""
+    if run is None:
+        return "this project: not run yet"
+    w = run["window"]
+    return (f"this project ({run['t_last']:.2f} s simulated; "
+            + (f"window {w['start']:.2f}–{w['end']:.2f} s)" if w["n"] else "no window)"))
+
+
+def window_note(run: dict[str, Any] | None, u: float, min_s: float) -> str:
+    if run is None:
+        return f"{u_label(u)} Umf: not run yet."
+    w = run["window"]
+    text = f"{u_label(u)} Umf: {w['status']}: {w['reason']}"
+    if not run["decided"]:
+        text += f"; its verdicts are n/a until the stationary window holds {min_s:g} s"
+    changes = run["state"].get("settings_changes") or []
     if changes:  # a run that switched a setting half-way says where
-        note += " Settings switched during the run: " + "; ".join(
+        text += "; settings switched: " + "; ".join(
             f"from {c['at_s']:g} s " + ", ".join(f"{k} {v[0]:g} → {v[1]:g}"
                                                    if all(isinstance(x, int | float) for x in v)
                                                    else f"{k} {v[0]} → {v[1]}"
                                                    for k, v in c["changed"].items())
-            for c in changes) + " (docs/bed.md)."
-    t4.note = note
-    t5.note = (f"Δp {sig(st.get('pressure_drop_Pa'), 4)} ± "
-               f"{sig(st.get('pressure_drop_se_Pa'), 2)} Pa; less the particles' momentum "
-               f"change {sig(st.get('pressure_drop_corrected_Pa'), 4)} Pa against the bed "
-               f"weight {sig(st['bed_weight_pressure_Pa'], 4)} Pa "
-               f"({pct(st.get('pressure_drop_vs_weight_pct'), 1)}). TFM has no rotational "
-               "energy.")
-    budget = ref.get("budget")
+            for c in changes)
+    return text + "."
+
+
+def paper_layout_table(refs: dict[str, Any], table: str) -> Table:
+    """Table 4 or 5 with a block per velocity (module docstring)."""
+    cols = TABLE_COLUMNS[table]
+    n = "4" if table == "table4" else "5"
+    what = "bed expansion dynamics" if table == "table4" else "particle-phase energy"
+    t = Table(f"table-bed-ref-{n}", f"Table {n} analogue, in the paper's layout: {what}",
+              ["U/Umf", "source"] + [HEADS[c.key] for c in cols])
+    runs = refs.get("runs") or {}
+    for u in VELOCITIES:
+        run = runs.get(u)
+        rows = (refs.get("paper_rows") or {}).get(u) or {}
+        for src in SOURCES:
+            r = rows.get(src, {})
+            if not any(c.key in r for c in cols):
+                continue
+            t.add([cell(u_label(u), "num"), cell("DPMFoam (paper)" if src == "DPMFoam" else src)]
+                  + [cell((r.get(c.key) or "–").strip() or "–", "num") for c in cols])
+        st = run["stats"] if run else {}
+        t.add([cell(u_label(u), "num"), cell(velocity_label(run))]
+              + [cell(_value(st, c.key, c.se_key), "num") for c in cols], cls="run")
+        by_key = {v["key"]: v for v in run["verdicts"]} if run else {}
+        t.add([cell(u_label(u), "num"), cell("  vs DPMFoam (paper): dev. (tolerance) verdict")]
+              + [_verdict_cell(by_key[c.key]) if c.key in by_key
+                 else cell("n/a", "num", "not run yet") for c in cols])
+    return t
+
+
+def reference_tables(refs: dict[str, Any]) -> list[Table]:
+    """Tables 4 and 5 in the paper's layout, then the 2.0 Umf run's momentum budget."""
+    runs = refs.get("runs") or {}
+    min_s = refs.get("min_window_s", 3.0)
+    t4, t5 = paper_layout_table(refs, "table4"), paper_layout_table(refs, "table5")
+    windows = " ".join(window_note(runs.get(u), u, min_s) for u in VELOCITIES)
+    t4.note = (f"Windows by the one rule (after a run's last switch, from where MSER-5 on "
+               f"⟨h_p⟩ puts the end of the transient, no trend; dpmval/metrics/"
+               f"stationarity.py): {windows} SE: batch means of 0.5 s. Frequency: "
+               "the estimator the frequency study chose, with its SE from that study "
+               "(docs/bed.md). Tolerance per column: max(5 %, the paper's three models' "
+               "spread at that velocity, 2 SE) of the paper's DPMFoam (tolerances.csv); "
+               "hover a verdict for which part set it. Paper values as printed.")
+    t5.note = "TFM has no rotational energy (–). " + " ".join(
+        _pressure_note(runs[u]["stats"], u) for u in VELOCITIES if runs.get(u))
+    budget = (runs.get(2.0) or {}).get("budget")
     return [t4, t5] + ([budget_table(budget)] if budget and budget["batches"] else [])
+
+
+def _pressure_note(st: dict[str, Any], u: float) -> str:
+    return (f"{u_label(u)} Umf: Δp {sig(st.get('pressure_drop_Pa'), 4)} ± "
+            f"{sig(st.get('pressure_drop_se_Pa'), 2)} Pa; less the particles' momentum "
+            f"change {sig(st.get('pressure_drop_corrected_Pa'), 4)} Pa against the bed "
+            f"weight {sig(st['bed_weight_pressure_Pa'], 4)} Pa "
+            f"({pct(st.get('pressure_drop_vs_weight_pct'), 1)}).")
 
 
 def budget_table(b: dict[str, Any]) -> Table:
     """The reference run's Δp·A − (W + dP/dt) split into where it goes (docs/bed.md)."""
     w = b["weight"]
     t = Table("table-bed-ref-budget",
-              f"Reference run: where Δp·A − (W + dP/dt) goes, {b['start_s']:.2f}–"
+              f"Reference run at 2.0 Umf: where Δp·A − (W + dP/dt) goes, {b['start_s']:.2f}–"
               f"{b['end_s']:.2f} s", ["term", "N", "% of W", "± SE (% of W)"])
 
     def row(label: str, value: float, se: float | None) -> None:
