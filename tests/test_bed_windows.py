@@ -211,3 +211,26 @@ def test_a_decided_window_gives_verdicts(tmp_path, monkeypatch):
     assert check.status in ("pass", "fail")
     if check.status == "fail":
         assert "misses" in check.measured and "points" in check.measured
+
+
+def test_bed_summary_carries_the_window_and_the_verdicts(tmp_path):
+    """bed_summary.csv from the shipped state's store (no solver): the rule's window,
+    the SEs and a verdict per column, n/a while the window is 1.84 s."""
+    import csv
+
+    from dpmval.scenes.bed.outputs import write_run_outputs, write_summary
+
+    sdir = ref_load.reference_dir()
+    params = case_params(sdir)
+    result, arrays = collect_bed(sdir, params)
+    row = write_run_outputs({**result, "parameters": params, "arrays": arrays},
+                            tmp_path / "u2umf", label="u2umf", profile="paper")
+    path = write_summary([row], tmp_path / "bed_summary.csv")
+    got = next(csv.DictReader(open(path)))
+    assert float(got["window_start_s"]) == pytest.approx(2.79)
+    assert got["window_verdict"] == "stationary" and got["window_decided"] == "False"
+    assert "1.84 s < 3 s" in got["window_status"] and float(got["last_switch_s"]) == 1.59
+    assert float(got["mean_bed_height_se_m"]) > 0 and float(got["E_tot_se_J"]) > 0
+    for c in t45.COLUMNS:
+        assert got[f"{c.key}_verdict"] == "n/a", c.key
+    assert float(got["mean_bed_height_m_dev_pct"]) == pytest.approx(-2.7, abs=0.1)

@@ -26,6 +26,17 @@ def test_chosen_estimator_on_clean_oscillations():
         fr.expansion_frequency(t, x)
 
 
+def test_chosen_estimator_says_nan_where_nothing_oscillates():
+    """A collapsing bed (0.5 s), a ramp, the quick bed's 0.1 s: no frequency, not a guess."""
+    t = np.arange(0.5, 1.0 + 1e-9, 0.01)
+    assert math.isnan(fr.expansion_frequency(t, 0.16 - 0.08 * (t - 0.5)
+                                             + 0.01 * (t - 0.5) ** 2))
+    t = np.arange(21) * 0.005
+    assert math.isnan(fr.expansion_frequency(t, 0.07 + 0.1 * t))
+    assert math.isnan(fr.expansion_frequency(t, 0.1 + 0.01 * np.sin(2 * np.pi * 3 * t)))
+    assert math.isnan(fr.expansion_frequency(t[:5], t[:5]))
+
+
 def _draws(model, f0, window_s, n, seed):
     rng = np.random.default_rng(seed)
     est = np.array([fr.expansion_frequency(*bf.synthetic(model, f0, window_s, rng))

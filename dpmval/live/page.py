@@ -283,7 +283,8 @@ def render_page(state: LiveState) -> str:
         '<div class="note">The window: after the last recorded switch, from where MSER-5 on '
         "&lt;h_p&gt; puts the end of the transient, no trend in its 10 batch means "
         "(dpmval/metrics/stationarity.py, the rule of the report and bed_summary.csv too); "
-        "SE from 10 batch means; a trace's verdict is its own trend over the window. Hover "
+        "SE from 0.5 s batch means, as the report's; a trace's verdict is its own trend over "
+        "the window (10 batch means). Hover "
         "a verdict for its reason.</div>",
         "</div>", f"<div>{mapfig}</div>", "</div>",
         '<div class="cols">', *plots[:2], "</div>",

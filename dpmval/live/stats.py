@@ -9,9 +9,10 @@ that window.
 Why batch means. Snapshots of <h_p> (every 0.01 s in the paper's set-up) are strongly
 autocorrelated: a bubble cycle takes 0.4-0.7 s (Table 4: 1.4-2.6 Hz), so consecutive
 samples are not independent and a trend test or an SE on the raw samples would call pure
-bubbling "significant". The batch-means method (as :func:`dpmval.metrics.ergun.batch_sem`)
-cuts the window into ``N_BATCHES`` = 10 equal batches; over the paper's 5 s window a batch
-is 0.5 s, about one bubble cycle, so the batch means are close to independent. A
+bubbling "significant". The SE is the report's (:func:`dpmval.metrics.bed.mean_se`:
+batches of 0.5 s, about one bubble cycle, so their means are close to independent); the
+trend is tested on ``N_BATCHES`` = 10 equal batches of the window (over the paper's 5 s
+window, 0.5 s each). A
 least-squares line through them against their mid times; its slope over its standard
 error is Student-t with 8 degrees of freedom when there is no trend: |t| > 2.306
 (two-sided 5 %) says the trace drifts over the window. A window with fewer than
@@ -29,7 +30,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dpmval.metrics.ergun import batch_sem
+from dpmval.metrics.bed import BATCH_S, mean_se
 from dpmval.metrics.stationarity import (
     MIN_SAMPLES,
     N_BATCHES,
@@ -85,7 +86,7 @@ def window_stats(name: str, unit: str, t: np.ndarray, x: np.ndarray, start: floa
                            "too short",
                            f"{n} samples in the window; {MIN_SAMPLES} are needed for "
                            f"{N_BATCHES} batch means")
-    sem = batch_sem(xw, N_BATCHES)
+    sem = mean_se(tw, xw, float(tw[0]), float(tw[-1]), BATCH_S)["se"]
     means, _, edges = batch_means(tw, xw)
     slope, tstat, verdict, reason = trend_test(tw, xw, unit)
     return WindowStats(name, unit, start, end, n, mean, sem, std, slope, tstat, verdict,

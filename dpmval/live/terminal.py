@@ -54,9 +54,7 @@ def table(state: LiveState) -> str:
     if "pressure_last_Pa" in d:
         now.append(["dp now", f"{fmt(d['pressure_last_Pa'])} Pa"])
     lines += _grid(now)
-    w0, w1 = d["window"]
-    lines += ["", f"window {fmt(w0)}-{fmt(w1)} s" + (f" ({d['window_note']})"
-                                                     if d["window_note"] else "")]
+    lines += ["", d["window_rule"]["status"]]
     rows = []
     for s in d["stats"]:
         scale, unit = (1e3, "mm") if s["unit"] == "m" else (1.0, s["unit"])

@@ -29,6 +29,10 @@ from scipy.optimize import least_squares
 # lag near the window length rests on a few products)
 ACF_MAX_LAG_S = 1.0
 ACF_BOUNDS_HZ = (0.3, 8.0)
+# a frequency is only identifiable where the lags span this much of its period: over the
+# study's 2-5 s windows (lags to 1 s) that is the 0.3 Hz bound itself; over the quick
+# bed's 0.1 s (lags to 0.05 s) it is 6 Hz, above the paper's beds: NaN, not a guess
+ACF_MIN_PERIODS = 0.3
 # the grid the fit starts from: frequency, phase-decay rate γ (1/s), red-noise time (s)
 ACF_GRID_HZ = tuple(float(f) for f in np.arange(0.4, 6.0001, 0.1))
 ACF_GRID_GAMMA = (0.0, 1.0, 3.0, 8.0, 16.0)
@@ -185,7 +189,10 @@ def acf_fit(t: np.ndarray, x: np.ndarray) -> float:
     :data:`ACF_MAX_LAG_S` (at most half the window). The model is linear in w, so w is
     solved for on a grid of (f, γ, τ_r) (:data:`ACF_GRID_HZ`, ...) and the best grid point
     refined by a bounded least-squares fit. The red noise is modelled, so its power near
-    f = 0 does not pull the estimate down as it pulls a spectral peak's.
+    f = 0 does not pull the estimate down as it pulls a spectral peak's. NaN when the
+    autocorrelation never turns (no local minimum within the lags: a trend or a
+    start-up, not an oscillation), when the lags cannot span :data:`ACF_MIN_PERIODS` of a
+    period, or when the fit is pinned to a bound of :data:`ACF_BOUNDS_HZ`.
     """
     dt = _dt(t)
     if not math.isfinite(dt) or len(x) < 8:
@@ -194,9 +201,16 @@ def acf_fit(t: np.ndarray, x: np.ndarray) -> float:
     a = autocorrelation(x, n_lags)
     if not np.all(np.isfinite(a)):
         return math.nan
+    d = np.diff(a)
+    if not np.any((d[:-1] < 0) & (d[1:] >= 0)):  # the correlation never turns: a trend
+        return math.nan
     lag = np.arange(n_lags) * dt
+    lo, hi = max(ACF_BOUNDS_HZ[0], ACF_MIN_PERIODS / lag[-1]), ACF_BOUNDS_HZ[1]
+    grid_hz = np.asarray([f for f in ACF_GRID_HZ if lo <= f <= hi])
+    if not len(grid_hz):
+        return math.nan
     osc = (np.exp(-np.outer(ACF_GRID_GAMMA, lag))[:, None, :]
-           * np.cos(2 * np.pi * np.outer(ACF_GRID_HZ, lag))[None, :, :])   # (g, f, L)
+           * np.cos(2 * np.pi * np.outer(grid_hz, lag))[None, :, :])       # (g, f, L)
     red = np.exp(-lag[None, :] / np.asarray(ACF_GRID_TAU)[:, None])         # (r, L)
     u = osc[:, :, None, :] - red[None, None, :, :]                          # (g, f, r, L)
     b = a[None, None, None, :] - red[None, None, :, :]
@@ -204,7 +218,7 @@ def acf_fit(t: np.ndarray, x: np.ndarray) -> float:
         w = np.clip(np.sum(u * b, axis=-1) / np.sum(u * u, axis=-1), 0.0, 1.0)
     cost = np.sum((b - w[..., None] * u) ** 2, axis=-1)
     gi, fi, ri = np.unravel_index(int(np.nanargmin(cost)), cost.shape)
-    p0 = [ACF_GRID_HZ[fi], ACF_GRID_GAMMA[gi], ACF_GRID_TAU[ri], float(w[gi, fi, ri])]
+    p0 = [grid_hz[fi], ACF_GRID_GAMMA[gi], ACF_GRID_TAU[ri], float(w[gi, fi, ri])]
 
     def parts(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         f, g, tr, _ = p
@@ -224,14 +238,16 @@ def acf_fit(t: np.ndarray, x: np.ndarray) -> float:
                                 (1 - ww) * red * lag / tr ** 2,
                                 damp * cos - red])
 
-    lo, hi = ACF_BOUNDS_HZ
     lower = [lo, 0.0, ACF_GRID_TAU[0], 0.0]
     upper = [hi, ACF_GRID_GAMMA[-1], ACF_GRID_TAU[-1], 1.0]
     p0 = list(np.clip(p0, lower, upper))
     r = least_squares(resid, p0, jac=jac, bounds=(lower, upper))
     if r.x[3] < 1e-3:  # no oscillation in the fit
         return math.nan
-    return float(r.x[0])
+    f = float(r.x[0])
+    if f <= lo * (1 + 1e-3) or f >= hi * (1 - 1e-3):  # pinned to a bound: not resolved
+        return math.nan
+    return f
 
 
 #: name -> estimator, in the order the study's table lists them
