@@ -178,6 +178,11 @@ def test_states_are_found_by_velocity_and_a_missing_one_is_not_run_yet(tmp_path,
     assert sum(x.startswith("this project (4.63 s simulated; window 2.79–4.63 s)")
                for x in labels) == 2
     assert "1.84 s < 3 s" in t4.note and "not run yet" in t4.note
+    # the 1.84 s window's frequency has no SE (the study covers 2-5 s) and says so
+    run_rows = [r for r in t4.rows if r[1]["text"].startswith("this project (")]
+    freq = run_rows[-1][-1]
+    assert freq["text"].endswith("(no SE)") and "2–5 s" in freq["title"]
+    assert "±" in run_rows[-1][2]["text"]  # <h_p> has its batch-means SE
 
 
 def test_fig10_fig11_and_maps_draw_for_the_fixture(tmp_path, monkeypatch):

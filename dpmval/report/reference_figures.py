@@ -53,9 +53,11 @@ def fig10(refs: dict[str, Any], u: float = FIG10_U) -> str | None:
                                  f"⟨h_p⟩_t {float(v) * 1e3:.0f} mm")
         st = run["stats"]
         if math.isfinite(st.get("mean_bed_height_m", math.nan)):
+            se = st.get("mean_bed_height_se_m", math.nan)
             ax.axhline(st["mean_bed_height_m"] * 1e3, color=SOURCE_COLOURS["this run"], lw=1.4,
                        label=f"this project over the window {st['mean_bed_height_m'] * 1e3:.1f}"
-                             f" ± {st['mean_bed_height_se_m'] * 1e3:.1f} mm")
+                             + (f" ± {se * 1e3:.1f} mm" if math.isfinite(se)
+                                else " mm (no SE yet)"))
         ax.set_xlabel("time (s)")
         ax.set_ylabel("⟨h_p⟩ (mm)")
         ax.set_title(f"{u_label(u)} Umf", fontsize=9.5)
@@ -63,7 +65,9 @@ def fig10(refs: dict[str, Any], u: float = FIG10_U) -> str | None:
         return to_uri(fig)
 
 
-ENERGIES = (("E_pot", "E_pot"), ("E_kin", "E_kin"), ("E_gran", "E_gran"), ("E_rot", "E_rot"))
+# one colour per energy in both panels, so the close-up reads against the main one
+ENERGIES = {"E_pot": "tab:blue", "E_kin": "tab:orange", "E_gran": "tab:green",
+            "E_rot": "tab:red"}
 
 
 def fig11(refs: dict[str, Any], u: float = FIG10_U) -> str | None:
@@ -76,10 +80,10 @@ def fig11(refs: dict[str, Any], u: float = FIG10_U) -> str | None:
     t = s["time"]
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.6), constrained_layout=True)
-        for key, label in ENERGIES:
-            axes[0].plot(t, s[f"{key}_J"], lw=0.9, label=label)
+        for key, colour in ENERGIES.items():
+            axes[0].plot(t, s[f"{key}_J"], lw=0.9, color=colour, label=key)
         for key in ("E_gran", "E_rot"):
-            axes[1].plot(t, s[f"{key}_J"] * 1e3, lw=0.9, label=key)
+            axes[1].plot(t, s[f"{key}_J"] * 1e3, lw=0.9, color=ENERGIES[key], label=key)
         for ax in axes:
             _shade(ax, run)
             ax.set_xlabel("time (s)")
@@ -87,7 +91,7 @@ def fig11(refs: dict[str, Any], u: float = FIG10_U) -> str | None:
         axes[0].set_title(f"{u_label(u)} Umf: particle-phase energies (Eqs. 34-38)", fontsize=9.5)
         axes[1].set_ylabel("energy (mJ)")
         axes[1].set_title("close-up: granular and rotational", fontsize=9.5)
-        axes[0].legend(loc="center right", fontsize=7)
+        axes[0].legend(loc="upper right", fontsize=7, ncol=2)
         axes[1].legend(loc="upper right", fontsize=7)
         return to_uri(fig)
 

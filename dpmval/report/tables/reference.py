@@ -30,11 +30,20 @@ def _fin(v: Any) -> bool:
     return isinstance(v, int | float) and math.isfinite(float(v))
 
 
-def _value(st: dict[str, Any], key: str, se_key: str) -> str:
+# Why a value has no SE: the frequency's SE is the frequency study's, which covers windows
+# of 2-5 s (metrics.frequency.frequency_se); every other SE is from 0.5 s batch means
+NO_SE = {"expansion_frequency_Hz": "no SE: the frequency study covers windows of 2–5 s"}
+NO_SE_BATCHES = "no SE: the window holds fewer than two 0.5 s batch means"
+
+
+def _value(st: dict[str, Any], key: str, se_key: str) -> dict[str, Any]:
+    """A project cell: the value ± its SE, or the value marked "(no SE)" with why."""
     v, se = st.get(key), st.get(se_key)
     if not _fin(v):
-        return "–"
-    return sig(v, DIGITS[key]) + (f" ± {sig(se, 2)}" if _fin(se) else "")
+        return cell("–", "num")
+    if _fin(se):
+        return cell(f"{sig(v, DIGITS[key])} ± {sig(se, 2)}", "num")
+    return cell(f"{sig(v, DIGITS[key])} (no SE)", "num", NO_SE.get(key, NO_SE_BATCHES))
 
 
 def _verdict_cell(v: dict[str, Any]) -> dict[str, Any]:
@@ -92,7 +101,7 @@ def paper_layout_table(refs: dict[str, Any], table: str) -> Table:
                   + [cell((r.get(c.key) or "–").strip() or "–", "num") for c in cols])
         st = run["stats"] if run else {}
         t.add([cell(u_label(u), "num"), cell(velocity_label(run))]
-              + [cell(_value(st, c.key, c.se_key), "num") for c in cols], cls="run")
+              + [_value(st, c.key, c.se_key) for c in cols], cls="run")
         by_key = {v["key"]: v for v in run["verdicts"]} if run else {}
         t.add([cell(u_label(u), "num"), cell("  vs DPMFoam (paper): dev. (tolerance) verdict")]
               + [_verdict_cell(by_key[c.key]) if c.key in by_key
