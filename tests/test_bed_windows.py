@@ -239,3 +239,15 @@ def test_bed_summary_carries_the_window_and_the_verdicts(tmp_path):
     for c in t45.COLUMNS:
         assert got[f"{c.key}_verdict"] == "n/a", c.key
     assert float(got["mean_bed_height_m_dev_pct"]) == pytest.approx(-2.7, abs=0.1)
+
+
+def test_velocity_switch_marks_the_stretch_run_at_the_other_velocity():
+    """A run started from another velocity's state: its figures grey out what its
+    record holds from before the switch (found in the record the window rule reads)."""
+    from dpmval.report import reference_figures as rf
+
+    dt = {"at_s": 1.59, "changed": {"dt": [2e-05, 5e-05]}}
+    u = {"at_s": 4.63, "changed": {"u_over_umf": [2.0, 1.5]}}
+    assert rf.velocity_switch({"changes": [dt, u]}) == (4.63, 2.0)
+    assert rf.velocity_switch({"changes": [dt]}) is None
+    assert rf.velocity_switch({"changes": []}) is None

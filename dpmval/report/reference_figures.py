@@ -22,9 +22,25 @@ N_SNAPSHOTS = 6  # the snapshot strip (Fig. 7 shows a few instants per velocity)
 C_WINDOW = "#f2c14e"
 
 
+def velocity_switch(run: dict[str, Any]) -> tuple[float, float] | None:
+    """(time, velocity before) of the run's last switch of u_over_umf, if it started
+    from another velocity's state: what its record shows before that time is that
+    velocity's bed, not this one's."""
+    for c in reversed(run.get("changes") or []):
+        before = (c.get("changed") or {}).get("u_over_umf")
+        if before:
+            return float(c["at_s"]), float(before[0])
+    return None
+
+
 def _shade(ax: Any, run: dict[str, Any]) -> None:
-    """The run's window, and its last switch, on a time axis."""
+    """The run's window, its last switch, and the stretch run at another velocity
+    before a velocity switch, on a time axis."""
     w = run["window"]
+    vs = velocity_switch(run)
+    if vs is not None:
+        ax.axvspan(float(run["series"]["time"][0]), vs[0], color="#cccccc", alpha=0.35,
+                   lw=0, label=f"at {u_label(vs[1])} Umf (before the switch)")
     if w["n"]:
         ax.axvspan(w["start"], w["end"], color=C_WINDOW, alpha=0.25,
                    label="stationary window" + ("" if w["decided"] else " (not decided)"))

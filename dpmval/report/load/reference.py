@@ -37,6 +37,7 @@ from dpmval.scenes.bed.state import (
     REFERENCE_BED,
     STATE_FILE,
     momentum_series,
+    read_changes,
     reference_root,
     state_roots,
 )
@@ -115,6 +116,7 @@ def load_state(sdir: Path) -> dict[str, Any] | None:
     result, arrays = collect_bed(sdir, params, window=(w0, w1))
     return {"dir": sdir, "state": state, "params": params, "u": u, "stats": stats,
             "window": rule.as_dict(), "decided": rule.decided,
+            "changes": read_changes(sdir),  # the record the window rule read
             "verdicts": [v.as_dict() for v in verdicts(stats, u, rule.decided,
                                                        rule.status)],
             "budget": reference_budget(sdir, params, w0, w1),

@@ -71,7 +71,7 @@ def window_note(run: dict[str, Any] | None, u: float, min_s: float) -> str:
     text = f"{u_label(u)} Umf: {w['status']}: {w['reason']}"
     if not run["decided"]:
         text += f"; its verdicts are n/a until the stationary window holds {min_s:g} s"
-    changes = run["state"].get("settings_changes") or []
+    changes = run["changes"]
     if changes:  # a run that switched a setting half-way says where
         text += "; settings switched: " + "; ".join(
             f"from {c['at_s']:g} s " + ", ".join(f"{k} {v[0]:g} → {v[1]:g}"
