@@ -197,9 +197,9 @@ def test_reference_tables_say_where_a_setting_was_switched(tmp_path):
     assert run is not None
     note = ref_tables.reference_tables(refs)[0].note
     assert "from 1.59 s dt 2e-05 → 5e-05" in note
-    state = {**run["state"], "settings_changes": [
-        *run["state"]["settings_changes"],
-        {"at_s": 4.63, "changed": {"u_over_umf": [2.0, 1.5]}, "recorded_at": "x"}]}
+    # the note reads the record the window rule reads (reduced/settings_changes.json)
+    changes = [*run["changes"],
+               {"at_s": 4.63, "changed": {"u_over_umf": [2.0, 1.5]}, "recorded_at": "x"}]
     again = ref_tables.reference_tables({**refs, "runs": {**refs["runs"],
-                                                         2.0: {**run, "state": state}}})
+                                                         2.0: {**run, "changes": changes}}})
     assert "from 4.63 s u_over_umf 2 → 1.5" in again[0].note
