@@ -1,0 +1,416 @@
+"""DPMFoam v1912's continuous phase for the bed case: one PIMPLE time step.
+
+A transcription of applications/solvers/lagrangian/DPMFoam/{DPMFoam.C, UcEqn.H, pEqn.H}
+for the bed's fvSchemes/fvSolution (Euler; ``div(alphaPhi.air,U.air)`` Gauss
+linearUpwindV with the default Gauss linear gradient; laminar Stokes stress
+``-div(alpha nu dev2(T(grad U))) - laplacian(alpha nu, U)``; 1 outer corrector, 2
+pressure correctors, momentum predictor, no relaxation, no non-orthogonal correction) and
+its boundary conditions (U: symmetry front/back, noSlip walls, interstitialInletVelocity
+bottom, pressureInletOutletVelocity top; p: symmetry, fixedFluxPressure walls and bottom,
+fixedValue 0 top). The linear systems are solved exactly (:func:`.fv.solve`), where the
+case's GAMG and smoothSolver stop at their tolerances. Every equation's source line is in
+docs/refdem-cfd.md.
+
+Units as in DPMFoam: p is kinematic (p/rho_c), the cloud's momentum source is divided by
+rho_c. ``U`` is ``(3, nz, ny, nx)``; boundary values ``Ub[(d, side)]`` are ``(3, layer)``;
+face fields are +d oriented (:mod:`.mesh`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dpmval.refdem.cfd import fv
+from dpmval.refdem.cfd.fv import SIDES, boundary_cells, boundary_face, faces
+from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
+
+Faces = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@dataclass
+class GasState:
+    """What DPMFoam keeps between steps: U (with its boundary values), p and the
+    fixedFluxPressure gradients, the flux phi, alpha, and whether a step has run (the old
+    time of alpha, U and phi is created on first use: in the first step it equals the
+    new value; GeometricField::oldTime)."""
+
+    U: np.ndarray
+    Ub: dict[tuple[int, int], np.ndarray]
+    p: np.ndarray
+    pgrad: dict[tuple[int, int], np.ndarray]    # outward snGrad of fixedFluxPressure patches
+    phi: list[np.ndarray]
+    alpha: np.ndarray
+    steps: int = 0
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+class GasSolver:
+    """The bed's gas: ``advance`` is DPMFoam.C lines 96-135 after ``kinematicCloud.evolve()``."""
+
+    def __init__(self, mesh: BoxMesh, *, dt: float, nu: float, rho: float,
+                 g: tuple[float, float, float], inlet_velocity: float,
+                 alpha_max: float = 0.99):
+        self.mesh = mesh
+        self.topo = fv.Topology(mesh)
+        self.dt = dt
+        self.nu = nu
+        self.rho = rho
+        self.g = np.asarray(g, float)
+        self.u_in = inlet_velocity
+        # createFields.H 138-145: alphacMin = 1 - alphaMax
+        self.alpha_min = 1.0 - alpha_max
+        self.delta_b = 2.0 / mesh.spacing     # boundary deltaCoeffs 1/(n . (Cf - C))
+        self.delta = 1.0 / mesh.spacing       # internal deltaCoeffs
+
+    # ---------------------------------------------------------------- initial state
+    def initial_state(self, theta: np.ndarray | None = None) -> GasState:
+        """The t = 0 fields of the case: U = 0 with the boundary values of 0/U.air (the
+        inlet's superficial velocity), p = 0, phi = linearInterpolate(U) & Sf
+        (createFields.H 49-60), alpha = max(1 - theta, alphacMin) of the cloud at
+        construction (createFields.H 148): empty before manualInjection, so 1."""
+        m = self.mesh
+        U = np.zeros((3, *m.shape))
+        Ub = {s: np.zeros((3, *boundary_cells(U[0], *s).shape)) for s in SIDES}
+        Ub[(2, 0)][2] = self.u_in
+        phi = [m.area[d] * faces(U[d], d, Ub[(d, 0)][d], Ub[(d, 1)][d]) for d in range(3)]
+        theta = np.zeros(m.shape) if theta is None else theta
+        alpha = np.maximum(1.0 - theta, self.alpha_min)
+        pgrad = {s: np.zeros(boundary_cells(U[0], *s).shape)
+                 for s in SIDES if PATCHES[s] in ("walls", "bottom")}
+        return GasState(U=U, Ub=Ub, p=np.zeros(m.shape), pgrad=pgrad, phi=phi, alpha=alpha)
+
+    # ---------------------------------------------------------------- boundary conditions
+    def update_u_boundaries(self, st: GasState) -> None:
+        """U's boundary values as updateCoeffs/evaluate leave them: symmetry the tangential
+        part of the cell value (basicSymmetryFvPatchField::evaluate), walls 0 (noSlip),
+        bottom inletVelocity/alpha_p (interstitialInletVelocity::updateCoeffs), top
+        directionMixed with valueFraction neg(phi)(I - nn), refValue 0
+        (pressureInletOutletVelocity::updateCoeffs): outflow zeroGradient, inflow the
+        normal component only."""
+        U = st.U
+        for s in SIDES:
+            name = PATCHES[s]
+            inner = np.stack([boundary_cells(U[c], *s) for c in range(3)])
+            if name == "frontAndBack":
+                val = inner.copy()
+                val[s[0]] = 0.0
+            elif name == "walls":
+                val = np.zeros_like(inner)
+            elif name == "bottom":
+                val = np.zeros_like(inner)
+                val[2] = self.u_in / boundary_cells(st.alpha, *s)
+            else:  # top
+                inflow = boundary_face(st.phi[2], 2, 1) < 0.0
+                val = inner.copy()
+                val[0][inflow] = 0.0
+                val[1][inflow] = 0.0
+            st.Ub[s] = val
+
+    def _u_coeffs(self, st: GasState, s: tuple[int, int]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(valueInternalCoeffs, valueBoundaryCoeffs, gradientInternalCoeffs,
+        gradientBoundaryCoeffs) of U's patch ``s``, each (3, layer)."""
+        d, _ = s
+        name = PATCHES[s]
+        ub = st.Ub[s]
+        db = self.delta_b[d]
+        one = np.ones_like(ub)
+        zero = np.zeros_like(ub)
+        if name in ("walls", "bottom"):  # fixedValue
+            return zero, ub, -db * one, db * ub
+        if name == "frontAndBack":  # transform: 1 - snGradTransformDiag, diag = |n|
+            mask = np.zeros((3, 1, 1))
+            mask[d] = 1.0
+            return one - mask * one, zero, -db * mask * one, zero
+        # top, directionMixed: snGradTransformDiag = sqrt(valueFraction's diagonal)
+        inflow = (boundary_face(st.phi[2], 2, 1) < 0.0).astype(float)
+        diag = np.stack([inflow, inflow, np.zeros_like(inflow)])
+        return one - diag, zero, -db * diag, zero
+
+    # ---------------------------------------------------------------- explicit terms
+    def _grad_u(self, st: GasState) -> tuple[np.ndarray, dict[tuple[int, int], np.ndarray]]:
+        """Gauss linear grad(U) (G[i, j] = d_i U_j) in the cells and on the boundary
+        faces (gaussGrad::calcGrad: extrapolated, symmetric on symmetry patches, then
+        the normal row set from the patch snGrad: correctBoundaryConditions)."""
+        m = self.mesh
+        G = np.zeros((3, 3, *m.shape))
+        for d in range(3):
+            uf = faces(st.U, d, st.Ub[(d, 0)], st.Ub[(d, 1)])
+            G[d] = fv.face_diff(uf, d) / m.spacing[d]
+        Gb = {}
+        for s in SIDES:
+            d, side = s
+            g0 = np.stack([np.stack([boundary_cells(G[i, j], *s) for j in range(3)])
+                           for i in range(3)])
+            if PATCHES[s] == "frontAndBack":  # (T + R T R)/2, R = I - 2 n n
+                for k in range(3):
+                    if k != d:
+                        g0[d, k] = 0.0
+                        g0[k, d] = 0.0
+            inner = np.stack([boundary_cells(st.U[c], *s) for c in range(3)])
+            sn = (st.Ub[s] - inner) * self.delta_b[d]   # outward snGrad of U
+            g0[d] = (1.0 if side == 1 else -1.0) * sn   # n (snGrad - n.G) on the normal row
+            Gb[s] = g0
+        return G, Gb
+
+    @staticmethod
+    def _dev2_t(G: np.ndarray) -> np.ndarray:
+        """dev2(T(G)) = T(G) - 2/3 tr(G) I."""
+        X = np.swapaxes(G, 0, 1).copy()
+        tr = G[0, 0] + G[1, 1] + G[2, 2]
+        for i in range(3):
+            X[i, i] -= (2.0 / 3.0) * tr
+        return X
+
+    def _luv_correction(self, U: np.ndarray, G: np.ndarray, flux: Sequence[np.ndarray]
+                        ) -> list[np.ndarray]:
+        """linearUpwindV::correction on the internal faces (zero on the boundary), (3, faces)."""
+        out = []
+        h = 0.5 * self.mesh.spacing
+        for d in range(3):
+            ax = fv.cell_axis(d, 4)
+            f = fv.inner_faces(flux[d], d)
+            up = f > 0.0
+            UP = U[fv._sl(4, ax, slice(None, -1))]
+            UN = U[fv._sl(4, ax, slice(1, None))]
+            GP = G[d][fv._sl(4, ax, slice(None, -1))]
+            GN = G[d][fv._sl(4, ax, slice(1, None))]
+            max_corr = np.where(up, 0.5 * (UN - UP), 0.5 * (UP - UN))
+            corr = np.where(up, h[d] * GP, -h[d] * GN)
+            corrs = np.sum(corr * corr, axis=0)
+            maxcs = np.sum(corr * max_corr, axis=0)
+            scale = np.where(corrs > 0.0,
+                             np.where(maxcs < 0.0, 0.0,
+                                      np.where(corrs > maxcs, maxcs / (corrs + fv.VSMALL), 1.0)),
+                             1.0)
+            out.append(corr * scale)
+        return out
+
+    # ---------------------------------------------------------------- the step
+    def advance(self, st: GasState, theta: np.ndarray, utrans: np.ndarray,
+                ucoeff: np.ndarray) -> None:
+        """DPMFoam.C 96-135 once the cloud has evolved: alpha from the particles, the
+        cloud's semi-implicit source, UcEqn with the momentum predictor, two pEqn
+        correctors. ``utrans`` (3, cells) [kg m/s] and ``ucoeff`` (cells) [kg] are the
+        cloud's UTrans and UCoeff of this step, ``theta`` its particle volume fraction."""
+        m = self.mesh
+        dt, V, A = self.dt, m.volume, m.area
+        first = st.steps == 0
+        # old times (GeometricField::storeOldTimes before the first change of the step)
+        alpha_old = st.alpha
+        U_old = st.U.copy()
+        Ub_old = {s: v.copy() for s, v in st.Ub.items()}
+        phi_old = [f.copy() for f in st.phi]
+        # DPMFoam.C 97-100
+        alpha = np.maximum(1.0 - theta, self.alpha_min)
+        if first:
+            alpha_old = alpha
+        st.alpha = alpha
+        alphaf = [fv.faces_zero_gradient(alpha, d) for d in range(3)]
+        alpha_phi = [alphaf[d] * st.phi[d] for d in range(3)]
+        # DPMFoam.C 102-118: cloudSU = UTrans/Vdt - Sp(UCoeff/Vdt) + UCoeff/Vdt U
+        # (KinematicCloudI.H 436-441); its explicit part becomes cloudVolSUSu
+        su = (utrans + ucoeff * st.U) / (V * dt)
+        # the fvMatrix constructor's updateCoeffs: the inlet with the new alpha
+        self.update_u_boundaries(st)
+        if first:  # U.oldTime() created after that update (fvm::ddt's first call)
+            Ub_old = {s: v.copy() for s, v in st.Ub.items()}
+
+        # --- UcEqn.H 1-8
+        diag = np.zeros(m.shape)
+        upper = []
+        lower = []
+        src = np.zeros((3, *m.shape))
+        # fvm::ddt(alphac, Uc): Euler
+        diag += alpha * V / dt
+        src += alpha_old * U_old * V / dt
+        # fvm::div(alphaPhic, Uc): upwind weights, linearUpwindV explicit correction
+        gamma = alpha * self.nu
+        gammaf = [fv.faces_zero_gradient(gamma, d) for d in range(3)]
+        for d in range(3):
+            f = fv.inner_faces(alpha_phi[d], d)
+            w = (f >= 0.0).astype(float)
+            lo = -w * f
+            up = lo + f
+            lap = fv.inner_faces(gammaf[d], d) * A[d] * self.delta[d]
+            upper.append(up - lap)
+            lower.append(lo - lap)
+            ax = fv.cell_axis(d)
+            # negSumDiag: the owner loses lower, the neighbour upper (convection);
+            # -laplacian adds +gamma A delta on both
+            diag[fv._sl(3, ax, slice(None, -1))] += -lo + lap
+            diag[fv._sl(3, ax, slice(1, None))] += -up + lap
+        G, Gb = self._grad_u(st)
+        corr = self._luv_correction(st.U, G, alpha_phi)
+        for d in range(3):
+            ff = np.zeros((3, *m.face_shape(d)))
+            fv.inner_faces(ff, d)[...] = fv.inner_faces(alpha_phi[d], d) * corr[d]
+            src -= fv.face_diff(ff, d)
+        # - fvm::Sp(fvc::ddt(alphac) + fvc::div(alphaPhic), Uc)
+        diag -= (alpha - alpha_old) / dt * V + fv.surface_integrate(tuple(alpha_phi))
+        # - fvc::div(alpha nu dev2(T(grad U))): source += sum_faces Sf . X_f
+        X = gamma * self._dev2_t(G)
+        for d in range(3):
+            xb = [boundary_cells(alpha, d, side) * self.nu * self._dev2_t(Gb[(d, side)])
+                  for side in (0, 1)]
+            xf = faces(X[d], d, xb[0][d], xb[1][d])   # row d: Sf_d X_dj
+            src += A[d] * fv.face_diff(xf, d)
+        # (1/rhoc) cloudSU's implicit part
+        diag += ucoeff / dt / self.rho
+        # boundary coefficients per component (convection + -laplacian)
+        bdiag = np.zeros((3, *m.shape))
+        bsrc = np.zeros((3, *m.shape))
+        bdiag_av = np.zeros(m.shape)
+        for s in SIDES:
+            d, side = s
+            vic, vbc, gic, gbc = self._u_coeffs(st, s)
+            fout = boundary_face(alpha_phi[d], d, side) * (1.0 if side == 1 else -1.0)
+            gb = boundary_cells(alpha, d, side) * self.nu * A[d]
+            ic = fout * vic - gb * gic
+            bc = -fout * vbc + gb * gbc
+            _add_layer(bdiag, ic, d, side)
+            _add_layer(bsrc, bc, d, side)
+            _add_layer(bdiag_av[None], ic.mean(axis=0)[None], d, side)
+        # UcEqn.relax(): no relaxationFactors in the case
+
+        # UcEqn.H 12-18
+        rAU = V / (diag + bdiag_av)
+        rAUf = [fv.faces_zero_gradient(rAU, d) for d in range(3)]
+        q = rAU * su / self.rho
+        qb = {s: np.stack([boundary_cells(q[c], *s) for c in range(3)]) for s in SIDES}
+        for s in SIDES:
+            if PATCHES[s] == "frontAndBack":
+                qb[s][s[0]] = 0.0
+        phic_forces = [A[d] * faces(q[d], d, qb[(d, 0)][d], qb[(d, 1)][d])
+                       + rAUf[d] * self.g[d] * A[d] for d in range(3)]
+
+        # UcEqn.H 20-31: the momentum predictor
+        r = []
+        for d in range(3):
+            sn = self._p_sngrad(st, d)
+            r.append(phic_forces[d] / rAUf[d] - sn * A[d])
+        rec = fv.reconstruct(m, (r[0], r[1], r[2]))
+        Anb = self.topo.matrix(np.zeros(m.shape), upper, lower)   # off-diagonal part
+        for c in range(3):
+            a = self.topo.matrix(diag + bdiag[c], upper, lower)
+            st.U[c] = fv.solve(a, src[c] + bsrc[c] + V * rec[c]).reshape(m.shape)
+        self.update_u_boundaries(st)
+
+        # --- pEqn.H, nCorrectors = 2
+        for _ in range(2):
+            H = np.empty((3, *m.shape))
+            for c in range(3):
+                hc = (bdiag_av - bdiag[c]) * st.U[c] - (Anb @ st.U[c].ravel()).reshape(m.shape)
+                H[c] = (hc + src[c] + bsrc[c]) / V
+            hbya = rAU * H
+            hb = {}
+            for s in SIDES:
+                name = PATCHES[s]
+                if name in ("walls", "bottom"):   # not assignable: the patch value
+                    hb[s] = st.Ub[s]
+                else:
+                    v = np.stack([boundary_cells(hbya[c], *s) for c in range(3)])
+                    if name == "frontAndBack":
+                        v[s[0]] = 0.0
+                    hb[s] = v
+            phi_hbya = []
+            for d in range(3):
+                fl = A[d] * faces(hbya[d], d, hb[(d, 0)][d], hb[(d, 1)][d])
+                fl += alphaf[d] * rAUf[d] * self._ddt_corr(U_old, Ub_old, phi_old, d)
+                phi_hbya.append(fl + phic_forces[d])
+            # constrainPressure: fixedFluxPressure snGrad = (phiHbyA - Sf.U)/(|Sf| rAUf)
+            for s in st.pgrad:
+                d, side = s
+                pf = boundary_face(phi_hbya[d], d, side)
+                un = st.Ub[s][d]
+                sign = 1.0 if side == 1 else -1.0
+                st.pgrad[s] = sign * (pf - A[d] * un) / (A[d] * boundary_cells(rAU, *s))
+            gam = [alphaf[d] * rAUf[d] for d in range(3)]
+            self._solve_p(st, gam, alphaf, phi_hbya, alpha, alpha_old)
+            flux = self._p_flux(st, gam)
+            st.phi = [phi_hbya[d] - flux[d] / alphaf[d] for d in range(3)]
+            rr = [(phic_forces[d] - flux[d] / alphaf[d]) / rAUf[d] for d in range(3)]
+            st.U = hbya + rAU * fv.reconstruct(m, (rr[0], rr[1], rr[2]))
+            self.update_u_boundaries(st)
+        st.steps += 1
+        st.extra = {"rAU": rAU, "su": su}
+
+    # ---------------------------------------------------------------- pressure
+    def _p_sngrad(self, st: GasState, d: int) -> np.ndarray:
+        """snGrad(p) on the faces along ``d``, +d oriented (fixedFluxPressure: its stored
+        gradient; fixedValue top: (p_b - p_P) deltaCoeffs; symmetry: 0)."""
+        p = st.p
+        out = np.zeros(self.mesh.face_shape(d))
+        fv.inner_faces(out, d)[...] = fv.face_diff(p, d) * self.delta[d]
+        for side in (0, 1):
+            s = (d, side)
+            sign = 1.0 if side == 1 else -1.0
+            name = PATCHES[s]
+            if s in st.pgrad:
+                fv.set_boundary_face(out, d, side, sign * st.pgrad[s])
+            elif name == "top":
+                fv.set_boundary_face(out, d, side,
+                                     (0.0 - boundary_cells(p, *s)) * self.delta_b[d])
+        return out
+
+    def _ddt_corr(self, U_old: np.ndarray, Ub_old: dict, phi_old: list[np.ndarray],
+                  d: int) -> np.ndarray:
+        """fvc::ddtCorr(U, phi), Euler (EulerDdtScheme::fvcDdtPhiCorr with ddtScheme's
+        fvcDdtPhiCoeff, v1712 form): (1 - min(|phiCorr|/(|phi0| + SMALL), 1)) phiCorr/dt,
+        phiCorr = phi0 - Sf . U0_f; zero on patches that fix U's value."""
+        A = self.mesh.area
+        pc = phi_old[d] - A[d] * faces(U_old[d], d, Ub_old[(d, 0)][d], Ub_old[(d, 1)][d])
+        coeff = 1.0 - np.minimum(np.abs(pc) / (np.abs(phi_old[d]) + fv.SMALL), 1.0)
+        for side in (0, 1):
+            if PATCHES[(d, side)] in ("walls", "bottom"):
+                fv.set_boundary_face(coeff, d, side, 0.0)
+        return coeff * pc / self.dt
+
+    def _solve_p(self, st: GasState, gam: list[np.ndarray], alphaf: list[np.ndarray],
+                 phi_hbya: list[np.ndarray], alpha: np.ndarray, alpha_old: np.ndarray) -> None:
+        """pEqn.H 57-66: laplacian(alphacf rAUcf, p) == ddt(alphac) + div(alphacf phiHbyA),
+        as K p = b with K = -laplacian (symmetric positive definite: the top fixes p)."""
+        m = self.mesh
+        A = m.area
+        diag = np.zeros(m.shape)
+        off = []
+        rhs = (alpha - alpha_old) / self.dt * m.volume + fv.surface_integrate(
+            tuple(alphaf[d] * phi_hbya[d] for d in range(3)))
+        b = -rhs
+        for d in range(3):
+            c = fv.inner_faces(gam[d], d) * A[d] * self.delta[d]
+            off.append(-c)
+            ax = fv.cell_axis(d)
+            diag[fv._sl(3, ax, slice(None, -1))] += c
+            diag[fv._sl(3, ax, slice(1, None))] += c
+            for side in (0, 1):
+                s = (d, side)
+                gb = boundary_face(gam[d], d, side) * A[d]
+                if s in st.pgrad:   # known outward flux gamma |Sf| snGrad
+                    _add_layer(b[None], (gb * st.pgrad[s])[None], d, side)
+                elif PATCHES[s] == "top":
+                    _add_layer(diag[None], (gb * self.delta_b[d])[None], d, side)
+        k = self.topo.matrix(diag, off, off)
+        st.p = fv.solve(k, b).reshape(m.shape)
+
+    def _p_flux(self, st: GasState, gam: list[np.ndarray]) -> list[np.ndarray]:
+        """pEqn.flux(): gamma |Sf| snGrad(p) on every face, +d oriented."""
+        return [gam[d] * self.mesh.area[d] * self._p_sngrad(st, d) for d in range(3)]
+
+    def p_boundary(self, st: GasState, s: tuple[int, int]) -> np.ndarray:
+        """p on the patch faces (fixedGradient: p_P + gradient/deltaCoeffs; top 0)."""
+        inner = boundary_cells(st.p, *s)
+        if s in st.pgrad:
+            return inner + st.pgrad[s] / self.delta_b[s[0]]
+        if PATCHES[s] == "top":
+            return np.zeros_like(inner)
+        return inner
+
+
+def _add_layer(a: np.ndarray, v: np.ndarray, d: int, side: int) -> None:
+    """a[:, boundary cell layer (d, side)] += v (a and v with one leading axis)."""
+    idx = fv._sl(a.ndim, fv.cell_axis(d, a.ndim), 0 if side == 0 else -1)
+    a[idx] += v
