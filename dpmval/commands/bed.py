@@ -37,6 +37,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
                    metavar="NAME", help="with --resume: continue with this dynamics setting "
                    "changed (e.g. dt) from the restart time on, recorded in the run's "
                    "reduced store; without it a resume with other settings is refused")
+    p.add_argument("--backend", choices=("openfoam", "refdem"), default="openfoam",
+                   help="the solver: DPMFoam, or refdem's reference CFD-DEM (the same "
+                   "model, docs/refdem-cfd.md; the same parameters and store)")
     p.add_argument("--collect-only", action="store_true",
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
@@ -61,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     path = run_velocities(runs, args.out, profile=args.profile, resume=args.resume,
                           collect_only=args.collect_only, force=args.force,
                           timeout=args.timeout, progress=args.progress,
-                          executor=get_executor(args), switch=args.switch)
+                          executor=get_executor(args), switch=args.switch,
+                          backend=args.backend)
     print(f"wrote {path}")
     return 0

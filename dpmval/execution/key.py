@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.cache import case_key
+from dpmval.execution import refdem_bed  # noqa: F401 - registers the bed's refdem backend
 from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
 from dpmval.refdem.sources import PACKAGE_ROOT, sources_digest
@@ -59,6 +60,9 @@ def rendered_key(case_dir: Path | str, scene: Any, np: int, backend: str = "open
     """The key of ``scene``'s case in ``case_dir`` right after rendering it: its files,
     the producer, the scene's name and ``result_version``, the rank count, and
     ``suffix`` for what the files do not say (a bed resumed from an approximate restart,
-    :func:`dpmval.scenes.bed.state.restart_key`)."""
+    :func:`dpmval.scenes.bed.state.restart_key`); a scene whose backends differ in more
+    than the reference DEM's core (the bed's CFD-DEM) adds their digest (``key_suffix``)."""
+    if hasattr(scene, "key_suffix"):
+        suffix += scene.key_suffix(backend)
     return case_key(case_dir, producer_id(backend),
                     extra=f"{scene.name}:{scene.result_version}:np={np}{suffix}")

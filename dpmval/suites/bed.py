@@ -78,11 +78,14 @@ def plan(profile: str, velocities: list[float] | None = None,
 def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile: str,
                    resume: bool = False, collect_only: bool = False, force: bool = False,
                    timeout: float | None = None, progress: bool = True,
-                   executor: Any = None, switch: Collection[str] = ()) -> Path:
+                   executor: Any = None, switch: Collection[str] = (),
+                   backend: str = "openfoam") -> Path:
     """Run (or, ``collect_only``, read) every planned velocity into ``out/<label>/case``,
-    write each one's outputs and the summary table; returns the table's path."""
+    write each one's outputs and the summary table; returns the table's path.
+    ``backend``: ``openfoam`` (DPMFoam) or ``refdem`` (the reference CFD-DEM, locally)."""
     scene = BedScene()
-    if executor is not None and executor.name != "local" and not collect_only:
+    if executor is not None and executor.name != "local" and not collect_only \
+            and backend == "openfoam":
         # the cluster runs every velocity at once, as one job array (chained with
         # --segments for long runs); results come back through the same cache
         jobs = [CaseJob("bed", params, out / label / "case", np=params["np"],
@@ -93,7 +96,8 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
         results = [collect_partial(scene, params, out / label / "case")
                    if collect_only else
                    run_bed(scene, params, out / label / "case", resume=resume,
-                           force=force, timeout=timeout, progress=progress, switch=switch)
+                           force=force, timeout=timeout, progress=progress, switch=switch,
+                           backend=backend)
                    for params, label in runs]
     rows = []
     for (_, label), result in zip(runs, results, strict=True):
@@ -105,7 +109,8 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
 
 def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = False,
             force: bool = False, timeout: float | None = None,
-            progress: bool = True, switch: Collection[str] = ()) -> dict[str, Any]:
+            progress: bool = True, switch: Collection[str] = (),
+            backend: str = "openfoam") -> dict[str, Any]:
     """Render (or refresh, with ``resume``), look up the cache, run with reduction, store.
 
     Like the executors' one case (``dpmval.execution.execute``) but an interrupted case is
@@ -118,7 +123,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     """
     cache = ResultCache()
     np_ranks = params["np"]
-    if resume and not case.exists():
+    if resume and not case.exists() and backend == "openfoam":
         # a fresh machine: continue from a committed state of this run, if there is one
         found, misses = find_state(state_roots(), params, allow=switch)
         if found is not None:
@@ -147,7 +152,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         case.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=case.parent, prefix=".render-") as tmp:
             fresh = scene.render(params, Path(tmp) / "case")
-            key = rendered_key(fresh, scene, np_ranks, suffix=extra_key)
+            key = rendered_key(fresh, scene, np_ranks, backend, suffix=extra_key)
             hit = None if force else cache.get(key)
             if hit is not None:
                 log.info("bed: cached result %s (case %s left as it is)", key[:12], case)
@@ -155,7 +160,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
             if case.exists():
                 shutil.rmtree(case)
             fresh.rename(case)
-    key = rendered_key(case, scene, np_ranks, suffix=extra_key)
+    key = rendered_key(case, scene, np_ranks, backend, suffix=extra_key)
     if existing and not force:
         hit = cache.get(key)
         if hit is not None:
@@ -170,13 +175,13 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     write_atomic(wall_file, json.dumps({"wall_s": previous, "running_since": time.time()}))
     try:
         scene.run_case(case, params, np=np_ranks, timeout=timeout, progress=progress,
-                       resume=existing, **live_monitor(scene, case, params))
+                       resume=existing, backend=backend, **live_monitor(scene, case, params))
     finally:  # an interrupted run's cost still counts when it is resumed
         wall_total = previous + time.monotonic() - t0
         wall_file.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(wall_file, json.dumps({"wall_s": wall_total}))
     return collect_and_store(scene, case, params, key=key, wall_s=wall_total, np=np_ranks,
-                             backend="openfoam", predicted=None, cache=cache)
+                             backend=backend, predicted=None, cache=cache)
 
 
 def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str, Any]:

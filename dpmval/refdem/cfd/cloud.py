@@ -58,8 +58,10 @@ def ergun_wen_yu_sp(alpha: float, re: float, mass: float, rho_p: float, mu: floa
 
 @njit(cache=True)
 def track(x, v, cell, m, d, rho, dts, max_co, lscale, lo, h, dims, uc, up, alpha,
-          rhoc, muc, g, drag, gravity, coupled, patch_e, patch_mu, utrans, ucoeff):
-    """The linear track of every particle over ``dts`` (KinematicParcel::move)."""
+          rhoc, muc, g, drag, gravity, coupled, patch_e, patch_mu, utrans, ucoeff,
+          cellpoint):
+    """The linear track of every particle over ``dts`` (KinematicParcel::move); the gas
+    velocity by cellPoint, or (``cellpoint`` false) the cell value."""
     nx = dims[0]
     ny = dims[1]
     nz = dims[2]
@@ -110,8 +112,11 @@ def track(x, v, cell, m, d, rho, dts, max_co, lscale, lo, h, dims, uc, up, alpha
             dtp = (sfn - sf) * dts
             sf = sfn
             if dtp > ROOTVSMALL:
-                ucx, ucy, ucz = cell_point(x[i, 0], x[i, 1], x[i, 2], c, lo[0], lo[1],
-                                           lo[2], h[0], h[1], h[2], nx, ny, uc, up)
+                if cellpoint:
+                    ucx, ucy, ucz = cell_point(x[i, 0], x[i, 1], x[i, 2], c, lo[0], lo[1],
+                                               lo[2], h[0], h[1], h[2], nx, ny, uc, up)
+                else:
+                    ucx, ucy, ucz = uc[c, 0], uc[c, 1], uc[c, 2]
                 rx = v[i, 0] - ucx
                 ry = v[i, 1] - ucy
                 rz = v[i, 2] - ucz
@@ -218,7 +223,7 @@ def theta_cells(cell, d, n_cells):
 def move_collide(dt, collisions, x, v, L, f, tq, cell, d, rho, m, inertia, pp, wp,
                  planes, face_u, hw, nb_start, nb_j, nb_h, nb_act, x_ref, skin, max_co,
                  lscale, lo, h, dims, uc, up, alpha, rhoc, muc, g, drag, gravity, coupled,
-                 patch_e, patch_mu, utrans, ucoeff):
+                 patch_e, patch_mu, utrans, ucoeff, cellpoint):
     """CollidingCloud::motion: nSubCycles move-collide sub-cycles; returns the (possibly
     rebuilt) Verlet list and the number of sub-cycles."""
     nsub = n_sub_cycles(v, L, d, rho, inertia, pp, wp, dt) if collisions else 1
@@ -228,7 +233,8 @@ def move_collide(dt, collisions, x, v, L, f, tq, cell, d, rho, m, inertia, pp, w
     for _ in range(nsub):
         _half_kick(v, L, f, tq, m, dts)
         track(x, v, cell, m, d, rho, dts, max_co, lscale, lo, h, dims, uc, up, alpha,
-              rhoc, muc, g, drag, gravity, coupled, patch_e, patch_mu, utrans, ucoeff)
+              rhoc, muc, g, drag, gravity, coupled, patch_e, patch_mu, utrans, ucoeff,
+              cellpoint)
         if collisions:
             if nb_start.shape[0] != x.shape[0] + 1 or _moved_too_far(x, x_ref, skin):
                 nb_start, nb_j, nb_h, nb_act = build_list(x, d, skin, nb_start, nb_j,

@@ -121,7 +121,8 @@ class Topology:
         coo = np.concatenate([diag.ravel(), *(u.ravel() for u in upper),
                               *(lo.ravel() for lo in lower)])
         n = self.mesh.n_cells
-        return sp.csr_matrix((coo[self.perm], self.indices, self.indptr), shape=(n, n))
+        return sp.csr_matrix((coo[self.perm], self.indices.copy(), self.indptr.copy()),
+                             shape=(n, n))
 
 
 def solve(a: sp.csr_matrix, b: np.ndarray) -> np.ndarray:

@@ -7,8 +7,8 @@ linearUpwindV with the default Gauss linear gradient; laminar Stokes stress
 pressure correctors, momentum predictor, no relaxation, no non-orthogonal correction) and
 its boundary conditions (U: symmetry front/back, noSlip walls, interstitialInletVelocity
 bottom, pressureInletOutletVelocity top; p: symmetry, fixedFluxPressure walls and bottom,
-fixedValue 0 top). The linear systems are solved exactly (:func:`.fv.solve`), where the
-case's GAMG and smoothSolver stop at their tolerances. Every equation's source line is in
+fixedValue 0 top). The linear systems are solved to round-off (:mod:`.linsolve`), where
+the case's GAMG and smoothSolver stop at their tolerances. Every equation's source line is in
 docs/refdem-cfd.md.
 
 Units as in DPMFoam: p is kinematic (p/rho_c), the cloud's momentum source is divided by
@@ -24,7 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dpmval.refdem.cfd import fv
+from dpmval.refdem.cfd import gaskern as gk
 from dpmval.refdem.cfd.fv import SIDES, boundary_cells, boundary_face, faces
+from dpmval.refdem.cfd.linsolve import GS_TOLERANCE, BandedSPD, OffDiagonal
 from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
 
 Faces = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -64,6 +66,10 @@ class GasSolver:
         self.alpha_min = 1.0 - alpha_max
         self.delta_b = 2.0 / mesh.spacing     # boundary deltaCoeffs 1/(n . (Cf - C))
         self.delta = 1.0 / mesh.spacing       # internal deltaCoeffs
+        kind = {"frontAndBack": gk.SYM, "walls": gk.FIXED, "bottom": gk.FIXED, "top": gk.TOP}
+        self.kinds = np.array([kind[PATCHES[s]] for s in SIDES], dtype=np.int64)
+        # patches whose U is not assignable (constrainHbyA keeps U's value there)
+        self.fixes_value = np.array([PATCHES[s] in ("walls", "bottom") for s in SIDES])
 
     # ---------------------------------------------------------------- initial state
     def initial_state(self, theta: np.ndarray | None = None) -> GasState:
@@ -192,6 +198,81 @@ class GasSolver:
     # ---------------------------------------------------------------- the step
     def advance(self, st: GasState, theta: np.ndarray, utrans: np.ndarray,
                 ucoeff: np.ndarray) -> None:
+        """DPMFoam.C 96-135 (the terms as :meth:`_advance_numpy` states them), in the
+        fused loops of :mod:`.gaskern`."""
+        m = self.mesh
+        dt, V, A, h = self.dt, m.volume, m.area, m.spacing
+        first = st.steps == 0
+        alpha_old = st.alpha
+        U_old = st.U.copy()
+        Ub_old = {s: v.copy() for s, v in st.Ub.items()}
+        phi_old = [f.copy() for f in st.phi]
+        alpha = np.maximum(1.0 - theta, self.alpha_min)
+        if first:
+            alpha_old = alpha
+        st.alpha = alpha
+        alphaf = gk.scalar_faces(alpha)
+        aphi = (alphaf[0] * st.phi[0], alphaf[1] * st.phi[1], alphaf[2] * st.phi[2])
+        su = (utrans + ucoeff * st.U) / (V * dt)
+        self.update_u_boundaries(st)
+        if first:
+            Ub_old = {s: v.copy() for s, v in st.Ub.items()}
+        bx, by, bz = _pack(st.Ub)
+        top_in = boundary_face(st.phi[2], 2, 1) < 0.0
+        G = gk.grad_u(st.U, bx, by, bz, h)
+        diag, up, lo, src, bdiag, bsrc, bav = gk.assemble_u(
+            st.U, bx, by, bz, self.kinds, top_in, alpha, alpha_old, U_old, *aphi,
+            ucoeff, self.nu, dt, self.rho, h, V, A, G)
+        rAU = V / (diag + bav)
+        rAUf = gk.scalar_faces(rAU)
+        q = rAU * su / self.rho
+        qf = gk.face_flux_of(q, bx, by, bz, self.kinds, A, _NO_BOUNDARY)
+        pf = [qf[d] + rAUf[d] * self.g[d] * A[d] for d in range(3)]
+        r = [pf[d] / rAUf[d] - self._p_sngrad(st, d) * A[d] for d in range(3)]
+        rec = gk.reconstruct(r[0], r[1], r[2], A)
+        for c in range(3):
+            rhs = src[c] + bsrc[c] + V * rec[c]
+            gk.sgs_solve(up, lo, diag + bdiag[c], rhs, st.U[c], GS_TOLERANCE, 200)
+        self.update_u_boundaries(st)
+        gam = [alphaf[d] * rAUf[d] for d in range(3)]
+        kp = self._p_matrix(gam)
+        ob = _pack(Ub_old)
+        u0f = gk.face_flux_of(U_old, *ob, self.kinds, A, _ALL_BOUNDARY)
+        ddtc = [alphaf[d] * rAUf[d] * self._ddt_corr_of(u0f[d], phi_old[d], d)
+                for d in range(3)]
+        for _ in range(2):
+            H = np.empty((3, *m.shape))
+            for c in range(3):
+                H[c] = ((bav - bdiag[c]) * st.U[c] - gk.offdiag_dot(up, lo, st.U[c])
+                        + src[c] + bsrc[c]) / V
+            hbya = rAU * H
+            hf = gk.face_flux_of(hbya, *_pack(st.Ub), self.kinds, A, self.fixes_value)
+            phi_hbya = [hf[d] + ddtc[d] + pf[d] for d in range(3)]
+            for s in st.pgrad:
+                d, side = s
+                sign = 1.0 if side == 1 else -1.0
+                st.pgrad[s] = sign * (boundary_face(phi_hbya[d], d, side) - A[d] * st.Ub[s][d]) \
+                    / (A[d] * boundary_cells(rAU, *s))
+            st.p = kp.solve(self._p_rhs(st, gam, list(alphaf), phi_hbya, alpha, alpha_old))
+            flux = self._p_flux(st, gam)
+            st.phi = [phi_hbya[d] - flux[d] / alphaf[d] for d in range(3)]
+            rr = [(pf[d] - flux[d] / alphaf[d]) / rAUf[d] for d in range(3)]
+            st.U = hbya + rAU * gk.reconstruct(rr[0], rr[1], rr[2], A)
+            self.update_u_boundaries(st)
+        st.steps += 1
+        st.extra = {"rAU": rAU, "su": su}
+
+    def _ddt_corr_of(self, u0f: np.ndarray, phi0: np.ndarray, d: int) -> np.ndarray:
+        """ddtCorr on the faces along ``d`` from Sf . U0_f (see :meth:`_ddt_corr`)."""
+        pc = phi0 - u0f
+        coeff = 1.0 - np.minimum(np.abs(pc) / (np.abs(phi0) + fv.SMALL), 1.0)
+        for side in (0, 1):
+            if PATCHES[(d, side)] in FIXES_VALUE:
+                fv.set_boundary_face(coeff, d, side, 0.0)
+        return coeff * pc / self.dt
+
+    def _advance_numpy(self, st: GasState, theta: np.ndarray, utrans: np.ndarray,
+                       ucoeff: np.ndarray) -> None:
         """DPMFoam.C 96-135 once the cloud has evolved: alpha from the particles, the
         cloud's semi-implicit source, UcEqn with the momentum predictor, two pEqn
         correctors. ``utrans`` (3, cells) [kg m/s] and ``ucoeff`` (cells) [kg] are the
@@ -293,17 +374,18 @@ class GasSolver:
             sn = self._p_sngrad(st, d)
             r.append(phic_forces[d] / rAUf[d] - sn * A[d])
         rec = fv.reconstruct(m, (r[0], r[1], r[2]))
-        Anb = self.topo.matrix(np.zeros(m.shape), upper, lower)   # off-diagonal part
+        off = OffDiagonal(self.topo, upper, lower)
         for c in range(3):
-            a = self.topo.matrix(diag + bdiag[c], upper, lower)
-            st.U[c] = fv.solve(a, src[c] + bsrc[c] + V * rec[c]).reshape(m.shape)
+            st.U[c] = off.solve(diag + bdiag[c], src[c] + bsrc[c] + V * rec[c], st.U[c])
         self.update_u_boundaries(st)
 
         # --- pEqn.H, nCorrectors = 2
+        gam = [alphaf[d] * rAUf[d] for d in range(3)]
+        kp = self._p_matrix(gam)
         for _ in range(2):
             H = np.empty((3, *m.shape))
             for c in range(3):
-                hc = (bdiag_av - bdiag[c]) * st.U[c] - (Anb @ st.U[c].ravel()).reshape(m.shape)
+                hc = (bdiag_av - bdiag[c]) * st.U[c] - off.dot(st.U[c])
                 H[c] = (hc + src[c] + bsrc[c]) / V
             hbya = rAU * H
             hb = {}
@@ -328,8 +410,7 @@ class GasSolver:
                 un = st.Ub[s][d]
                 sign = 1.0 if side == 1 else -1.0
                 st.pgrad[s] = sign * (pf - A[d] * un) / (A[d] * boundary_cells(rAU, *s))
-            gam = [alphaf[d] * rAUf[d] for d in range(3)]
-            self._solve_p(st, gam, alphaf, phi_hbya, alpha, alpha_old)
+            st.p = kp.solve(self._p_rhs(st, gam, alphaf, phi_hbya, alpha, alpha_old))
             flux = self._p_flux(st, gam)
             st.phi = [phi_hbya[d] - flux[d] / alphaf[d] for d in range(3)]
             rr = [(phic_forces[d] - flux[d] / alphaf[d]) / rAUf[d] for d in range(3)]
@@ -360,26 +441,23 @@ class GasSolver:
                   d: int) -> np.ndarray:
         """fvc::ddtCorr(U, phi), Euler (EulerDdtScheme::fvcDdtPhiCorr with ddtScheme's
         fvcDdtPhiCoeff, v1712 form): (1 - min(|phiCorr|/(|phi0| + SMALL), 1)) phiCorr/dt,
-        phiCorr = phi0 - Sf . U0_f; zero on patches that fix U's value."""
+        phiCorr = phi0 - Sf . U0_f; zero on patches that fix U's value: noSlip, the inlet
+        and the top (directionMixedFvPatchField::fixesValue() is true, .H 140-143)."""
         A = self.mesh.area
         pc = phi_old[d] - A[d] * faces(U_old[d], d, Ub_old[(d, 0)][d], Ub_old[(d, 1)][d])
         coeff = 1.0 - np.minimum(np.abs(pc) / (np.abs(phi_old[d]) + fv.SMALL), 1.0)
         for side in (0, 1):
-            if PATCHES[(d, side)] in ("walls", "bottom"):
+            if PATCHES[(d, side)] in FIXES_VALUE:
                 fv.set_boundary_face(coeff, d, side, 0.0)
         return coeff * pc / self.dt
 
-    def _solve_p(self, st: GasState, gam: list[np.ndarray], alphaf: list[np.ndarray],
-                 phi_hbya: list[np.ndarray], alpha: np.ndarray, alpha_old: np.ndarray) -> None:
-        """pEqn.H 57-66: laplacian(alphacf rAUcf, p) == ddt(alphac) + div(alphacf phiHbyA),
-        as K p = b with K = -laplacian (symmetric positive definite: the top fixes p)."""
+    def _p_matrix(self, gam: list[np.ndarray]) -> BandedSPD:
+        """pEqn.H 57-66's matrix: -laplacian(alphacf rAUcf, p), symmetric positive definite
+        (the fixedValue top), factorised once for both correctors (the same matrix)."""
         m = self.mesh
         A = m.area
         diag = np.zeros(m.shape)
         off = []
-        rhs = (alpha - alpha_old) / self.dt * m.volume + fv.surface_integrate(
-            tuple(alphaf[d] * phi_hbya[d] for d in range(3)))
-        b = -rhs
         for d in range(3):
             c = fv.inner_faces(gam[d], d) * A[d] * self.delta[d]
             off.append(-c)
@@ -387,14 +465,25 @@ class GasSolver:
             diag[fv._sl(3, ax, slice(None, -1))] += c
             diag[fv._sl(3, ax, slice(1, None))] += c
             for side in (0, 1):
-                s = (d, side)
-                gb = boundary_face(gam[d], d, side) * A[d]
-                if s in st.pgrad:   # known outward flux gamma |Sf| snGrad
-                    _add_layer(b[None], (gb * st.pgrad[s])[None], d, side)
-                elif PATCHES[s] == "top":
+                if PATCHES[(d, side)] == "top":
+                    gb = boundary_face(gam[d], d, side) * A[d]
                     _add_layer(diag[None], (gb * self.delta_b[d])[None], d, side)
-        k = self.topo.matrix(diag, off, off)
-        st.p = fv.solve(k, b).reshape(m.shape)
+        return BandedSPD(self.topo, diag, off)
+
+    def _p_rhs(self, st: GasState, gam: list[np.ndarray], alphaf: list[np.ndarray],
+               phi_hbya: list[np.ndarray], alpha: np.ndarray, alpha_old: np.ndarray
+               ) -> np.ndarray:
+        """The right-hand side of K p = b: -(ddt(alphac) + div(alphacf phiHbyA)) V plus the
+        fixedFluxPressure patches' known fluxes gamma |Sf| snGrad."""
+        m = self.mesh
+        rhs = (alpha - alpha_old) / self.dt * m.volume + fv.surface_integrate(
+            (alphaf[0] * phi_hbya[0], alphaf[1] * phi_hbya[1], alphaf[2] * phi_hbya[2]))
+        b = -rhs
+        for s in st.pgrad:
+            d, side = s
+            gb = boundary_face(gam[d], d, side) * m.area[d]
+            _add_layer(b[None], (gb * st.pgrad[s])[None], d, side)
+        return b
 
     def _p_flux(self, st: GasState, gam: list[np.ndarray]) -> list[np.ndarray]:
         """pEqn.flux(): gamma |Sf| snGrad(p) on every face, +d oriented."""
@@ -408,6 +497,19 @@ class GasSolver:
         if PATCHES[s] == "top":
             return np.zeros_like(inner)
         return inner
+
+
+#: U's patches whose fixesValue() is true (ddtCorr's coupling coefficient is 0 there)
+FIXES_VALUE = ("walls", "bottom", "top")
+_NO_BOUNDARY = np.zeros(6, dtype=np.bool_)
+_ALL_BOUNDARY = np.ones(6, dtype=np.bool_)
+
+
+def _pack(ub: dict[tuple[int, int], np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boundary values per direction with the side as the normal axis (:mod:`.gaskern`)."""
+    return (np.ascontiguousarray(np.stack([ub[(0, 0)], ub[(0, 1)]], axis=-1)),
+            np.ascontiguousarray(np.stack([ub[(1, 0)], ub[(1, 1)]], axis=2)),
+            np.ascontiguousarray(np.stack([ub[(2, 0)], ub[(2, 1)]], axis=1)))
 
 
 def _add_layer(a: np.ndarray, v: np.ndarray, d: int, side: int) -> None:

@@ -21,8 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from dpmval.refdem.cfd.fv import SIDES
-from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
 from dpmval.refdem.cfd.jit import njit
+from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
 
 
 def _boundary_face_centres(mesh: BoxMesh) -> list[tuple[tuple[int, int], np.ndarray]]:
@@ -50,7 +50,9 @@ class PointInterpolation:
         npts = (nx + 1) * (ny + 1) * (nz + 1)
         pid = np.arange(npts).reshape(self.point_shape)
         cid = np.arange(mesh.n_cells).reshape(mesh.shape)
-        rows, cols, vals = [], [], []
+        rows: list[int] = []
+        cols: list[int] = []
+        vals: list[float] = []
         cx, cy, cz = (mesh.centres(k) for k in range(3))
         # internal points: 1/|p - C| of the eight cells, normalised (makeInternalWeights)
         for iz in range(1, nz):
@@ -58,13 +60,12 @@ class PointInterpolation:
                 for ix in range(1, nx):
                     cells = [(iz - a, iy - b, ix - e) for a in (0, 1) for b in (0, 1)
                              for e in (0, 1)]
-                    w = np.array([1.0 / math.dist((px[ix], py[iy], pz[iz]),
-                                                  (cx[k[2]], cy[k[1]], cz[k[0]]))
-                                  for k in cells])
-                    w /= w.sum()
-                    rows += [pid[iz, iy, ix]] * 8
-                    cols += [cid[k] for k in cells]
-                    vals += list(w)
+                    inv = [1.0 / math.dist((px[ix], py[iy], pz[iz]),
+                                           (cx[k[2]], cy[k[1]], cz[k[0]])) for k in cells]
+                    total = sum(inv)
+                    rows += [int(pid[iz, iy, ix])] * 8
+                    cols += [int(cid[k]) for k in cells]
+                    vals += [w / total for w in inv]
         # boundary points: 1/|p - Cf| of the adjacent boundary faces (makeBoundaryWeights)
         offset = mesh.n_cells
         face_lists = []
@@ -109,7 +110,7 @@ class PointInterpolation:
         values ``Ub``."""
         src = np.concatenate([U.reshape(3, -1)] + [Ub[s].reshape(3, -1) for s in SIDES],
                              axis=1)
-        out = np.ascontiguousarray((self.weights @ src.T))
+        out = np.ascontiguousarray(self.weights @ src.T)
         for d, pts in self.symmetry.items():
             out[pts, d] = 0.0
         return out

@@ -22,7 +22,8 @@ from dpmval.refdem import jit as refdem_jit
 from dpmval.refdem.sources import module_sources, sources_digest
 
 #: the modules with jitted functions (their imports are followed from here)
-JIT_MODULES = ("dpmval.refdem.cfd.interp", "dpmval.refdem.cfd.cloud")
+JIT_MODULES = ("dpmval.refdem.cfd.interp", "dpmval.refdem.cfd.cloud",
+               "dpmval.refdem.cfd.linsolve", "dpmval.refdem.cfd.gaskern")
 
 
 def jit_cache_dir() -> Path:

@@ -32,6 +32,7 @@ class CloudOptions:
     collisions: bool = True      # pairCollision (else none: one sub-cycle, no contact)
     coupled: bool = True         # two-way coupling (UTrans, UCoeff)
     inject: bool = True          # the first step injects (manualInjection at t = 0)
+    cellpoint: bool = True       # U.air interpolation: cellPoint (else cell)
     patch_e: tuple[float, ...] = (0.97,) * 6     # rebound e per (d, side), 2 d + side
     patch_mu: tuple[float, ...] = (0.09,) * 6    # rebound mu per (d, side)
 
@@ -124,19 +125,64 @@ class CfdDem:
         if o.inject and self.steps == 0:
             track(p.x, p.v, self.cell, p.m, p.d, p.rho, dt, MAX_CO, m.length_scale, lo, h,
                   dims, uc, up, alpha, rhoc, muc, g, o.drag, o.gravity, o.coupled, pe, pm,
-                  self.utrans, self.ucoeff)
+                  self.utrans, self.ucoeff, o.cellpoint)
         (self.nb_start, self.nb_j, self.nb_h, self.nb_act,
          self.last_nsub) = move_collide(
             dt, o.collisions, p.x, p.v, p.L, p.f, p.tq, self.cell, p.d, p.rho, p.m,
             p.inertia, self.pair, self.wall, self.planes, self._face_u(), self.hw,
             self.nb_start, self.nb_j, self.nb_h, self.nb_act, self.x_ref, self.skin,
             MAX_CO, m.length_scale, lo, h, dims, uc, up, alpha, rhoc, muc, g, o.drag,
-            o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff)
+            o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint)
         theta = theta_cells(self.cell, p.d, m.n_cells).reshape(m.shape) / m.volume
         self.gas.advance(st, theta, self.utrans.T.reshape(3, *m.shape),
                          self.ucoeff.reshape(m.shape))
         self.steps += 1
-        self.t = self.steps * dt
+        self.t += dt  # Time::operator++: value + deltaT
+
+
+    # ------------------------------------------------------------------ restart
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Everything the next step depends on, as named arrays (a restart is exact:
+        contact histories, the Verlet list, the gas's old-time-free state)."""
+        p, st = self.p, self.state
+        out = {"x": p.x, "v": p.v, "L": p.L, "f": p.f, "tq": p.tq, "d": p.d, "rho": p.rho,
+               "cell": self.cell, "hw": self.hw, "nb_start": self.nb_start,
+               "nb_j": self.nb_j, "nb_h": self.nb_h, "nb_act": self.nb_act,
+               "x_ref": self.x_ref, "steps": np.array(self.steps), "t": np.array(self.t),
+               "gas_steps": np.array(st.steps), "U": st.U, "p": st.p, "alpha": st.alpha}
+        for d in range(3):
+            out[f"phi{d}"] = st.phi[d]
+        for (d, side), v in st.Ub.items():
+            out[f"Ub{d}{side}"] = v
+        for (d, side), v in st.pgrad.items():
+            out[f"pgrad{d}{side}"] = v
+        return out
+
+    def restore(self, a: dict[str, np.ndarray]) -> None:
+        """The state :meth:`arrays` gave (same mesh and particle count)."""
+        p, st = self.p, self.state
+        if a["x"].shape != p.x.shape:
+            raise ValueError(f"a state of {len(a['x'])} particles for {len(p.x)}")
+        for name in ("x", "v", "L", "f", "tq"):
+            getattr(p, name)[...] = a[name]
+        self.cell = np.asarray(a["cell"], np.int64).copy()
+        self.hw = np.asarray(a["hw"], float).copy()
+        self.nb_start = np.asarray(a["nb_start"], np.int64).copy()
+        self.nb_j = np.asarray(a["nb_j"], np.int64).copy()
+        self.nb_h = np.asarray(a["nb_h"], float).copy()
+        self.nb_act = np.asarray(a["nb_act"], np.bool_).copy()
+        self.x_ref = np.asarray(a["x_ref"], float).copy()
+        self.steps = int(a["steps"])
+        self.t = float(a["t"])
+        st.steps = int(a["gas_steps"])
+        st.U = np.asarray(a["U"], float).copy()
+        st.p = np.asarray(a["p"], float).copy()
+        st.alpha = np.asarray(a["alpha"], float).copy()
+        st.phi = [np.asarray(a[f"phi{d}"], float).copy() for d in range(3)]
+        for d, side in list(st.Ub):
+            st.Ub[(d, side)] = np.asarray(a[f"Ub{d}{side}"], float).copy()
+        for d, side in list(st.pgrad):
+            st.pgrad[(d, side)] = np.asarray(a[f"pgrad{d}{side}"], float).copy()
 
 
 def _plane(mesh: BoxMesh, s: tuple[int, int]) -> list[float]:

@@ -79,9 +79,17 @@ class BudgetReader:
                 return None
             for name, out in fields.items():
                 out[cells] = np.broadcast_to(read_internal(tdir / name), out[cells].shape)
-        force = (-fields[UTRANS][:, 2] / self.dt).reshape(self.shape)
-        diag = momentum_diagonal(fields[ALPHA], fields[UCOEFF], self.volume, self.dt,
-                                 self.rho).reshape(self.shape)
-        return {"time": t, "drag_N": float(force.sum()),
-                "transmitted_N": transmitted_force(force, diag),
-                "collision_fz_N": collision_fz}
+        return budget_of(t, fields[UTRANS], fields[UCOEFF], fields[ALPHA], self.shape,
+                         self.volume, self.dt, self.rho, collision_fz)
+
+
+def budget_of(t: float, utrans: np.ndarray, ucoeff: np.ndarray, alpha: np.ndarray,
+              shape: tuple[int, int, int], volume: float, dt: float, rho: float,
+              collision_fz: float) -> dict[str, float]:
+    """The budget row of one time from the cloud's UTrans (cells, 3), UCoeff and alpha
+    (cells, blockMesh order): the drag -sum UTrans_z/dt and its 1/A-weighted transmission."""
+    force = (-np.asarray(utrans)[:, 2] / dt).reshape(shape)
+    diag = momentum_diagonal(np.asarray(alpha), np.asarray(ucoeff), volume, dt,
+                             rho).reshape(shape)
+    return {"time": t, "drag_N": float(force.sum()),
+            "transmitted_N": transmitted_force(force, diag), "collision_fz_N": collision_fz}

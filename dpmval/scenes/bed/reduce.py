@@ -144,6 +144,20 @@ class BedReducer:
         except FileNotFoundError:  # no particle left anywhere: an empty snapshot
             cloud = {k: np.zeros((0, 3)) for k in ("xyz", "U", "angularMomentum")}
             cloud["d"] = np.zeros(0)
+        budget = None
+        if self.budget is not None:  # the momentum budget while the raw fields exist
+            fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
+            budget = self.budget.at(t, fz)
+        self.store(t, cloud, budget)
+
+    def store(self, t: float, cloud: dict[str, np.ndarray],
+              budget: dict[str, float] | None = None) -> None:
+        """Write time ``t``'s snapshot from its cloud (``xyz``, ``U``, ``d``,
+        ``angularMomentum``): ``snap/<t>.npz``, the series row, the budget row (a backend
+        without raw folders, the reference CFD-DEM, calls this directly)."""
+        name = time_name(t)
+        if name in self.done:
+            return
         row, arrays = reduce_snapshot(cloud, self.params, self.grid)
         payload: dict[str, np.ndarray] = {
             "time": np.array(t), "volume": arrays["volume"], "count": arrays["count"],
@@ -159,13 +173,10 @@ class BedReducer:
         append_csv_row(self.series_path, SERIES_COLUMNS,
                        [name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
         self.done.add(name)
-        # the momentum budget while the raw fields exist (after the series row: a cut
-        # between the two leaves a gap in coupling.csv, never a duplicate)
-        if self.budget is not None:
-            fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
-            budget = self.budget.at(t, fz)
-            if budget is not None:
-                append_csv_row(self.out / BUDGET_FILE, BUDGET_COLUMNS, budget_row(budget, name))
+        # after the series row: a cut between the two leaves a gap in coupling.csv, never
+        # a duplicate
+        if budget is not None:
+            append_csv_row(self.out / BUDGET_FILE, BUDGET_COLUMNS, budget_row(budget, name))
 
     def _delete(self, t: float) -> None:
         for root in raw_roots(self.case):

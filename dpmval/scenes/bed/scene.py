@@ -23,6 +23,7 @@ from dpmval.foam.runner import run_app, run_solver
 from dpmval.params import Param, ParamSpec
 from dpmval.physics import alpha_from_restitution
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene, foam_value
+from dpmval.scenes.bed import backends as bed_backends
 from dpmval.scenes.bed.collect import collect_bed
 from dpmval.scenes.bed.reduce import BedReducer, PollHook, ReducerThread
 
@@ -225,8 +226,10 @@ class BedScene(Scene):
         (raw folders after it may be half written and are dropped first). ``on_poll`` is
         called after each poll of the reducer (the caller's live page, say).
         """
-        if backend != "openfoam":
-            raise ParameterError("backend", backend, f"'openfoam' for scene {self.name}")
+        if backend != "openfoam":  # the reference CFD-DEM: a registered runner, same store
+            bed_backends.run(backend, case_dir, params, resume=resume, on_poll=on_poll,
+                             timeout=timeout, progress=progress)
+            return
         reducer = BedReducer(case_dir, params, delete_raw=not params["keep_raw"],
                              on_poll=on_poll)
         started = resume and (case_dir / "constant" / "polyMesh" / "faces").is_file()
@@ -259,6 +262,10 @@ class BedScene(Scene):
         finally:
             set_end_time(case_dir, end)  # the rendered controlDict again (the cache key)
         stash_logs(case_dir, keep_last=True)
+
+    def key_suffix(self, backend: str) -> str:
+        """The cache key's part for a non-DPMFoam backend (:mod:`.backends`)."""
+        return bed_backends.key_suffix(backend)
 
     def collect(self, case_dir: Path, params: dict[str, Any], *,
                 backend: str = "openfoam") -> tuple[dict[str, Any], dict[str, Any]]:
