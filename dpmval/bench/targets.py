@@ -23,6 +23,7 @@ from dpmval.bench.bed_state_levers import select as select_state_settings
 from dpmval.bench.collision_grid import bench_collision_grid
 from dpmval.bench.collisions import bench_collisions
 from dpmval.bench.readers import bench_readers
+from dpmval.bench.refdem_bed import bench_refdem_bed
 from dpmval.errors import ParameterError
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,8 @@ BENCHES: dict[str, Target] = {
     "bed-cost": Target(bench_bed_cost, cases=True),
     # perf samples of a running bed's solver, grouped by what the functions do
     "bed-profile": Target(bench_bed_profile, cases=True),
+    # the reference CFD-DEM against DPMFoam on the reference run's case, wall per sim. s
+    "refdem-bed": Target(bench_refdem_bed),
 }
 
 

@@ -18,18 +18,15 @@ face fields are +d oriented (:mod:`.mesh`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from dpmval.refdem.cfd import fv
 from dpmval.refdem.cfd import gaskern as gk
 from dpmval.refdem.cfd.fv import SIDES, boundary_cells, boundary_face, faces
-from dpmval.refdem.cfd.linsolve import GS_TOLERANCE, BandedSPD, OffDiagonal
+from dpmval.refdem.cfd.linsolve import GS_TOLERANCE, BandedSPD
 from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
-
-Faces = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass
@@ -46,7 +43,6 @@ class GasState:
     phi: list[np.ndarray]
     alpha: np.ndarray
     steps: int = 0
-    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class GasSolver:
@@ -98,11 +94,12 @@ class GasSolver:
         normal component only."""
         U = st.U
         for s in SIDES:
+            d, side = s
             name = PATCHES[s]
-            inner = np.stack([boundary_cells(U[c], *s) for c in range(3)])
+            inner = boundary_cells(U, d, side)
             if name == "frontAndBack":
                 val = inner.copy()
-                val[s[0]] = 0.0
+                val[d] = 0.0
             elif name == "walls":
                 val = np.zeros_like(inner)
             elif name == "bottom":
@@ -111,129 +108,62 @@ class GasSolver:
             else:  # top
                 inflow = boundary_face(st.phi[2], 2, 1) < 0.0
                 val = inner.copy()
-                val[0][inflow] = 0.0
-                val[1][inflow] = 0.0
+                if inflow.any():
+                    val[0][inflow] = 0.0
+                    val[1][inflow] = 0.0
             st.Ub[s] = val
-
-    def _u_coeffs(self, st: GasState, s: tuple[int, int]
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(valueInternalCoeffs, valueBoundaryCoeffs, gradientInternalCoeffs,
-        gradientBoundaryCoeffs) of U's patch ``s``, each (3, layer)."""
-        d, _ = s
-        name = PATCHES[s]
-        ub = st.Ub[s]
-        db = self.delta_b[d]
-        one = np.ones_like(ub)
-        zero = np.zeros_like(ub)
-        if name in ("walls", "bottom"):  # fixedValue
-            return zero, ub, -db * one, db * ub
-        if name == "frontAndBack":  # transform: 1 - snGradTransformDiag, diag = |n|
-            mask = np.zeros((3, 1, 1))
-            mask[d] = 1.0
-            return one - mask * one, zero, -db * mask * one, zero
-        # top, directionMixed: snGradTransformDiag = sqrt(valueFraction's diagonal)
-        inflow = (boundary_face(st.phi[2], 2, 1) < 0.0).astype(float)
-        diag = np.stack([inflow, inflow, np.zeros_like(inflow)])
-        return one - diag, zero, -db * diag, zero
-
-    # ---------------------------------------------------------------- explicit terms
-    def _grad_u(self, st: GasState) -> tuple[np.ndarray, dict[tuple[int, int], np.ndarray]]:
-        """Gauss linear grad(U) (G[i, j] = d_i U_j) in the cells and on the boundary
-        faces (gaussGrad::calcGrad: extrapolated, symmetric on symmetry patches, then
-        the normal row set from the patch snGrad: correctBoundaryConditions)."""
-        m = self.mesh
-        G = np.zeros((3, 3, *m.shape))
-        for d in range(3):
-            uf = faces(st.U, d, st.Ub[(d, 0)], st.Ub[(d, 1)])
-            G[d] = fv.face_diff(uf, d) / m.spacing[d]
-        Gb = {}
-        for s in SIDES:
-            d, side = s
-            g0 = np.stack([np.stack([boundary_cells(G[i, j], *s) for j in range(3)])
-                           for i in range(3)])
-            if PATCHES[s] == "frontAndBack":  # (T + R T R)/2, R = I - 2 n n
-                for k in range(3):
-                    if k != d:
-                        g0[d, k] = 0.0
-                        g0[k, d] = 0.0
-            inner = np.stack([boundary_cells(st.U[c], *s) for c in range(3)])
-            sn = (st.Ub[s] - inner) * self.delta_b[d]   # outward snGrad of U
-            g0[d] = (1.0 if side == 1 else -1.0) * sn   # n (snGrad - n.G) on the normal row
-            Gb[s] = g0
-        return G, Gb
-
-    @staticmethod
-    def _dev2_t(G: np.ndarray) -> np.ndarray:
-        """dev2(T(G)) = T(G) - 2/3 tr(G) I."""
-        X = np.swapaxes(G, 0, 1).copy()
-        tr = G[0, 0] + G[1, 1] + G[2, 2]
-        for i in range(3):
-            X[i, i] -= (2.0 / 3.0) * tr
-        return X
-
-    def _luv_correction(self, U: np.ndarray, G: np.ndarray, flux: Sequence[np.ndarray]
-                        ) -> list[np.ndarray]:
-        """linearUpwindV::correction on the internal faces (zero on the boundary), (3, faces)."""
-        out = []
-        h = 0.5 * self.mesh.spacing
-        for d in range(3):
-            ax = fv.cell_axis(d, 4)
-            f = fv.inner_faces(flux[d], d)
-            up = f > 0.0
-            UP = U[fv._sl(4, ax, slice(None, -1))]
-            UN = U[fv._sl(4, ax, slice(1, None))]
-            GP = G[d][fv._sl(4, ax, slice(None, -1))]
-            GN = G[d][fv._sl(4, ax, slice(1, None))]
-            max_corr = np.where(up, 0.5 * (UN - UP), 0.5 * (UP - UN))
-            corr = np.where(up, h[d] * GP, -h[d] * GN)
-            corrs = np.sum(corr * corr, axis=0)
-            maxcs = np.sum(corr * max_corr, axis=0)
-            scale = np.where(corrs > 0.0,
-                             np.where(maxcs < 0.0, 0.0,
-                                      np.where(corrs > maxcs, maxcs / (corrs + fv.VSMALL), 1.0)),
-                             1.0)
-            out.append(corr * scale)
-        return out
 
     # ---------------------------------------------------------------- the step
     def advance(self, st: GasState, theta: np.ndarray, utrans: np.ndarray,
                 ucoeff: np.ndarray) -> None:
-        """DPMFoam.C 96-135 (the terms as :meth:`_advance_numpy` states them), in the
-        fused loops of :mod:`.gaskern`."""
+        """DPMFoam.C 96-135 once the cloud has evolved: alpha from the particles
+        (97-100), the cloud's semi-implicit source (102-118), UcEqn with the momentum
+        predictor (UcEqn.H), two pEqn correctors (pEqn.H); docs/refdem-cfd.md has each
+        term. ``utrans`` (3, cells) [kg m/s] and ``ucoeff`` (cells) [kg] are the cloud's
+        UTrans and UCoeff of this step, ``theta`` its particle volume fraction. The
+        momentum matrix is assembled by :func:`.gaskern.assemble_u`."""
         m = self.mesh
         dt, V, A, h = self.dt, m.volume, m.area, m.spacing
         first = st.steps == 0
+        # the old times (GeometricField::storeOldTimes before the step's first change)
         alpha_old = st.alpha
         U_old = st.U.copy()
         Ub_old = {s: v.copy() for s, v in st.Ub.items()}
         phi_old = [f.copy() for f in st.phi]
+        # DPMFoam.C 97-100: alphac from the particles, alphacf, alphaPhic
         alpha = np.maximum(1.0 - theta, self.alpha_min)
-        if first:
+        if first:  # oldTime() created on first use: ddt(alphac) = 0 in a run's first step
             alpha_old = alpha
         st.alpha = alpha
         alphaf = gk.scalar_faces(alpha)
         aphi = (alphaf[0] * st.phi[0], alphaf[1] * st.phi[1], alphaf[2] * st.phi[2])
+        # DPMFoam.C 102-118: cloudVolSUSu, the explicit part of KinematicCloud::SU
         su = (utrans + ucoeff * st.U) / (V * dt)
+        # the fvMatrix constructor's updateCoeffs: the inlet with the new alpha
         self.update_u_boundaries(st)
         if first:
             Ub_old = {s: v.copy() for s, v in st.Ub.items()}
         bx, by, bz = _pack(st.Ub)
         top_in = boundary_face(st.phi[2], 2, 1) < 0.0
+        # UcEqn.H 1-8 (UcEqn.relax(): the case has no relaxation factors)
         G = gk.grad_u(st.U, bx, by, bz, h)
         diag, up, lo, src, bdiag, bsrc, bav = gk.assemble_u(
             st.U, bx, by, bz, self.kinds, top_in, alpha, alpha_old, U_old, *aphi,
             ucoeff, self.nu, dt, self.rho, h, V, A, G)
+        # UcEqn.H 12-18: rAUc, rAUcf, phicForces (symmetry: no normal force flux)
         rAU = V / (diag + bav)
         rAUf = gk.scalar_faces(rAU)
         q = rAU * su / self.rho
         qf = gk.face_flux_of(q, bx, by, bz, self.kinds, A, _NO_BOUNDARY)
         pf = [qf[d] + rAUf[d] * self.g[d] * A[d] for d in range(3)]
+        # UcEqn.H 20-31: the momentum predictor, segregated, with the old p
         r = [pf[d] / rAUf[d] - self._p_sngrad(st, d) * A[d] for d in range(3)]
         rec = gk.reconstruct(r[0], r[1], r[2], A)
         for c in range(3):
             rhs = src[c] + bsrc[c] + V * rec[c]
             gk.sgs_solve(up, lo, diag + bdiag[c], rhs, st.U[c], GS_TOLERANCE, 200)
         self.update_u_boundaries(st)
+        # pEqn.H, nCorrectors 2: the same matrix both times, ddtCorr of the old times
         gam = [alphaf[d] * rAUf[d] for d in range(3)]
         kp = self._p_matrix(gam)
         ob = _pack(Ub_old)
@@ -245,14 +175,15 @@ class GasSolver:
             for c in range(3):
                 H[c] = ((bav - bdiag[c]) * st.U[c] - gk.offdiag_dot(up, lo, st.U[c])
                         + src[c] + bsrc[c]) / V
-            hbya = rAU * H
+            hbya = rAU * H   # pEqn.H 2: constrainHbyA keeps U on noSlip and the inlet
             hf = gk.face_flux_of(hbya, *_pack(st.Ub), self.kinds, A, self.fixes_value)
-            phi_hbya = [hf[d] + ddtc[d] + pf[d] for d in range(3)]
-            for s in st.pgrad:
+            phi_hbya = [hf[d] + ddtc[d] + pf[d] for d in range(3)]   # pEqn.H 4-18
+            for s in st.pgrad:  # pEqn.H 21, constrainPressure
                 d, side = s
                 sign = 1.0 if side == 1 else -1.0
                 st.pgrad[s] = sign * (boundary_face(phi_hbya[d], d, side) - A[d] * st.Ub[s][d]) \
                     / (A[d] * boundary_cells(rAU, *s))
+            # pEqn.H 26-35, then 39 (phic) and 43-45 (Uc)
             st.p = kp.solve(self._p_rhs(st, gam, list(alphaf), phi_hbya, alpha, alpha_old))
             flux = self._p_flux(st, gam)
             st.phi = [phi_hbya[d] - flux[d] / alphaf[d] for d in range(3)]
@@ -260,164 +191,19 @@ class GasSolver:
             st.U = hbya + rAU * gk.reconstruct(rr[0], rr[1], rr[2], A)
             self.update_u_boundaries(st)
         st.steps += 1
-        st.extra = {"rAU": rAU, "su": su}
 
     def _ddt_corr_of(self, u0f: np.ndarray, phi0: np.ndarray, d: int) -> np.ndarray:
-        """ddtCorr on the faces along ``d`` from Sf . U0_f (see :meth:`_ddt_corr`)."""
+        """fvc::ddtCorr(U, phi), Euler (EulerDdtScheme::fvcDdtPhiCorr with ddtScheme's
+        fvcDdtPhiCoeff, v1712 form): (1 - min(|phiCorr|/(|phi0| + SMALL), 1)) phiCorr/dt,
+        phiCorr = phi0 - Sf . U0_f (``u0f``); zero on patches that fix U's value: noSlip,
+        the inlet and the top (directionMixedFvPatchField::fixesValue() is true,
+        .H 140-143)."""
         pc = phi0 - u0f
         coeff = 1.0 - np.minimum(np.abs(pc) / (np.abs(phi0) + fv.SMALL), 1.0)
         for side in (0, 1):
             if PATCHES[(d, side)] in FIXES_VALUE:
                 fv.set_boundary_face(coeff, d, side, 0.0)
         return coeff * pc / self.dt
-
-    def _advance_numpy(self, st: GasState, theta: np.ndarray, utrans: np.ndarray,
-                       ucoeff: np.ndarray) -> None:
-        """DPMFoam.C 96-135 once the cloud has evolved: alpha from the particles, the
-        cloud's semi-implicit source, UcEqn with the momentum predictor, two pEqn
-        correctors. ``utrans`` (3, cells) [kg m/s] and ``ucoeff`` (cells) [kg] are the
-        cloud's UTrans and UCoeff of this step, ``theta`` its particle volume fraction."""
-        m = self.mesh
-        dt, V, A = self.dt, m.volume, m.area
-        first = st.steps == 0
-        # old times (GeometricField::storeOldTimes before the first change of the step)
-        alpha_old = st.alpha
-        U_old = st.U.copy()
-        Ub_old = {s: v.copy() for s, v in st.Ub.items()}
-        phi_old = [f.copy() for f in st.phi]
-        # DPMFoam.C 97-100
-        alpha = np.maximum(1.0 - theta, self.alpha_min)
-        if first:
-            alpha_old = alpha
-        st.alpha = alpha
-        alphaf = [fv.faces_zero_gradient(alpha, d) for d in range(3)]
-        alpha_phi = [alphaf[d] * st.phi[d] for d in range(3)]
-        # DPMFoam.C 102-118: cloudSU = UTrans/Vdt - Sp(UCoeff/Vdt) + UCoeff/Vdt U
-        # (KinematicCloudI.H 436-441); its explicit part becomes cloudVolSUSu
-        su = (utrans + ucoeff * st.U) / (V * dt)
-        # the fvMatrix constructor's updateCoeffs: the inlet with the new alpha
-        self.update_u_boundaries(st)
-        if first:  # U.oldTime() created after that update (fvm::ddt's first call)
-            Ub_old = {s: v.copy() for s, v in st.Ub.items()}
-
-        # --- UcEqn.H 1-8
-        diag = np.zeros(m.shape)
-        upper = []
-        lower = []
-        src = np.zeros((3, *m.shape))
-        # fvm::ddt(alphac, Uc): Euler
-        diag += alpha * V / dt
-        src += alpha_old * U_old * V / dt
-        # fvm::div(alphaPhic, Uc): upwind weights, linearUpwindV explicit correction
-        gamma = alpha * self.nu
-        gammaf = [fv.faces_zero_gradient(gamma, d) for d in range(3)]
-        for d in range(3):
-            f = fv.inner_faces(alpha_phi[d], d)
-            w = (f >= 0.0).astype(float)
-            lo = -w * f
-            up = lo + f
-            lap = fv.inner_faces(gammaf[d], d) * A[d] * self.delta[d]
-            upper.append(up - lap)
-            lower.append(lo - lap)
-            ax = fv.cell_axis(d)
-            # negSumDiag: the owner loses lower, the neighbour upper (convection);
-            # -laplacian adds +gamma A delta on both
-            diag[fv._sl(3, ax, slice(None, -1))] += -lo + lap
-            diag[fv._sl(3, ax, slice(1, None))] += -up + lap
-        G, Gb = self._grad_u(st)
-        corr = self._luv_correction(st.U, G, alpha_phi)
-        for d in range(3):
-            ff = np.zeros((3, *m.face_shape(d)))
-            fv.inner_faces(ff, d)[...] = fv.inner_faces(alpha_phi[d], d) * corr[d]
-            src -= fv.face_diff(ff, d)
-        # - fvm::Sp(fvc::ddt(alphac) + fvc::div(alphaPhic), Uc)
-        diag -= (alpha - alpha_old) / dt * V + fv.surface_integrate(tuple(alpha_phi))
-        # - fvc::div(alpha nu dev2(T(grad U))): source += sum_faces Sf . X_f
-        X = gamma * self._dev2_t(G)
-        for d in range(3):
-            xb = [boundary_cells(alpha, d, side) * self.nu * self._dev2_t(Gb[(d, side)])
-                  for side in (0, 1)]
-            xf = faces(X[d], d, xb[0][d], xb[1][d])   # row d: Sf_d X_dj
-            src += A[d] * fv.face_diff(xf, d)
-        # (1/rhoc) cloudSU's implicit part
-        diag += ucoeff / dt / self.rho
-        # boundary coefficients per component (convection + -laplacian)
-        bdiag = np.zeros((3, *m.shape))
-        bsrc = np.zeros((3, *m.shape))
-        bdiag_av = np.zeros(m.shape)
-        for s in SIDES:
-            d, side = s
-            vic, vbc, gic, gbc = self._u_coeffs(st, s)
-            fout = boundary_face(alpha_phi[d], d, side) * (1.0 if side == 1 else -1.0)
-            gb = boundary_cells(alpha, d, side) * self.nu * A[d]
-            ic = fout * vic - gb * gic
-            bc = -fout * vbc + gb * gbc
-            _add_layer(bdiag, ic, d, side)
-            _add_layer(bsrc, bc, d, side)
-            _add_layer(bdiag_av[None], ic.mean(axis=0)[None], d, side)
-        # UcEqn.relax(): no relaxationFactors in the case
-
-        # UcEqn.H 12-18
-        rAU = V / (diag + bdiag_av)
-        rAUf = [fv.faces_zero_gradient(rAU, d) for d in range(3)]
-        q = rAU * su / self.rho
-        qb = {s: np.stack([boundary_cells(q[c], *s) for c in range(3)]) for s in SIDES}
-        for s in SIDES:
-            if PATCHES[s] == "frontAndBack":
-                qb[s][s[0]] = 0.0
-        phic_forces = [A[d] * faces(q[d], d, qb[(d, 0)][d], qb[(d, 1)][d])
-                       + rAUf[d] * self.g[d] * A[d] for d in range(3)]
-
-        # UcEqn.H 20-31: the momentum predictor
-        r = []
-        for d in range(3):
-            sn = self._p_sngrad(st, d)
-            r.append(phic_forces[d] / rAUf[d] - sn * A[d])
-        rec = fv.reconstruct(m, (r[0], r[1], r[2]))
-        off = OffDiagonal(self.topo, upper, lower)
-        for c in range(3):
-            st.U[c] = off.solve(diag + bdiag[c], src[c] + bsrc[c] + V * rec[c], st.U[c])
-        self.update_u_boundaries(st)
-
-        # --- pEqn.H, nCorrectors = 2
-        gam = [alphaf[d] * rAUf[d] for d in range(3)]
-        kp = self._p_matrix(gam)
-        for _ in range(2):
-            H = np.empty((3, *m.shape))
-            for c in range(3):
-                hc = (bdiag_av - bdiag[c]) * st.U[c] - off.dot(st.U[c])
-                H[c] = (hc + src[c] + bsrc[c]) / V
-            hbya = rAU * H
-            hb = {}
-            for s in SIDES:
-                name = PATCHES[s]
-                if name in ("walls", "bottom"):   # not assignable: the patch value
-                    hb[s] = st.Ub[s]
-                else:
-                    v = np.stack([boundary_cells(hbya[c], *s) for c in range(3)])
-                    if name == "frontAndBack":
-                        v[s[0]] = 0.0
-                    hb[s] = v
-            phi_hbya = []
-            for d in range(3):
-                fl = A[d] * faces(hbya[d], d, hb[(d, 0)][d], hb[(d, 1)][d])
-                fl += alphaf[d] * rAUf[d] * self._ddt_corr(U_old, Ub_old, phi_old, d)
-                phi_hbya.append(fl + phic_forces[d])
-            # constrainPressure: fixedFluxPressure snGrad = (phiHbyA - Sf.U)/(|Sf| rAUf)
-            for s in st.pgrad:
-                d, side = s
-                pf = boundary_face(phi_hbya[d], d, side)
-                un = st.Ub[s][d]
-                sign = 1.0 if side == 1 else -1.0
-                st.pgrad[s] = sign * (pf - A[d] * un) / (A[d] * boundary_cells(rAU, *s))
-            st.p = kp.solve(self._p_rhs(st, gam, alphaf, phi_hbya, alpha, alpha_old))
-            flux = self._p_flux(st, gam)
-            st.phi = [phi_hbya[d] - flux[d] / alphaf[d] for d in range(3)]
-            rr = [(phic_forces[d] - flux[d] / alphaf[d]) / rAUf[d] for d in range(3)]
-            st.U = hbya + rAU * fv.reconstruct(m, (rr[0], rr[1], rr[2]))
-            self.update_u_boundaries(st)
-        st.steps += 1
-        st.extra = {"rAU": rAU, "su": su}
 
     # ---------------------------------------------------------------- pressure
     def _p_sngrad(self, st: GasState, d: int) -> np.ndarray:
@@ -436,20 +222,6 @@ class GasSolver:
                 fv.set_boundary_face(out, d, side,
                                      (0.0 - boundary_cells(p, *s)) * self.delta_b[d])
         return out
-
-    def _ddt_corr(self, U_old: np.ndarray, Ub_old: dict, phi_old: list[np.ndarray],
-                  d: int) -> np.ndarray:
-        """fvc::ddtCorr(U, phi), Euler (EulerDdtScheme::fvcDdtPhiCorr with ddtScheme's
-        fvcDdtPhiCoeff, v1712 form): (1 - min(|phiCorr|/(|phi0| + SMALL), 1)) phiCorr/dt,
-        phiCorr = phi0 - Sf . U0_f; zero on patches that fix U's value: noSlip, the inlet
-        and the top (directionMixedFvPatchField::fixesValue() is true, .H 140-143)."""
-        A = self.mesh.area
-        pc = phi_old[d] - A[d] * faces(U_old[d], d, Ub_old[(d, 0)][d], Ub_old[(d, 1)][d])
-        coeff = 1.0 - np.minimum(np.abs(pc) / (np.abs(phi_old[d]) + fv.SMALL), 1.0)
-        for side in (0, 1):
-            if PATCHES[(d, side)] in FIXES_VALUE:
-                fv.set_boundary_face(coeff, d, side, 0.0)
-        return coeff * pc / self.dt
 
     def _p_matrix(self, gam: list[np.ndarray]) -> BandedSPD:
         """pEqn.H 57-66's matrix: -laplacian(alphacf rAUcf, p), symmetric positive definite

@@ -2,11 +2,13 @@
 
 The same reason as :mod:`dpmval.refdem.jit` (numba keys a cached function by its own
 file's timestamp, while it compiles every jitted callee into it): the coupled kernels
-call refdem's contact model and cell lists and each other across files, so their cache
-lives in a folder named after the digest of every source they run through. That folder
-is set only while this module's decorator runs (numba fixes a function's cache path when
-it is decorated), so refdem's own kernels keep theirs, and :mod:`dpmval.refdem.jit`,
-whose source the shipped packing's key covers, is not touched.
+call refdem's contact model and cell lists and each other across files, so each
+module's kernels are cached in a folder named after the digest of every source that
+module runs through (its imports, transitively): an edit to the gas kernels recompiles
+those, not the cloud's. The folder is set only while this module's decorator runs (numba
+fixes a function's cache path when it is decorated), so refdem's own kernels keep theirs,
+and :mod:`dpmval.refdem.jit`, whose source the shipped packing's key covers, is not
+touched.
 """
 
 from __future__ import annotations
@@ -21,27 +23,25 @@ import numba
 from dpmval.refdem import jit as refdem_jit
 from dpmval.refdem.sources import module_sources, sources_digest
 
-#: the modules with jitted functions (their imports are followed from here)
-JIT_MODULES = ("dpmval.refdem.cfd.interp", "dpmval.refdem.cfd.cloud",
-               "dpmval.refdem.cfd.linsolve", "dpmval.refdem.cfd.gaskern")
+_DIRS: dict[str, str] = {}
 
 
-def jit_cache_dir() -> Path:
-    """``numba-cfd-<digest>`` under ``$NUMBA_CACHE_DIR``, else under this package's
-    ``__pycache__``."""
+def jit_cache_dir(module: str) -> Path:
+    """``numba-cfd-<digest of module's sources>`` under ``$NUMBA_CACHE_DIR``, else under
+    this package's ``__pycache__``."""
     root = os.environ.get("NUMBA_CACHE_DIR")
     base = Path(root) if root else Path(__file__).resolve().parent / "__pycache__"
-    return base / f"numba-cfd-{sources_digest(module_sources(*JIT_MODULES))[:16]}"
-
-
-_CACHE_DIR = str(jit_cache_dir())
+    return base / f"numba-cfd-{sources_digest(module_sources(module))[:16]}"
 
 
 def njit(*args: Any, **kwargs: Any) -> Any:
     """``numba.njit`` (``@njit`` or ``@njit(...)``) with the cache folder above."""
     def decorate(func: Callable[..., Any]) -> Any:
+        module = func.__module__
+        if module not in _DIRS:
+            _DIRS[module] = str(jit_cache_dir(module))
         old = numba.config.CACHE_DIR  # type: ignore[attr-defined]
-        numba.config.CACHE_DIR = _CACHE_DIR  # type: ignore[attr-defined]
+        numba.config.CACHE_DIR = _DIRS[module]  # type: ignore[attr-defined]
         try:
             return numba.njit(**kwargs)(func)
         finally:

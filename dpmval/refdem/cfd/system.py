@@ -8,6 +8,7 @@ with the cloud's UTrans and UCoeff.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,6 +95,7 @@ class CfdDem:
         self.last_nsub = 0
         self.utrans = np.zeros((mesh.n_cells, 3))
         self.ucoeff = np.zeros(mesh.n_cells)
+        self.timing = {"cloud_s": 0.0, "gas_s": 0.0}   # wall seconds spent in each
 
     def _face_u(self) -> np.ndarray:
         """The gas velocity on each wall plane's faces, (planes, b, a, 3)."""
@@ -109,6 +111,7 @@ class CfdDem:
         """One time step: evolve the cloud, then the gas (DPMFoam.C 94-135)."""
         m, st, p, o = self.mesh, self.state, self.p, self.opt
         dt = self.gas.dt
+        t0 = time.perf_counter()
         self.utrans[:] = 0.0
         self.ucoeff[:] = 0.0
         uc = np.ascontiguousarray(st.U.reshape(3, -1).T)
@@ -134,8 +137,11 @@ class CfdDem:
             MAX_CO, m.length_scale, lo, h, dims, uc, up, alpha, rhoc, muc, g, o.drag,
             o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint)
         theta = theta_cells(self.cell, p.d, m.n_cells).reshape(m.shape) / m.volume
+        t1 = time.perf_counter()
         self.gas.advance(st, theta, self.utrans.T.reshape(3, *m.shape),
                          self.ucoeff.reshape(m.shape))
+        self.timing["cloud_s"] += t1 - t0
+        self.timing["gas_s"] += time.perf_counter() - t1
         self.steps += 1
         self.t += dt  # Time::operator++: value + deltaT
 

@@ -1,0 +1,71 @@
+"""The bed scene's refdem backend: the same parameters, the same reduced store, a key of
+its own, an exact restart (no DPMFoam run: the comparisons are test_refdem_cfd.py's)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dpmval.execution.key import rendered_key
+from dpmval.execution.refdem_bed import STATE_DIR, STATE_FILE, run_bed_case
+from dpmval.scenes.bed.reduce import read_pressure, read_series, snapshot_files
+from dpmval.scenes.bed.scene import BedScene
+
+# the paper's bed at the quick profile's settings, 4 steps, a snapshot every 2
+SHORT = {"end_time": 8e-5, "write_interval": 4e-5, "particle_store_interval": 4e-5,
+         "np": 1, "u_over_umf": 2.0}
+
+
+def _params(**over):
+    return BedScene().resolve({**SHORT, **over}, profile="quick")
+
+
+def test_bed_command_runs_refdem_into_the_bed_store(tmp_path: Path) -> None:
+    """``dpmval bed --backend refdem`` (the CLI): the bed's outputs from the same store a
+    DPMFoam run leaves (series rows and snapshots at the write times, the probes every
+    step, the budget), the summary written, the backend recorded."""
+    from dpmval.cli import main
+
+    out = tmp_path / "bed"
+    rc = main(["bed", "--profile", "quick", "--backend", "refdem", "--out", str(out),
+               "--u-umf", "2.0", *[f"--set={k}={v}" for k, v in SHORT.items()
+                                   if k != "u_over_umf"]])
+    assert rc == 0
+    case = out / "u2umf" / "case"
+    series = read_series(case)
+    assert np.allclose(series["time"], [4e-5, 8e-5])
+    assert len(snapshot_files(case)) == 2
+    p = read_pressure(case)
+    assert len(p["time"]) == 4 and np.all(p["p_top"] == 0.0) and np.all(p["p_bottom"] > 0)
+    assert (case / "reduced" / "coupling.csv").is_file()
+    assert "u2umf" in (out / "bed_summary.csv").read_text()
+    with np.load(case / STATE_DIR / STATE_FILE) as z:
+        assert int(z["steps"]) == 4
+
+
+def test_refdem_results_have_their_own_key(tmp_path: Path) -> None:
+    """A refdem bed result is cached under a key of its own (its code's digest), a DPMFoam
+    one under the key it always had."""
+    scene = BedScene()
+    params = _params()
+    case = scene.render(params, tmp_path / "case")
+    foam = rendered_key(case, scene, 1, "openfoam")
+    ref = rendered_key(case, scene, 1, "refdem")
+    assert foam != ref
+    assert scene.key_suffix("openfoam") == ""
+
+
+def test_resume_is_exact(tmp_path: Path) -> None:
+    """Interrupted after its first snapshot and resumed, the run ends in the state of an
+    uninterrupted one, bit for bit."""
+    scene = BedScene()
+    full = scene.render(_params(), tmp_path / "full")
+    run_bed_case(full, _params(), progress=False)
+    part = scene.render(_params(), tmp_path / "part")
+    run_bed_case(part, _params(end_time=4e-5), progress=False)
+    run_bed_case(part, _params(), resume=True, progress=False)
+    with np.load(full / STATE_DIR / STATE_FILE) as a, np.load(part / STATE_DIR / STATE_FILE) as b:
+        for k in a.files:
+            assert np.array_equal(a[k], b[k]), k
+    assert np.array_equal(read_series(full)["E_tot_J"], read_series(part)["E_tot_J"])
