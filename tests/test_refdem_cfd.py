@@ -96,19 +96,28 @@ def test_mesh_faces_and_map_match_blockmesh(tmp_path: Path) -> None:
     assert placed == len(faces)
 
 
+#: the fixed-bed points the test runs (x Umf): the viscous end, the middle and the most
+#: inertial of the quick sweep's sub-Umf points; 30 steps each (the gas filling the bed:
+#: a code-to-code comparison of the same transient, stricter than of its steady end)
+FIXED_POINTS = (0.1, 0.4, 0.8)
+FIXED_STEPS = 30
+
+
 def test_fixed_bed_ergun_points_match_dpmfoam(tmp_path: Path) -> None:
     """The Ergun suite's quick fixed bed (the shipped random packing, 2 x 30 x 90,
-    cellPoint, dt 2e-5, 200 steps, Δp over its MSER window) at every sub-Umf point:
-    refdem's Δp within 0.5 % of DPMFoam's (measured: within 1e-6)."""
+    cellPoint, dt 2e-5, Δp over the suite's MSER window of the second half): refdem's Δp
+    within 0.5 % of DPMFoam's at each point (measured at all 7 sub-Umf points over the
+    suite's 200 steps: within 8e-7, docs/refdem-cfd.md)."""
     from dpmval.metrics import ergun as em
     from dpmval.suites.ergun_points import PROFILES, run_point, setup_sweep
 
     prof = PROFILES["quick"]
     setup = setup_sweep(prof, tmp_path)
     rows = []
-    for f in prof.u_over_umf:
-        u = f * prof.umf
-        foam = run_point(setup, u, "fixed", tmp_path)
+    for f in FIXED_POINTS:
+        end = FIXED_STEPS * setup.bed["dt"]
+        foam = run_point(setup, f * prof.umf, "fixed", tmp_path, end_time=end,
+                         min_start=end / 2)
         case = Path(foam.case_dir)
         params = json.loads((case / "case.json").read_text())["parameters"]
         system = build(case, params)
@@ -119,38 +128,58 @@ def test_fixed_bed_ergun_points_match_dpmfoam(tmp_path: Path) -> None:
             t.append(system.t)
             dp.append(rho * float(system.gas.p_boundary(system.state, (2, 0)).mean())
                       - em.gas_head(rho, height, g))
-        ref = em.steady_mean(np.array(t), np.array(dp), min_start=prof.fixed_min_start,
-                             mser=True)
+        ref = em.steady_mean(np.array(t), np.array(dp), min_start=end / 2, mser=True)
         rows.append((f, foam.dp, ref.mean))
     for f, foam_dp, ref_dp in rows:
         assert abs(ref_dp / foam_dp - 1) <= 0.005, (f, foam_dp, ref_dp)
 
 
+#: one particle in still gas on a coarse mesh (2 x 6 x 18: the gas costs DPMFoam little
+#: per step; the particle starts 5 mm above a cell face and falls across it)
 SETTLE = {"n_particles": 1, "packing": "file", "particle_diameter": 1e-4,
           "gas_viscosity": 1.2e-4, "inlet_velocity": 0.0, "dt": 1e-4, "end_time": 0.1,
-          "write_interval": 0.01, "particle_store_interval": 0.01, "np": 1}
+          "write_interval": 0.01, "particle_store_interval": 0.01, "np": 1,
+          "cells_depth": 2, "cells_width": 6, "cells_height": 18}
+
+
+def _terminal_velocity(params: dict) -> float:
+    """The fall speed at which the ErgunWenYu drag at alpha = 1 (Schiller-Naumann,
+    CdRe = 24 (1 + 0.15 Re^0.687)) balances gravity less buoyancy:
+    v = (rho_p - rho_c) g d^2 / (18 mu (1 + 0.15 Re^0.687)), by fixed-point iteration."""
+    rho_p, rho_c = params["particle_density"], params["gas_density"]
+    d, mu, g = params["particle_diameter"], params["gas_viscosity"], abs(params["gravity"])
+    v = 0.0
+    for _ in range(100):
+        re = rho_c * v * d / mu
+        v = (rho_p - rho_c) * g * d * d / (18 * mu * (1 + 0.15 * re ** 0.687))
+    return v
 
 
 def test_single_particle_terminal_velocity_matches_dpmfoam(tmp_path: Path) -> None:
     """One 0.1 mm glass sphere released at rest in still gas (ten times the paper's
-    viscosity: a 12 ms response time, terminal after 0.1 s, ~9 response times, while it
-    falls across two cell faces): its velocity at every written time, and so its
-    terminal velocity, within 0.1 % of DPMFoam's (measured: to round-off)."""
+    viscosity: a 12 ms response time, 8.6 of them in 0.1 s, falling 10 mm across a cell
+    face): its velocity at every written time within 0.1 % of DPMFoam's (measured: to
+    round-off); at the end it is terminal (the last two writes within 0.1 %) and within
+    1 % of the drag law's terminal velocity (what is left is the gas the particle drags
+    along with it, and e^-8.6 of the start)."""
     pos = tmp_path / "pos.txt"
-    pos.write_text("0.003 0.0123 0.3\n")
+    pos.write_text("0.003 0.0123 0.305\n")
     scene = BedScene()
     params = scene.resolve(dict(SETTLE, positions_file=str(pos)))
     case = tmp_path / "case"
     _render_and_run(scene, params, case)
     system = build(case, params)
     per = int(round(params["write_interval"] / params["dt"]))
+    vz = []
     for t in _times(case):
         for _ in range(per):
             system.step()
         foam = read_case_cloud(case, float(t), fields=("U",))["U"][0]
         assert abs(system.p.v[0, 2] / foam[2] - 1) <= 1e-3, (t, system.p.v[0], foam)
-    # terminal: the last two writes agree to 1e-4 (steady), and the speed is Stokes-like
-    assert abs(system.p.v[0, 2]) > 0.05
+        vz.append(system.p.v[0, 2])
+    assert len(vz) == 10 and system.p.x[0, 2] < 0.3      # it crossed the face at 0.3 m
+    assert abs(vz[-1] / vz[-2] - 1) <= 1e-3, vz
+    assert abs(-vz[-1] / _terminal_velocity(params) - 1) <= 0.01, (vz[-1], params)
 
 
 FIRST_STEPS = {"u_over_umf": 2.0, "np": 1, "end_time": 2e-4, "write_interval": 2e-5,

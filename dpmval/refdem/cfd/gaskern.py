@@ -20,8 +20,9 @@ SMALL = 1e-15
 
 
 @njit(cache=True, inline="always")
-def _cell(a, d, k, i, j):
-    """a[.., cell] for the cell at index k along d and (i, j) the other two, lower first.
+def _idx(d, k, i, j):
+    """The (z, y, x) array index of position k along d and (i, j) the other two, lower
+    first: of a cell in a cell array, or of a face in the face array of direction d.
     d = 0: (iz=j, iy=i, ix=k); d = 1: (iz=j, iy=k, ix=i); d = 2: (iz=k, iy=j, ix=i)."""
     if d == 0:
         return j, i, k
@@ -104,9 +105,9 @@ def assemble_u(U, bx, by, bz, kinds, top_in, alpha, alpha_old, U_old, fx, fy, fz
                     # cells on both sides (P low, N high) and the face flux
                     pz = py = px = qz = qy = qx = cz = cy = cx = 0
                     if k > 0:
-                        pz, py, px = _cell(U, d, k - 1, i, j)
+                        pz, py, px = _idx(d, k - 1, i, j)
                     if k < n:
-                        qz, qy, qx = _cell(U, d, k, i, j)
+                        qz, qy, qx = _idx(d, k, i, j)
                     if d == 0:
                         F = fx[j, i, k]
                     elif d == 1:
@@ -264,16 +265,6 @@ def assemble_u(U, bx, by, bz, kinds, top_in, alpha, alpha_old, U_old, fx, fy, fz
     return diag, (upx, upy, upz), (lox, loy, loz), src, bdiag, bsrc, bav
 
 
-@njit(cache=True, inline="always")
-def _fidx(d, k, i, j):
-    """Face array index (of the direction's face field) of face k along d at (i, j)."""
-    if d == 0:
-        return j, i, k
-    if d == 1:
-        return j, k, i
-    return k, j, i
-
-
 @njit(cache=True)
 def face_flux_of(v, bx, by, bz, kinds, area, use_boundary):
     """Sf . v_f on every face (linear inside); on the boundary ``Sf . v_b`` where
@@ -289,10 +280,10 @@ def face_flux_of(v, bx, by, bz, kinds, area, use_boundary):
         for j in range(nb):
             for i in range(na):
                 for k in range(n + 1):
-                    a, b, c = _fidx(d, k, i, j)
+                    a, b, c = _idx(d, k, i, j)
                     if 0 < k < n:
-                        pz, py, px = _cell(v, d, k - 1, i, j)
-                        qz, qy, qx = _cell(v, d, k, i, j)
+                        pz, py, px = _idx(d, k - 1, i, j)
+                        qz, qy, qx = _idx(d, k, i, j)
                         f[a, b, c] = area[d] * (0.5 * (v[d, pz, py, px] + v[d, qz, qy, qx]))
                     else:
                         side = 0 if k == 0 else 1
@@ -306,7 +297,7 @@ def face_flux_of(v, bx, by, bz, kinds, area, use_boundary):
                         elif kinds[2 * d + side] == SYM:
                             val = 0.0
                         else:
-                            cz, cy, cx = _cell(v, d, 0 if side == 0 else n - 1, i, j)
+                            cz, cy, cx = _idx(d, 0 if side == 0 else n - 1, i, j)
                             val = v[d, cz, cy, cx]
                         f[a, b, c] = area[d] * val
     return out
