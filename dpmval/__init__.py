@@ -15,7 +15,16 @@ report's repository paths and a cluster node's start read only ``__version__`` a
 from __future__ import annotations
 
 import importlib
+import os
 from typing import Any
+
+# One BLAS thread unless the caller asks for more, set before anything imports numpy: the
+# package's linear algebra is small (the reference CFD-DEM's banded pressure solves on
+# 5 400 cells), and on cores shared with the solver runs OpenBLAS's idle threads spin:
+# measured on the paper bed, refdem's gas step took 1.04 s of CPU per step with them and
+# 0.05 s without (docs/refdem-cfd.md)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
 
