@@ -24,6 +24,7 @@ from dpmval.bench.collision_grid import bench_collision_grid
 from dpmval.bench.collisions import bench_collisions
 from dpmval.bench.frequency import bench_frequency
 from dpmval.bench.readers import bench_readers
+from dpmval.bench.refdem_bed import bench_refdem_bed
 from dpmval.errors import ParameterError
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,8 @@ BENCHES: dict[str, Target] = {
     "bed-profile": Target(bench_bed_profile, cases=True),
     # the expansion-frequency estimators on synthetic bubbling (no solver; ~80 CPU s)
     "frequency": Target(bench_frequency),
+    # the reference CFD-DEM against DPMFoam on the reference run's case, wall per sim. s
+    "refdem-bed": Target(bench_refdem_bed),
 }
 
 

@@ -1,0 +1,44 @@
+"""The gas's linear systems, solved to round-off (the case's solvers stop at tolerances).
+
+* the pressure equation (symmetric positive definite once the top fixes p): a banded
+  Cholesky factorisation (LAPACK dpbtrf through scipy) in blockMesh's cell order, whose
+  bandwidth is nx*ny; the two pressure correctors of a step share it (same matrix).
+  Measured on the paper's mesh: 7-11 ms of CPU per factorisation, where conjugate
+  gradients preconditioned by the constant-coefficient Laplacian (by discrete cosine
+  transforms) took 16-19 iterations and 9-16 ms per solve: alphacf*rAUcf varies 2.3-fold
+  over a packed bed;
+* the momentum equation (diagonally dominant by alpha/dt and the drag): symmetric
+  Gauss-Seidel sweeps until the residual stops falling (at round-off):
+  :func:`dpmval.refdem.cfd.gaskern.sgs_solve`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from dpmval.refdem.cfd.fv import Topology
+
+#: the largest relative residual the Gauss-Seidel solve accepts (it stops at round-off,
+#: ~1e-16, unless the matrix is far from diagonally dominant)
+GS_TOLERANCE = 1e-13
+
+
+class BandedSPD:
+    """K = diag + symmetric face couplings, factorised once, solved many times."""
+
+    def __init__(self, topo: Topology, diag: np.ndarray, off: list[np.ndarray]):
+        nx, ny, _ = topo.mesh.cells
+        n = topo.mesh.n_cells
+        bw = nx * ny
+        ab = np.zeros((bw + 1, n))
+        ab[bw] = diag.ravel()
+        for d, k in enumerate((1, nx, nx * ny)):
+            ab[bw - k, topo.neighbour[d]] = off[d].ravel()
+        self.shape = diag.shape
+        self.factor = sla.cholesky_banded(ab, overwrite_ab=True, check_finite=False)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return sla.cho_solve_banded((self.factor, False), b.ravel(),
+                                    check_finite=False).reshape(self.shape)
+
