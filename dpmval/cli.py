@@ -2,7 +2,9 @@
 
 Each subcommand is one short module under :mod:`dpmval.commands`: ``add_args(parser)``
 and a handler ``run(args) -> exit code`` that calls the library. :data:`COMMANDS` wires
-them here, explicitly; this module maps the library's errors to exit codes and turns
+them here, explicitly, by module name and help text: only the command being run is
+imported (``dpmval -h`` lists them all and imports none), so a command starts in what its
+own imports cost. This module maps the library's errors to exit codes and turns
 SIGINT/SIGTERM into a clean stop.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import importlib
 import logging
 import os
 import shlex
@@ -19,34 +22,11 @@ import sys
 import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from types import ModuleType
 
 from dpmval import __version__
-from dpmval.commands import (
-    bed,
-    bed_state,
-    bench,
-    cache,
-    collect,
-    collision,
-    collisions,
-    coupling,
-    doctor,
-    ergun,
-    exec_case,
-    export,
-    oblique,
-    refdem,
-    report,
-    run,
-    slurm,
-    stress,
-    tune,
-    validate,
-    watch,
-)
 from dpmval.commands.common import size_text
 from dpmval.errors import CheckFailed, DpmvalError, HarnessError, ParameterError
-from dpmval.execution import Pending
 from dpmval.foam import runner
 from dpmval.lock import FolderInUse, command_scope
 
@@ -62,58 +42,81 @@ class Terminated(KeyboardInterrupt):
     ``finally`` and interrupt path runs, but exits 143."""
 
 
-# name, module (add_args + run), one-line help: in the order `dpmval -h` lists them
+# name, module (add_args + run), one-line help: in the order `dpmval -h` lists them. The
+# module is a path, imported only when its command runs (or its own --help is asked):
+# a command's start-up costs what it runs, and `dpmval -h` lists them all from here.
 COMMANDS = (
-    ("bed", bed, "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
-    ("bed-state", bed_state, "save or list the committable state of a long bed run "
+    ("bed", "bed", "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
+    ("bed-state", "bed_state", "save or list the committable state of a long bed run "
      "(resumed by `dpmval bed --resume` on another machine)"),
-    ("bench", bench, "benchmarks (run time, ratios)"),
-    ("cache", cache, "show or trim the result cache"),
-    ("collect", collect, "wait for a SLURM job record and print its results"),
-    ("collision", collision, "one two-body impact (particle-particle or wall)"),
-    ("collisions", collisions, "paper cases 1-37 (Tables 1-2) with their checks"),
-    ("coupling", coupling, "a bed case's momentum budget: what the particles get against "
-     "what the gas's pressure carries (run it with keep_raw)"),
-    ("doctor", doctor, "report the OpenFOAM installation dpmval will drive"),
-    ("ergun", ergun, "pressure drop vs gas velocity (paper Fig. 12)"),
-    ("exec-case", exec_case, None),
-    ("export", export, "export a case's mesh, gas fields and particles"),
-    ("oblique", oblique, "oblique impacts with friction: tangential impulse, spin and "
+    ("bench", "bench", "benchmarks (run time, ratios)"),
+    ("cache", "cache", "show or trim the result cache"),
+    ("collect", "collect", "wait for a SLURM job record and print its results"),
+    ("collision", "collision", "one two-body impact (particle-particle or wall)"),
+    ("collisions", "collisions", "paper cases 1-37 (Tables 1-2) with their checks"),
+    ("coupling", "coupling", "a bed case's momentum budget: what the particles get "
+     "against what the gas's pressure carries (run it with keep_raw)"),
+    ("doctor", "doctor", "report the OpenFOAM installation dpmval will drive"),
+    ("ergun", "ergun", "pressure drop vs gas velocity (paper Fig. 12)"),
+    ("exec-case", "exec_case", "run one already-rendered case (used by batch jobs)"),
+    ("export", "export", "export a case's mesh, gas fields and particles"),
+    ("oblique", "oblique", "oblique impacts with friction: tangential impulse, spin and "
      "rebound angle vs theory, dt-convergence"),
-    ("refdem", refdem, "the reference soft-sphere DEM (OpenFOAM's contact models, no CFD)"),
-    ("report", report, "build reports/index.html and reports/validation.pdf from the "
+    ("refdem", "refdem", "the reference soft-sphere DEM (OpenFOAM's contact models, "
+     "no CFD)"),
+    ("report", "report", "build reports/index.html and reports/validation.pdf from the "
      "results that exist"),
-    ("run", run, "render, run and store one case of a scene"),
-    ("slurm", slurm, "submit scene cases to SLURM, watch or cancel them"),
-    ("stress", stress, None),
-    ("tune", tune, "cheapest settings within an error budget"),
-    ("validate", validate, "run every validation at a profile, then the report"),
-    ("watch", watch, "live page / table of a running, stopped or finished bed case "
+    ("run", "run", "render, run and store one case of a scene"),
+    ("slurm", "slurm", "submit scene cases to SLURM, watch or cancel them"),
+    ("stress", "stress", "stability stress tests: sweep until it breaks, classify each "
+     "run, map the boundary"),
+    ("tune", "tune", "cheapest settings within an error budget"),
+    ("validate", "validate", "run every validation at a profile, then the report"),
+    ("watch", "watch", "live page / table of a running, stopped or finished bed case "
      "(reads its reduced store; starts nothing)"),
 )
+ALL = "*"  # build_parser(ALL): every command's full arguments (tests walk them)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_module(name: str) -> ModuleType:
+    """The module of command ``name`` (``"bed-state"`` -> :mod:`dpmval.commands.bed_state`),
+    imported now."""
+    path = next(mod for cmd, mod, _ in COMMANDS if cmd == name)
+    return importlib.import_module(f"dpmval.commands.{path}")
+
+
+def requested(argv: Sequence[str]) -> str | None:
+    """The command ``argv`` names: its first word that is not an option (the top-level
+    options take no value), if it is a command."""
+    names = {cmd for cmd, _, _ in COMMANDS}
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in names else None
+
+
+def build_parser(command: str | None = ALL) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported and given its arguments (all of
+    them with :data:`ALL`), the others are listed by name and help text."""
     parser = argparse.ArgumentParser(
         prog="dpmval", description="Validate OpenFOAM's DPMFoam against Fernandes et al. 2018")
     parser.add_argument("--version", action="version", version=f"dpmval {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module, help_text in COMMANDS:
-        if help_text is None:  # a module still on the older register(subparsers) form
-            module.register(sub)
-            continue
+    for name, _, help_text in COMMANDS:
         p = sub.add_parser(name, help=help_text)
-        module.add_args(p)
-        p.set_defaults(func=module.run)
-    # validate runs its steps through this same entry point (handed down: no command
-    # imports the CLI), so each step's exit code and interrupts are the typed command's
-    sub.choices["validate"].set_defaults(main=main)
+        if command in (ALL, name):
+            module = command_module(name)
+            module.add_args(p)
+            p.set_defaults(func=module.run)
+    if command in (ALL, "validate"):
+        # validate runs its steps through this same entry point (handed down: no command
+        # imports the CLI), so each step's exit code and interrupts are the typed command's
+        sub.choices["validate"].set_defaults(main=main)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(requested(argv))
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
@@ -121,7 +124,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
-    argv = list(sys.argv[1:] if argv is None else argv)
     try:
         with _interrupts(), command_scope():
             return int(args.func(args) or 0)
@@ -131,13 +133,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as exc:
         print(f"dpmval: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except Pending as exc:  # --no-wait on a cluster: not an error, results come later
-        print(f"dpmval: {exc}", file=sys.stderr)
-        return EXIT_OK
     except CheckFailed as exc:
         print(f"dpmval: check failed: {exc}", file=sys.stderr)
         return EXIT_CHECK_FAILED
     except HarnessError as exc:
+        if _pending(exc):  # --no-wait on a cluster: not an error, results come later
+            print(f"dpmval: {exc}", file=sys.stderr)
+            return EXIT_OK
         full = _disk_full(exc)  # e.g. a sweep's case that failed on a full disk
         if full is not None:
             print(_disk_full_message(full, args, argv), file=sys.stderr)
@@ -200,6 +202,14 @@ def _continue_hint(args: argparse.Namespace, argv: list[str], when: str = "") ->
         again = argv if args.resume else [*argv, "--resume"]
         return f"what was reduced is kept; {when}continue with: dpmval {shlex.join(again)}"
     return f"finished cases are cached: {when}rerun the same command to continue"
+
+
+def _pending(exc: BaseException) -> bool:
+    """Is ``exc`` :class:`dpmval.execution.jobs.Pending`? Looked up where it was raised
+    from, not imported: the executors (numpy, Jinja, the scenes) are no part of every
+    command's start-up, and a Pending exists only once its module is imported."""
+    jobs = sys.modules.get("dpmval.execution.jobs")
+    return jobs is not None and isinstance(exc, jobs.Pending)
 
 
 def _disk_full(exc: BaseException) -> OSError | None:

@@ -7,6 +7,7 @@ imported by the first figure, not at start-up. The one function-level import for
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 
@@ -18,3 +19,13 @@ def pyplot() -> Any:
     import matplotlib.pyplot as plt  # optional and heavy (the same)
 
     return plt
+
+
+def preload() -> threading.Thread:
+    """Start importing pyplot in a background thread, for a caller that will draw once
+    its solver runs are over (the collision suite): the import (~0.7 CPU s on a loaded
+    2-core machine) then overlaps the runs instead of following them. Not a daemon: an
+    interpreter never exits in the middle of an import."""
+    thread = threading.Thread(target=pyplot, name="dpmval-preload-pyplot")
+    thread.start()
+    return thread

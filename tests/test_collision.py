@@ -239,3 +239,91 @@ def test_initial_spin_is_read_and_kept_without_friction(scene, tmp_path, cache):
     assert r["spin2_rad_s"] == pytest.approx(0.0, abs=1e-9)
     inertia = 0.1 * PAPER_MASS * 0.0025**2
     assert r["ke_before_J"] == pytest.approx(PAPER_MASS + 0.5 * inertia * 500.0**2)
+
+
+# -- the trace reader and the suite's order (pure) ---------------------------------------------
+
+def _dat(path, rows):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("# x y z U\n" + "".join(" ".join(repr(float(v)) for v in r) + "\n"
+                                            for r in rows))
+
+
+def test_a_trace_file_reads_to_the_same_doubles_and_a_cut_one_is_refused(tmp_path):
+    from dpmval.errors import HarnessError
+    from dpmval.scenes.collision.scene import _read_dat
+
+    rng = np.random.default_rng(3)
+    rows = rng.normal(size=(2, 6)) * np.array([1e-3, 1e-3, 1e-18, 1.0, 1e-3, 1e-17])
+    _dat(tmp_path / "a.dat", rows)
+    got = _read_dat(str(tmp_path / "a.dat"))
+    assert got.shape == (2, 6) and np.array_equal(got, rows)  # bit for bit
+    (tmp_path / "b.dat").write_text("# x y z U\n1 2 3 4 5 6\n7 8 9\n")
+    with pytest.raises(HarnessError, match="not a table"):
+        _read_dat(str(tmp_path / "b.dat"))
+
+
+def test_the_collector_reads_in_batches_and_misses_no_step(tmp_path):
+    """While the solver runs the step files are read every INGEST_STEPS steps (each
+    complete step once), and the end picks up the rest: every step, no file left."""
+    from dpmval.scenes.collision.scene import INGEST_STEPS, TRACE_FIELDS, TraceCollector
+
+    root = tmp_path / "trace"
+    c = TraceCollector(root, dt=1e-6)
+    n = INGEST_STEPS * 2 + 5
+    reads = []
+    for step in range(1, n + 1):
+        for fld in TRACE_FIELDS:
+            _dat(root / fld / f"kinematicCloud_{step:08d}.dat", [[step, 0, 0, 1, 2, 3]])
+        before = len(c.rows)
+        c.on_time((step + 1) * 1e-6)  # "Time = t": steps below t are complete
+        reads.append(len(c.rows) - before)
+    assert sum(1 for r in reads if r) == 2  # two batches while running, not one per step
+    c.ingest()
+    assert sorted(c.rows) == list(range(1, n + 1))
+    assert all(c.rows[s]["U"][0, 0] == s for s in c.rows)
+    assert not [p for f in TRACE_FIELDS for p in (root / f).iterdir()]
+
+
+def test_the_suite_starts_the_longest_cases_first():
+    from dpmval.execution import CaseJob
+    from dpmval.scenes.collision.paper_cases import load_cases
+    from dpmval.suites.collisions import longest_first
+
+    scene = CollisionScene()
+    cases = load_cases()
+    jobs = [CaseJob("collision", scene.resolve(cases[n].params), f"c{n}") for n in cases]
+    order = longest_first(jobs)
+    steps = [scene.n_steps(jobs[i].params) for i in order]
+    assert sorted(order) == list(range(37)) and steps == sorted(steps, reverse=True)
+    assert list(cases)[order[0]] == 37  # the longest of the paper's cases
+
+
+def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path):
+    from dpmval.scenes import base
+
+    scene = CollisionScene()
+    params = scene.resolve({})
+    base.make_environment.cache_clear()  # made under this test's cache folder
+    scene.render(params, tmp_path / "a")
+    kept = list((tmp_path / "default-cache" / "templates").rglob("*.cache"))
+    assert kept  # the isolated cache of conftest
+    base.make_environment.cache_clear()  # a new process, as far as Jinja knows
+    scene.render(params, tmp_path / "b")
+    for f in (tmp_path / "a").rglob("*"):
+        if f.is_file():
+            assert f.read_bytes() == (tmp_path / "b" / f.relative_to(tmp_path / "a")
+                                      ).read_bytes(), f
+
+
+def test_a_cache_folder_that_cannot_be_written_only_means_compiling(tmp_path, monkeypatch):
+    from dpmval.scenes import base
+
+    blocked = tmp_path / "file"
+    blocked.write_text("")  # a file where the cache folder would be: every write fails
+    monkeypatch.setenv("DPMVAL_CACHE", str(blocked))
+    base.make_environment.cache_clear()
+    scene = CollisionScene()
+    scene.render(scene.resolve({}), tmp_path / "case")
+    assert (tmp_path / "case" / "system" / "controlDict").is_file()
+    base.make_environment.cache_clear()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from dpmval.errors import FoamNotFound
@@ -49,3 +51,30 @@ def test_wrong_project_dir_is_explained(tmp_path, monkeypatch, fresh_lookup):
     with pytest.raises(FoamNotFound) as err:
         foam_env.find_foam()
     assert "controlDict" in str(err.value)
+
+
+def test_the_build_line_is_kept_and_checked_against_the_files(fresh_lookup, monkeypatch):
+    """The solver is asked once; its answer is reused only while the solver and every
+    library it loads still have the size, time and inode they had (an upgrade asks again)."""
+    first = foam_env.find_foam()
+    memo = foam_env._build_memo(str(first.solver_path), first.env)
+    kept = json.loads(memo.read_text())
+    assert kept["build"] == first.build
+    assert str(first.solver_path.resolve()) in kept["stamps"]
+    assert any("libOpenFOAM" in p for p in kept["stamps"])
+    asked = []
+    real = foam_env._ask_build
+    monkeypatch.setattr(foam_env, "_ask_build", lambda *a: asked.append(a) or real(*a))
+    foam_env.find_foam.cache_clear()
+    assert foam_env.find_foam().build == first.build and not asked  # from the memo
+    # a library "upgraded" (its recorded stamp no longer matches): asked again
+    lib = next(p for p in kept["stamps"] if "libOpenFOAM" in p)
+    kept["stamps"][lib][1] += 1
+    memo.write_text(json.dumps(kept))
+    foam_env.find_foam.cache_clear()
+    assert foam_env.find_foam().build == first.build and len(asked) == 1
+    assert json.loads(memo.read_text())["stamps"][lib][1] == kept["stamps"][lib][1] - 1
+    # a memo that does not parse is asked past, never served
+    memo.write_text("{not json")
+    foam_env.find_foam.cache_clear()
+    assert foam_env.find_foam().build == first.build and len(asked) == 2

@@ -14,7 +14,7 @@ import time
 import pytest
 
 from dpmval.errors import SolverError
-from dpmval.foam.runner import _Progress, run_app, signal_app
+from dpmval.foam.runner import FATAL_RE, _fatal, _Progress, run_app, signal_app
 
 
 def _fake_app(tmp_path, foam, name: str, body: str):
@@ -90,3 +90,27 @@ for i in $(seq 1 600); do sleep 0.1; done
     result = run_app(case, "segFoam", foam=fake, progress=False)
     assert sent == [1] and result.last_time == 2.0
     assert time.monotonic() - t0 < 30  # stopped by the signal, not after the loop
+
+
+@pytest.mark.parametrize("line", [
+    "--> FOAM FATAL ERROR:", "--> FOAM FATAL IO ERROR:",
+    "#0  Foam::sigFpe::sigHandler(int) at ??:?", "#1  Foam::sigSegv::sigHandler(int)",
+    "Floating point exception (core dumped)", "Segmentation fault (core dumped)",
+    "MPI_ABORT was invoked on rank 1 in communicator MPI_COMM_WORLD",
+])
+def test_every_fatal_pattern_passes_its_cheap_hint(line):
+    """The substring hints in front of FATAL_RE never hide a crash it would find."""
+    assert FATAL_RE.search(line) and _fatal(line)
+
+
+def test_banners_and_numbers_are_not_fatal():
+    for line in ("trapFpe: Floating point exception trapping enabled (FOAM_SIGFPE).",
+                 "Time = 0.00012", "    2 move-collide subCycles", "Courant Number mean: 0"):
+        assert not _fatal(line)
+
+
+def test_a_nan_is_found_behind_the_lowercase_hint(tmp_path, foam):
+    case, env = _fake_app(tmp_path, foam, "nanApp",
+                          "echo 'Time = 1'\necho 'Courant Number mean: NaN max: 1'\nsleep 5\n")
+    with pytest.raises(SolverError, match="NaN"):
+        run_app(case, "nanApp", progress=False, foam=env, timeout=30)

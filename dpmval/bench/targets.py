@@ -22,6 +22,7 @@ from dpmval.bench.bed_state_levers import bench_bed_state_levers
 from dpmval.bench.bed_state_levers import select as select_state_settings
 from dpmval.bench.collision_grid import bench_collision_grid
 from dpmval.bench.collisions import bench_collisions
+from dpmval.bench.overhead import bench_overhead
 from dpmval.bench.readers import bench_readers
 from dpmval.errors import ParameterError
 
@@ -34,10 +35,13 @@ class Target:
     executor: bool = False               # takes ``executor`` (its cases may run remotely)
     levers: Callable[[Sequence[str]], Any] | None = None  # checks a subset of its settings
     cases: bool = False                  # reads given bed cases (--case); not part of ``all``
+    repeat: bool = False                 # takes ``repeat`` (timed pairs per row)
 
 
 BENCHES: dict[str, Target] = {
     "readers": Target(bench_readers),
+    # issue 27's rows 1-3: start-up, one collision, the suite against their raw floors
+    "overhead": Target(bench_overhead, repeat=True),
     "collisions": Target(bench_collisions),
     "collision-grid": Target(bench_collision_grid, executor=True),
     "bed-levers": Target(bench_bed_levers, executor=True, levers=select_settings),
@@ -71,7 +75,8 @@ def select_targets(names: Sequence[str]) -> list[str]:
 
 def run_bench(target: str, out_dir: Path, *, executor: Any = None,
               levers: Sequence[str] | None = None,
-              cases: Sequence[Path] | None = None) -> dict[str, Any]:
+              cases: Sequence[Path] | None = None, repeat: int | None = None
+              ) -> dict[str, Any]:
     """Run one benchmark into ``out_dir`` and write its summary to ``<target>.json``."""
     spec = BENCHES[target]
     kw: dict[str, Any] = {}
@@ -85,6 +90,8 @@ def run_bench(target: str, out_dir: Path, *, executor: Any = None,
         if not cases:
             raise ParameterError("--case", "", f"bench {target}: one or more bed case folders")
         kw["cases"] = list(cases)
+    if repeat is not None and spec.repeat:
+        kw["repeat"] = repeat
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = spec.run(out_dir, **kw)

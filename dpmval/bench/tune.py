@@ -5,8 +5,15 @@ user's parameters; the tuner searches the numerical knobs, dt and
 collisionResolutionSteps, on the reference DEM (milliseconds a run), costs each candidate
 by its move-collide sub-steps (the work that scales with the particle count in a real
 bed; measured on the run, not estimated), measures its error against the finest refdem
-run (impulse vs m·Δv, e vs input, peak force and overlap vs finest), takes the cheapest
-within the budget, then confirms it on DPMFoam and reports both errors and costs.
+run (impulse vs m·Δv, e vs input, peak force and overlap vs finest) and, for an oblique
+impact with friction, the tangential impulse's and spin's against their theory
+(:func:`dpmval.suites.oblique.tangential_errors`), takes the cheapest within the budget
+on all of them, then confirms it on DPMFoam and reports both errors and costs. The
+tangential errors are those of the backend's tangential model: the search runs refdem,
+DPMFoam's own (the spring reset when the contact slides), whose friction gets worse as
+the step is refined, so for a sliding impact the budget may pick a coarse step or none;
+the result names the model and, where it differs, what the normal errors alone would
+have picked.
 
 Bed (:func:`tune_bed`): there is no reference DEM for a fluidized bed, so the search
 space is the lever table measured by ``dpmval bench bed-levers`` (statistics vs the
@@ -32,6 +39,7 @@ from dpmval.bench import collision_grid as cg
 from dpmval.errors import CheckFailed, HarnessError, ParameterError
 from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.stability.classify import classify_collision, collision_errors
+from dpmval.suites.oblique import TANGENTIAL_MODEL, tangential_errors
 
 log = logging.getLogger(__name__)
 
@@ -68,14 +76,22 @@ def _evaluate(params: dict[str, Any], backend: str, work: Path,
 
 
 def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, Any]:
-    """A candidate's errors against ``reference`` and its stability class."""
+    """A candidate's errors against ``reference`` and its stability class: the normal
+    ones (impulse, e, peak force, overlap) and the tangential impulse's and spin's
+    (:func:`dpmval.suites.oblique.tangential_errors`; none head-on), all in one budget."""
     if "_result" in row and reference is not None:
         res = row["_result"]
-        errs = collision_errors(res, e_input=res.get("e_input"), reference=reference)
+        tangential = tangential_errors(res)
+        errs = collision_errors(res, e_input=res.get("e_input"), reference=reference,
+                                tangential=tangential)
         row.update(errs)
-        row["error_pct"] = max((abs(e) if math.isfinite(e) else math.inf)
-                               for e in errs.values())
-        v = classify_collision(None, res, e_input=res.get("e_input"), reference=reference)
+        row["error_pct"] = cg.worst_error(list(errs.values()))
+        row["normal_error_pct"] = cg.worst_error([v for k, v in errs.items()
+                                                  if k not in tangential])
+        row["tangential_error_pct"] = cg.worst_error(list(tangential.values()))
+        row["regime"] = res.get("regime")
+        v = classify_collision(None, res, e_input=res.get("e_input"), reference=reference,
+                               tangential=tangential)
         row["status"] = v.status
     elif "_result" in row:
         cg.classify_rows([row])
@@ -107,17 +123,33 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
                 continue
             rows.append(_evaluate(p, "refdem", work / "search", reference))
     search_s = time.monotonic() - t0
+    tangential = bool(tangential_errors(reference))  # an oblique impact with friction
     ok = [r for r in rows if r.get("status") != "unstable"
           and r.get("error_pct", math.inf) <= max_error_pct]
+    # what the normal errors alone would pick: cheaper where the tangential ones miss
+    normal_ok = [r for r in rows if r.get("status") != "unstable"
+                 and r.get("normal_error_pct", math.inf) <= max_error_pct]
     if not ok:
-        raise CheckFailed(f"no (dt, CRS) in the search meets {max_error_pct:g}% "
-                          f"(best {min(r.get('error_pct', math.inf) for r in rows):.3g}%)")
+        what = "normal and tangential" if tangential else "normal"
+        raise CheckFailed(f"no (dt, CRS) in the search meets {max_error_pct:g}% on the "
+                          f"{what} errors (best "
+                          f"{min(r.get('error_pct', math.inf) for r in rows):.3g}%"
+                          + (f"; {len(normal_ok)} meet it on the normal errors alone; "
+                             f"tangential model: {TANGENTIAL_MODEL['refdem']}"
+                             if tangential and normal_ok else "") + ")")
     best = min(ok, key=lambda r: (r["substeps_total"], r["error_pct"]))
     out: dict[str, Any] = {
         "scene": "collision", "max_error_pct": max_error_pct, "hertz_tc_s": tc,
         "candidates": len(rows), "search_s": search_s,
         "settings": {"dt": best["dt"],
                      "collision_resolution_steps": best["collision_resolution_steps"]},
+        # the budget covers the tangential impulse and spin of an oblique impact too,
+        # with the tangential model of the backend it was measured on
+        "budget": ("normal and tangential errors" if tangential else
+                   "normal errors (head-on or frictionless: no tangential impulse)"),
+        "regime": reference.get("regime"),
+        "tangential_model": {"search (refdem)": TANGENTIAL_MODEL["refdem"],
+                             "confirm (openfoam)": TANGENTIAL_MODEL["openfoam"]},
         "refdem": _summary(best),
         "finest": {"dt": finest["dt"],
                    "collision_resolution_steps": finest["collision_resolution_steps"],
@@ -125,6 +157,13 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
                    "cpu_s": finest.get("cpu_s")},
         "work_ratio_vs_finest": finest["substeps_total"] / best["substeps_total"],
     }
+    cheapest_normal = min(normal_ok, key=lambda r: (r["substeps_total"], r["error_pct"]),
+                          default=None)
+    if tangential and cheapest_normal is not None and cheapest_normal is not best:
+        out["cheapest_on_normal_errors_alone"] = {
+            "dt": cheapest_normal["dt"],
+            "collision_resolution_steps": cheapest_normal["collision_resolution_steps"],
+            **_summary(cheapest_normal)}
     if confirm:
         fine = {"dt": finest["dt"], "collision_resolution_steps": FINEST_CRS}
         of, of_fine = (_score(r, reference) for r in cg.run_points(
@@ -140,9 +179,9 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
 
 
 def _summary(row: dict[str, Any]) -> dict[str, Any]:
-    keys = ("status", "error_pct", "impulse_error_pct", "e_error_pct",
-            "peak_force_error_pct", "overlap_error_pct", "substeps_total", "cpu_s",
-            "wall_s")
+    keys = ("status", "error_pct", "normal_error_pct", "tangential_error_pct",
+            "impulse_error_pct", "e_error_pct", "peak_force_error_pct", "overlap_error_pct",
+            "jt_error_pct", "spin_error_pct", "substeps_total", "cpu_s", "wall_s")
     return {k: row.get(k) for k in keys}
 
 

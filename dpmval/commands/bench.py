@@ -20,6 +20,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results/bench"))
     p.add_argument("--levers", default=None, metavar="NAME[,NAME...]",
                    help="bed-levers, bed-state-levers: only these settings (and stock)")
+    p.add_argument("--repeat", type=int, default=None, metavar="N",
+                   help="overhead: timed pairs per row (default 3; medians)")
     p.add_argument("--reanalyze", action="store_true",
                    help="bed-levers, bed-state-levers: rebuild levers.csv/png from the "
                         "finished bench's cases in OUT (no solver run)")
@@ -33,6 +35,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
     targets = select_targets(args.targets)
+    if args.repeat is not None and args.repeat < 1:
+        raise ParameterError("repeat", args.repeat, "an integer >= 1")
     levers = [x.strip() for x in (args.levers or "").split(",") if x.strip()]
     if levers:  # a misspelt lever is refused before anything runs or is written
         check_levers(targets, levers)
@@ -49,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     executor = get_executor(args)
     for target in targets:
         result = run_bench(target, args.out, executor=executor, levers=levers,
-                           cases=args.case)
+                           cases=args.case, repeat=args.repeat)
         lines = result.pop("lines", None)
         print("\n".join(lines) if lines else json.dumps(result, indent=2, default=str))
     return 0

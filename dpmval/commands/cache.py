@@ -14,7 +14,6 @@ import time
 from dpmval.cache import ResultCache
 from dpmval.commands.common import size_text
 from dpmval.errors import ParameterError
-from dpmval.refdem.packing_store import ship_packing
 
 _UNITS = {"": 1, "k": 1e3, "m": 1e6, "g": 1e9, "t": 1e12}
 
@@ -54,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
 def run_ship(args: argparse.Namespace) -> int:
     if not re.fullmatch(r"[0-9a-f]{64}", args.key):
         raise ParameterError("key", args.key, "a packing key: 64 hex digits")
+    from dpmval.refdem.packing_store import ship_packing  # heavy: numba, ship-packing only
+
     path = ship_packing(args.key)
     print(f"shipped {path} ({size_text(path.stat().st_size)})")
     return 0

@@ -16,8 +16,7 @@ from dpmval.cache import ResultCache
 from dpmval.execution.node import run_batch_task
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("exec-case", help="run one already-rendered case (used by batch jobs)")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("case_dir", type=Path, help="a case rendered by dpmval (has case.json)")
     p.add_argument("--np", type=int, default=None, help="MPI ranks (default: the case's np)")
     p.add_argument("--cache", type=Path, default=None, help="result cache folder")
@@ -28,7 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="stop after S s of solver time and leave the rest to a later job")
     p.add_argument("--status", type=Path, default=None, help="JSON status file to keep")
     p.add_argument("--progress", action="store_true", help="solver progress output")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

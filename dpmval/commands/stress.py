@@ -14,13 +14,13 @@ from dpmval.outdir import check_writable
 from dpmval.suites.stress import BED_SWEEPS, COLLISION_SWEEPS, run_stress
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("stress", help="stability stress tests: sweep until it breaks, "
-                       "classify each run, map the boundary")
+def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenes", nargs="*", default=["collision"],
                    help="collision, bed or all (default: collision)")
-    p.add_argument("--backend", default="openfoam", choices=("openfoam", "refdem"),
-                   help="collision backend")
+    p.add_argument("--backend", default="openfoam",
+                   choices=("openfoam", "refdem", "refdem-kept"),
+                   help="collision backend (refdem-kept: the tangential spring kept at the "
+                        "Coulomb limit, the A/B of DPMFoam's reset)")
     p.add_argument("--sweeps", default="",
                    help="comma list of sweeps to run (default: all of the scenes'): "
                    + ", ".join([*COLLISION_SWEEPS, *BED_SWEEPS]))
@@ -29,7 +29,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "--values youngs_modulus=5e10 --values collision_resolution_steps=1,12")
     p.add_argument("--out", type=Path, default=Path("results/stress"))
     add_executor_options(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

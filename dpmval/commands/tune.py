@@ -2,7 +2,9 @@
 
 ``collision``: searches dt x collisionResolutionSteps on the reference DEM for the
 physics given with ``--set`` (default: paper case 1), confirms the winner on DPMFoam and
-prints both errors and costs. ``bed``: the fastest setting of the bed-levers benchmark
+prints both errors and costs; an oblique impact's budget covers its tangential impulse
+and spin too, under the tangential model of DPMFoam (the spring reset when sliding),
+which the output names. ``bed``: the fastest setting of the bed-levers benchmark
 whose statistics stay within the budget of the stock settings (``--confirm`` reruns it
 next to stock; ``--tables``: the benchmark's levers tables). See :mod:`dpmval.bench.tune`.
 """
@@ -48,11 +50,19 @@ def run(args: argparse.Namespace) -> int:
     budget = result["max_error_pct"]
     if args.scene == "collision":
         s, r = result["settings"], result["refdem"]
-        print(f"cheapest within {budget:g}%: dt = {s['dt']:g} s, "
+        print(f"cheapest within {budget:g}% ({result['budget']}): dt = {s['dt']:g} s, "
               f"collision_resolution_steps = {s['collision_resolution_steps']}")
-        print(f"  refdem : error {r['error_pct']:.3g}%  cost {r['substeps_total']:g} "
-              f"sub-steps, {r['cpu_s']:.3g} s CPU  ({result['work_ratio_vs_finest']:.3g}x "
-              "less work than the finest run)")
+        print(f"  refdem : error {r['error_pct']:.3g}% (normal {r['normal_error_pct']:.3g}%, "
+              f"tangential {r['tangential_error_pct']:.3g}%)  cost "
+              f"{r['substeps_total']:g} sub-steps, {r['cpu_s']:.3g} s CPU  "
+              f"({result['work_ratio_vs_finest']:.3g}x less work than the finest run)")
+        for where, model in result["tangential_model"].items():
+            print(f"  tangential model, {where}: {model}")
+        alone = result.get("cheapest_on_normal_errors_alone")
+        if alone:
+            print(f"  (on the normal errors alone: dt = {alone['dt']:g} s, "
+                  f"collision_resolution_steps = {alone['collision_resolution_steps']}, "
+                  f"whose tangential error is {alone['tangential_error_pct']:.3g}%)")
         if "openfoam" in result:
             o = result["openfoam"]
             ratio = result.get("openfoam_cpu_ratio_vs_finest")

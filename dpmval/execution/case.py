@@ -17,7 +17,6 @@ from dpmval.cache import ResultCache
 from dpmval.execution.jobs import CaseJob, Executor
 from dpmval.execution.key import rendered_key
 from dpmval.execution.result import cached_result, collect_and_store
-from dpmval.live.page import hook_from_env
 from dpmval.scenes import get_scene
 from dpmval.scenes.base import Scene
 from dpmval.scenes.predict import predict
@@ -89,4 +88,8 @@ def live_monitor(scene: Any, case_dir: Path, params: dict[str, Any]) -> dict[str
     so whoever runs a case hands it in, and every bed run keeps its ``case/live.html``."""
     if "on_poll" not in inspect.signature(scene.run_case).parameters:
         return {}
+    # the live page pulls in the bed's scene, figures and statistics (~0.5 s of imports):
+    # only a scene that takes the hook (the bed) pays for it
+    from dpmval.live.page import hook_from_env  # heavy: only scenes with a live page
+
     return {"on_poll": hook_from_env(case_dir, params)}

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.cache import case_key
-from dpmval.execution.refdem import source_digest
 from dpmval.foam.env import find_foam
 from dpmval.refdem.sources import PACKAGE_ROOT, sources_digest
 
@@ -47,6 +46,10 @@ def refdem_digest() -> str:
     Reading and hashing all 136 source files takes 9 ms and decides the answer completely,
     so the parse runs again only when a file changed (and is safe in a sweep's threads by
     :mod:`dpmval.ast_guard`)."""
+    # the adapter imports numba (~1-2 s): only a refdem result's key needs it, and
+    # importing it registers the refdem backends the run then looks up
+    from dpmval.execution.refdem import source_digest  # heavy (numba): refdem keys only
+
     fingerprint = package_fingerprint()
     digest = _REFDEM_DIGESTS.get(fingerprint)
     if digest is None:

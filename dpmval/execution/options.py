@@ -2,7 +2,7 @@
 
 Integrating a command is two lines::
 
-    add_executor_options(parser)            # in register()
+    add_executor_options(parser)            # in add_args()
     results = get_executor(args).run(jobs)  # in the command, jobs = [CaseJob(...), ...]
 
 ``dpmval <command> --executor slurm --partition P --time-limit 2:00:00`` then sends the same

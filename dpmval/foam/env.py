@@ -8,6 +8,8 @@ sourced environment from a user's own build (``WM_PROJECT_DIR`` set by its ``bas
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import os
 import re
 import shutil
@@ -16,6 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from dpmval.errors import FoamNotFound
+from dpmval.outdir import write_atomic
 
 DEBIAN_PROJECT_DIR = Path("/usr/share/openfoam")
 SOLVER = "DPMFoam"
@@ -68,7 +71,62 @@ def _base_environment() -> dict[str, str]:
     return env
 
 
+def _libraries(solver: str, env: dict[str, str]) -> list[str]:
+    """The shared libraries ``solver`` loads (``ldd``; [] when ldd is missing or fails)."""
+    try:
+        out = subprocess.run(["ldd", solver], env=env, capture_output=True, text=True,
+                             timeout=60, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired):
+        return []
+    return sorted(set(re.findall(r"=>\s*(/\S+)", out.stdout))) if out.returncode == 0 else []
+
+
+def _stamps(paths: list[str]) -> dict[str, list[int]] | None:
+    """Size, modification time and inode of each file (None if one is gone): what a
+    package upgrade or a rebuild changes."""
+    try:
+        return {p: [(st := os.stat(p)).st_size, st.st_mtime_ns, st.st_ino] for p in paths}
+    except OSError:
+        return None
+
+
+def _build_memo(solver: str, env: dict[str, str]) -> Path:
+    """Where the build line of this solver, as found through this environment, is kept."""
+    # the result cache's module imports numpy (~0.15 s): not at the CLI's start-up, which
+    # imports this module through the runner
+    from dpmval.cache import default_cache_dir  # heavy (numpy): only when a memo is read
+
+    where = "\0".join([os.path.realpath(solver), env.get("LD_LIBRARY_PATH", ""),
+                       env.get("WM_PROJECT_DIR", "")])
+    name = hashlib.sha256(where.encode()).hexdigest()[:24]
+    return default_cache_dir() / "foam-build" / f"{name}.json"
+
+
 def _probe_build(solver: str, env: dict[str, str]) -> str:
+    """The solver's build line, which every OpenFOAM result's cache key carries.
+
+    Asking the solver (``-help`` loads its ~60 libraries: 0.1-0.4 s) is a third of a
+    one-impact run's cost, so the answer is kept beside the result cache with the size,
+    time and inode of the solver and of every library it loads, and reused only while
+    they all still match (an upgrade or a rebuild of any of them asks again)."""
+    memo = _build_memo(solver, env)
+    try:
+        kept = json.loads(memo.read_text())
+        if kept["stamps"] and _stamps(list(kept["stamps"])) == kept["stamps"]:
+            return str(kept["build"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    build = _ask_build(solver, env)
+    stamps = _stamps([os.path.realpath(solver), *_libraries(solver, env)])
+    if stamps and len(stamps) > 1:  # the libraries are known: the answer can be verified
+        try:
+            write_atomic(memo, json.dumps({"build": build, "stamps": stamps}))
+        except OSError:  # a read-only cache: ask again next time
+            pass
+    return build
+
+
+def _ask_build(solver: str, env: dict[str, str]) -> str:
     """Ask the solver for its build line; `-help` prints it without a case."""
     try:
         out = subprocess.run([solver, "-help"], env=env, capture_output=True, text=True,

@@ -40,12 +40,23 @@ TIME_RE = re.compile(r"^Time = ([-+0-9.eE]+)\s*$")
 # the signal handlers' stack frames and the shell's message at line start instead.
 FATAL_RE = re.compile(r"FOAM FATAL (IO )?ERROR|Foam::sigFpe::sigHandler|Foam::sigSegv::|"
                       r"^Floating point exception|^Segmentation fault|MPI_ABORT was invoked")
+# every FATAL_RE alternative holds one of these: a substring test costs a tenth of the
+# regex's search, and a solver's log has tens of thousands of lines (37 700 for one
+# collision case)
+FATAL_HINTS = ("FATAL", "Foam::sig", "Floating point", "Segmentation", "MPI_ABORT")
 NAN_RE = re.compile(r"(?<![A-Za-z])-?nan(?![A-Za-z])", re.IGNORECASE)
 # Lines whose numbers describe the solution: a NaN there means the run is garbage.
 NAN_CONTEXT_RE = re.compile(r"residual|Courant|continuity|momentum|energy|mass|"
                             r"Linear|Rotational|Time =", re.IGNORECASE)
 
 ProgressCallback = Callable[[float], None]
+
+
+def _fatal(line: str) -> bool:
+    """Does ``line`` report a crash (:data:`FATAL_RE`, behind its cheap hints)?"""
+    h = FATAL_HINTS
+    return ((h[0] in line or h[1] in line or h[2] in line or h[3] in line or h[4] in line)
+            and FATAL_RE.search(line) is not None)
 
 _LIVE: set[subprocess.Popen] = set()  # applications running now, in any thread
 # re-entrant: stop_all() runs in a signal handler, maybe while this thread holds it
@@ -302,10 +313,10 @@ def run_app(
                     bar.update(last_time)
                     if on_time:
                         on_time(last_time)
-                if fatal_line is None and FATAL_RE.search(line):
+                if fatal_line is None and _fatal(line):
                     fatal_line = lineno
-                if (check_nan and nan_line is None and NAN_RE.search(line)
-                        and NAN_CONTEXT_RE.search(line)):
+                if (check_nan and nan_line is None and "nan" in line.lower()
+                        and NAN_RE.search(line) and NAN_CONTEXT_RE.search(line)):
                     nan_line = lineno
                     # a NaN never heals: stop burning CPU on it
                     _kill_group(proc)

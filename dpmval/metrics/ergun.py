@@ -35,8 +35,6 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
-from scipy.special import sph_harm_y
 
 from dpmval.metrics.bed import BATCH_S, MIN_WINDOW_S
 
@@ -341,6 +339,8 @@ def ergun_layers_dp(u: float, alpha_layers: Sequence[float], dz: float, d: float
 def coordination(positions: np.ndarray, d: float, gap: float = 0.01) -> np.ndarray:
     """Contacts per particle: neighbours closer than (1 + ``gap``) d (a settled packing's
     contacts overlap by ~1e-3 d at E = 1e8; 1 % takes in the near-contacts too)."""
+    from scipy.spatial import cKDTree  # heavy (~0.5 s): only the packing metrics need it
+
     x = np.asarray(positions, dtype=float)
     pairs = cKDTree(x).query_pairs((1 + gap) * d, output_type="ndarray")
     return np.bincount(pairs.ravel(), minlength=len(x))
@@ -354,6 +354,9 @@ def bond_order(positions: np.ndarray, d: float, degree: int = 6, cutoff: float =
     whatever their size; a random packing's bonds point everywhere and Q6 falls towards
     0 as 1/sqrt(bonds) (~0.02 for 10^4 bonds). Near-wall order (layers on flat walls)
     adds a little: compare packings in the same box."""
+    from scipy.spatial import cKDTree  # heavy (~0.5 s): only the packing metrics need it
+    from scipy.special import sph_harm_y  # heavy, the same
+
     x = np.asarray(positions, dtype=float)
     pairs = cKDTree(x).query_pairs(cutoff * d, output_type="ndarray")
     if not len(pairs):

@@ -13,7 +13,6 @@ import logging
 import math
 from typing import Any
 
-from dpmval.scenes.bed.scene import initial_positions, inlet_velocity
 from dpmval.scenes.collision.params import contact_constants
 from dpmval.stability.predict import (
     StabilityWarning,
@@ -48,6 +47,8 @@ def predict_collision(params: dict[str, Any]) -> list[StabilityWarning]:
 
 def bed_particle_speed(params: dict[str, Any]) -> float:
     """Fastest particle speed expected in the bed: the gas speed or a free fall of the bed."""
+    from dpmval.scenes.bed.scene import inlet_velocity  # heavy (the bed's reducer): bed only
+
     return bed_speed(inlet_velocity(params), params["gravity"], params["bed_height"])
 
 
@@ -55,6 +56,8 @@ def initial_overlap_fraction(params: dict[str, Any]) -> float | None:
     """Deepest pair overlap of a positions file's spheres / d (None if not applicable)."""
     if params.get("packing") != "file":
         return None  # dense and lattice packings do not overlap by construction
+    from dpmval.scenes.bed.scene import initial_positions  # heavy, as above: bed only
+
     try:
         pts = initial_positions(params)
     except Exception as exc:  # noqa: BLE001 - a prediction must not break a run
@@ -67,6 +70,8 @@ def predict_bed(params: dict[str, Any], check_initial: bool = True
                 ) -> list[StabilityWarning]:
     """The fluidized bed (and the bed-overlap variant): contacts, gas Courant,
     elutriation and, with ``check_initial``, the start positions' overlap."""
+    from dpmval.scenes.bed.scene import inlet_velocity  # heavy, as above: bed only
+
     return bed_warnings(params, inlet_velocity=inlet_velocity(params),
                         initial_overlap=initial_overlap_fraction(params) if check_initial
                         else None)

@@ -150,8 +150,12 @@ def rel_err_pct(value: float, ref: float) -> float:
 
 
 def collision_errors(metrics: Mapping[str, Any], *, e_input: float | None = None,
-                     reference: Mapping[str, Any] | None = None) -> dict[str, float]:
-    """Signed errors (%): impulse vs m·Δv, e vs input, peak force and overlap vs reference."""
+                     reference: Mapping[str, Any] | None = None,
+                     tangential: Mapping[str, float] | None = None) -> dict[str, float]:
+    """Signed errors (%): impulse vs m·Δv, e vs input, peak force and overlap vs reference,
+    and ``tangential``'s (the tangential impulse and spin against their theory, measured
+    by the caller: :func:`dpmval.suites.oblique.tangential_errors`), so that a setting
+    within the normal budget but not the tangential one is not within budget."""
     out = {"impulse_error_pct": float(metrics.get("impulse_error_pct", math.nan))}
     if e_input is not None:
         out["e_error_pct"] = rel_err_pct(float(metrics["e_estimated"]), e_input)
@@ -160,6 +164,7 @@ def collision_errors(metrics: Mapping[str, Any], *, e_input: float | None = None
                                                   float(reference["peak_force_N"]))
         out["overlap_error_pct"] = rel_err_pct(float(metrics["interp_max_m"]),
                                                float(reference["interp_max_m"]))
+    out.update({k: float(v) for k, v in (tangential or {}).items()})
     return out
 
 
@@ -168,8 +173,11 @@ def classify_collision(trace: CollisionTrace | None = None,
                        e_input: float | None = None,
                        reference: Mapping[str, Any] | None = None,
                        log: Any = None, error: BaseException | str | None = None,
-                       tol_pct: float = TOL_PCT) -> Verdict:
-    """Class of one impact run; ``error`` is the exception of a run that did not finish."""
+                       tol_pct: float = TOL_PCT,
+                       tangential: Mapping[str, float] | None = None) -> Verdict:
+    """Class of one impact run; ``error`` is the exception of a run that did not finish;
+    ``tangential``: its tangential errors, held to the same tolerance
+    (:func:`collision_errors`)."""
     if error is not None:
         return failed(error)
     unstable: list[str] = []
@@ -178,8 +186,8 @@ def classify_collision(trace: CollisionTrace | None = None,
     unstable += log_problems(log, energy_input=False)
     inaccurate: list[str] = []
     if metrics is not None and not unstable:
-        for name, err in collision_errors(metrics, e_input=e_input,
-                                          reference=reference).items():
+        for name, err in collision_errors(metrics, e_input=e_input, reference=reference,
+                                          tangential=tangential).items():
             if not math.isfinite(err) or abs(err) > tol_pct:
                 inaccurate.append(f"{name.removesuffix('_pct')} {err:+.3g}% "
                                   f"(tolerance {tol_pct:g}%)")

@@ -41,7 +41,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dpmval.errors import ParameterError
 from dpmval.physics import (
@@ -116,6 +115,8 @@ def positions_overlap_fraction(pts: Any, d: float) -> float:
     pts = np.asarray(pts, dtype=float)
     if len(pts) < 2:
         return 0.0
+    from scipy.spatial import cKDTree  # heavy (~0.5 s): only a packing's check needs it
+
     dist, _ = cKDTree(pts).query(pts, k=2)
     return float(max(0.0, (d - float(np.min(dist[:, 1]))) / d))
 

@@ -24,7 +24,7 @@ from dpmval.execution import CaseJob
 from dpmval.execution.local import LocalExecutor
 from dpmval.metrics.collision import force_curve
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.plotting import pyplot
+from dpmval.plotting import preload, pyplot
 from dpmval.scenes.collision.paper_cases import PAPER_FIT_SPEED, load_cases
 from dpmval.scenes.collision.scene import CollisionScene
 
@@ -81,6 +81,9 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
     cases = load_cases(approach_speed=approach_speed or PAPER_FIT_SPEED)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    stamp = out_dir / ".outputs-digest"
+    if force or not stamp.is_file():  # the figures will be drawn: import while cases run
+        preload()
     executor = executor or LocalExecutor(cache=cache, progress=False)
     scene = CollisionScene()
     tasks = [(cases[n], b) for n in numbers for b in backends]
@@ -88,15 +91,18 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
                     out_dir / "cases" / f"case{c.case:02d}-{b}", backend=b, force=force,
                     label=f"case{c.case:02d}-{b}")
             for c, b in tasks]
+    order = longest_first(jobs)
     t0 = time.monotonic()
-    raw = executor.run(jobs)
+    done = executor.run([jobs[i] for i in order])
+    raw: list[dict[str, Any]] = [{}] * len(jobs)
+    for i, r in zip(order, done, strict=True):
+        raw[i] = r
     results = [annotate(c, r, b) for (c, b), r in zip(tasks, raw, strict=True)]
     log.info("%d case runs in %.2f s (%s)", len(results), time.monotonic() - t0,
              type(executor).__name__)
     digest = hashlib.sha256(json.dumps(
         [(r["case"], r["backend"], r["key"], r["checks_passed"])
          for r in results]).encode()).hexdigest()
-    stamp = out_dir / ".outputs-digest"
     outputs = ("collisions.csv", "checks.csv", "force_time.csv")
     fresh = all(not r.get("cached") for r in results)
     if (fresh or not stamp.is_file() or stamp.read_text() != digest
@@ -104,6 +110,15 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
         write_outputs(results, out_dir)
         stamp.write_text(digest)
     return results
+
+
+def longest_first(jobs: list[Any]) -> list[int]:
+    """The jobs' indices in the order they start: the most fluid steps first (a case's
+    cost is its solver's start plus its steps), so the last to finish is a short one and
+    no core idles behind a long case at the end (in case order case 37, the longest, ran
+    alone for the last ~10 % of the suite); ties keep the case order."""
+    scene = CollisionScene()
+    return sorted(range(len(jobs)), key=lambda i: -scene.n_steps(jobs[i].params))
 
 
 def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
@@ -168,7 +183,11 @@ def _figures(results: list[dict[str, Any]], curves: dict, out_dir: Path) -> None
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("normal contact force on particle 1 [N]")
         fig.suptitle(title + " (DPMFoam samples, one per time step)", fontsize=11)
-        fig.tight_layout()
+        # fixed margins (inches: the labels' room) instead of tight_layout, whose extra
+        # draw to measure the labels was 40 % of the figures' cost (~0.6 CPU s)
+        width = 4.2 * len(moduli)
+        fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.6 / 4.2,
+                            top=1 - 0.7 / 4.2, wspace=0.2)
         fig.savefig(out_dir / name, dpi=130)
         plt.close(fig)
 

@@ -69,6 +69,16 @@ STEPS_PER_CONTACT_FLUID = 8  # fluid step = Hertz contact time / 8 (the per-step
 # trace samples the contact; stability.py warns below ~6 samples)
 TOL_PCT = 2.0      # gross sliding: J_t and spin vs rigid-body theory (the issue's 2 %)
 BACKENDS = ("openfoam", "refdem", "refdem-kept")
+#: the tangential contact model each backend runs, which any budget on the tangential
+#: errors assumes: DPMFoam v1912 resets the spring to zero when the contact slides
+#: (PairSpringSliderDashpot.C 265-274; refdem transcribes it), refdem-kept keeps it at the
+#: Coulomb limit (the A/B switch); only the kept spring converges to theory as dt -> 0
+TANGENTIAL_MODEL = {
+    "openfoam": "reset: DPMFoam v1912's tangential spring, zeroed when the contact slides",
+    "refdem": "reset: DPMFoam v1912's tangential spring, zeroed when the contact slides "
+              "(refdem transcribes it)",
+    "refdem-kept": "kept: the tangential spring kept at the Coulomb limit while sliding",
+}
 
 PROFILES: dict[str, dict[str, Any]] = {
     # seconds: one material, a sliding and a sticking incidence, two resolutions
@@ -207,6 +217,35 @@ def continuous_theory(params: dict[str, Any], v_n: float | None = None,
     jt = float(r["j_t"][0])
     return {"jt_Ns": jt, "spin1_rad_s": spin_after(jt, c["m1"], c["d1"]),
             "psi2": float(psi(float(r["v_t_after"][0]), v_n, kappa, c["mu"]))}
+
+
+def tangential_errors(result: dict[str, Any]) -> dict[str, float]:
+    """The tangential impulse's and the spin's error (%) of one impact result, for the
+    tools' error budgets (``tune collision``, ``bench collision-grid``, ``stress
+    collision``) beside the normal ones; {} for a head-on or frictionless impact.
+
+    Against the theory that is exact for the result's regime: gross sliding, the
+    rigid-body theory (J_t = mu J_n for any contact that slides throughout: the result's
+    own ``jt_error_pct``, ``spin1_error_pct``); sticking, the continuous-time solution of
+    the same contact problem at the run's incidence (:func:`continuous_theory`: the dt ->
+    0 limit a consistent scheme approaches; a compliant contact does not end rolling as
+    the rigid body does). The errors are the backend's model's (:data:`TANGENTIAL_MODEL`):
+    DPMFoam's reset gets them worse as the step is refined, the kept spring converges
+    (docs/oblique.md), so a budget on them holds for the model it was measured with."""
+    regime = result.get("regime")
+    if regime == "sliding":
+        return {"jt_error_pct": float(result["jt_error_pct"]),
+                "spin_error_pct": float(result["spin1_error_pct"])}
+    if regime != "sticking":
+        return {}
+    p = COLLISION_SPEC.resolve(result["parameters"])
+    th = continuous_theory(p, result["vn_in_m_s"], result["slip_in_m_s"])
+    m1 = contact_constants(p)["m1"]
+    # the initial spin along t x n, as the rigid-body theory of the result took it
+    w0 = result["spin1_theory_rad_s"] - spin_after(result["jt_theory_Ns"], m1, p["d1"])
+    return {"jt_error_pct": _pct(result["jt_Ns"], th["jt_Ns"]),
+            "spin_error_pct": _pct(result["spin1_axial_rad_s"],
+                                   spin_after(th["jt_Ns"], m1, p["d1"], w0))}
 
 
 def compliant_theory(tasks: list[tuple[dict[str, Any], str]],

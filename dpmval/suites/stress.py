@@ -1,8 +1,13 @@
 """The stress sweeps: push each scene until it breaks, and map where it does.
 
-Collision sweeps (DPMFoam by default; ``backend="refdem"`` for the reference DEM), on
-paper case 1's head-on impact: dt x E at CRS 12 (paper cases 8-10 sit at E = 5e10,
-dt = 1e-5), CRS x E at dt = 1e-5 (tiny CRS), approach speed x E (high velocity).
+Collision sweeps (DPMFoam by default; ``backend="refdem"`` for the reference DEM,
+``refdem-kept`` for it with the tangential spring kept at the Coulomb limit), on paper
+case 1's head-on impact: dt x E at CRS 12 (paper cases 8-10 sit at E = 5e10,
+dt = 1e-5), CRS x E at dt = 1e-5 (tiny CRS), approach speed x E (high velocity); and
+oblique, CRS x incidence at mu 0.1 (Table 2's friction; sticking at 30 deg, sliding at 60
+and 85), where the tangential impulse and spin count as errors beside the normal ones
+(:func:`dpmval.suites.oblique.tangential_errors`) under the backend's tangential model,
+which each row names (DPMFoam's reset gets them worse as the sub-step is refined).
 Bed sweeps on a small bed (6 x 2 x 18 cells of the paper's size, ~400 particles, so a
 run takes seconds): dt (gas Courant), E at the tutorial's dt, tiny CRS, inlet velocity up
 to beyond the terminal velocity, and start positions overlapping by up to 30% of d
@@ -46,6 +51,7 @@ from dpmval.scenes.collision.scene import CollisionScene
 from dpmval.scenes.predict import bed_particle_speed, predict
 from dpmval.stability.classify import classify_bed, classify_collision
 from dpmval.stability.predict import positions_overlap_fraction, worst
+from dpmval.suites.oblique import TANGENTIAL_MODEL, tangential_errors
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +65,10 @@ COLLISION_SWEEPS: dict[str, dict[str, Any]] = {
     "collision_speed_E": {"x": ("speed", (1.0, 5.0, 10.0, 20.0, 50.0, 100.0)),
                           "y": ("youngs_modulus", (1e7, 1e8, 5e10)),
                           "fixed": {"dt": 1e-5, "collision_resolution_steps": 12}},
+    # friction: ~9 steps per contact at CRS <= 5 up to ~1 700 sub-steps at CRS 1000
+    "collision_crs_angle": {"x": ("collision_resolution_steps", (1, 3, 12, 100, 1000)),
+                            "y": ("impact_angle_deg", (30.0, 60.0, 85.0)),
+                            "fixed": {"dt": 1e-5, "youngs_modulus": 1e8, "friction": 0.1}},
 }
 
 SMALL_BED = {"width": 0.03, "cells_width": 6, "height": 0.09, "cells_height": 18,
@@ -75,8 +85,9 @@ BED_SWEEPS: dict[str, dict[str, Any]] = {
 }
 
 FIELDS = ("scene", "sweep", "backend", "youngs_modulus", "dt", "collision_resolution_steps",
-          "speed", "inlet_velocity", "initial_overlap", "predicted", "predicted_reasons",
-          "status", "reasons", "impulse_error_pct", "e_estimated", "overlap_frac",
+          "speed", "impact_angle_deg", "inlet_velocity", "initial_overlap", "predicted",
+          "predicted_reasons", "status", "reasons", "impulse_error_pct", "e_estimated",
+          "overlap_frac", "regime", "jt_error_pct", "spin_error_pct", "tangential_model",
           "courant_max", "particles_lost", "height_frac", "wall_s")
 
 
@@ -172,11 +183,15 @@ def classify_collision_row(row: dict[str, Any], job: Any, outcome: Any) -> dict[
         return _failed_row(row, outcome, classify_collision)
     res = outcome
     trace = CollisionTrace.from_arrays(res["arrays"]) if "arrays" in res else None
-    v = classify_collision(trace, res, e_input=res.get("e_input"))
+    tangential = tangential_errors(res)  # {} head-on: the normal errors only
+    v = classify_collision(trace, res, e_input=res.get("e_input"), tangential=tangential)
     row.update(status=v.status, reasons="; ".join(v.reasons), wall_s=res.get("wall_s"),
                impulse_error_pct=res.get("impulse_error_pct"),
                e_estimated=res.get("e_estimated"),
-               overlap_frac=res["interp_max_m"] / job.params["d1"])
+               overlap_frac=res["interp_max_m"] / job.params["d1"],
+               regime=res.get("regime"), **tangential,
+               tangential_model=TANGENTIAL_MODEL[job.backend].split(":")[0]
+               if tangential else "")
     return row
 
 
@@ -399,9 +414,10 @@ def plot_map(rows: list[dict[str, Any]], sweep: str, path: Path) -> None:
                    edgecolors=COLORS.get(r.get("predicted", ""), "k"), linewidths=2.5)
     for status, c in COLORS.items():
         ax.scatter([], [], color=c, label=status, s=60)
-    ax.set_xscale("log" if xn in ("dt", "youngs_modulus", "speed") else "linear")
+    log_axes = ("dt", "youngs_modulus", "speed", "collision_resolution_steps")
+    ax.set_xscale("log" if xn in log_axes else "linear")
     if yn:
-        ax.set_yscale("log")
+        ax.set_yscale("log" if yn in log_axes else "linear")
         ax.set_ylabel(yn)
     else:
         ax.set_yticks([])

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dpmval.errors import ParameterError
 from dpmval.foam.runner import run_app, run_solver
@@ -329,6 +328,8 @@ def check_packing(positions: np.ndarray, params: dict[str, Any],
             "positions_file", params["positions_file"],
             f"particles whose sphere lies inside the box {lo - r} .. {hi + r} m; "
             f"{outside.size} do not, e.g. particle {i} at {positions[i].tolist()}")
+    from scipy.spatial import cKDTree  # heavy (~0.5 s): only a case with particles needs it
+
     d = params["particle_diameter"]
     pairs = cKDTree(positions).query_pairs(d * (1 - overlap_tolerance), output_type="ndarray")
     if len(pairs):

@@ -179,11 +179,35 @@ class CollisionScene(Scene):
 
 # -- trace I/O ------------------------------------------------------------------------
 
-def _read_dat(path: Path) -> np.ndarray:
-    """One dataCloud file: rows of ``x y z value...`` (one row per parcel)."""
-    rows = [line.split() for line in path.read_text().splitlines()
-            if line.strip() and not line.startswith("#")]
-    return np.array(rows, dtype=float).reshape(len(rows), -1)
+def _read_dat(path: str) -> np.ndarray:
+    """One dataCloud file: rows of ``x y z value...`` (one row per parcel).
+
+    The 37-case suite reads 18 500 of them: read as bytes with ``os.read`` and parsed by
+    numpy's text parser in one call (a third of the cost of a text read split into
+    Python floats; the same doubles, checked bit for bit on the suite's files)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        chunks = [os.read(fd, 1 << 16)]
+        while len(chunks[-1]) == 1 << 16:  # a regular file's short read is its end
+            chunks.append(os.read(fd, 1 << 16))
+    finally:
+        os.close(fd)
+    rows = [line for line in b"".join(chunks).splitlines()
+            if line.strip() and not line.startswith(b"#")]
+    try:
+        values = np.fromstring(b" ".join(rows), sep=" ")
+    except ValueError:  # text that is no number
+        values = np.zeros(0)
+    if not rows or values.size != len(rows) * len(rows[0].split()):
+        raise HarnessError(f"{path}: not a table of numbers (a dataCloud file cut short?)")
+    return values.reshape(len(rows), -1)
+
+
+#: the trace files are read (and deleted) every this many steps while DPMFoam runs: at
+#: every step the reader, lagging behind the solver's buffered output, rescanned every
+#: newer step's files each time (1.1 M names parsed in the 37-case suite); the disk
+#: holds at most this many steps' files more
+INGEST_STEPS = 64
 
 
 class TraceCollector:
@@ -194,10 +218,14 @@ class TraceCollector:
         self.dt = dt
         self.rows: dict[int, dict[str, np.ndarray]] = {}
         self._partial: dict[int, dict[str, np.ndarray]] = {}
+        self._next = INGEST_STEPS
 
     def on_time(self, sim_time: float) -> None:
         """Runner callback at "Time = t": every step before t is completely written."""
-        self.ingest(below=int(round(sim_time / self.dt)))
+        below = int(round(sim_time / self.dt))
+        if below >= self._next:
+            self.ingest(below=below)
+            self._next = below + INGEST_STEPS
 
     def ingest(self, below: int | None = None) -> None:
         for fld in TRACE_FIELDS:
@@ -212,7 +240,7 @@ class TraceCollector:
                     continue
                 if below is not None and step >= below:
                     continue
-                self._partial.setdefault(step, {})[fld] = _read_dat(Path(entry.path))
+                self._partial.setdefault(step, {})[fld] = _read_dat(entry.path)
                 os.unlink(entry.path)
         for step in [k for k, v in self._partial.items() if len(v) == len(TRACE_FIELDS)]:
             self.rows[step] = self._partial.pop(step)
