@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 
 import pytest
 
@@ -69,3 +70,91 @@ def _only_unstable(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("setting,status,speedup,cpu_speedup,max_dev_pct\nx,unstable,9,9,\n")
     return path
+
+
+# -- the tangential errors beside the normal ones (issue 27 item 7) --------------------------
+
+def test_an_oblique_impact_is_judged_on_its_own_incidence_and_its_friction():
+    """Head-on: the impulse against the parameters' m·Δv and e from the kinetic energy,
+    as before; oblique: J_n against m_n(1+e)v_n at the run's incidence, the normal
+    restitution, and the tangential errors the caller measured, all in the one budget."""
+    from dpmval.stability.classify import classify_collision, collision_errors
+
+    head_on = {"impulse_error_pct": 0.2, "e_estimated": 0.97, "regime": "normal",
+               "peak_force_N": 1.0, "interp_max_m": 1.0}
+    assert collision_errors(head_on, e_input=0.97) == {"impulse_error_pct": 0.2,
+                                                       "e_error_pct": 0.0}
+    oblique = {"impulse_error_pct": -5.8, "impulse_Ns": 1.01, "jn_theory_Ns": 1.0,
+               "e_estimated": 0.93, "e_normal": 0.97, "regime": "sliding"}
+    errs = collision_errors(oblique, e_input=0.97, tangential={"jt_error_pct": -3.0})
+    assert errs["impulse_error_pct"] == pytest.approx(1.0)
+    assert errs["e_error_pct"] == pytest.approx(0.0) and errs["jt_error_pct"] == -3.0
+    verdict = classify_collision(None, oblique, e_input=0.97, tol_pct=2.0,
+                                 tangential={"jt_error_pct": -3.0})
+    assert verdict.status == "inaccurate" and "jt_error" in verdict.reasons[0]
+    assert classify_collision(None, oblique, e_input=0.97, tol_pct=2.0).status == "stable"
+
+
+def test_tangential_errors_take_the_theory_exact_for_the_regime(tmp_path):
+    """Sliding: the rigid-body fields every result carries; sticking: the continuous-time
+    contact at the run's incidence; head-on: none."""
+    from dpmval.bench import collision_grid as cg
+    from dpmval.suites.oblique import continuous_theory, tangential_errors
+
+    def impact(tag, **over):
+        return cg.run_point({"dt": 1e-6, **over}, "refdem", tmp_path / tag)["_result"]
+
+    assert tangential_errors(impact("head-on")) == {}
+    sliding = impact("sliding", impact_angle_deg=60.0)
+    assert sliding["regime"] == "sliding"
+    assert tangential_errors(sliding) == {"jt_error_pct": sliding["jt_error_pct"],
+                                          "spin_error_pct": sliding["spin1_error_pct"]}
+    sticking = impact("sticking", impact_angle_deg=30.0)
+    assert sticking["regime"] == "sticking"
+    th = continuous_theory(sticking["parameters"], sticking["vn_in_m_s"],
+                           sticking["slip_in_m_s"])
+    errs = tangential_errors(sticking)
+    assert errs["jt_error_pct"] == pytest.approx(100 * (sticking["jt_Ns"] / th["jt_Ns"] - 1))
+    assert errs["spin_error_pct"] == pytest.approx(errs["jt_error_pct"], abs=1e-6)  # no spin
+
+
+def test_the_tuner_weighs_the_tangential_errors_under_dpmfoams_model(tmp_path):
+    """Table 2's set-up (30 deg, mu 0.1): the reset spring loses friction as the step is
+    refined, so the cheapest setting within 1 % must meet the tangential impulse too, and
+    the result says which tangential model that budget assumes."""
+    out = tune_collision({"impact_angle_deg": 30.0, "friction": 0.1}, 1.0, tmp_path,
+                         confirm=False)
+    best = out["refdem"]
+    assert out["budget"] == "normal and tangential errors" and out["regime"] == "sticking"
+    assert best["normal_error_pct"] <= 1.0 and best["tangential_error_pct"] <= 1.0
+    assert all(m.startswith("reset") for m in out["tangential_model"].values())
+    alone = out.get("cheapest_on_normal_errors_alone")
+    if alone is not None:  # what the normal errors alone would have chosen misses it
+        assert alone["tangential_error_pct"] > 1.0
+        assert alone["substeps_total"] < best["substeps_total"]
+    head_on = tune_collision({}, 1.0, tmp_path / "head-on", confirm=False)
+    assert head_on["budget"].startswith("normal errors")
+    assert math.isnan(head_on["refdem"]["tangential_error_pct"])
+
+
+def test_stress_counts_the_tangential_error_under_each_backends_model(tmp_path):
+    """60 deg, mu 0.1 (gross sliding): at ~1 700 sub-steps per contact DPMFoam's reset
+    spring (refdem transcribes it) misses the tangential impulse by ~8 % and the row is
+    inaccurate; the kept spring stays within 0.4 %; at CRS 1 both are stable."""
+    from dpmval.suites.stress import run_stress
+
+    rows = {}
+    for backend in ("refdem", "refdem-kept"):
+        got, _ = run_stress(["collision"], tmp_path / backend, backend=backend,
+                            sweeps="collision_crs_angle",
+                            values=["collision_resolution_steps=1,1000", "impact_angle_deg=60"])
+        rows[backend] = {r["collision_resolution_steps"]: r for r in got}
+    reset, kept = rows["refdem"], rows["refdem-kept"]
+    assert {r["tangential_model"] for r in reset.values()} == {"reset"}
+    assert {r["tangential_model"] for r in kept.values()} == {"kept"}
+    assert reset[1]["status"] == kept[1]["status"] == "stable"
+    assert reset[1000]["status"] == "inaccurate" and "jt_error" in reset[1000]["reasons"]
+    assert reset[1000]["jt_error_pct"] < -5
+    assert kept[1000]["status"] == "stable" and abs(kept[1000]["jt_error_pct"]) < 1
+    with open(tmp_path / "refdem" / "stress.csv") as fh:
+        assert "jt_error_pct" in next(csv.reader(fh))

@@ -28,6 +28,7 @@ from dpmval.report.model import Check, Results, SectionData, col
 from dpmval.scenes.bed.collect import STARTUP_S
 from dpmval.scenes.bed.outputs import TABLE4, TABLE5
 from dpmval.scenes.bed.regression import judge
+from dpmval.scenes.bed.scene import BedScene
 from dpmval.scenes.bed.state import REFERENCE_BED
 from dpmval.suites import oblique as oblique_suite
 
@@ -323,7 +324,8 @@ def deviation(value: float, ref: float) -> float:
     return 100.0 * (value - ref) / ref if ref else math.nan
 
 
-QUICK_NAMES = ("Quick bed repeats the reference run's first 0.1 s",
+QUICK_NAMES = (f"Quick bed repeats the reference run's first "
+               f"{BedScene.profiles['quick']['end_time']:g} s",
                "Quick bed: particle mass constant", "Quick bed: Δp·A = W + dP/dt")
 
 
@@ -333,7 +335,7 @@ def _quick_bed_failed(exc: BaseException) -> Check:
 
 
 def quick_bed_checks(q: dict[str, Any]) -> list[Check]:
-    """The quick bed against the reference run's first 0.1 s (within the round-off
+    """The quick bed against the reference run's start (within the round-off
     ensemble's spread at each time), its particle mass (round-off) and its momentum balance."""
     if q.get("error") is not None:
         return [_quick_bed_failed(q["error"])]

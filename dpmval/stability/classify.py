@@ -155,10 +155,20 @@ def collision_errors(metrics: Mapping[str, Any], *, e_input: float | None = None
     """Signed errors (%): impulse vs m·Δv, e vs input, peak force and overlap vs reference,
     and ``tangential``'s (the tangential impulse and spin against their theory, measured
     by the caller: :func:`dpmval.suites.oblique.tangential_errors`), so that a setting
-    within the normal budget but not the tangential one is not within budget."""
-    out = {"impulse_error_pct": float(metrics.get("impulse_error_pct", math.nan))}
+    within the normal budget but not the tangential one is not within budget.
+
+    An oblique impact (``regime`` sliding or sticking) is held to its normal impulse
+    against m_n (1 + e) v_n at the run's own incidence (``jn_theory_Ns``) and to its normal
+    restitution (``e_normal``): the nominal impulse misses the line of centres' turn
+    during a pair's contact (-5.8 % at 60 deg, -52 % at 85 deg on the finest step) and
+    ``e_estimated``, the kinetic energy's, holds friction's loss."""
+    oblique = metrics.get("regime") in ("sliding", "sticking") and "jn_theory_Ns" in metrics
+    out = {"impulse_error_pct": (
+        rel_err_pct(float(metrics["impulse_Ns"]), float(metrics["jn_theory_Ns"])) if oblique
+        else float(metrics.get("impulse_error_pct", math.nan)))}
     if e_input is not None:
-        out["e_error_pct"] = rel_err_pct(float(metrics["e_estimated"]), e_input)
+        e = metrics["e_normal"] if oblique else metrics["e_estimated"]
+        out["e_error_pct"] = rel_err_pct(float(e), e_input)
     if reference is not None:
         out["peak_force_error_pct"] = rel_err_pct(float(metrics["peak_force_N"]),
                                                   float(reference["peak_force_N"]))

@@ -136,10 +136,14 @@ class BedScene(Scene):
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
         # per 2e-5 s step up to 3.6 m/s particle speed (see docs/bed.md); the first
-        # 0.1 s of the long run: 5000 steps, 0.092 s each on 2 free cores of the machine
-        # the profile was set on (~8 min), 0.188 s on a 2.45 GHz AMD EPYC (~16 min)
+        # 0.04 s of the long run (2000 steps): where round-off has just parted runs of
+        # the same set-up, so the regression's bound is at its tightest, and the plug's
+        # lift has begun, so the momentum balance still shows its front/back-plane
+        # friction (+21 % of W at 0.04 s). Until issue 27 it ran 0.1 s (5000 steps,
+        # 0.092 s each on 2 free cores of the machine the profile was set on, 0.188 s on
+        # a 2.45 GHz AMD EPYC): 80 % of `make validate`
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
-                  "collision_resolution_steps": 6, "end_time": 0.1,
+                  "collision_resolution_steps": 6, "end_time": 0.04,
                   "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
         # the paper's exact set-up: 20 s, statistics over the last 5 s
         "paper": {"end_time": 20.0, "write_interval": 0.01, "average_start": 15.0,
