@@ -39,7 +39,7 @@ test: venv
 	tools/ensure-debian-packages $(DEBS_TEST)
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
-## make validate: every validation at its quick profile, then the report (~15 min)
+## make validate: every validation at its quick profile, then the report (~11 min)
 validate: setup
 	-tools/ensure-debian-packages $(DEBS_REPORT)
 	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS)

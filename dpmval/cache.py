@@ -22,15 +22,17 @@ import json
 import logging
 import os
 import shutil
+import sys
 import tempfile
 import time
 import uuid
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # numpy at run time only where arrays are read or written
+    import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -176,6 +178,7 @@ class ResultCache:
         try:
             result = json.loads(data["result.json"])
             if "arrays.npz" in data:
+                import numpy as np  # ~0.15 s: not for `doctor`/`cache info`, which read none
                 with np.load(io.BytesIO(data["arrays.npz"])) as npz:
                     result["arrays"] = {k: npz[k] for k in npz.files}
         except Exception as exc:  # noqa: BLE001 - verified bytes that still do not parse
@@ -223,6 +226,7 @@ class ResultCache:
             (tmp / "result.json").write_text(json.dumps(meta, indent=2, default=_jsonable)
                                              + "\n")
             if arrays:
+                import numpy as np  # ~0.15 s: only where arrays are written
                 # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
                 np.savez_compressed(tmp / "arrays.npz", allow_pickle=True, **arrays)
             for name, src in (files or {}).items():
@@ -367,9 +371,10 @@ class ResultCache:
 
 
 def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
+    np = sys.modules.get("numpy")  # a numpy value exists only once numpy was imported
+    if np is not None and isinstance(obj, np.generic):
         return obj.item()
-    if isinstance(obj, np.ndarray):
+    if np is not None and isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, Path):
         return str(obj)

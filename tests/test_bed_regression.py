@@ -31,10 +31,11 @@ def ref(tmp_path) -> Path:
     return dest
 
 
-def _member(ref: Path, dest: Path, shift: float = 0.0, **params) -> Path:
-    """A quick-bed-like case: the reference store up to 0.1 s, ⟨h_p⟩ shifted by
-    ``shift`` of its range after 0.05 s, the reference's first-0.1 s settings with
-    ``params`` over them."""
+def _member(ref: Path, dest: Path, shift: float = 0.0, end: float = 0.1,
+            after: float = 0.05, **params) -> Path:
+    """A quick-bed-like case: the reference store up to ``end``, ⟨h_p⟩ shifted by
+    ``shift`` of its range over 0.1 s after ``after``, the reference's first-0.1 s
+    settings with ``params`` over them."""
     case = dest / "case"
     (case / "reduced").mkdir(parents=True)
     shutil.copytree(ref / "postProcessing", case / "postProcessing")
@@ -43,8 +44,9 @@ def _member(ref: Path, dest: Path, shift: float = 0.0, **params) -> Path:
     rows = [r for r in rows if float(r["time"]) <= 0.1 + 1e-9]
     h = np.array([float(r["mean_height_m"]) for r in rows])
     span = float(np.ptp(h))
+    rows = [r for r in rows if float(r["time"]) <= end + 1e-9]
     for r in rows:
-        if float(r["time"]) > 0.05:
+        if float(r["time"]) > after:
             r["mean_height_m"] = repr(float(r["mean_height_m"]) + shift * span)
     with open(case / "reduced" / "series.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -110,6 +112,28 @@ def test_noise_from_members_and_the_check_it_sets(ref, tmp_path):
     assert other.status == "fail" and "youngs_modulus" in other.detail
     with pytest.raises(ParameterError, match="youngs_modulus"):
         br.measure_noise([_member(ref, tmp_path / "f", youngs_modulus=3e7)], ref, 0.1)
+
+
+def _quick_verdict(case: Path, ref: Path) -> checks.Check:
+    results = case.parent / "results"
+    (results / "bed" / "u2umf").mkdir(parents=True)
+    (results / "bed" / "u2umf" / "case").symlink_to(case)
+    return checks.quick_bed_checks(load_quick_bed(results, ref_root=ref.parent))[0]
+
+
+def test_a_quick_bed_shorter_than_the_noise_is_judged_in_the_noise_units(ref, tmp_path):
+    """The quick bed's 0.04 s against the shipped noise, measured over 0.1 s: its ⟨h_p⟩
+    deviation is relative to the range over the 0.1 s (the noise's units), not over its own
+    0.04 s (3.9x smaller: the plug has barely lifted), so a run 3e-5 of that range off at
+    0.04 s (0.41 of 3 x the noise there) passes and one 1.2e-4 off fails; only the times
+    it has are judged."""
+    near = _member(ref, tmp_path / "near", shift=3e-5, end=0.04, after=0.035)
+    q = _quick_verdict(near, ref)
+    assert q.status == "pass", q.measured
+    assert "mean_height_m 0.41 of the bound at 0.04 s" in q.measured
+    assert "up to 0.04 s" in q.detail
+    far = _member(ref, tmp_path / "far", shift=1.2e-4, end=0.04, after=0.035)
+    assert _quick_verdict(far, ref).status == "fail"
 
 
 def test_a_noise_of_the_old_layout_reads_as_none(ref):

@@ -51,6 +51,13 @@ def test_light_commands_import_no_heavy_library(argv, foam):
     assert not loaded & set(HEAVY), f"{argv}: {sorted(loaded & set(HEAVY))}"
 
 
+@pytest.mark.parametrize("argv", [["doctor"], ["cache", "info"]])
+def test_commands_that_read_no_array_import_no_numpy(argv, foam):
+    """The result cache's module loads numpy only where an entry's arrays are read or
+    written: `doctor` and `cache info` list files and JSON."""
+    assert "numpy" not in loaded_after(argv)
+
+
 def test_help_lists_every_command_with_its_help(capsys):
     with pytest.raises(SystemExit):
         cli.main(["--help"])

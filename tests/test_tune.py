@@ -8,7 +8,8 @@ import math
 import pytest
 
 from dpmval.bench.collision_grid import pareto
-from dpmval.bench.tune import parse_budget, tune_bed, tune_collision
+from dpmval.bench.tune import cheapest, parse_budget, tune_bed, tune_collision
+from dpmval.errors import CheckFailed
 
 
 def test_parse_budget():
@@ -60,7 +61,6 @@ def test_tune_bed_picks_fastest_within_budget(tmp_path):
                      ("E=3e7+CRS=6+np=2", "stable", "4.0", "2.0", "0.6")])
     best = tune_bed(3.0, [path, other])
     assert best["setting"] == "E=3e7+CRS=6+np=2" and best["source"] == str(other)
-    from dpmval.errors import CheckFailed
 
     with pytest.raises(CheckFailed):
         tune_bed(0.1, _only_unstable(tmp_path))
@@ -118,23 +118,29 @@ def test_tangential_errors_take_the_theory_exact_for_the_regime(tmp_path):
     assert errs["spin_error_pct"] == pytest.approx(errs["jt_error_pct"], abs=1e-6)  # no spin
 
 
-def test_the_tuner_weighs_the_tangential_errors_under_dpmfoams_model(tmp_path):
-    """Table 2's set-up (30 deg, mu 0.1): the reset spring loses friction as the step is
-    refined, so the cheapest setting within 1 % must meet the tangential impulse too, and
-    the result says which tangential model that budget assumes."""
-    out = tune_collision({"impact_angle_deg": 30.0, "friction": 0.1}, 1.0, tmp_path,
-                         confirm=False)
-    best = out["refdem"]
-    assert out["budget"] == "normal and tangential errors" and out["regime"] == "sticking"
-    assert best["normal_error_pct"] <= 1.0 and best["tangential_error_pct"] <= 1.0
-    assert all(m.startswith("reset") for m in out["tangential_model"].values())
-    alone = out.get("cheapest_on_normal_errors_alone")
-    if alone is not None:  # what the normal errors alone would have chosen misses it
-        assert alone["tangential_error_pct"] > 1.0
-        assert alone["substeps_total"] < best["substeps_total"]
-    head_on = tune_collision({}, 1.0, tmp_path / "head-on", confirm=False)
-    assert head_on["budget"].startswith("normal errors")
-    assert math.isnan(head_on["refdem"]["tangential_error_pct"])
+def test_the_cheapest_setting_meets_the_tangential_budget_too():
+    """A setting within the normal budget but not the tangential one is not the cheapest
+    within budget (the search's rows as :func:`tune._evaluate` scores them; measured at
+    Table 2's 30 deg, mu 0.1 on refdem under DPMFoam's reset spring: no (dt, CRS) of the
+    search meets 1 % - best 1.16 % - while 47 meet it on the normal errors alone)."""
+    def row(sub, normal, tangential, status="stable"):
+        return {"substeps_total": sub, "normal_error_pct": normal,
+                "tangential_error_pct": tangential, "status": status,
+                "error_pct": max(normal, tangential)}
+
+    coarse, mid, fine = row(100, 0.5, 3.0), row(400, 0.8, 0.9), row(1600, 0.1, 0.2)
+    rows = [fine, coarse, mid, row(50, 0.1, 0.1, status="unstable")]
+    best, alone = cheapest(rows, 1.0, tangential=True)
+    assert best is mid and alone is coarse
+    best, alone = cheapest(rows, 5.0, tangential=True)  # the coarse one meets both
+    assert best is coarse and alone is None
+    head_on = [row(100, 0.5, math.nan), row(400, 0.2, math.nan)]
+    for r in head_on:
+        r["error_pct"] = r["normal_error_pct"]
+    assert cheapest(head_on, 1.0, tangential=False) == (head_on[0], None)
+    with pytest.raises(CheckFailed, match=r"best 0.9%; 2 meet it on the normal errors "
+                                          r"alone; tangential model: reset"):
+        cheapest([coarse, mid], 0.85, tangential=True)
 
 
 def test_stress_counts_the_tangential_error_under_each_backends_model(tmp_path):

@@ -249,7 +249,8 @@ def table(summary: dict[str, Any]) -> list[str]:
 
 
 def bench_overhead(out_dir: Path, repeat: int = 3) -> dict[str, Any]:
-    """Rows 1-3 (see the module's docstring) in ``out_dir/overhead``; prints the table."""
+    """Rows 1-3 (see the module's docstring) in ``out_dir/overhead``; ``lines``: the
+    table."""
     work = Path(out_dir) / "overhead"
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
@@ -261,6 +262,5 @@ def bench_overhead(out_dir: Path, repeat: int = 3) -> dict[str, Any]:
         "collision": collision_row(work, env, repeat),
         "suite": suite_row(work, env, repeat),
         "load_average_after": os.getloadavg()[0]}
-    summary["table"] = table(summary)
-    print("\n".join(summary["table"]))
+    summary["lines"] = table(summary)  # kept in overhead.json; the command prints them
     return summary

@@ -98,6 +98,33 @@ def _score(row: dict[str, Any], reference: dict[str, Any] | None) -> dict[str, A
     return row
 
 
+def cheapest(rows: list[dict[str, Any]], max_error_pct: float, tangential: bool
+             ) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The fewest-sub-step row that is not unstable and within ``max_error_pct`` on every
+    error (``error_pct``: the normal and, for an oblique impact, the tangential ones), and
+    the row the normal errors alone would have picked where that is another (None
+    otherwise): a setting that misses the tangential budget is not "within budget".
+    CheckFailed when none is, saying how many meet the normal errors alone."""
+    def cost(r: dict[str, Any]) -> tuple[float, float]:
+        return (r["substeps_total"], r["error_pct"])
+
+    ok = [r for r in rows if r.get("status") != "unstable"
+          and r.get("error_pct", math.inf) <= max_error_pct]
+    normal_ok = [r for r in rows if r.get("status") != "unstable"
+                 and r.get("normal_error_pct", math.inf) <= max_error_pct]
+    if not ok:
+        what = "normal and tangential" if tangential else "normal"
+        least = min((r.get("error_pct", math.inf) for r in rows), default=math.inf)
+        raise CheckFailed(f"no (dt, CRS) in the search meets {max_error_pct:g}% on the "
+                          f"{what} errors (best {least:.3g}%"
+                          + (f"; {len(normal_ok)} meet it on the normal errors alone; "
+                             f"tangential model: {TANGENTIAL_MODEL['refdem']}"
+                             if tangential and normal_ok else "") + ")")
+    best = min(ok, key=cost)
+    alone = min(normal_ok, key=cost, default=None)
+    return best, (alone if tangential and alone is not None and alone is not best else None)
+
+
 def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, *,
                    confirm: bool = True, executor: Any = None) -> dict[str, Any]:
     """Cheapest (dt, CRS) within ``max_error_pct`` on refdem (here, in-process), confirmed
@@ -124,20 +151,7 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
             rows.append(_evaluate(p, "refdem", work / "search", reference))
     search_s = time.monotonic() - t0
     tangential = bool(tangential_errors(reference))  # an oblique impact with friction
-    ok = [r for r in rows if r.get("status") != "unstable"
-          and r.get("error_pct", math.inf) <= max_error_pct]
-    # what the normal errors alone would pick: cheaper where the tangential ones miss
-    normal_ok = [r for r in rows if r.get("status") != "unstable"
-                 and r.get("normal_error_pct", math.inf) <= max_error_pct]
-    if not ok:
-        what = "normal and tangential" if tangential else "normal"
-        raise CheckFailed(f"no (dt, CRS) in the search meets {max_error_pct:g}% on the "
-                          f"{what} errors (best "
-                          f"{min(r.get('error_pct', math.inf) for r in rows):.3g}%"
-                          + (f"; {len(normal_ok)} meet it on the normal errors alone; "
-                             f"tangential model: {TANGENTIAL_MODEL['refdem']}"
-                             if tangential and normal_ok else "") + ")")
-    best = min(ok, key=lambda r: (r["substeps_total"], r["error_pct"]))
+    best, cheapest_normal = cheapest(rows, max_error_pct, tangential)
     out: dict[str, Any] = {
         "scene": "collision", "max_error_pct": max_error_pct, "hertz_tc_s": tc,
         "candidates": len(rows), "search_s": search_s,
@@ -157,9 +171,7 @@ def tune_collision(overrides: dict[str, Any], max_error_pct: float, work: Path, 
                    "cpu_s": finest.get("cpu_s")},
         "work_ratio_vs_finest": finest["substeps_total"] / best["substeps_total"],
     }
-    cheapest_normal = min(normal_ok, key=lambda r: (r["substeps_total"], r["error_pct"]),
-                          default=None)
-    if tangential and cheapest_normal is not None and cheapest_normal is not best:
+    if cheapest_normal is not None:
         out["cheapest_on_normal_errors_alone"] = {
             "dt": cheapest_normal["dt"],
             "collision_resolution_steps": cheapest_normal["collision_resolution_steps"],

@@ -70,7 +70,10 @@ def load_quick_bed(results: Path, ref_root: Path | None = None) -> dict[str, Any
     noise = read_noise(ref)
     if (ref / "reduced" / "series.csv").is_file() and noise:
         t_max = float(read_series(case)["time"][-1])
-        out.update(noise=noise, t_max=t_max, dev=deviations(case, ref, t_max),
+        # in the noise's units: relative to the range over the window it was measured on
+        window = max(float(t[-1]) for t, _ in noise.values())
+        out.update(noise=noise, t_max=t_max,
+                   dev=deviations(case, ref, t_max, scale_until=max(window, t_max)),
                    not_round_off=not_round_off(case, ref, t_max))
     out["balances"] = balances(case)
     return out

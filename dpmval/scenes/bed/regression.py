@@ -1,7 +1,8 @@
 """The quick bed against the reference run: deviations at each shared time, and the noise
 that bounds them.
 
-The quick profile is the reference run's first 0.1 s at the same settings. A DEM bed is
+The quick profile is the reference run's first 0.04 s at the same settings (its noise
+measured over 0.1 s, the quick profile's window until issue 27). A DEM bed is
 chaotic: a round-off difference (another machine's maths library, another decomposition's
 summation order) is amplified by every collision until two runs of the same set-up are
 different realisations of the same bed. Measured on the paper bed: runs on two machines
@@ -56,18 +57,26 @@ ROUND_OFF_PARAMS = ("np", "decompose", "write_interval")
 Deviations = dict[str, tuple[np.ndarray, np.ndarray]]  # quantity -> (times, signed dev)
 
 
-def deviations(case: Path, ref: Path, t_max: float) -> Deviations:
+def deviations(case: Path, ref: Path, t_max: float, scale_until: float | None = None
+               ) -> Deviations:
     """Signed deviation of ``case`` from ``ref`` at each time both share up to ``t_max``:
-    ⟨h_p⟩ and the energies relative to the reference's range over that time, Δp's 1 ms
-    means relative to the bed weight. A quantity with no shared time is left out."""
+    ⟨h_p⟩ and the energies relative to the reference's range up to ``scale_until``
+    (default ``t_max``), Δp's 1 ms means relative to the bed weight. A quantity with no
+    shared time is left out.
+
+    A case shorter than the window a noise was measured over (the quick bed's 0.04 s
+    against the noise's 0.1 s) is scaled by that window's range, the noise's own units:
+    the range over its own shorter window (the plug has barely begun to lift) would
+    inflate its deviations against the same noise (⟨h_p⟩: docs/bed.md)."""
     a, b = read_series(case), read_series(ref)
+    scale_t = t_max if scale_until is None else scale_until
     ta, tb = np.round(a["time"], 9), np.round(b["time"], 9)
     common = np.intersect1d(ta[ta <= t_max + 1e-9], tb)
     out: Deviations = {}
     if len(common):
         ia, ib = np.searchsorted(ta, common), np.searchsorted(tb, common)
         for q in QUANTITIES:
-            scale = float(np.ptp(b[q][tb <= t_max + 1e-9])) or 1.0
+            scale = float(np.ptp(b[q][tb <= scale_t + 1e-9])) or 1.0
             out[q] = (common, (a[q][ia] - b[q][ib]) / scale)
     pa, pb = read_pressure(case), read_pressure(ref)
     if pa and pb:

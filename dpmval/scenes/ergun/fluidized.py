@@ -2,7 +2,7 @@
 
 The Ergun sweep's own full-model points are too short on the 24 750-particle bed (its
 first second is a plug lifting and collapsing: docs/bed.md), so the fluidized half of
-Fig. 12 comes from the bed runs themselves (``dpmval bed``: the quick profile's 0.1 s,
+Fig. 12 comes from the bed runs themselves (``dpmval bed``: the quick profile's 0.04 s,
 the long 2.0 Umf reference run). :func:`case_window` reads a bed case's reduced store
 (read-only: the pressure probes under ``postProcessing`` and the particles' vertical
 momentum from ``reduced/``, :func:`dpmval.scenes.bed.state.momentum_series`: a live case
