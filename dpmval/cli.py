@@ -95,13 +95,18 @@ def requested(argv: Sequence[str]) -> str | None:
 
 def build_parser(command: str | None = ALL) -> argparse.ArgumentParser:
     """The parser; only ``command``'s module is imported and given its arguments (all of
-    them with :data:`ALL`), the others are listed by name and help text."""
+    them with :data:`ALL`). Without a command (``dpmval -h``, a misspelt one) every
+    command is listed by name and help text; with one, it is the only sub-parser: each
+    sub-parser costs ~2 ms of argparse's gettext look-ups (a file-system search per
+    message), 45 ms of the 90 ms a collision's main thread spent in Python."""
     parser = argparse.ArgumentParser(
         prog="dpmval", description="Validate OpenFOAM's DPMFoam against Fernandes et al. 2018")
     parser.add_argument("--version", action="version", version=f"dpmval {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, _, help_text in COMMANDS:
+        if command not in (ALL, None, name):
+            continue
         p = sub.add_parser(name, help=help_text)
         if command in (ALL, name):
             module = command_module(name)

@@ -5,7 +5,10 @@ against its goal."""
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+import time
 
 import pytest
 
@@ -45,3 +48,33 @@ def test_the_table_has_every_row_with_its_ratios_and_goal():
     assert "2.00" in lines[2] and lines[2].rstrip().endswith("<= 2.5")
     assert lines[3].rstrip().endswith("<= 0.15 s")
     assert "37 cases" in lines[4] and lines[4].rstrip().endswith("<= 1.3")
+
+
+def test_an_interrupted_child_is_ended_with_what_it_started(tmp_path):
+    """Ctrl-C during a timed command ends its whole process group (GNU time, the command
+    and its solvers), not GNU time alone."""
+    pid_file = tmp_path / "grandchild.pid"
+    spawn = ("import subprocess, sys\n"
+             "p = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
+             f"open({str(pid_file)!r}, 'w').write(str(p.pid))\np.wait()")
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 3.0)
+        with pytest.raises(KeyboardInterrupt):
+            ov.timed([sys.executable, "-c", spawn])
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    pid = int(pid_file.read_text())
+    for _ in range(100):  # reaped by its own parent, or by init once that is gone
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail(f"the grandchild {pid} still runs")

@@ -67,11 +67,15 @@ def test_help_lists_every_command_with_its_help(capsys):
         assert help_text.split()[0] in text
 
 
-def test_the_named_command_is_built_and_the_others_are_names_only():
+def test_the_named_command_is_built_alone_and_help_lists_every_one():
     parser = cli.build_parser("doctor")
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert list(sub.choices) == ["doctor"]
     assert sub.choices["doctor"].get_default("func") is not None
-    assert sub.choices["bed"].get_default("func") is None
+    names = cli.build_parser(None)  # `dpmval -h`, or a command that is none
+    sub = next(a for a in names._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert list(sub.choices) == [name for name, _, _ in cli.COMMANDS]
+    assert all(p.get_default("func") is None for p in sub.choices.values())
     full = cli.build_parser()  # every command's arguments (what the tests walk)
     sub = next(a for a in full._actions if a.__class__.__name__ == "_SubParsersAction")
     assert all(p.get_default("func") is not None for p in sub.choices.values())

@@ -24,9 +24,11 @@ counted. On a loaded machine CPU ratios are the steadier ones; the goals are wal
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -74,15 +76,17 @@ def timed(argv: Sequence[str], cwd: Path | None = None, env: dict[str, str] | No
         os.close(fd)
         cmd = [GNU_TIME, "-f", "%M", "-o", rss_file, *cmd]
     t0 = time.perf_counter()
+    # its own process group, ended whole on an interrupt: killing GNU time alone would
+    # leave the command it runs (a suite and its solvers) orphaned and running
     proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
     try:
         assert proc.stderr is not None
         err = proc.stderr.read()  # drained while it runs: a full pipe would block it
         _, status, ru = os.wait4(proc.pid, 0)
     except BaseException:
-        proc.kill()
-        proc.wait()
+        stop_group(proc)
         raise
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -97,6 +101,19 @@ def timed(argv: Sequence[str], cwd: Path | None = None, env: dict[str, str] | No
         raise HarnessError(f"bench overhead: `{' '.join(map(str, argv))}` exited "
                            f"{proc.returncode}: {' | '.join(tail)}")
     return Run(wall, ru.ru_utime + ru.ru_stime, rss)
+
+
+def stop_group(proc: subprocess.Popen[bytes], grace_s: float = 30.0) -> None:
+    """End ``proc``'s process group: SIGINT first (a dpmval child stops its solvers and
+    keeps what it finished; GNU time passes it on), SIGKILL after ``grace_s``."""
+    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, None)):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def child_env(cache: Path) -> dict[str, str]:
