@@ -43,7 +43,7 @@ test: venv
 # verdicts") or paper (any failure against the paper/theory)
 GATE ?= baseline
 
-## make validate: every validation at its quick profile, then the report (~15 min)
+## make validate: every validation at its quick profile, then the report (~11 min)
 validate: setup
 	-tools/ensure-debian-packages $(DEBS_REPORT)
 	$(DPMVAL) validate --profile quick --results $(RESULTS) --reports $(REPORTS) --gate $(GATE)

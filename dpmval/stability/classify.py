@@ -150,16 +150,31 @@ def rel_err_pct(value: float, ref: float) -> float:
 
 
 def collision_errors(metrics: Mapping[str, Any], *, e_input: float | None = None,
-                     reference: Mapping[str, Any] | None = None) -> dict[str, float]:
-    """Signed errors (%): impulse vs m·Δv, e vs input, peak force and overlap vs reference."""
-    out = {"impulse_error_pct": float(metrics.get("impulse_error_pct", math.nan))}
+                     reference: Mapping[str, Any] | None = None,
+                     tangential: Mapping[str, float] | None = None) -> dict[str, float]:
+    """Signed errors (%): impulse vs m·Δv, e vs input, peak force and overlap vs reference,
+    and ``tangential``'s (the tangential impulse and spin against their theory, measured
+    by the caller: :func:`dpmval.suites.oblique.tangential_errors`), so that a setting
+    within the normal budget but not the tangential one is not within budget.
+
+    An oblique impact (``regime`` sliding or sticking) is held to its normal impulse
+    against m_n (1 + e) v_n at the run's own incidence (``jn_theory_Ns``) and to its normal
+    restitution (``e_normal``): the nominal impulse misses the line of centres' turn
+    during a pair's contact (-5.8 % at 60 deg, -52 % at 85 deg on the finest step) and
+    ``e_estimated``, the kinetic energy's, holds friction's loss."""
+    oblique = metrics.get("regime") in ("sliding", "sticking") and "jn_theory_Ns" in metrics
+    out = {"impulse_error_pct": (
+        rel_err_pct(float(metrics["impulse_Ns"]), float(metrics["jn_theory_Ns"])) if oblique
+        else float(metrics.get("impulse_error_pct", math.nan)))}
     if e_input is not None:
-        out["e_error_pct"] = rel_err_pct(float(metrics["e_estimated"]), e_input)
+        e = metrics["e_normal"] if oblique else metrics["e_estimated"]
+        out["e_error_pct"] = rel_err_pct(float(e), e_input)
     if reference is not None:
         out["peak_force_error_pct"] = rel_err_pct(float(metrics["peak_force_N"]),
                                                   float(reference["peak_force_N"]))
         out["overlap_error_pct"] = rel_err_pct(float(metrics["interp_max_m"]),
                                                float(reference["interp_max_m"]))
+    out.update({k: float(v) for k, v in (tangential or {}).items()})
     return out
 
 
@@ -168,8 +183,11 @@ def classify_collision(trace: CollisionTrace | None = None,
                        e_input: float | None = None,
                        reference: Mapping[str, Any] | None = None,
                        log: Any = None, error: BaseException | str | None = None,
-                       tol_pct: float = TOL_PCT) -> Verdict:
-    """Class of one impact run; ``error`` is the exception of a run that did not finish."""
+                       tol_pct: float = TOL_PCT,
+                       tangential: Mapping[str, float] | None = None) -> Verdict:
+    """Class of one impact run; ``error`` is the exception of a run that did not finish;
+    ``tangential``: its tangential errors, held to the same tolerance
+    (:func:`collision_errors`)."""
     if error is not None:
         return failed(error)
     unstable: list[str] = []
@@ -178,8 +196,8 @@ def classify_collision(trace: CollisionTrace | None = None,
     unstable += log_problems(log, energy_input=False)
     inaccurate: list[str] = []
     if metrics is not None and not unstable:
-        for name, err in collision_errors(metrics, e_input=e_input,
-                                          reference=reference).items():
+        for name, err in collision_errors(metrics, e_input=e_input, reference=reference,
+                                          tangential=tangential).items():
             if not math.isfinite(err) or abs(err) > tol_pct:
                 inaccurate.append(f"{name.removesuffix('_pct')} {err:+.3g}% "
                                   f"(tolerance {tol_pct:g}%)")

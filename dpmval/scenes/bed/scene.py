@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dpmval.errors import ParameterError
 from dpmval.foam.runner import run_app, run_solver
@@ -139,10 +138,14 @@ class BedScene(Scene):
                   "particle_store_interval": 0.004, "np": 2},
         # the paper's bed with E = 1e7 and 6 collision steps: one collision sub-cycle
         # per 2e-5 s step up to 3.6 m/s particle speed (see docs/bed.md); the first
-        # 0.1 s of the long run: 5000 steps, 0.092 s each on 2 free cores of the machine
-        # the profile was set on (~8 min), 0.188 s on a 2.45 GHz AMD EPYC (~16 min)
+        # 0.04 s of the long run (2000 steps): where round-off has just parted runs of
+        # the same set-up, so the regression's bound is at its tightest, and the plug's
+        # lift has begun, so the momentum balance still shows its front/back-plane
+        # friction (+21 % of W at 0.04 s). Until issue 27 it ran 0.1 s (5000 steps,
+        # 0.092 s each on 2 free cores of the machine the profile was set on, 0.188 s on
+        # a 2.45 GHz AMD EPYC): 80 % of `make validate`
         "quick": {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
-                  "collision_resolution_steps": 6, "end_time": 0.1,
+                  "collision_resolution_steps": 6, "end_time": 0.04,
                   "write_interval": 0.005, "particle_store_interval": 0.01, "np": 2},
         # the paper's exact set-up: 20 s, statistics over the last 5 s
         "paper": {"end_time": 20.0, "write_interval": 0.01, "average_start": 15.0,
@@ -337,6 +340,8 @@ def check_packing(positions: np.ndarray, params: dict[str, Any],
             "positions_file", params["positions_file"],
             f"particles whose sphere lies inside the box {lo - r} .. {hi + r} m; "
             f"{outside.size} do not, e.g. particle {i} at {positions[i].tolist()}")
+    from scipy.spatial import cKDTree  # heavy (~0.5 s): only a case with particles needs it
+
     d = params["particle_diameter"]
     pairs = cKDTree(positions).query_pairs(d * (1 - overlap_tolerance), output_type="ndarray")
     if len(pairs):
