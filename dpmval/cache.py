@@ -32,12 +32,13 @@ from typing import Any
 
 import numpy as np
 
+from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest
+
 log = logging.getLogger(__name__)
 
 # Files a run writes into the case; they are not part of what defines it.
 _VOLATILE_PREFIXES = ("log.", "processor", "postProcessing", "dynamicCode", "reduced",
                       "live.html", ".live.html")  # the live page (dpmval.live)
-MANIFEST = "manifest.json"
 QUARANTINE = "quarantine"
 # a temporary folder this old belongs to a writer that was killed, not a live one
 STALE_TEMP_S = 3600.0
@@ -152,13 +153,12 @@ class ResultCache:
     @staticmethod
     def _read_verified(entry: Path) -> dict[str, Any]:
         """Read every file once, check it against the manifest, parse those same bytes."""
+        if not (entry / MANIFEST).is_file():
+            raise CorruptEntry("no manifest.json (unverifiable)")
         try:
-            manifest = json.loads((entry / MANIFEST).read_bytes())
-            listed = manifest["files"]
-        except FileNotFoundError:
-            raise CorruptEntry("no manifest.json (unverifiable)") from None
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise CorruptEntry(f"unreadable manifest.json ({exc})") from None
+            listed = read_manifest(entry / MANIFEST)
+        except ValueError as exc:
+            raise CorruptEntry(f"manifest.json {exc}") from None
         if "result.json" not in listed:
             raise CorruptEntry("manifest.json does not list result.json")
         data: dict[str, bytes] = {}
@@ -167,11 +167,9 @@ class ResultCache:
                 blob = (entry / name).read_bytes()
             except OSError as exc:
                 raise CorruptEntry(f"{name}: {exc.strerror or exc}") from None
-            if len(blob) != want.get("size"):
-                raise CorruptEntry(f"{name}: {len(blob)} bytes, the manifest says "
-                                   f"{want.get('size')}")
-            if hashlib.sha256(blob).hexdigest() != want.get("sha256"):
-                raise CorruptEntry(f"{name}: SHA-256 differs from the manifest")
+            what = mismatch(entry_of(blob), want)
+            if what is not None:
+                raise CorruptEntry(f"{name}: {what}")
             data[name] = blob
         try:
             result = json.loads(data["result.json"])
@@ -229,9 +227,8 @@ class ResultCache:
                 shutil.copyfile(src, tmp / name)
             listed = {}
             for path in sorted(tmp.iterdir()):
-                blob = path.read_bytes()  # what is on disk, not what we meant to write
-                listed[path.name] = {"size": len(blob),
-                                     "sha256": hashlib.sha256(blob).hexdigest()}
+                # what is on disk, not what we meant to write
+                listed[path.name] = entry_of(path.read_bytes())
                 with open(path, "rb+") as fh:
                     os.fsync(fh.fileno())
             (tmp / MANIFEST).write_text(json.dumps({"key": key, "files": listed}, indent=1)

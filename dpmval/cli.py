@@ -65,8 +65,8 @@ class Terminated(KeyboardInterrupt):
 # name, module (add_args + run), one-line help: in the order `dpmval -h` lists them
 COMMANDS = (
     ("bed", bed, "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
-    ("bed-state", bed_state, "save or list the committable state of a long bed run "
-     "(resumed by `dpmval bed --resume` on another machine)"),
+    ("bed-state", bed_state, "save, list, verify or seal the committable state of a long "
+     "bed run (resumed by `dpmval bed --resume` on another machine)"),
     ("bench", bench, "benchmarks (run time, ratios)"),
     ("cache", cache, "show or trim the result cache"),
     ("collect", collect, "wait for a SLURM job record and print its results"),
@@ -195,7 +195,11 @@ _NESTED = [0]  # main() calls running inside _interrupts (validate runs its step
 
 
 def _continue_hint(args: argparse.Namespace, argv: list[str], when: str = "") -> str:
-    """How to pick up where an interrupted command stopped."""
+    """How to pick up where an interrupted command stopped (a command that caches
+    nothing says what it left instead: ``fault_note``)."""
+    note = getattr(args, "fault_note", None)
+    if note:
+        return f"{note}; {when}rerun the same command"
     if hasattr(args, "resume"):
         again = argv if args.resume else [*argv, "--resume"]
         return f"what was reduced is kept; {when}continue with: dpmval {shlex.join(again)}"
@@ -220,7 +224,9 @@ def _disk_full(exc: BaseException) -> OSError | None:
 def _disk_full_message(exc: OSError, args: argparse.Namespace, argv: list[str]) -> str:
     """One line: the file (or the output folder), the file system's free and total
     space, and how to go on once space is freed."""
-    path = Path(exc.filename) if exc.filename else getattr(args, "out", None)
+    # a copy's error names its source first and the file it was writing second
+    named = exc.filename2 or exc.filename
+    path = Path(named) if named else getattr(args, "out", None)
     where = f" writing {path}" if path is not None else ""
     space = ""
     if path is not None:
@@ -238,7 +244,8 @@ def _disk_full_message(exc: OSError, args: argparse.Namespace, argv: list[str]) 
             pass
     what = "quota exceeded" if exc.errno == errno.EDQUOT else "no space left on device"
     hint = _continue_hint(args, argv, when="once space is freed, ")
-    return f"dpmval: {what}{where}{space}; nothing unfinished is cached; {hint}"
+    kept = "" if getattr(args, "fault_note", None) else "nothing unfinished is cached; "
+    return f"dpmval: {what}{where}{space}; {kept}{hint}"
 
 
 if __name__ == "__main__":  # pragma: no cover

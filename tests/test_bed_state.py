@@ -11,6 +11,7 @@ import pytest
 from dpmval.cli import main
 from dpmval.metrics import bed as bm
 from dpmval.scenes import get_scene
+from dpmval.scenes.bed import fold, restore
 from dpmval.scenes.bed import state as bed_state
 from dpmval.scenes.bed.collect import collect_bed
 from dpmval.scenes.bed.reduce import read_pressure, read_pressure_blocks, read_series
@@ -44,10 +45,10 @@ def test_fold_keeps_the_window_means_and_the_snapshot_planes(tmp_path, monkeypat
                  count=rng.integers(0, 5, grid_cells).astype(np.float32),
                  velocity=rng.random((grid_cells, 3)).astype(np.float32))
     snaps = sorted((float(p.stem), p) for p in src.glob("*.npz"))
-    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    monkeypatch.setattr(fold, "BLOCK_S", 0.004)
     out = tmp_path / "folded"
     # blocks [0, 4), [4, 8) ms are complete; [8, 12) holds the newest snapshot: kept as is
-    assert bed_state.fold_snapshots(snaps, 0.009, out) == 1 + 1 + 2
+    assert fold.fold_snapshots(snaps, 0.009, out) == 1 + 1 + 2
     with np.load(out / "0.004.npz") as z:
         assert float(z["weight"]) == 4 and float(z["t_last"]) == pytest.approx(0.007)
         raw = [np.load(p)["volume"] for t, p in snaps if 0.0035 < t < 0.0075]
@@ -55,7 +56,7 @@ def test_fold_keeps_the_window_means_and_the_snapshot_planes(tmp_path, monkeypat
         np.testing.assert_array_equal(z["snapshot_volume"], raw[0])
     # folding a folded store again changes nothing already folded
     again = tmp_path / "again"
-    assert bed_state.fold_snapshots(sorted((float(p.stem), p) for p in out.glob("*.npz")),
+    assert fold.fold_snapshots(sorted((float(p.stem), p) for p in out.glob("*.npz")),
                                     0.009, again) == 4
     np.testing.assert_array_equal(np.load(again / "0.004.npz")["volume"],
                                   np.load(out / "0.004.npz")["volume"])
@@ -102,7 +103,7 @@ def test_saved_state_resumes_on_a_fresh_machine_exactly(tmp_path, monkeypatch):
     assert _bed(whole, 0.016) == 0
     assert _bed(part, 0.008) == 0
     case = part / "u2umf" / "case"
-    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    monkeypatch.setattr(fold, "BLOCK_S", 0.004)
     assert main(["bed-state", "save", str(case), "--to", str(states / "small")]) == 0
     state = json.loads((states / "small" / "state.json").read_text())
     assert state["restart_time_s"] == pytest.approx(0.008) and state["exact"] is True
@@ -142,15 +143,15 @@ def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
         "parameters": {**params, "youngs_modulus": 5e7, "end_time": 9.0},
         "restart_time_s": 1.0, "n_ranks": 2}))
     (states / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
-    found, misses = bed_state.find_state([tmp_path / "states"], params)
+    found, misses = restore.find_state([tmp_path / "states"], params)
     assert found is None and misses == ["youngs_modulus: 50000000.0 -> 100000000.0"]
     # only the settings that decide the dynamics count: end_time may differ
     (states / "state.json").write_text(json.dumps({
         "parameters": {**params, "end_time": 9.0}, "restart_time_s": 1.0, "n_ranks": 2}))
-    assert bed_state.find_state([tmp_path / "states"], {**params, "end_time": 2.0})[0] \
+    assert restore.find_state([tmp_path / "states"], {**params, "end_time": 2.0})[0] \
         == states
     # but a state past the end asked for is not resumed (0.01 s here)
-    assert bed_state.find_state([tmp_path / "states"], params)[0] is None
+    assert restore.find_state([tmp_path / "states"], params)[0] is None
 
 
 def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeypatch):
@@ -176,7 +177,7 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     log = (case / "log.DPMFoam").read_text()
     assert "Time = 0.00804" in log and "Time = 0.00802" not in log
     assert read_series(case)["time"][-1] == pytest.approx(0.012)
-    monkeypatch.setattr(bed_state, "BLOCK_S", 0.004)
+    monkeypatch.setattr(fold, "BLOCK_S", 0.004)
     states = tmp_path / "states" / "small"
     assert main(["bed-state", "save", str(case), "--to", str(states)]) == 0
     state = json.loads((states / "state.json").read_text())

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dpmval.manifest import CorruptData, write_manifest
 from dpmval.metrics import ergun as em
 from dpmval.refdem import packing as rp
 from dpmval.refdem import packing_store as ps
@@ -155,9 +156,65 @@ def test_a_stored_packing_is_returned_only_when_it_verifies(monkeypatch, tmp_pat
     x3, rec3 = ps.cached_settle_packing(cache_dir=tmp_path / "fresh", **kwargs)
     assert rec3["cached"] and rec3["source"] == "shipped" and np.array_equal(x3, x)
     assert len(calls) == 2
+    # a shipped packing that does not match its manifest is refused, naming the file,
+    # never read and never settled over in silence (the checkout is damaged)
+    assert ps.shipped_problems(key, shipped) == []
+    good = (shipped / f"{key}.npz").read_bytes()
     np.savez_compressed(shipped / f"{key}.npz", x=x * 2)
-    ps.cached_settle_packing(cache_dir=tmp_path / "fresh2", **kwargs)
+    with pytest.raises(CorruptData, match=rf"{key}\.npz: .*(bytes|SHA-256)"):
+        ps.cached_settle_packing(cache_dir=tmp_path / "fresh2", **kwargs)
+    (shipped / f"{key}.npz").write_bytes(good[: len(good) // 2])
+    with pytest.raises(CorruptData, match=rf"{key}\.npz: truncated \({len(good) // 2} bytes"):
+        ps.cached_settle_packing(cache_dir=tmp_path / "fresh2", **kwargs)
+    (shipped / f"{key}.npz").write_bytes(good)
+    ps.manifest_of(key, shipped).unlink()
+    with pytest.raises(CorruptData, match=r"manifest\.json: missing"):
+        ps.cached_settle_packing(cache_dir=tmp_path / "fresh2", **kwargs)
+    assert len(calls) == 2
+    # a packing shipped before manifests: sealed once its positions hash to their digest
+    assert ps.seal_shipped(key, shipped) and not ps.seal_shipped(key, shipped)
+    assert ps.cached_settle_packing(cache_dir=tmp_path / "fresh3", **kwargs)[1]["cached"]
+    # positions that do not hash to their digest (under a manifest written for them):
+    # settled anew, as a local entry is
+    (shipped / f"{key}.npz").unlink()
+    np.savez_compressed(shipped / f"{key}.npz", x=x * 2)
+    ps.manifest_of(key, shipped).unlink()
+    with pytest.raises(CorruptData, match="do not hash to the digest"):
+        ps.seal_shipped(key, shipped)
+    write_manifest(ps.manifest_of(key, shipped), shipped, [f"{key}.npz", f"{key}.json"])
+    ps.cached_settle_packing(cache_dir=tmp_path / "fresh4", **kwargs)
     assert len(calls) == 3
+
+
+def test_the_ergun_suite_refuses_a_damaged_shipped_packing(tmp_path, monkeypatch, capsys):
+    """A checkout whose shipped packing is cut short: `dpmval ergun` stops in one line
+    naming the file (exit 3) before anything is settled, rendered or run."""
+    from dpmval.cli import main
+
+    shipped = tmp_path / "packings"
+    shutil.copytree(ps.shipped_dir(), shipped)
+    monkeypatch.setattr(ps, "shipped_dir", lambda: shipped)
+    monkeypatch.setattr(ps, "settle_packing",
+                        lambda **kw: pytest.fail("settled over a damaged shipped packing"))
+    npz = shipped / f"{ps.packing_key(_quick_settle_inputs())}.npz"
+    size = npz.stat().st_size
+    _cut = size // 2
+    npz.write_bytes(npz.read_bytes()[:_cut])
+    out = tmp_path / "ergun"
+    assert main(["ergun", "--profile", "quick", "--out", str(out)]) == 3
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("dpmval: ")]
+    assert lines == [f"dpmval: CorruptData: {npz}: truncated ({_cut} bytes, the manifest "
+                     f"says {size}); nothing was run; restore the shipped packing (git "
+                     f"checkout -- {shipped}) or delete {shipped}/{npz.stem}.* to settle it "
+                     "anew (minutes)"]
+    assert not list(out.rglob("log.*")) and not list(out.rglob("*.csv"))
+
+
+def _quick_settle_inputs() -> dict:
+    from dpmval.scenes.ergun.scene import settle_call
+
+    prof = es.PROFILES["quick"]
+    return settle_call(prof.bed, prof.settle, prof.packing_box)
 
 
 def test_the_shipped_packings_verify_and_one_is_the_quick_ergun_beds():
@@ -173,6 +230,7 @@ def test_the_shipped_packings_verify_and_one_is_the_quick_ergun_beds():
             x = z["x"]
         meta = json.loads(path.with_suffix(".json").read_text())
         assert meta["key"] == key and meta["sha256"] == ps.positions_digest(x)
+        assert ps.shipped_problems(key) == []  # its manifest: both files, size and SHA-256
     prof = es.PROFILES["quick"]
     inputs = settle_call(prof.bed, prof.settle, prof.packing_box)
     assert prof.packing_box == "walls"

@@ -416,6 +416,75 @@ def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_refere
     assert len(_assert_cache_clean(cache)) == 1
 
 
+def _cut_last_row(path: Path, keep: int = 0) -> bytes:
+    """Remove ``path``'s last row, keeping its first ``keep`` bytes (no line end): what a
+    kill mid-append leaves. Returns the row as it was."""
+    data = path.read_bytes()
+    start = data.rstrip(b"\r\n").rfind(b"\n") + 1
+    path.write_bytes(data[:start] + data[start:start + keep])
+    return data[start:]
+
+
+@pytest.mark.parametrize("damage", ["series row cut, older snapshot truncated",
+                                    "coupling row cut, zeros, newest snapshot truncated"])
+def test_a_half_written_store_is_repaired_on_resume(tmp_path, bed_reference, damage):
+    """What a kill or a lost node can leave in the reduced store, put by hand into a small
+    bed stopped at 6 ms (the reducer's own appends truncate back on a full disk, so this
+    is what SIGKILL, a power cut or a lost node's unflushed pages leave): a partial last
+    row of series.csv or coupling.csv, zeros after it, a truncated snapshot. --resume
+    drops or redoes each with a log line, never reads it as data, restarts from the 6 ms
+    restart folder (not earlier) and gives the undisturbed run's series exactly."""
+    out, cache = tmp_path / "bed", tmp_path / "cache"
+    case = out / "u2umf" / "case"
+    first = subprocess.run([*DPMVAL, *SMALL_BED, "--set", "end_time=0.006", "--out", str(out)],
+                           env=_env(cache), capture_output=True, text=True, timeout=1200)
+    assert first.returncode == 0, first.stderr
+    red = case / "reduced"
+    series, coupling = red / "series.csv", red / "coupling.csv"
+    assert coupling.is_file() and read_series(case)["time"][-1] == pytest.approx(0.006)
+    ref_snap = bed_reference / "reduced" / "snap"
+    if damage.startswith("series"):
+        _cut_last_row(series, keep=25)  # the 6 ms row, cut in its 3rd value
+        _cut_last_row(coupling)  # appended after the series row: not started yet
+        older = red / "snap" / "0.003.npz"
+        older.write_bytes(older.read_bytes()[:1000])
+        expect = ["series.csv: dropped 25 bytes after its last whole row",
+                  "the row of 0.006 s was cut: reduced again from its raw folder",
+                  "0.003.npz: does not open", "the maps lack this snapshot"]
+    else:
+        _cut_last_row(coupling, keep=30)
+        with open(series, "ab") as fh:
+            fh.write(b"\0" * 512)  # pages that never reached the disk
+        newest = red / "snap" / "0.006.npz"
+        newest.write_bytes(newest.read_bytes()[:2000])
+        expect = ["coupling.csv: dropped 30 bytes", "series.csv: dropped 512 bytes",
+                  "0.006.npz: does not open", "reduced again from its raw folder"]
+    resumed = subprocess.run([*DPMVAL, *SMALL_BED, "--out", str(out), "--resume"],
+                             env=_env(cache), capture_output=True, text=True, timeout=1200)
+    assert resumed.returncode == 0, resumed.stderr
+    notes = [ln for ln in resumed.stderr.splitlines() if "bed reducer: " in ln]
+    for text in expect:
+        assert any(text in ln for ln in notes), (text, notes)
+    log = (case / "log.DPMFoam").read_text()
+    assert "Time = 0.00605" in log and "Time = 0.00595" not in log  # from the 6 ms folder
+    worst = _series_close(case, bed_reference)
+    with open(coupling) as fh:  # whole rows only, one per snapshot time it holds
+        times = [r["time"] for r in csv.DictReader(fh)]
+    assert len(times) == len(set(times)) and "0.01" in times
+    if damage.startswith("series"):
+        assert "0.006" in times  # its row came back with the series row
+        assert (red / "damaged" / "0.003.npz").is_file()
+        assert not (red / "snap" / "0.003.npz").exists()
+    else:
+        assert "0.006" not in times  # a gap, never a half row or a duplicate
+        with np.load(red / "snap" / "0.006.npz") as a, np.load(ref_snap / "0.006.npz") as b:
+            assert sorted(a.files) == sorted(b.files)
+            for k in a.files:
+                np.testing.assert_allclose(a[k], b[k], rtol=1e-6, err_msg=k)
+    print(f"{damage}: {len(notes)} repairs logged; resumed vs undisturbed: max relative "
+          f"difference {worst:.3g}")
+
+
 # -- dpmval cache info|prune --------------------------------------------------------------
 
 def test_cache_info_and_prune(tmp_path, capsys, monkeypatch):

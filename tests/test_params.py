@@ -11,6 +11,7 @@ import pytest
 from dpmval.cli import main
 from dpmval.errors import ParameterError
 from dpmval.scenes import get_scene
+from dpmval.scenes.bed import restore
 from dpmval.scenes.bed import state as bed_state
 
 
@@ -125,7 +126,7 @@ def test_a_state_saved_before_front_back_friction_existed_still_resumes(tmp_path
     (state / bed_state.STATE_FILE).write_text(json.dumps(
         {"parameters": saved, "restart_time_s": 1.0, "n_ranks": 1}))
     (state / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
-    assert bed_state.find_state([tmp_path / "states"], params) == (state, [])
+    assert restore.find_state([tmp_path / "states"], params) == (state, [])
     other = scene.resolve({"end_time": 2.0, "front_back_friction": 0})
-    assert bed_state.find_state([tmp_path / "states"], other) == (
+    assert restore.find_state([tmp_path / "states"], other) == (
         None, ["front_back_friction: None -> 0.0"])

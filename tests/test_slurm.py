@@ -337,7 +337,8 @@ def test_stress_keeps_a_failed_case_as_a_row():
 # commands that run no case (they read results, inspect this machine, or are the node side)
 NO_CASES = {"collect", "doctor", "exec-case", "export", "report", "slurm status",
             "slurm cancel", "refdem verify", "refdem pack", "refdem bench",
-            "bed-state save", "bed-state show", "bed-state noise", "watch", "cache info",
+            "bed-state save", "bed-state show", "bed-state noise", "bed-state verify",
+            "bed-state seal", "watch", "cache info",
             "cache prune", "cache ship-packing", "coupling"}
 
 

@@ -57,13 +57,8 @@ from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.logs import read_solver_log
 from dpmval.outdir import read_rows, write_rows
 from dpmval.scenes import get_scene
-from dpmval.scenes.bed.state import (
-    REFERENCE_BED,
-    changed_settings,
-    reference_root,
-    refresh_case,
-    restore_state,
-)
+from dpmval.scenes.bed.restore import refresh_case, restore_state
+from dpmval.scenes.bed.state import REFERENCE_BED, changed_settings, reference_root
 from dpmval.stability.classify import bed_deviations
 
 log = logging.getLogger(__name__)

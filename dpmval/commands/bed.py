@@ -37,6 +37,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
                    metavar="NAME", help="with --resume: continue with this dynamics setting "
                    "changed (e.g. dt) from the restart time on, recorded in the run's "
                    "reduced store; without it a resume with other settings is refused")
+    p.add_argument("--state", type=Path, default=None, metavar="DIR",
+                   help="with --resume and no case folder yet: restore this saved state "
+                   "instead of the newest one whose settings match (e.g. when that one "
+                   "does not verify)")
     p.add_argument("--collect-only", action="store_true",
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
@@ -50,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     if args.switch and not args.resume:
         raise ParameterError("--switch-setting", ",".join(args.switch),
                              "used with --resume (it changes a run half-way)")
+    if args.state is not None and not args.resume:
+        raise ParameterError("--state", str(args.state), "used with --resume")
     unknown = [n for n in args.switch if n not in BED_SPEC or n in NEUTRAL_PARAMS]
     if unknown:
         raise ParameterError("--switch-setting", ",".join(unknown),
@@ -61,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     path = run_velocities(runs, args.out, profile=args.profile, resume=args.resume,
                           collect_only=args.collect_only, force=args.force,
                           timeout=args.timeout, progress=args.progress,
-                          executor=get_executor(args), switch=args.switch)
+                          executor=get_executor(args), switch=args.switch,
+                          state=args.state)
     print(f"wrote {path}")
     return 0

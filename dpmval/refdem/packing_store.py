@@ -7,8 +7,11 @@ call's keyword arguments and of the source of every module the settle runs throu
 statements). This module is not among them: how packings are stored can change without
 throwing any away. Packings that ``make validate`` needs ship in the package
 (``dpmval/packings``, written by ``dpmval cache ship-packing``), so a bare clone or a wheel
-reuses them too. An entry is returned only when its positions hash to the digest recorded
-with them; otherwise it is settled anew.
+reuses them too, each with a manifest (size and SHA-256 of its two files,
+:mod:`dpmval.manifest`): a shipped packing that does not verify is refused in one line
+naming the file (:class:`~dpmval.errors.CorruptData`), never read. An entry is returned
+only when its positions also hash to the digest recorded with them; a local cache entry
+that does not is settled anew.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ import numpy as np
 
 from dpmval.cache import default_cache_dir
 from dpmval.errors import ParameterError
+from dpmval.manifest import CorruptData, problems, read_manifest, write_manifest
+from dpmval.outdir import write_atomic
 from dpmval.refdem import packing
 from dpmval.refdem.packing import bed_height, packing_fraction, settle_packing
 from dpmval.refdem.sources import module_sources, sources_digest
@@ -34,6 +39,7 @@ from dpmval.refdem.sources import module_sources, sources_digest
 log = logging.getLogger(__name__)
 
 SHIPPED = "packings"  # the package's folder of settled packings: <key>.npz + <key>.json
+SHIPPED_MANIFEST = ".manifest.json"  # + <key>.manifest.json: their sizes and SHA-256
 
 
 def settle_sources() -> list[Path]:
@@ -88,11 +94,68 @@ def _read_local(root: Path, key: str) -> tuple[np.ndarray, dict[str, Any]] | Non
     return (x, meta) if _verified(x, meta, key, root) else None
 
 
+def shipped_keys(root: Path | None = None) -> list[str]:
+    """The keys of the packings in the shipped folder (any of a key's files present)."""
+    root = Path(root or shipped_dir())
+    names = {p.name.split(".", 1)[0] for p in root.glob("*") if p.is_file()
+             and not p.name.startswith(".")} if root.is_dir() else set()
+    return sorted(n for n in names if len(n) == 64)
+
+
+def manifest_of(key: str, root: Path | None = None) -> Path:
+    """A shipped packing's manifest (:mod:`dpmval.manifest`): ``<key>.manifest.json``
+    beside its ``<key>.npz`` and ``<key>.json``, which it lists."""
+    return Path(root or shipped_dir()) / f"{key}{SHIPPED_MANIFEST}"
+
+
+def shipped_problems(key: str, root: Path | None = None) -> list[tuple[str, str]]:
+    """What is wrong with a shipped packing's files against its manifest (empty: it
+    verifies): each missing, truncated or altered file, or a missing manifest."""
+    root = Path(root or shipped_dir())
+    try:
+        listed = read_manifest(manifest_of(key, root))
+    except ValueError as exc:
+        return [(manifest_of(key, root).name, str(exc))]
+    needed = [f"{key}.npz", f"{key}.json"]
+    gaps = [(n, "not in the manifest") for n in needed if n not in listed]
+    return gaps + problems(root, listed)
+
+
+def require_shipped(key: str, root: Path | None = None) -> None:
+    """:class:`~dpmval.errors.CorruptData` naming a shipped packing's first file that
+    does not verify: a damaged checkout is refused, never settled over in silence."""
+    found = shipped_problems(key, root)
+    if found:
+        name, what = found[0]
+        folder = Path(root or shipped_dir())
+        raise CorruptData(folder / name, what, f"nothing was run; restore the shipped "
+                          f"packing (git checkout -- {folder}) or delete {folder}/{key}.* "
+                          "to settle it anew (minutes)")
+
+
+def seal_shipped(key: str, root: Path | None = None) -> bool:
+    """Write the manifest of a packing shipped without one, once its positions hash to
+    the digest recorded with them; False if it had one already (left as it is)."""
+    root = Path(root or shipped_dir())
+    if manifest_of(key, root).is_file():
+        require_shipped(key, root)
+        return False
+    with np.load(root / f"{key}.npz") as z:
+        x = np.asarray(z["x"], float)
+    meta = json.loads((root / f"{key}.json").read_text())
+    if meta.get("key") != key or meta.get("sha256") != positions_digest(x):
+        raise CorruptData(root / f"{key}.npz", "its positions do not hash to the digest "
+                          f"in {key}.json", "not sealed")
+    write_manifest(manifest_of(key, root), root, [f"{key}.npz", f"{key}.json"])
+    return True
+
+
 def _read_shipped(key: str) -> tuple[np.ndarray, dict[str, Any]] | None:
     root = shipped_dir()
     path, meta_path = root / f"{key}.npz", root / f"{key}.json"
-    if not (path.is_file() and meta_path.is_file()):
+    if not any(p.is_file() for p in (path, meta_path, manifest_of(key, root))):
         return None
+    require_shipped(key, root)  # before a byte of it is used
     with np.load(path) as z:
         x = np.asarray(z["x"], float)
     meta = json.loads(meta_path.read_text())
@@ -143,6 +206,9 @@ def ship_packing(key: str, cache_dir: Path | None = None, dest: Path | None = No
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{key}.tmp.npz"
     np.savez_compressed(tmp, x=x)
-    (out / f"{key}.json").write_text(json.dumps(meta, indent=2, default=list) + "\n")
+    write_atomic(out / f"{key}.json", json.dumps(meta, indent=2, default=list) + "\n")
     shutil.move(tmp, out / f"{key}.npz")
+    # last: until it is written the folder holds the old manifest or none, and does not
+    # verify, so a cut ship is refused rather than read
+    write_manifest(manifest_of(key, out), out, [f"{key}.npz", f"{key}.json"])
     return out / f"{key}.npz"

@@ -30,14 +30,12 @@ from dpmval.execution.result import collect_and_store
 from dpmval.foam.runner import processor_dirs
 from dpmval.outdir import write_atomic
 from dpmval.scenes.bed.outputs import write_run_outputs, write_summary
-from dpmval.scenes.bed.scene import BedScene, inlet_velocity
+from dpmval.scenes.bed.restore import choose_state, refresh_case, restore_state
+from dpmval.scenes.bed.save import restart_time
+from dpmval.scenes.bed.scene import BedScene, run_label
 from dpmval.scenes.bed.state import (
-    find_state,
     record_change,
-    refresh_case,
     restart_key,
-    restart_time,
-    restore_state,
     spent_wall_s,
     state_roots,
     switched_settings,
@@ -46,13 +44,6 @@ from dpmval.scenes.bed.state import (
 log = logging.getLogger(__name__)
 
 PROFILE_VELOCITIES = {"smoke": [2.0], "quick": [2.0], "paper": [1.25, 1.5, 2.0]}
-
-
-def run_label(params: dict[str, Any]) -> str:
-    """A velocity's folder name: ``U<m/s>`` when set directly, else ``u<x>umf``."""
-    if params["inlet_velocity"] is not None:
-        return f"U{inlet_velocity(params):g}"
-    return f"u{params['u_over_umf']:g}umf"
 
 
 def plan(profile: str, velocities: list[float] | None = None,
@@ -78,7 +69,8 @@ def plan(profile: str, velocities: list[float] | None = None,
 def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile: str,
                    resume: bool = False, collect_only: bool = False, force: bool = False,
                    timeout: float | None = None, progress: bool = True,
-                   executor: Any = None, switch: Collection[str] = ()) -> Path:
+                   executor: Any = None, switch: Collection[str] = (),
+                   state: Path | None = None) -> Path:
     """Run (or, ``collect_only``, read) every planned velocity into ``out/<label>/case``,
     write each one's outputs and the summary table; returns the table's path."""
     scene = BedScene()
@@ -93,7 +85,8 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
         results = [collect_partial(scene, params, out / label / "case")
                    if collect_only else
                    run_bed(scene, params, out / label / "case", resume=resume,
-                           force=force, timeout=timeout, progress=progress, switch=switch)
+                           force=force, timeout=timeout, progress=progress, switch=switch,
+                           state=state)
                    for params, label in runs]
     rows = []
     for (_, label), result in zip(runs, results, strict=True):
@@ -105,7 +98,8 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
 
 def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = False,
             force: bool = False, timeout: float | None = None,
-            progress: bool = True, switch: Collection[str] = ()) -> dict[str, Any]:
+            progress: bool = True, switch: Collection[str] = (),
+            state: Path | None = None) -> dict[str, Any]:
     """Render (or refresh, with ``resume``), look up the cache, run with reduction, store.
 
     Like the executors' one case (``dpmval.execution.execute``) but an interrupted case is
@@ -114,13 +108,19 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
     interrupted segments; a finished run is stored in the result cache under the case's
     key. A resumed run must keep its dynamics settings, but for those named in ``switch``
     (e.g. a faster gas step a lever bench cleared): they change from the restart time on,
-    recorded in the case's ``reduced/settings_changes.json``.
+    recorded in the case's ``reduced/settings_changes.json``. A saved state that does not
+    verify is refused before anything is rendered; ``state`` names the one to restore
+    instead of the newest that matches.
     """
     cache = ResultCache()
     np_ranks = params["np"]
+    if state is not None and (not resume or case.exists()):
+        raise ParameterError("--state", str(state), f"used with --resume when the case folder "
+                             f"does not exist yet ({case} exists: it resumes from itself)"
+                             if resume else "used with --resume")
     if resume and not case.exists():
         # a fresh machine: continue from a committed state of this run, if there is one
-        found, misses = find_state(state_roots(), params, allow=switch)
+        found, misses = choose_state(state_roots(), params, allow=switch, explicit=state)
         if found is not None:
             saved = json.loads((found / "state.json").read_text())["parameters"]
             changed = switched_settings(saved, params, switch)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from dpmval.manifest import CorruptData
 from dpmval.report import paths
 from dpmval.report.load.bed import bed_comparison, load_bed
 from dpmval.report.load.bench import load_bench
@@ -51,12 +52,16 @@ def load_all(results: Path) -> Results:
             secs[name] = s
     try:
         reference = load_reference()
+    except CorruptData:  # a damaged shipped state: refused, nothing rendered
+        raise
     except Exception as exc:  # noqa: BLE001 - a broken state must not break the report
         log.exception("loading the reference bed run failed")
         problems.append(f"reference bed run: {type(exc).__name__}: {exc}")
         reference = None
     try:
         quick = load_quick_bed(results)
+    except CorruptData:
+        raise
     except Exception as exc:  # noqa: BLE001 - the checks then say it raised
         log.exception("quick bed checks failed")
         quick = {"error": exc}

@@ -28,6 +28,7 @@ from dpmval.scenes.bed.state import (
     case_params,
     momentum_series,
 )
+from dpmval.scenes.bed.verify import require_store
 
 
 def quick_case(results: Path) -> Path | None:
@@ -67,6 +68,7 @@ def load_quick_bed(results: Path, ref_root: Path | None = None) -> dict[str, Any
                            "members": noise_members(ref)}
     if case is None:
         return out
+    require_store(ref)
     noise = read_noise(ref)
     if (ref / "reduced" / "series.csv").is_file() and noise:
         t_max = float(read_series(case)["time"][-1])

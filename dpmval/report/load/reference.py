@@ -27,6 +27,7 @@ from dpmval.scenes.bed.state import (
     momentum_series,
     reference_root,
 )
+from dpmval.scenes.bed.verify import require_store
 
 REFERENCE_U_OVER_UMF = 2.0
 GOAL_WINDOW_S = 5.0  # the reference run's statistics: its last 5 s, as the paper's 15-20 s
@@ -63,6 +64,7 @@ def load_reference(root: Path | None = None) -> dict[str, Any] | None:
     sdir = reference_dir(root)
     if not (sdir / STATE_FILE).is_file():
         return None
+    require_store(sdir)  # its folded store verifies, or nothing of it is read
     state = json.loads((sdir / STATE_FILE).read_text())
     params = dict(state["parameters"])
     series = read_series(sdir)

@@ -136,7 +136,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any]
     particle_times = []
     for ts, path in snaps:
         with np.load(path) as z:
-            # a folded block of a saved state (dpmval.scenes.bed.state): the means of
+            # a folded block of a saved state (dpmval.scenes.bed.fold): the means of
             # ``weight`` snapshots from ts to t_last, and its first snapshot for the planes
             weight = float(z["weight"]) if "weight" in z.files else 1.0
             t_end = float(z["t_last"]) if "t_last" in z.files else ts

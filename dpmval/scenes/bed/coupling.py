@@ -11,6 +11,7 @@ z the height), serial or decomposed (``cellProcAddressing`` maps each rank's cel
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from dpmval.errors import ParameterError
 from dpmval.foam.readers import cloud_times, read_case_cloud
 from dpmval.metrics import bed as bm
 from dpmval.metrics.coupling import budget_batches
+from dpmval.outdir import appended_text
 from dpmval.scenes.bed.budget import (
     BUDGET_COLUMNS,
     BUDGET_FILE,
@@ -133,7 +135,8 @@ def read_budget(case: Path | str) -> dict[str, np.ndarray]:
     path = Path(case) / REDUCED / BUDGET_FILE
     if not path.is_file():
         return {c: np.zeros(0) for c in BUDGET_COLUMNS}
-    with open(path) as fh:  # a snapshot reduced twice (an interrupted poll): the last row
-        rows = {r["time"]: r for r in csv.DictReader(fh)}
+    # whole rows only (one being appended is not data); a snapshot reduced twice (an
+    # interrupted poll): the last row
+    rows = {r["time"]: r for r in csv.DictReader(io.StringIO(appended_text(path)))}
     ordered = sorted(rows.values(), key=lambda r: float(r["time"]))
     return {c: np.array([float(r[c]) for r in ordered]) for c in BUDGET_COLUMNS}

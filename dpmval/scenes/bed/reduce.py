@@ -15,11 +15,12 @@ below it and never import it).
 
 from __future__ import annotations
 
-import csv
+import io
 import logging
 import math
 import shutil
 import threading
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
@@ -29,7 +30,7 @@ import numpy as np
 from dpmval import ast_guard
 from dpmval.foam.readers import read_case_cloud, read_postprocessing
 from dpmval.metrics import bed as bm
-from dpmval.outdir import append_csv_row
+from dpmval.outdir import append_csv_row, appended_text, repair_appended
 from dpmval.scenes.bed.budget import BUDGET_COLUMNS, BUDGET_FILE, BudgetReader, budget_row
 
 ast_guard.install()  # the reducer thread runs beside the case's own (see ast_guard)
@@ -111,10 +112,7 @@ class BedReducer:
         self.snap_dir.mkdir(parents=True, exist_ok=True)
         self.series_path = self.out / "series.csv"
         self.delete_raw = delete_raw
-        self.done: set[str] = set()
-        if self.series_path.is_file():
-            with open(self.series_path) as fh:
-                self.done = {time_name(float(r["time"])) for r in csv.DictReader(fh)}
+        self.done = self._reduced_times()
         self.solver_time = -math.inf
         self._lock = threading.Lock()
         # after each poll: (snapshots reduced, final) -> None (e.g. the live page)
@@ -133,10 +131,30 @@ class BedReducer:
         k = round(t / every)
         return abs(t - k * every) < 0.5 * self.params["dt"]
 
+    def _reduced_times(self) -> set[str]:
+        """The snapshots ``series.csv`` has a whole row of."""
+        return {time_name(float(t)) for t in read_series(self.case)["time"]}
+
     def reduce_time(self, t: float) -> None:
         name = time_name(t)
         if name in self.done:
             return
+        row, payload, cloud = self._reduce(t)
+        self._store_snapshot(name, payload)
+        append_csv_row(self.series_path, SERIES_COLUMNS,
+                       [name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
+        self.done.add(name)
+        # the momentum budget while the raw fields exist (after the series row: a cut
+        # between the two leaves a gap in coupling.csv, never a duplicate)
+        if self.budget is not None:
+            fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
+            budget = self.budget.at(t, fz)
+            if budget is not None:
+                append_csv_row(self.out / BUDGET_FILE, BUDGET_COLUMNS, budget_row(budget, name))
+
+    def _reduce(self, t: float) -> tuple[dict[str, float], dict[str, np.ndarray],
+                                         dict[str, np.ndarray]]:
+        """One written time's series row, snapshot arrays and cloud."""
         with_f = self.params["collisions"] and not self.params["fixed_bed"]
         try:
             cloud = read_case_cloud(self.case, t, fields=("U", "d", "angularMomentum", "f")
@@ -152,20 +170,13 @@ class BedReducer:
             payload.update(xyz=cloud["xyz"].astype(np.float32),
                            U=cloud["U"].astype(np.float32),
                            omega=arrays["omega"].astype(np.float32))
+        return row, payload, cloud
+
+    def _store_snapshot(self, name: str, payload: dict[str, np.ndarray]) -> None:
         tmp = self.snap_dir / f".{name}.tmp.npz"
         # (cast: mypy holds every value of a **dict to savez's allow_pickle: bool as well)
         np.savez_compressed(tmp, **cast("dict[str, Any]", payload))
         tmp.replace(self.snap_dir / f"{name}.npz")
-        append_csv_row(self.series_path, SERIES_COLUMNS,
-                       [name] + [f"{row[c]:.9g}" for c in SERIES_COLUMNS[1:]])
-        self.done.add(name)
-        # the momentum budget while the raw fields exist (after the series row: a cut
-        # between the two leaves a gap in coupling.csv, never a duplicate)
-        if self.budget is not None:
-            fz = float(cloud["f"][:, 2].sum()) if "f" in cloud and len(cloud["f"]) else 0.0
-            budget = self.budget.at(t, fz)
-            if budget is not None:
-                append_csv_row(self.out / BUDGET_FILE, BUDGET_COLUMNS, budget_row(budget, name))
 
     def _delete(self, t: float) -> None:
         for root in raw_roots(self.case):
@@ -202,13 +213,69 @@ class BedReducer:
                 log.warning("bed reducer: on_poll hook: %s", exc)
         return count
 
+    def repair(self) -> list[str]:
+        """Before a restart: what a kill, a full disk or a lost node can have left
+        half-written in the store is dropped or redone, never read as data, with a log
+        line each (returned too):
+
+        - a reduced CSV's partial last row is cut (:func:`dpmval.outdir.repair_appended`);
+        - a snapshot that does not open (truncated, zeros) is moved to
+          ``reduced/damaged/``; if its raw folder is still there (the restart point) it
+          is reduced again from it, else its maps lack that snapshot (its row stays);
+        - a raw folder the reducer had reduced (its snapshot is there and whole) but whose
+          row was cut is reduced again, so the run restarts from it and not earlier.
+        """
+        notes = []
+        for path in sorted(self.out.glob("*.csv")):
+            what = repair_appended(path)
+            if what:
+                notes.append(f"{path}: {what}")
+        self.done = self._reduced_times()
+        for tmp in self.snap_dir.glob(".*.tmp.npz"):  # a snapshot write that was cut
+            tmp.unlink(missing_ok=True)
+        raw = set(self._complete_raw())
+        for t, path in snapshot_files(self.case):
+            why = _unreadable(path)
+            if why is None:
+                continue
+            name = time_name(t)
+            aside = self.out / "damaged" / path.name
+            aside.parent.mkdir(exist_ok=True)
+            path.replace(aside)
+            if name in raw and name in self.done:
+                self._store_snapshot(name, self._reduce(t)[1])
+                notes.append(f"{path}: {why}: reduced again from its raw folder "
+                             f"(the damaged file is in {aside.parent})")
+            else:
+                notes.append(f"{path}: {why}: moved to {aside.parent}; the maps lack this "
+                             "snapshot (its raw folder is gone; its series row is kept)")
+        for t in written_times(self.case):
+            name = time_name(t)
+            snap = self.snap_dir / f"{name}.npz"
+            if name in raw and name not in self.done and snap.is_file() \
+                    and _unreadable(snap) is None:
+                self.reduce_time(t)
+                notes.append(f"{self.series_path}: the row of {name} s was cut: reduced "
+                             "again from its raw folder")
+        for note in notes:
+            log.warning("bed reducer: %s", note)
+        return notes
+
+    def _complete_raw(self) -> list[str]:
+        """Time names whose raw folder exists on every processor."""
+        roots = raw_roots(self.case)
+        return [time_name(t) for t in written_times(self.case)
+                if all((r / time_name(t)).is_dir() for r in roots)]
+
     def prepare_resume(self) -> float:
-        """Before a restart: drop raw folders newer than the newest reduced one.
+        """Before a restart: repair the store (:meth:`repair`), then drop raw folders
+        newer than the newest reduced one.
 
         A folder newer than the last reduced snapshot may have been cut off mid-write
         by the interruption; restarting from the reduced one is always safe. Returns
         the restart time (0 when nothing was reduced).
         """
+        self.repair()
         done = sorted(float(n) for n in self.done)
         restart = 0.0
         for t in sorted(written_times(self.case)):
@@ -218,6 +285,17 @@ class BedReducer:
             if t > restart + 1e-12:
                 self._delete(t)
         return restart
+
+
+def _unreadable(path: Path) -> str | None:
+    """Why a snapshot file would not load (None: it opens). Its zip directory sits at the
+    end, so a truncated or zero-filled file fails here without reading every array."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            zf.infolist()
+    except (OSError, zipfile.BadZipFile, ValueError, EOFError) as exc:
+        return f"does not open ({type(exc).__name__}: {exc})"
+    return None
 
 
 def _is_time(name: str, t: float) -> bool:
@@ -261,7 +339,10 @@ def read_series(case: Path | str) -> dict[str, np.ndarray]:
     path = Path(case) / REDUCED / "series.csv"
     if not path.is_file():
         return {c: np.zeros(0) for c in SERIES_COLUMNS}
-    data = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
+    text = appended_text(path)  # a row still being written (or cut) is not data
+    if text.count("\n") < 2:
+        return {c: np.zeros(0) for c in SERIES_COLUMNS}
+    data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, ndmin=1)
     t = np.asarray(data["time"], float)
     _, first = np.unique(np.round(t, 9), return_index=True)
     return {c: np.asarray(data[c], float)[first] for c in SERIES_COLUMNS}

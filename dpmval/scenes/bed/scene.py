@@ -346,6 +346,14 @@ def inlet_velocity(params: dict[str, Any]) -> float:
     return params["u_over_umf"] * params["umf"]
 
 
+def run_label(params: dict[str, Any]) -> str:
+    """A velocity's folder name: ``U<m/s>`` when set directly, else ``u<x>umf`` (a run's
+    cases are ``<out>/<label>/case``, its saved state ``reference_runs/bed-<label>``)."""
+    if params["inlet_velocity"] is not None:
+        return f"U{inlet_velocity(params):g}"
+    return f"u{params['u_over_umf']:g}umf"
+
+
 def decomposition(params: dict[str, Any]) -> tuple[int, int, int]:
     """Split across the width only: the bed is dense at the bottom, so height cuts unbalance."""
     n = params["np"]

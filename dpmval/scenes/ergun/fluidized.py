@@ -26,6 +26,7 @@ from dpmval.metrics import ergun as em
 from dpmval.scenes.bed.collect import STARTUP_S  # a window starting earlier is start-up
 from dpmval.scenes.bed.reduce import read_pressure_blocks
 from dpmval.scenes.bed.state import momentum_series
+from dpmval.scenes.bed.verify import require_store
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +68,7 @@ def case_window(case: Path | str, start: float | None = None, end: float | None 
     second half, to the last snapshot: the momentum change is known there)."""
     case = Path(case)
     p = case_parameters(case)
+    require_store(case)  # a saved state's folded store verifies before it is read
     pr = read_pressure_blocks(case)  # time means, however the probe rows are spaced
     if not pr or len(pr["time"]) < 2 * n_batches:
         raise ParameterError("case", str(case), "pressure probes under postProcessing "
