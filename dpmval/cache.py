@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest
+from dpmval.outdir import removed_on_failure
 
 log = logging.getLogger(__name__)
 
@@ -214,7 +215,7 @@ class ResultCache:
         entry = self.path(key)
         entry.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{key[:12]}-", dir=entry.parent))
-        try:
+        with removed_on_failure(tmp):
             meta = dict(result)
             meta.setdefault("key", key)
             meta.setdefault("stored_at", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
@@ -234,14 +235,6 @@ class ResultCache:
             (tmp / MANIFEST).write_text(json.dumps({"key": key, "files": listed}, indent=1)
                                         + "\n")
             self._install(tmp, entry)
-        except OSError as exc:
-            shutil.rmtree(tmp, ignore_errors=True)
-            if exc.filename is None:  # a failed write() names no file: say where it was
-                raise OSError(exc.errno, exc.strerror, str(tmp)) from exc
-            raise
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
         return entry
 
     @staticmethod

@@ -9,14 +9,16 @@ would be created.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import ctypes
 import errno
 import io
 import os
+import shutil
 import tempfile
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -144,6 +146,24 @@ def _whole_row(line: bytes, width: int) -> bool:
     except ValueError:
         return False
     return True
+
+
+@contextlib.contextmanager
+def removed_on_failure(tmp: Path) -> Iterator[None]:
+    """Remove the temporary folder ``tmp`` if the block fails (a writer's half-written
+    folder must not stay looking like a result). An :class:`OSError` that names no file
+    (a failed ``write()`` on a full disk) is raised again naming ``tmp``, so the one-line
+    disk-full message says where it was."""
+    try:
+        yield
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, str(tmp)) from exc
+        raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def replace_dir(new: Path, dest: Path) -> Path | None:

@@ -3,19 +3,31 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import sys
+import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from dpmval.cli import main
+from dpmval.manifest import MANIFEST
 from dpmval.metrics import bed as bm
 from dpmval.scenes import get_scene
 from dpmval.scenes.bed import fold, restore
 from dpmval.scenes.bed import state as bed_state
 from dpmval.scenes.bed.collect import collect_bed
 from dpmval.scenes.bed.reduce import read_pressure, read_pressure_blocks, read_series
+from dpmval.scenes.bed.verify import state_problems
 from tests.test_bed_solver import SMALL as SMALL_BED
+from tests.test_faults import (
+    _one_line,
+    filled,
+    small_disk,  # noqa: F401 - a fixture: a 12 MB tmpfs
+)
 
 pytestmark = pytest.mark.solver
 
@@ -97,38 +109,56 @@ def test_window_means_weigh_time_not_rows(tmp_path):
     np.testing.assert_allclose(blocks["time"][:10], t_old, rtol=0, atol=1e-12)
 
 
-def test_saved_state_resumes_on_a_fresh_machine_exactly(tmp_path, monkeypatch):
-    """Uninterrupted 0 -> 16 ms against 0 -> 8 ms, save, delete everything, resume to 16."""
-    whole, part, states = tmp_path / "whole", tmp_path / "part", tmp_path / "states"
-    assert _bed(whole, 0.016) == 0
-    assert _bed(part, 0.008) == 0
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """The small 2-rank bed 0 -> 16 ms uninterrupted, and 0 -> 8 ms, its state saved, the
+    case deleted and resumed from the state to 16 ms on a "fresh machine" (no case, no
+    cache). Built once: this file's state tests (the kills and the full disk of a save
+    among them) all start from it (pytest-xdist runs a file in one worker)."""
+    root = tmp_path_factory.mktemp("small-run")
+    whole, part, states = root / "whole", root / "part", root / "states"
     case = part / "u2umf" / "case"
-    monkeypatch.setattr(fold, "BLOCK_S", 0.004)
-    assert main(["bed-state", "save", str(case), "--to", str(states / "small")]) == 0
-    state = json.loads((states / "small" / "state.json").read_text())
+    with pytest.MonkeyPatch.context() as mp:  # module scope: the per-test cache is later
+        mp.setenv("DPMVAL_CACHE", str(root / "cache"))
+        assert _bed(whole, 0.016) == 0
+        assert _bed(part, 0.008) == 0
+        mp.setattr(fold, "BLOCK_S", 0.004)
+        assert main(["bed-state", "save", str(case), "--to", str(states / "small")]) == 0
+        shutil.copytree(case, root / "at-8ms")
+        shutil.rmtree(part)
+        mp.setenv("DPMVAL_CACHE", str(root / "fresh-cache"))
+        mp.setenv(bed_state.STATE_ENV, str(states))
+        assert _bed(part, 0.016, "--resume") == 0
+    return SimpleNamespace(whole=whole / "u2umf" / "case", at8=root / "at-8ms", case=case,
+                           state=states / "small")
+
+
+def test_saved_state_resumes_on_a_fresh_machine_exactly(small_run, monkeypatch):
+    """Uninterrupted 0 -> 16 ms against 0 -> 8 ms, save, delete everything, resume to 16."""
+    run = small_run
+    state = json.loads((run.state / "state.json").read_text())
     assert state["restart_time_s"] == pytest.approx(0.008) and state["exact"] is True
-    assert state["n_ranks"] == 2 and state["parameters"] == _params(case)
+    assert state["n_ranks"] == 2 and state["parameters"] == _params(run.at8)
     # the skeleton reads like a case: the same metrics as the case it came from
-    params = _params(case)
-    a, _ = collect_bed(case, params)
-    b, _ = collect_bed(states / "small", params)
+    params = _params(run.at8)
+    monkeypatch.setattr(fold, "BLOCK_S", 0.004)
+    a, _ = collect_bed(run.at8, params)
+    b, _ = collect_bed(run.state, params)
     for key in ("mean_bed_height_m", "E_tot_J", "simulated_s", "particles_lost"):
         assert b[key] == pytest.approx(a[key], rel=1e-12), key
     assert b["pressure_drop_mean_Pa"] == pytest.approx(a["pressure_drop_mean_Pa"], rel=1e-9)
-    # a new machine: no case, no cache; --resume finds the state and continues from 8 ms
-    shutil.rmtree(part)
-    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "fresh-cache"))
-    monkeypatch.setenv(bed_state.STATE_ENV, str(states))
-    assert _bed(part, 0.016, "--resume") == 0
+    # a new machine: no case, no cache; --resume found the state and continued from 8 ms
+    case = run.case
+    assert (case / bed_state.RESTORED_FILE).is_file()
     log = (case / "log.DPMFoam").read_text()
     assert "Time = 0.00805" in log and "Time = 0.00795" not in log
-    s_whole, s_part = read_series(whole / "u2umf" / "case"), read_series(case)
+    s_whole, s_part = read_series(run.whole), read_series(case)
     np.testing.assert_array_equal(s_part["time"], s_whole["time"])
     # an exact restart (binary fields, collision records) is the same computation
     for col in ("mean_height_m", "E_kin_J", "E_rot_J", "E_tot_J"):
         np.testing.assert_allclose(s_part[col], s_whole[col], rtol=1e-9, atol=1e-15,
                                    err_msg=col)
-    p_whole, p_part = read_pressure(whole / "u2umf" / "case"), read_pressure(case)
+    p_whole, p_part = read_pressure(run.whole), read_pressure(case)
     late = p_whole["time"] > 0.008 + 1e-9
     np.testing.assert_allclose(p_part["p_bottom"][p_part["time"] > 0.008 + 1e-9],
                                p_whole["p_bottom"][late], rtol=1e-9)
@@ -198,3 +228,173 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     assert second["changed"] == {"u_over_umf": [2.0, 1.5]}
     log = (moved / "log.DPMFoam").read_text()
     assert "Time = 0.01204" in log and "Time = 0.00004" not in log
+
+
+# -- a save killed, on a full disk; a damaged newest state (issue 28; docs/faults.md) ------
+
+def _t(state) -> float:
+    return json.loads((state / bed_state.STATE_FILE).read_text())["restart_time_s"]
+
+
+def _temporaries(dest) -> set[str]:
+    return {p.name for p in dest.parent.glob(f".{dest.name}.tmp-*")}
+
+
+def _leftovers(dest) -> list[str]:
+    return sorted(p.name for p in dest.parent.iterdir() if p.name.startswith(f".{dest.name}."))
+
+
+def _forked(argv: list[str], stderr=None) -> int:
+    """``dpmval ARGV`` in a forked copy of this process, its pid: a process to kill like
+    the CLI's, without a second Python start-up (3-4 s of CPU each)."""
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into pytest
+        rc = 3
+        try:
+            if stderr is not None:
+                fd = os.open(stderr, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+                os.dup2(fd, 2)
+                sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115 - the child's stderr
+            rc = main(argv)
+        except BaseException:  # noqa: BLE001 - whatever happens, the child exits here
+            pass
+        finally:
+            os._exit(rc)
+    return pid
+
+
+def _ended(pid: int) -> int | None:
+    """The exit code of a forked child once it ended (-N: killed by signal N), else None."""
+    done, status = os.waitpid(pid, os.WNOHANG)
+    return os.waitstatus_to_exitcode(status) if done else None
+
+
+def _start_save(case, dest) -> tuple[int, float]:
+    """A save into ``dest``, once its temporary is there (or it ended): (pid, time)."""
+    before = _temporaries(dest)
+    pid = _forked(["bed-state", "save", str(case), "--to", str(dest)])
+    while not _temporaries(dest) - before:
+        rc = _ended(pid)
+        if rc is not None:
+            return -1 - abs(rc), time.monotonic()  # ended already: no pid left to wait on
+        time.sleep(0.001)
+    return pid, time.monotonic()
+
+
+def _kill_points(dest, work: float) -> dict[str, object]:
+    """When to SIGKILL a save: at the first sight of each of its steps, up to the new
+    state swapped in, and half-way through a whole save's measured ``work``."""
+    def tmp_has(pattern: str):
+        return lambda: any(dest.parent.glob(f".{dest.name}.tmp-*/{pattern}"))
+
+    def swapped() -> bool:
+        try:
+            return _t(dest) == pytest.approx(0.016)
+        except (OSError, ValueError):
+            return False
+    return {"temporary created": lambda: True,
+            "folded store": tmp_has("reduced/series.csv"),
+            "first restart archive": tmp_has("restart-*.tar.xz"),
+            "new manifest": tmp_has(MANIFEST),
+            "new state swapped in": swapped,
+            "50% of its work": 0.5 * work}
+
+
+def test_a_killed_save_leaves_the_previous_state_verifying(small_run, tmp_path, capsys):
+    """SIGKILL to `bed-state save` at each of its steps and half-way through: afterwards
+    the folder holds the previous state or the new one, never a mix, and `bed-state
+    verify` passes; the next save removes what the killed ones left."""
+    case, dest = small_run.case, tmp_path / "states" / "small"
+    pid, t0 = _start_save(case, tmp_path / "timed")
+    assert pid > 0
+    while _ended(pid) is None:
+        time.sleep(0.001)
+    work = time.monotonic() - t0
+    outcomes = []
+    for point, when in _kill_points(dest, work).items():
+        shutil.rmtree(dest, ignore_errors=True)
+        shutil.copytree(small_run.state, dest)
+        before = _temporaries(dest)
+        pid, t0 = _start_save(case, dest)
+        rc = None
+        while pid > 0 and rc is None and not (when() if callable(when)
+                                              else time.monotonic() - t0 >= when):
+            time.sleep(0.001)
+            rc = _ended(pid)
+        if pid > 0 and rc is None:
+            os.kill(pid, signal.SIGKILL)
+            rc = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        capsys.readouterr()
+        assert main(["bed-state", "verify", str(dest)]) == 0, (point, capsys.readouterr())
+        assert _t(dest) in (pytest.approx(0.008), pytest.approx(0.016)), point
+        outcomes.append((point, _t(dest), rc, sorted(_temporaries(dest) - before)))
+    print(f"\na save's work: {work:.2f} s; kill point -> state time, exit, its temporary:")
+    for o in outcomes:
+        print(f"  {o[0]:>22}: t = {o[1]:g} s, rc {o[2]}, {o[3]}")
+    cut = [o for o in outcomes if o[2] == -9 and o[1] == pytest.approx(0.008) and o[3]]
+    assert len(cut) >= 3, outcomes  # killed mid-save, its own temporary left behind
+    assert any(o[2] == -9 and o[1] == pytest.approx(0.016) for o in outcomes), outcomes
+    assert main(["bed-state", "save", str(case), "--to", str(dest)]) == 0
+    assert _t(dest) == pytest.approx(0.016) and _leftovers(dest) == []
+    assert [d.name for d in bed_state.state_dirs([dest.parent])] == ["small"]  # one state
+    assert main(["bed-state", "verify", str(dest), "--deep"]) == 0
+
+
+def test_a_full_disk_during_a_save_leaves_the_previous_state(small_run, small_disk,  # noqa: F811
+                                                             tmp_path):
+    """The state's folder on a real 12 MB tmpfs, filled by another writer as soon as the
+    save has started writing: exit 3 with the disk-full line, the previous state verifies
+    and nothing half-written is left; once space is freed the same save succeeds."""
+    case, dest = small_run.case, small_disk / "states" / "small"
+    shutil.copytree(small_run.state, dest)
+    err = tmp_path / "stderr"
+    pid = _forked(["bed-state", "save", str(case), "--to", str(dest)], stderr=err)
+    while not _temporaries(dest) and _ended(pid) is None:
+        time.sleep(0.001)
+    ballast = small_disk / "ballast"
+    with filled(ballast):
+        rc = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    text = err.read_text()
+    assert rc == 3, text
+    line = _one_line(text, "dpmval: no space left on device writing ")
+    assert f"(file system {small_disk}: " in line, line
+    assert line.endswith("the previous state is as it was (a save swaps the new one in "
+                         "only once it verifies); once space is freed, rerun the same "
+                         "command"), line
+    assert state_problems(dest) == [] and _t(dest) == pytest.approx(0.008)
+    assert _leftovers(dest) == []  # the new state's temporary was removed
+    ballast.unlink()
+    assert main(["bed-state", "save", str(case), "--to", str(dest)]) == 0
+    assert _t(dest) == pytest.approx(0.016) and state_problems(dest) == []
+
+
+def test_resume_uses_another_state_only_when_named(small_run, tmp_path, capsys, monkeypatch):
+    """The newest matching state damaged: `--resume` refuses it (exit 3, nothing
+    rendered) and names the older one that verifies; `--state` that one resumes from
+    its time and repeats the uninterrupted run (to 10 ms: what is checked is where it
+    starts)."""
+    states = tmp_path / "states"
+    shutil.copytree(small_run.state, states / "small-8ms")
+    assert main(["bed-state", "save", str(small_run.case), "--to",
+                 str(states / "small-16ms")]) == 0
+    archive = states / "small-16ms" / "restart-processor1.tar.xz"
+    with open(archive, "r+b") as fh:
+        fh.truncate(archive.stat().st_size - 1)
+    monkeypatch.setenv(bed_state.STATE_ENV, str(states))
+    out = tmp_path / "fresh"
+    capsys.readouterr()
+    assert _bed(out, 0.016, "--resume") == 3
+    line = _one_line(capsys.readouterr().err, "dpmval: ")
+    assert f"{archive}: truncated (" in line and \
+        f"verifies: {states / 'small-8ms'} (t = 0.008 s): add --state" in line, line
+    assert not (out / "u2umf").exists()
+    assert _bed(out, 0.016, "--resume", "--state", str(states / "small-16ms")) == 3
+    assert _bed(out, 0.016, "--state", str(states / "small-8ms")) == 2  # needs --resume
+    assert _bed(out, 0.010, "--resume", "--state", str(states / "small-8ms")) == 0
+    log = (out / "u2umf" / "case" / "log.DPMFoam").read_text()
+    assert "Time = 0.00805" in log and "Time = 0.00795" not in log
+    a, b = read_series(out / "u2umf" / "case"), read_series(small_run.whole)
+    n = len(a["time"])
+    assert a["time"][-1] == pytest.approx(0.010)
+    np.testing.assert_array_equal(a["time"], b["time"][:n])
+    np.testing.assert_allclose(a["E_tot_J"], b["E_tot_J"][:n], rtol=1e-9)

@@ -9,6 +9,7 @@ rerun (or ``--resume``) gives the result of an undisturbed run. Table: docs/faul
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import logging
@@ -21,6 +22,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -372,6 +374,29 @@ def small_disk(tmp_path):
             subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
+@contextlib.contextmanager
+def filled(ballast: Path, pause_s: float = 0.001) -> Iterator[None]:
+    """Another writer filling ``ballast``'s file system and keeping it full (what a
+    neighbour job does) while the block runs; the caller removes ``ballast`` to free it."""
+    stop = threading.Event()
+
+    def fill() -> None:
+        with open(ballast, "wb", buffering=0) as fh:
+            while not stop.is_set():
+                try:
+                    fh.write(b"\0" * 4096)
+                except OSError:
+                    time.sleep(pause_s)
+
+    filler = threading.Thread(target=fill, daemon=True)
+    filler.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        filler.join()
+
+
 def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_reference):
     """Once the solver has written its first snapshot and gone on, another writer fills
     the disk and keeps it full (what a neighbour job does); space is freed afterwards and
@@ -383,24 +408,9 @@ def test_disk_full_during_a_bed_run_then_resume(small_disk, tmp_path, bed_refere
     proc = subprocess.Popen([*DPMVAL, *SMALL_BED, "--out", str(out)], env=_env(cache),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for(lambda: _first_write(case), 900, "a written snapshot", proc)
-    stop = threading.Event()
     ballast = small_disk / "ballast"
-
-    def fill() -> None:
-        with open(ballast, "wb", buffering=0) as fh:
-            while not stop.is_set():
-                try:
-                    fh.write(b"\0" * 4096)
-                except OSError:
-                    time.sleep(0.01)
-
-    filler = threading.Thread(target=fill, daemon=True)
-    filler.start()
-    try:
+    with filled(ballast, pause_s=0.01):
         _, err = proc.communicate(timeout=900)
-    finally:
-        stop.set()
-        filler.join()
     assert proc.returncode == 3, err
     line = _one_line(err, "dpmval: no space left on device writing ")
     written = Path(line.split(" writing ", 1)[1].split(" (file system ", 1)[0])

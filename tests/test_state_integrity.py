@@ -1,10 +1,10 @@
 """The shipped states and packings are verified on every read and written atomically.
 
 Faults injected for real: bytes cut off or altered in a copy of the shipped reference
-state, a ``bed-state save`` killed with SIGKILL at points spread over its run, a real
-small file system (tmpfs) filled while a save writes. Each checks the one line the user
-sees, the exit code, that nothing was rendered or started, and that the previous state
-still verifies. Table: docs/faults.md.
+state, another run's state in the way of a save, partial rows in a reduced CSV. Each
+checks the one line the user sees, the exit code, and that nothing was rendered or
+started. A save killed with SIGKILL or on a full disk is tested in test_bed_state.py,
+from that file's small saved run. Table: docs/faults.md.
 """
 
 from __future__ import annotations
@@ -12,9 +12,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,11 +31,8 @@ from dpmval.scenes.bed import restore
 from dpmval.scenes.bed import state as bed_state
 from dpmval.scenes.bed.reduce import read_series
 from dpmval.scenes.bed.verify import restorable_problems, state_problems
-from tests.test_bed_state import SMALL
 from tests.test_faults import (
-    DPMVAL,
     _assert_none_left,
-    _env,
     _one_line,
     small_disk,  # noqa: F401 - a fixture: a 12 MB tmpfs
 )
@@ -122,7 +116,7 @@ def test_verify_names_the_damaged_file_of_a_copy(tmp_path, capsys):
     assert not (copy / MANIFEST).exists()
 
 
-def test_resume_from_a_truncated_state_is_refused_in_one_line(tmp_path):
+def test_resume_from_a_truncated_state_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
     """The issue's check: a state whose restart archive is cut to 100 kB, then the
     documented resume command: one line naming the file, exit 3, no traceback, nothing
     rendered, no solver started; it names the other matching state that verifies (the
@@ -131,11 +125,11 @@ def test_resume_from_a_truncated_state_is_refused_in_one_line(tmp_path):
     copy = _copy_shipped(states / "bed-u2umf")  # found before the package's own
     _truncate(copy / "restart-processor0.tar.xz", 100_000)
     out = tmp_path / "runs" / "bed-ref"
-    env = dict(_env(tmp_path / "cache"), DPMVAL_STATE_DIR=str(states))
-    run = subprocess.run([*DPMVAL, *REFERENCE_RESUME, "--out", str(out)], env=env,
-                         capture_output=True, text=True, timeout=600)
-    assert run.returncode == 3, run.stderr
-    line = _one_line(run.stderr, "dpmval: ")
+    monkeypatch.setenv(bed_state.STATE_ENV, str(states))
+    assert main([*REFERENCE_RESUME, "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    line = _one_line(err, "dpmval: ")
     assert line.startswith(f"dpmval: CorruptData: {copy}/restart-processor0.tar.xz: "
                            "truncated (100000 bytes, the manifest says 1891200); "
                            "nothing was started; another saved state of these settings "
@@ -267,180 +261,3 @@ def test_a_partial_last_row_is_never_read_and_is_cut_on_repair(tmp_path):
         repair_appended(path)
     path.write_bytes(b"time,n_par")  # not even a header: removed, the next append writes one
     assert repair_appended(path) and not path.exists()
-
-
-# -- a real save: killed, and on a full disk -----------------------------------------------
-
-def _bed(out: Path, end: float, *extra: str) -> int:
-    return main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
-                 "--set", f"end_time={end}", "--set", "segment_time=0.01", *extra])
-
-
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory):
-    """A small 2-rank bed case at 16 ms and its state saved at 8 ms."""
-    root = tmp_path_factory.mktemp("saved")
-    with pytest.MonkeyPatch.context() as mp:  # module scope: the per-test cache is later
-        mp.setenv("DPMVAL_CACHE", str(root / "cache"))
-        out = root / "out"
-        assert _bed(out, 0.008) == 0
-        case = out / "u2umf" / "case"
-        assert main(["bed-state", "save", str(case), "--to", str(root / "state-8ms")]) == 0
-        assert _bed(out, 0.016, "--resume") == 0
-    return case, root / "state-8ms"
-
-
-def _t(state: Path) -> float:
-    return json.loads((state / bed_state.STATE_FILE).read_text())["restart_time_s"]
-
-
-def _leftovers(dest: Path) -> list[str]:
-    return sorted(p.name for p in dest.parent.iterdir() if p.name.startswith(f".{dest.name}."))
-
-
-def _temporaries(dest: Path) -> set[str]:
-    return {p.name for p in dest.parent.glob(f".{dest.name}.tmp-*")}
-
-
-def _kill_points(dest: Path, work: float) -> dict[str, object]:
-    """When to SIGKILL a save: on the first sight of each of its steps (up to the new
-    state swapped in), or at fractions of a whole save's measured ``work`` (seconds from
-    its temporary appearing to its end; before that it is only starting Python)."""
-    def tmp_has(pattern: str):
-        return lambda: any(dest.parent.glob(f".{dest.name}.tmp-*/{pattern}"))
-
-    def swapped() -> bool:
-        try:
-            return _t(dest) == 0.016
-        except (OSError, ValueError):
-            return False
-    return {"temporary created": lambda: True,
-            "folded store": tmp_has("reduced/series.csv"),
-            "first restart archive": tmp_has("restart-*.tar.xz"),
-            "new manifest": tmp_has(MANIFEST),
-            "new state swapped in": swapped,
-            **{f"{f:.0%} of its work": f * work for f in (0.2, 0.4, 0.6, 0.8, 0.9, 0.97)}}
-
-
-def _start_save(save: list[str], dest: Path, env: dict[str, str]
-                ) -> tuple[subprocess.Popen, float]:
-    """A save into ``dest``, once its temporary is there (or it ended): (process, time)."""
-    before = _temporaries(dest)
-    proc = subprocess.Popen([*save, str(dest)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    while proc.poll() is None and not _temporaries(dest) - before:
-        time.sleep(0.001)
-    return proc, time.monotonic()
-
-
-@pytest.mark.solver
-def test_a_killed_save_leaves_the_previous_state_verifying(saved, tmp_path, capsys):
-    """SIGKILL to `bed-state save` at each of its steps and at delays spread over its
-    run: afterwards the folder holds the previous state or the new one, never a mix, and
-    `bed-state verify` passes; the next save removes what the killed ones left."""
-    case, state8 = saved
-    dest = tmp_path / "states" / "small"
-    save = [*DPMVAL, "bed-state", "save", str(case), "--to"]
-    env = _env(tmp_path / "cache")
-    timed, t0 = _start_save(save, tmp_path / "timed", env)
-    assert timed.wait(600) == 0
-    work = time.monotonic() - t0
-    outcomes = []
-    for point, when in _kill_points(dest, work).items():
-        shutil.rmtree(dest, ignore_errors=True)
-        shutil.copytree(state8, dest)
-        before = _temporaries(dest)
-        proc, t0 = _start_save(save, dest, env)
-        while proc.poll() is None and not (when() if callable(when)
-                                           else time.monotonic() - t0 >= when):
-            time.sleep(0.001)
-        proc.kill()
-        proc.wait(60)
-        capsys.readouterr()
-        assert main(["bed-state", "verify", str(dest)]) == 0, (point, capsys.readouterr())
-        assert _t(dest) in (0.008, 0.016), point
-        outcomes.append((point, _t(dest), proc.returncode, sorted(_temporaries(dest) - before)))
-    print(f"\na save's work: {work:.1f} s; kill point -> state time, exit, its temporary:")
-    for o in outcomes:
-        print(f"  {o[0]:>24}: t = {o[1]:g} s, rc {o[2]}, {o[3]}")
-    cut = [o for o in outcomes if o[2] == -9 and o[1] == 0.008 and o[3]]
-    assert len(cut) >= 4, outcomes  # killed mid-save, its own temporary left behind
-    assert any(o[2] == -9 and o[1] == 0.016 for o in outcomes), outcomes  # after the swap
-    assert main(["bed-state", "save", str(case), "--to", str(dest)]) == 0
-    assert _t(dest) == 0.016 and _leftovers(dest) == []
-    assert [d.name for d in bed_state.state_dirs([dest.parent])] == ["small"]  # one state
-    assert main(["bed-state", "verify", str(dest), "--deep"]) == 0
-
-
-@pytest.mark.solver
-def test_a_full_disk_during_a_save_leaves_the_previous_state(saved, small_disk,  # noqa: F811
-                                                              tmp_path):
-    """The state's folder on a real 12 MB tmpfs, filled by another writer as soon as the
-    save has started writing: exit 3 with the disk-full line, the previous state verifies
-    and nothing half-written is left; once space is freed the same save succeeds."""
-    case, state8 = saved
-    dest = small_disk / "states" / "small"
-    shutil.copytree(state8, dest)
-    proc = subprocess.Popen([*DPMVAL, "bed-state", "save", str(case), "--to", str(dest)],
-                            env=_env(tmp_path / "cache"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    while proc.poll() is None and not any(dest.parent.glob(f".{dest.name}.tmp-*")):
-        time.sleep(0.001)
-    stop = threading.Event()
-    ballast = small_disk / "ballast"
-
-    def fill() -> None:
-        with open(ballast, "wb", buffering=0) as fh:
-            while not stop.is_set():
-                try:
-                    fh.write(b"\0" * 4096)
-                except OSError:
-                    time.sleep(0.001)
-
-    filler = threading.Thread(target=fill, daemon=True)
-    filler.start()
-    try:
-        _, err = proc.communicate(timeout=600)
-    finally:
-        stop.set()
-        filler.join()
-    assert proc.returncode == 3, err
-    line = _one_line(err, "dpmval: no space left on device writing ")
-    assert f"(file system {small_disk}: " in line, line
-    assert line.endswith("the previous state is as it was (a save swaps the new one in "
-                         "only once it verifies); once space is freed, rerun the same "
-                         "command"), line
-    assert state_problems(dest) == [] and _t(dest) == 0.008
-    assert _leftovers(dest) == []  # the new state's temporary was removed
-    ballast.unlink()
-    assert main(["bed-state", "save", str(case), "--to", str(dest)]) == 0
-    assert _t(dest) == 0.016 and state_problems(dest) == []
-
-
-@pytest.mark.solver
-def test_resume_uses_another_state_only_when_named(saved, tmp_path, capsys, monkeypatch):
-    """The newest matching state damaged: `--resume` refuses it (exit 3, nothing
-    rendered) and names the older one that verifies; `--state` that one resumes from
-    its time and repeats the uninterrupted run."""
-    case, state8 = saved
-    states = tmp_path / "states"
-    shutil.copytree(state8, states / "small-8ms")
-    assert main(["bed-state", "save", str(case), "--to", str(states / "small-16ms")]) == 0
-    archive = states / "small-16ms" / "restart-processor1.tar.xz"
-    _truncate(archive, archive.stat().st_size - 1)
-    monkeypatch.setenv(bed_state.STATE_ENV, str(states))
-    out = tmp_path / "fresh"
-    capsys.readouterr()
-    assert _bed(out, 0.016, "--resume") == 3
-    line = _one_line(capsys.readouterr().err, "dpmval: ")
-    assert f"{archive}: truncated (" in line and \
-        f"verifies: {states / 'small-8ms'} (t = 0.008 s): add --state" in line, line
-    assert not (out / "u2umf").exists()
-    assert _bed(out, 0.016, "--resume", "--state", str(states / "small-16ms")) == 3
-    assert _bed(out, 0.016, "--state", str(states / "small-8ms")) == 2  # needs --resume
-    assert _bed(out, 0.016, "--resume", "--state", str(states / "small-8ms")) == 0
-    log = (out / "u2umf" / "case" / "log.DPMFoam").read_text()
-    assert "Time = 0.00805" in log and "Time = 0.00795" not in log
-    a, b = read_series(out / "u2umf" / "case"), read_series(case)
-    np.testing.assert_array_equal(a["time"], b["time"])
-    np.testing.assert_allclose(a["E_tot_J"], b["E_tot_J"], rtol=1e-9)

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.errors import HarnessError, ParameterError
-from dpmval.outdir import recover_dir, replace_dir
+from dpmval.outdir import recover_dir, removed_on_failure, replace_dir
 from dpmval.scenes.bed.fold import write_skeleton
 from dpmval.scenes.bed.reduce import raw_roots, read_series, time_name, written_times
 from dpmval.scenes.bed.scene import run_label
@@ -88,7 +88,7 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
     previous = previous_state(dest, case, params)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.tmp-{os.getpid()}-"))
     tmp.chmod(0o755)  # mkdtemp's 0700 would reach the repository and the wheel
-    try:
+    with removed_on_failure(tmp):
         roots = raw_roots(case)
         t_restart = _copy_restart(case, roots, tmp / "raw")
         write_skeleton(case, tmp, params, t_restart)
@@ -133,14 +133,6 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
         _sync_dir(tmp)
         old = replace_dir(tmp, dest)
         _sync_dir(dest.parent)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if exc.filename is None:  # a failed write() names no file: say where it was
-            raise OSError(exc.errno, exc.strerror, str(tmp)) from exc
-        raise
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
     log.info("saved state of %s at t = %g s to %s (restart %.1f MB)", case, t_restart, dest,
