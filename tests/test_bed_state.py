@@ -254,11 +254,12 @@ def _forked(argv: list[str], stderr=None) -> int:
             if stderr is not None:
                 fd = os.open(stderr, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
                 os.dup2(fd, 2)
-                sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115 - the child's stderr
+                sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
             rc = main(argv)
         except BaseException:  # noqa: BLE001 - whatever happens, the child exits here
             pass
         finally:
+            sys.stderr.flush()  # os._exit flushes nothing
             os._exit(rc)
     return pid
 
