@@ -50,6 +50,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=("openfoam", "refdem"), default="openfoam",
                    help="the solver: DPMFoam, or refdem's reference CFD-DEM (the same "
                    "model, docs/refdem-cfd.md; the same parameters and store)")
+    p.add_argument("--state", type=Path, default=None, metavar="DIR",
+                   help="with --resume and no case folder yet: restore this saved state "
+                   "instead of the newest one whose settings match (e.g. when that one "
+                   "does not verify)")
     p.add_argument("--collect-only", action="store_true",
                    help="do not run: write the outputs from what the cases reduced so far "
                    "(e.g. of a run still going or interrupted); nothing is cached")
@@ -63,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     if args.switch and not args.resume:
         raise ParameterError("--switch-setting", ",".join(args.switch),
                              "used with --resume (it changes a run half-way)")
+    if args.state is not None and not args.resume:
+        raise ParameterError("--state", str(args.state), "used with --resume")
     unknown = [n for n in args.switch if n not in BED_SPEC or n in NEUTRAL_PARAMS]
     if unknown:
         raise ParameterError("--switch-setting", ",".join(unknown),
@@ -75,6 +81,6 @@ def run(args: argparse.Namespace) -> int:
                           collect_only=args.collect_only, force=args.force,
                           timeout=args.timeout, progress=args.progress,
                           executor=get_executor(args), switch=args.switch,
-                          backend=args.backend)
+                          backend=args.backend, state=args.state)
     print(f"wrote {path}")
     return 0

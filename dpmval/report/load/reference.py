@@ -41,6 +41,7 @@ from dpmval.scenes.bed.state import (
     reference_root,
     state_roots,
 )
+from dpmval.scenes.bed.verify import require_store
 
 REFERENCE_U_OVER_UMF = 2.0  # the first reference run's velocity (its quick-bed checks)
 
@@ -103,6 +104,7 @@ def reference_paper_rows() -> dict[str, dict[str, str]]:
 def load_state(sdir: Path) -> dict[str, Any] | None:
     """One velocity's statistics over its window, verdicts, maps and provenance (None
     for a state without samples)."""
+    require_store(sdir)  # its folded store verifies, or nothing of it is read
     state = json.loads((sdir / STATE_FILE).read_text())
     params = dict(state["parameters"])
     series = read_series(sdir)
