@@ -21,6 +21,7 @@ from dpmval.report.load import reference as ref_load
 from dpmval.report.tables import reference as ref_tables
 from dpmval.scenes.bed.collect import collect_bed, run_window
 from dpmval.scenes.bed.state import STATE_ENV, case_params
+from dpmval.scenes.bed.verify import write_state_manifest
 
 T = np.arange(1, 601) * 0.01  # 6 s at the bed's 0.01 s snapshots
 
@@ -149,6 +150,7 @@ def _fixture_state(root: Path, u: float) -> Path:
         meta = json.loads((dest / name).read_text())
         meta["parameters"]["u_over_umf"] = u
         (dest / name).write_text(json.dumps(meta))
+    write_state_manifest(dest)  # a deliberate change: the copy's own manifest
     return dest
 
 
@@ -207,6 +209,7 @@ def test_a_decided_window_gives_verdicts(tmp_path, monkeypatch):
     last = float(rows[-1][0])
     extra = [[f"{last + 0.01 * (i + 1):.2f}"] + r[1:] for i, r in enumerate(tail)]
     series.write_text("\n".join([lines[0]] + [",".join(r) for r in rows + extra]) + "\n")
+    write_state_manifest(dest)
     monkeypatch.setenv(STATE_ENV, str(tmp_path))
     run = ref_load.load_references()["runs"][1.5]
     assert run["window"]["length"] >= 3.0 and run["decided"], run["window"]

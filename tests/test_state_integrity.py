@@ -184,6 +184,7 @@ def test_the_report_refuses_a_damaged_reference_store(tmp_path, capsys, monkeypa
     for archive in bed_state.restart_archives(copy):
         archive.unlink()
     monkeypatch.setattr(load_ref, "reference_root", lambda: root)
+    monkeypatch.setenv(bed_state.STATE_ENV, str(root))  # the report's states: this root first
     assert load_ref.load_reference() is not None  # the store verifies without the archives
     snap = copy / "reduced" / "snap" / "2.npz"
     _truncate(snap, snap.stat().st_size // 2)

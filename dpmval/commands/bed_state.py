@@ -20,12 +20,6 @@ from pathlib import Path
 
 from dpmval.errors import ParameterError
 from dpmval.manifest import MANIFEST, CorruptData
-from dpmval.refdem.packing_store import (
-    require_shipped,
-    seal_shipped,
-    shipped_dir,
-    shipped_keys,
-)
 from dpmval.scenes.bed.reduce import read_series
 from dpmval.scenes.bed.regression import ROUND_OFF_PARAMS, measure_noise, write_noise
 from dpmval.scenes.bed.save import reseal, save_state, seal_state
@@ -138,6 +132,8 @@ def run_noise(args: argparse.Namespace) -> int:
 
 def _targets(folder: Path | None) -> tuple[list[Path], list[tuple[Path, str]]]:
     """The states and (folder, key) packings ``verify``/``seal`` work on."""
+    from dpmval.refdem import packing_store as ps  # numba (~0.5 s): verify/seal only
+    shipped_dir, shipped_keys = ps.shipped_dir, ps.shipped_keys
     if folder is None:
         root = shipped_dir()
         return state_dirs(state_roots()), [(root, k) for k in shipped_keys(root)]
@@ -152,6 +148,8 @@ def _targets(folder: Path | None) -> tuple[list[Path], list[tuple[Path, str]]]:
 
 
 def run_verify(args: argparse.Namespace) -> int:
+    from dpmval.refdem.packing_store import require_shipped  # numba: verify only
+
     states, packings = _targets(args.dir)
     bad = 0
     for d in states:
@@ -183,6 +181,8 @@ def run_verify(args: argparse.Namespace) -> int:
 
 
 def run_seal(args: argparse.Namespace) -> int:
+    from dpmval.refdem.packing_store import seal_shipped  # numba: seal only
+
     states, packings = _targets(args.dir)
     for d in states:
         listed = seal_state(d, force=args.force)
