@@ -22,8 +22,10 @@ from typing import Any
 # package's linear algebra is small (the reference CFD-DEM's banded pressure solves on
 # 5 400 cells), and on cores shared with the solver runs OpenBLAS's idle threads spin:
 # measured on the paper bed, refdem's gas step took 1.04 s of CPU per step with them and
-# 0.05 s without (docs/refdem-cfd.md)
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+# 0.05 s without (docs/refdem-cfd.md). Not OMP_NUM_THREADS: every child inherits it and
+# GNU nproc honours it (tools/slurm-single-node then gave the SLURM node 1 CPU, and a
+# 2-rank job waited for ever)
+for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
