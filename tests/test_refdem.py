@@ -176,6 +176,7 @@ def test_refdem_digest_parses_once_per_state_of_the_sources(monkeypatch) -> None
     """The producer id of a refdem result is the digest of its sources, found by parsing
     them only when the package's files changed (the memo's key), not once per case."""
     from dpmval.execution import key
+    from dpmval.execution import refdem as refdem_adapter
     from dpmval.execution.refdem import source_digest
 
     assert key.producer_id("refdem") == f"backend=refdem:{source_digest()}"
@@ -186,7 +187,8 @@ def test_refdem_digest_parses_once_per_state_of_the_sources(monkeypatch) -> None
         return f"digest-{state['fingerprint']}"
 
     monkeypatch.setattr(key, "_REFDEM_DIGESTS", {})
-    monkeypatch.setattr(key, "source_digest", counted)
+    # refdem_digest imports it where it is called (the adapter loads numba)
+    monkeypatch.setattr(refdem_adapter, "source_digest", counted)
     monkeypatch.setattr(key, "package_fingerprint", lambda: state["fingerprint"])
     assert {key.refdem_digest() for _ in range(5)} == {"digest-a"}
     state["fingerprint"] = "b"  # a source file changed

@@ -339,7 +339,8 @@ NO_CASES = {"collect", "doctor", "exec-case", "export", "report", "slurm status"
             "slurm cancel", "refdem verify", "refdem pack", "refdem bench",
             "bed-state save", "bed-state show", "bed-state noise", "bed-state verify",
             "bed-state seal", "watch", "cache info",
-            "cache prune", "cache ship-packing", "coupling"}
+            "cache prune", "cache ship-packing", "coupling", "baseline show",
+            "baseline update"}
 
 
 def _commands(parser, prefix: str = "") -> dict[str, object]:

@@ -385,10 +385,16 @@ def check_finished_page(case: Path, tmp: Path) -> None:
     stats = {s["key"]: s for s in data["stats"]}
     hs = stats["mean_bed_height"]
     assert hs["mean"] == pytest.approx(bm.time_average(t, h, *data["window"]), rel=1e-12)
-    m = len(h) // 10
-    np.testing.assert_allclose(hs["batch_means"], h[len(h) - m * 10:].reshape(10, m)
-                               .mean(axis=1), rtol=1e-12)
-    assert hs["verdict"] in ("stationary", "drifting")
+    # the batch means are the window's (the one rule's: from MSER-5's cut on)
+    w0, w1 = data["window"]
+    hw = h[(t >= w0 - 1e-12) & (t <= w1 + 1e-12)]
+    m = len(hw) // 10
+    if len(hw) >= ls.MIN_SAMPLES:
+        np.testing.assert_allclose(hs["batch_means"], hw[len(hw) - m * 10:].reshape(10, m)
+                                   .mean(axis=1), rtol=1e-12)
+        assert hs["verdict"] in ("stationary", "drifting")
+    else:  # MSER-5 cut this short run's settling start: too few samples to judge
+        assert hs["batch_means"] == [] and hs["verdict"] == "too short", hs
     rule = data["window_rule"]  # the one rule's window (metrics.stationarity)
     assert data["window"] == [rule["start"], rule["end"]] and rule["verdict"] in (
         "stationary", "transient", "drifting", "too short")

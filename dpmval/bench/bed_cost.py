@@ -97,7 +97,10 @@ def fit_case(case: Path | str) -> dict[str, Any]:
         if len(sel) < 5:
             continue
         sub = float(np.median([s["subcycles"] for s in sel]))
-        cpu = float(np.median([s["cpu_s"] for s in sel]))
+        # the mean, not the median: the log prints ExecutionTime to 0.01 s, so a small
+        # case's per-step differences are mostly 0 or 0.01 (the median then reads 0);
+        # their mean is the interval's CPU over its steps, quantized to 0.01 s / steps
+        cpu = float(np.mean([s["cpu_s"] for s in sel]))
         points.append({**o, "step_cpu_s": cpu, "subcycles": sub,
                        "sub_cpu_s": cpu / sub, "steps": len(sel)})
     out: dict[str, Any] = {"case": str(case), "points": points, "dt": params["dt"],

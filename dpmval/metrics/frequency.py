@@ -22,7 +22,6 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import least_squares
 
 # the autocorrelation fit: lags up to ACF_MAX_LAG_S (longer than the period of the
 # slowest bed in the paper, 1/1.4 Hz, and at most half the window: an autocorrelation at a
@@ -241,6 +240,8 @@ def acf_fit(t: np.ndarray, x: np.ndarray) -> float:
     lower = [lo, 0.0, ACF_GRID_TAU[0], 0.0]
     upper = [hi, ACF_GRID_GAMMA[-1], ACF_GRID_TAU[-1], 1.0]
     p0 = list(np.clip(p0, lower, upper))
+    from scipy.optimize import least_squares  # scipy (~0.3 s): only a fit needs it
+
     r = least_squares(resid, p0, jac=jac, bounds=(lower, upper))
     if r.x[3] < 1e-3:  # no oscillation in the fit
         return math.nan
