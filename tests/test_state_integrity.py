@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import tarfile
 from pathlib import Path
 
 import numpy as np
@@ -262,3 +263,25 @@ def test_a_partial_last_row_is_never_read_and_is_cut_on_repair(tmp_path):
         repair_appended(path)
     path.write_bytes(b"time,n_par")  # not even a header: removed, the next append writes one
     assert repair_appended(path) and not path.exists()
+
+
+# -- a switched velocity ------------------------------------------------------------------
+
+def test_a_switched_velocity_reaches_the_restart_field(tmp_path):
+    """DPMFoam takes the inlet velocity from the U.air of the time it restarts at (the
+    first 1.5 Umf run, switched from the shipped 2.0 Umf state, ran on at 2.5 m/s): the
+    switch rewrites that entry of the shipped restart's real (binary-format) field, and
+    only it."""
+    with tarfile.open(SHIPPED / "restart-processor0.tar.xz") as tar:
+        member = next(m for m in tar.getmembers() if m.name.endswith("/U.air"))
+        tar.extract(member, tmp_path, filter="data")
+    (field,) = tmp_path.rglob("U.air")
+    before = field.read_bytes()
+    assert b"inletVelocity   uniform (0 0 2.5);" in before  # 2.0 Umf x 1.25 m/s
+    params = {**get_scene("bed").spec.resolve({}), "u_over_umf": 1.5}
+    assert params["umf"] == 1.25 and params["inlet_velocity"] is None
+    assert restore.set_restart_inlet(tmp_path, params) == [field]
+    after = field.read_bytes()
+    assert after.replace(b"(0 0 1.875);", b"(0 0 2.5);") == before  # nothing else moved
+    assert restore.set_restart_inlet(tmp_path, params) == []  # already there: untouched
+    assert field.read_bytes() == after

@@ -16,7 +16,9 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import math
 import os
+import re
 import shutil
 import tarfile
 import tempfile
@@ -27,7 +29,8 @@ from typing import Any
 from dpmval.errors import HarnessError, ParameterError
 from dpmval.foam.runner import run_app
 from dpmval.manifest import MANIFEST, read_manifest
-from dpmval.scenes.bed.reduce import REDUCED
+from dpmval.scenes.bed.reduce import REDUCED, numeric_name
+from dpmval.scenes.bed.scene import inlet_velocity
 from dpmval.scenes.bed.state import (
     RESTORED_FILE,
     STATE_FILE,
@@ -191,6 +194,7 @@ def _restore(held: Path, state_dir: Path, case: Path, scene: Any, params: dict[s
         for archive in restart_archives(held):
             with tarfile.open(archive, "r:xz") as tar:
                 tar.extractall(built, filter="data")
+        set_restart_inlet(built, params)  # a switched velocity reaches the restart too
         (built / RESTORED_FILE).write_text(json.dumps(
             {"state": str(state_dir), "restart_time_s": state["restart_time_s"],
              "exact": state["exact"], "saved_at": state["saved_at"]}) + "\n")
@@ -199,6 +203,46 @@ def _restore(held: Path, state_dir: Path, case: Path, scene: Any, params: dict[s
         shutil.rmtree(tmp, ignore_errors=True)
     log.info("restored %s from %s at t = %g s", case, state_dir, state["restart_time_s"])
     return float(state["restart_time_s"])
+
+
+# the inlet's own entry in a U.air file (ASCII even in a binary-format field: only lists
+# are raw, and they are read by their count, so the line may change length)
+_INLET = re.compile(rb"(inletVelocity\s+uniform\s+\(\s*0\s+0\s+)([^)\s]+)(\s*\);)")
+
+
+def set_restart_inlet(case: Path, params: dict[str, Any]) -> list[Path]:
+    """Write ``params``' inlet velocity into the U.air of the time folder each part of
+    ``case`` restarts from (the newest; the case's own and every ``processor*``).
+
+    Why: DPMFoam reads the inlet's ``interstitialInletVelocity`` from the field of the
+    time it starts at, not from ``0/``; re-rendering the dictionaries leaves a restored
+    run at its old velocity. Found on the first 1.5 Umf run: switched from the 2.0 Umf
+    state at 4.63 s, it ran on at 2.5 m/s (2.0 Umf) for 0.88 s. Only the newest folder
+    changes (the older ones are what ran); a file already at the velocity is left
+    byte-identical. Returns the files rewritten."""
+    want = inlet_velocity(params)
+    done: list[Path] = []
+    for root in [case, *sorted(case.glob("processor[0-9]*"))]:
+        times = [p for p in root.iterdir() if p.is_dir() and numeric_name(p.name)
+                 and float(p.name) > 0] if root.is_dir() else []
+        if not times:
+            continue
+        field = max(times, key=lambda p: float(p.name)) / "U.air"
+        if not field.is_file():
+            continue
+        blob = field.read_bytes()
+        m = _INLET.search(blob)
+        if m is None:
+            raise HarnessError(f"{field}: no 'inletVelocity uniform (0 0 w);' entry to set "
+                               f"the inlet velocity {want:g} m/s in")
+        if math.isclose(float(m.group(2)), want, rel_tol=1e-12):
+            continue
+        tmp = field.with_name(f".{field.name}.tmp")
+        tmp.write_bytes(blob[:m.start(2)] + repr(want).encode() + blob[m.end(2):])
+        tmp.replace(field)
+        done.append(field)
+        log.info("%s: inlet velocity %s -> %g m/s", field, m.group(2).decode(), want)
+    return done
 
 
 def refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
@@ -217,3 +261,4 @@ def refresh_case(scene: Any, params: dict[str, Any], case: Path) -> None:
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(src, dest)
                 shutil.copymode(src, dest)
+    set_restart_inlet(case, params)  # the restart's own field, not only 0/
