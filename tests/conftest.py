@@ -33,7 +33,8 @@ def _isolated_cache(tmp_path, monkeypatch):
 # durations, Dec 2026: the Ergun sweep 427 s, the smoke bed 391 s, ...). `make test`'s two
 # workers get whole files in collection order (--dist loadfile), so these start first
 # and the short files fill in beside them, instead of two long ones starting last.
-LONGEST_FIRST = ("test_ergun_solver.py", "test_bed_solver.py", "test_slurm.py",
+LONGEST_FIRST = ("test_ergun_solver.py", "test_bed_solver.py", "test_faults.py",
+                 "test_slurm.py",
                  "test_refdem_solver.py", "test_report.py", "test_watch.py",
                  "test_reference_bed.py", "test_ergun_packing.py", "test_bed_state.py",
                  "test_tune.py", "test_standalone.py")

@@ -193,7 +193,11 @@ def test_long_run_splits_into_chained_jobs_that_resume(tmp_path, slurm):
     _, data = load_record(ex.last_record)
     assert len(data["arrays"][0]["job_ids"]) == 12
     # a later segment that finds the result cached exits at once: the whole chain is done
-    assert all(s["state"] == "done" for s in case_states(ex.last_record, data, cache))
+    # (one may be starting as the result lands, its status then "segment" for a moment)
+    deadline = time.monotonic() + 60
+    while not all(s["state"] == "done" for s in case_states(ex.last_record, data, cache)):
+        assert time.monotonic() < deadline, case_states(ex.last_record, data, cache)
+        time.sleep(1)
 
 
 def test_get_executor_defaults_to_local_and_reads_options(tmp_path):
