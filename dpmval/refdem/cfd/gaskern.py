@@ -31,6 +31,18 @@ def _idx(d, k, i, j):
     return k, j, i
 
 
+@njit(cache=True, inline="always")
+def _bval(bx, by, bz, d, s, i, j, side):
+    """Component s of the boundary value on the wall of direction d (side 0: lower, 1:
+    upper) at (i, j), the other two positions as in :func:`_idx`: each direction's
+    boundary array keeps the side in its own axis."""
+    if d == 0:
+        return bx[s, j, i, side]
+    if d == 1:
+        return by[s, j, side, i]
+    return bz[s, side, j, i]
+
+
 @njit(cache=True)
 def grad_u(U, bx, by, bz, h):
     """Gauss linear grad(U) at the cells, G[i, j] = d_i U_j (gaussGrad::gradf)."""
@@ -153,12 +165,7 @@ def assemble_u(U, bx, by, bz, kinds, top_in, alpha, alpha_old, U_old, fx, fy, fz
                                     gb[d, r] = 0.0
                                     gb[r, d] = 0.0
                         for s in range(3):
-                            if d == 0:
-                                ubv = bx[s, j, i, side]
-                            elif d == 1:
-                                ubv = by[s, j, side, i]
-                            else:
-                                ubv = bz[s, side, j, i]
+                            ubv = _bval(bx, by, bz, d, s, i, j, side)
                             gb[d, s] = nd * (ubv - U[s, cz, cy, cx]) * db
                         tr = gb[0, 0] + gb[1, 1] + gb[2, 2]
                         xf0 = g * (gb[0, d] - (third * tr if d == 0 else 0.0))
@@ -234,12 +241,7 @@ def assemble_u(U, bx, by, bz, kinds, top_in, alpha, alpha_old, U_old, fx, fy, fz
                         db = 2.0 / h[d]
                         avg = 0.0
                         for s in range(3):
-                            if d == 0:
-                                ubv = bx[s, j, i, side]
-                            elif d == 1:
-                                ubv = by[s, j, side, i]
-                            else:
-                                ubv = bz[s, side, j, i]
+                            ubv = _bval(bx, by, bz, d, s, i, j, side)
                             if kind == FIXED:
                                 vic = 0.0
                                 vbc = ubv
@@ -288,12 +290,7 @@ def face_flux_of(v, bx, by, bz, kinds, area, use_boundary):
                     else:
                         side = 0 if k == 0 else 1
                         if use_boundary[2 * d + side]:
-                            if d == 0:
-                                val = bx[d, j, i, side]
-                            elif d == 1:
-                                val = by[d, j, side, i]
-                            else:
-                                val = bz[d, side, j, i]
+                            val = _bval(bx, by, bz, d, d, i, j, side)
                         elif kinds[2 * d + side] == SYM:
                             val = 0.0
                         else:
