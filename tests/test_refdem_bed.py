@@ -56,6 +56,24 @@ def test_refdem_results_have_their_own_key(tmp_path: Path) -> None:
     assert scene.key_suffix("openfoam") == ""
 
 
+def test_a_fresh_process_finds_the_refdem_backend(tmp_path: Path) -> None:
+    """The key of a refdem bed case in a process that has imported nothing of the
+    adapter (as `dpmval bed --backend refdem` is: its imports are lazy): the adapter is
+    loaded by the key, not left to whoever imported it first (this module does)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from pathlib import Path\n"
+            "from dpmval.execution.key import rendered_key\n"
+            "from dpmval.scenes.bed.scene import BedScene\n"
+            "s = BedScene(); p = s.resolve({'np': 1}, profile='quick')\n"
+            "print(rendered_key(s.render(p, Path(sys.argv[1])), s, 1, 'refdem'))\n")
+    run = subprocess.run([sys.executable, "-c", code, str(tmp_path / "case")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert len(run.stdout.strip()) == 64, run.stdout
+
+
 def test_resume_is_exact(tmp_path: Path) -> None:
     """Interrupted after its first snapshot and resumed, the run ends in the state of an
     uninterrupted one, bit for bit."""

@@ -65,7 +65,10 @@ def rendered_key(case_dir: Path | str, scene: Any, np: int, backend: str = "open
     ``suffix`` for what the files do not say (a bed resumed from an approximate restart,
     :func:`dpmval.scenes.bed.state.restart_key`); a scene whose backends differ in more
     than the reference DEM's core (the bed's CFD-DEM) adds their digest (``key_suffix``)."""
+    # the producer first: for a reference-code backend it imports the adapters, which
+    # register the backends the scene's key_suffix looks up
+    producer = producer_id(backend)
     if hasattr(scene, "key_suffix"):
         suffix += scene.key_suffix(backend)
-    return case_key(case_dir, producer_id(backend),
+    return case_key(case_dir, producer,
                     extra=f"{scene.name}:{scene.result_version}:np={np}{suffix}")
