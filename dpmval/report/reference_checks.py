@@ -26,10 +26,13 @@ def check_name(u: float) -> str:
     return f"Reference run {u_label(u)} Umf: Tables 4–5 vs paper DPMFoam"
 
 
-def _column_text(v: dict[str, Any]) -> str:
+def _column_text(v: dict[str, Any], window_status: str) -> str:
+    """A column's value against the paper's, and its verdict; the reason only when it is
+    not the window's own (said once, before the columns)."""
     se = f" ± {sig(v['se'], 2)}" if v["se"] == v["se"] else ""
+    why = "" if v["detail"] == window_status else f": {v['detail']}"
     return (f"{v['label']} {sig(v['value'], 4)}{se} {v['unit']} vs {sig(v['paper'], 3)} "
-            f"({v['status']}: {v['detail']})")
+            f"({v['status']}{why})")
 
 
 def velocity_check(u: float, run: dict[str, Any] | None) -> Check:
@@ -55,7 +58,8 @@ def velocity_check(u: float, run: dict[str, Any] | None) -> Check:
         status, measured = "pass", f"{len(passes)} of {len(vs)} columns within tolerance"
     else:
         status, measured = "n/a", "no column could be judged"
-    detail = f"{w['status']} ({w['reason']}); " + "; ".join(_column_text(v) for v in vs)
+    head = w["status"] if w["reason"] in w["status"] else f"{w['status']} ({w['reason']})"
+    detail = f"{head}; " + "; ".join(_column_text(v, w["status"]) for v in vs)
     if run["stats"].get("E_tot_J") == run["stats"].get("E_tot_J"):
         detail += "; " + energy_split_text(run["stats"], run["paper_rows"].get("DPMFoam", {}))
     return Check("bed", check_name(u), TOL_TEXT, status, measured=measured, detail=detail,
