@@ -203,7 +203,7 @@ class ResultCache:
         except FileNotFoundError:
             return None  # another reader moved it first
         try:
-            (dest / "QUARANTINED").write_text(reason + "\n")
+            (dest / "QUARANTINED").write_text(reason + "\n", encoding="utf-8")
         except OSError:
             pass  # the reason is in the warning too
         log.warning("cache entry %s is corrupt (%s): moved to %s; the case is recomputed",
@@ -223,7 +223,7 @@ class ResultCache:
             meta.setdefault("key", key)
             meta.setdefault("stored_at", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
             (tmp / "result.json").write_text(json.dumps(meta, indent=2, default=_jsonable)
-                                             + "\n")
+                                             + "\n", encoding="utf-8")
             if arrays:
                 import numpy as np  # ~0.15 s: only where arrays are written
                 # allow_pickle: numpy's default, named, else mypy matches the ** arrays to it
@@ -237,7 +237,7 @@ class ResultCache:
                 with open(path, "rb+") as fh:
                     os.fsync(fh.fileno())
             (tmp / MANIFEST).write_text(json.dumps({"key": key, "files": listed}, indent=1)
-                                        + "\n")
+                                        + "\n", encoding="utf-8")
             self._install(tmp, entry)
         return entry
 

@@ -66,7 +66,7 @@ def write_atomic(path: Path | str, text: str) -> None:
     # share one and the second rename find it gone
     tmp = path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
     try:
-        tmp.write_text(text)
+        tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -82,7 +82,7 @@ def append_csv_row(path: Path | str, header: Sequence[str], row: Sequence[str]) 
     if not path.is_file():
         w.writerow(header)
     w.writerow(row)
-    with open(path, "a", newline="") as fh:
+    with open(path, "a", encoding="utf-8", newline="") as fh:
         size = fh.tell()
         try:
             fh.write(buf.getvalue())
@@ -228,7 +228,7 @@ def _libc() -> ctypes.CDLL | None:
 def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]) -> None:
     """A CSV of ``rows`` in ``fields`` order, floats to 6 significant figures."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
         w.writeheader()
         for r in rows:
@@ -238,5 +238,5 @@ def write_rows(path: Path, rows: Iterable[dict[str, Any]], fields: Sequence[str]
 
 def read_rows(path: Path) -> list[dict[str, str]]:
     """The rows :func:`write_rows` wrote (strings; a reanalysis converts what it needs)."""
-    with open(path, newline="") as fh:
+    with open(path, encoding="utf-8", newline="") as fh:
         return list(csv.DictReader(fh))

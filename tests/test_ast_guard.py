@@ -24,7 +24,7 @@ import pytest
 
 from dpmval import ast_guard
 
-SOURCE = Path(ast.__file__).read_text()
+SOURCE = Path(ast.__file__).read_text(encoding="utf-8")
 
 
 @contextmanager

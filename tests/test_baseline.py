@@ -135,12 +135,13 @@ def test_measure_takes_the_band_from_the_members():
 def test_baseline_file_round_trip_and_bad_files(tmp_path):
     rows = [KNOWN, FINE]
     path = tmp_path / "b.json"
-    path.write_text(baseline_data.dumps(rows, {"label": "DPMFoam v1912", "commit": "abc"}))
+    path.write_text(baseline_data.dumps(rows, {"label": "DPMFoam v1912", "commit": "abc"}),
+                    encoding="utf-8")
     b = baseline_data.load(path)
     assert b.label == "DPMFoam v1912" and b.row("jt", "s") == KNOWN
-    assert json.loads(path.read_text())["provenance"]["commit"] == "abc"
+    assert json.loads(path.read_text(encoding="utf-8"))["provenance"]["commit"] == "abc"
     for bad in ("", "{}", '{"rows": [{"key": 1}]}'):
-        path.write_text(bad)
+        path.write_text(bad, encoding="utf-8")
         with pytest.raises(ParameterError):
             baseline_data.load(path)
 
@@ -201,7 +202,7 @@ def test_a_set_up_change_fails_the_baseline_gate(tmp_path, capsys):
                              "failure") for ln in named), named
     assert lines[-1].startswith("report: ") and "new failures: Impulse vs paper's" in \
         lines[-1], lines[-1]
-    verdict = json.loads((tmp_path / "r" / "verdict.json").read_text())
+    verdict = json.loads((tmp_path / "r" / "verdict.json").read_text(encoding="utf-8"))
     assert verdict["gates"]["baseline"] and verdict["gates"]["paper"]
 
 
@@ -223,7 +224,7 @@ def _validate(tmp_path, gate: list[str], codes: dict[str, int], gated: list[str]
             (reports / "verdict.json").write_text(json.dumps({
                 "sentence": "16 pass, 6 fail against the paper — all 6 known deviations of "
                             "DPMFoam v1912, unchanged",
-                "gates": {"paper": ["Gross sliding …"], "baseline": gated}}))
+                "gates": {"paper": ["Gross sliding …"], "baseline": gated}}), encoding="utf-8")
             lines = ["Gross sliding …"] if mode == "paper" else gated
             return 1 if lines else 0
         return codes.get(name, 0)

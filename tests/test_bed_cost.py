@@ -105,13 +105,13 @@ def test_bed_cost_reads_a_real_cases_log_and_occupancy(tmp_path, capsys):
     # last (no steps after it)
     assert [round(p["time"], 6) for p in fit["points"]] == [0.001, 0.002, 0.003, 0.004, 0.005]
     logs = [gzip.open(p, "rt").read() for p in (case / "reduced" / "logs").glob("*.gz")]
-    logs.append((case / "log.DPMFoam").read_text())
+    logs.append((case / "log.DPMFoam").read_text(encoding="utf-8"))
     log_sub = {float(line.split()[0]) for text in logs for line in text.splitlines()
                if "move-collide" in line}  # a step of one sub-cycle prints no line
     assert {p["subcycles"] for p in fit["points"]} <= log_sub | {1.0}
     # the pairs come from the snapshot's counts, i.e. the particles the solver holds
     snap = np.load(case / "reduced" / "snap" / "0.003.npz")
-    params = json.loads((case / "case.json").read_text())["parameters"]
+    params = json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]
     assert snap["count"].sum() == params["n_particles"]
     p3 = next(p for p in fit["points"] if round(p["time"], 6) == 0.003)
     assert p3["pairs"] == pytest.approx(_brute_force(snap["count"], 1, 6, 20)[0])

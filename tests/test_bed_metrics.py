@@ -146,7 +146,7 @@ def test_another_bed_renders_without_code_changes(tmp_path):
                             "particle_diameter": 0.002, "bed_height": 0.08,
                             "inlet_velocity": 1.1, "np": 2})
     case = scene.render(params, tmp_path / "other")
-    text = (case / "0" / "U.air").read_text()
+    text = (case / "0" / "U.air").read_text(encoding="utf-8")
     assert "(0 0 1.1)" in text
     xyz = initial_positions(params)
     check_packing(xyz, params)
@@ -183,7 +183,7 @@ def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
     assert row["paper_DPMFoam_E_pot_pct"] == 96.3
     assert row["wall_s_per_simulated_s"] == 50.0
     path = write_summary([row], tmp_path / "bed_summary.csv")
-    header = path.read_text().splitlines()[0].split(",")
+    header = path.read_text(encoding="utf-8").splitlines()[0].split(",")
     assert header[:13] == ["u_over_umf", "mean_bed_height_m", "rms_bed_height_m",
                            "expansion_frequency_Hz", "E_tot_J", "E_pot_pct", "E_gran_pct",
                            "E_conv_pct", "E_rot_pct", "wall_s", "simulated_s",
@@ -192,7 +192,7 @@ def test_summary_puts_the_paper_values_beside_a_paper_bed_run(tmp_path):
     # another velocity later adds a row; the same label replaces its row
     write_summary([{**row, "label": "u2umf", "u_over_umf": 2.0}], path)
     write_summary([{**row, "mean_bed_height_m": 0.1}], path)
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["label"], r["mean_bed_height_m"]) for r in rows] == [("u1.5umf", "0.1"),
                                                                      ("u2umf", "0.09")]
@@ -207,11 +207,11 @@ def test_segments_end_on_write_times_and_restore_the_end_time(tmp_path):
     assert segment_end(params, 0.37) == pytest.approx(0.87)
     assert segment_end(params, 19.8) == 20.0
     case = scene.render(params, tmp_path / "c")
-    before = (case / "system" / "controlDict").read_text()
+    before = (case / "system" / "controlDict").read_text(encoding="utf-8")
     set_end_time(case, 0.5)
-    assert "endTime         0.5;" in (case / "system" / "controlDict").read_text()
+    assert "endTime         0.5;" in (case / "system" / "controlDict").read_text(encoding="utf-8")
     set_end_time(case, 20.0)
-    assert (case / "system" / "controlDict").read_text() == before
+    assert (case / "system" / "controlDict").read_text(encoding="utf-8") == before
 
 
 def test_settled_packing_calls_refdem_once_and_caches(monkeypatch):
@@ -243,7 +243,7 @@ def test_pressure_files_are_stitched_across_restarts(tmp_path):
     def dat(path, times, value, mtime):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("# Time  areaAverage(p)\n" + "".join(f"{t:g}\t{value}\n"
-                                                             for t in times))
+                                                             for t in times), encoding="utf-8")
         os.utime(path, (mtime, mtime))
 
     for name, v in (("pressureDrop", 100.0), ("pressureTop", 0.0)):

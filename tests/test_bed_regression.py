@@ -39,7 +39,7 @@ def _member(ref: Path, dest: Path, shift: float = 0.0, end: float = 0.1,
     case = dest / "case"
     (case / "reduced").mkdir(parents=True)
     shutil.copytree(ref / "postProcessing", case / "postProcessing")
-    with open(ref / "reduced" / "series.csv") as fh:
+    with open(ref / "reduced" / "series.csv", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     rows = [r for r in rows if float(r["time"]) <= 0.1 + 1e-9]
     h = np.array([float(r["mean_height_m"]) for r in rows])
@@ -48,13 +48,13 @@ def _member(ref: Path, dest: Path, shift: float = 0.0, end: float = 0.1,
     for r in rows:
         if float(r["time"]) > after:
             r["mean_height_m"] = repr(float(r["mean_height_m"]) + shift * span)
-    with open(case / "reduced" / "series.csv", "w", newline="") as fh:
+    with open(case / "reduced" / "series.csv", "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     p = bed_state.settings_at(ref, 0.1)
     p.update(params)
-    (case / "case.json").write_text(json.dumps({"parameters": p}))
+    (case / "case.json").write_text(json.dumps({"parameters": p}), encoding="utf-8")
     return case
 
 
@@ -137,7 +137,8 @@ def test_a_quick_bed_shorter_than_the_noise_is_judged_in_the_noise_units(ref, tm
 
 
 def test_a_noise_of_the_old_layout_reads_as_none(ref):
-    (ref / bed_state.NOISE_FILE).write_text("quantity,noise,measured_by\nE_tot_J,0.1,x\n")
+    (ref / bed_state.NOISE_FILE).write_text("quantity,noise,measured_by\nE_tot_J,0.1,x\n",
+                                            encoding="utf-8")
     assert br.read_noise(ref) == {}
 
 

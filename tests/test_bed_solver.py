@@ -25,7 +25,7 @@ SMALL = ["--set", "width=0.03", "--set", "depth=0.005", "--set", "height=0.1",
 
 
 def _summary(path) -> list[dict[str, str]]:
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
 
 
@@ -52,7 +52,7 @@ def test_resume_continues_from_the_last_reduced_time(tmp_path):
     # the same call again: a cache hit that leaves the finished case as it is
     assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
                  "--set", "end_time=0.004", "--set", "segment_time=0.002"]) == 0
-    assert json.loads((out / "u2umf" / "result.json").read_text())["cached"] is True
+    assert json.loads((out / "u2umf" / "result.json").read_text(encoding="utf-8"))["cached"] is True
     assert _raw_times(case) == ["0.004"] and len(read_series(case)["time"]) == 4
     assert main(["bed", "--profile", "smoke", "--out", str(out), *SMALL,
                  "--set", "end_time=0.007", "--set", "segment_time=0.002", "--resume"]) == 0
@@ -61,9 +61,9 @@ def test_resume_continues_from_the_last_reduced_time(tmp_path):
     assert len(logs) == 3
     resumed = gzip.decompress(logs[2].read_bytes()).decode()
     assert "Time = 0.00405" in resumed and "Time = 0.001\n" not in resumed
-    log = (case / "log.DPMFoam").read_text()
+    log = (case / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.00605" in log and "Time = 0.007" in log
-    assert "endTime         0.007;" in (case / "system" / "controlDict").read_text()
+    assert "endTime         0.007;" in (case / "system" / "controlDict").read_text(encoding="utf-8")
     series = read_series(case)
     np.testing.assert_allclose(series["time"], np.arange(1, 8) * 0.001)
     np.testing.assert_array_equal(series["mean_height_m"][:4], first["mean_height_m"])
@@ -113,12 +113,12 @@ def test_smoke_profile_end_to_end(tmp_path):
     series = np.genfromtxt(run / "series.csv", delimiter=",", names=True)
     assert len(series) == 5 and np.all(series["n_particles"] == 24750)
     assert _raw_times(run / "case") == ["0.01"]
-    result = json.loads((run / "result.json").read_text())
+    result = json.loads((run / "result.json").read_text(encoding="utf-8"))
     # a second call is a cache hit and rewrites the same summary
     assert main(["bed", "--profile", "smoke", "--out", str(out), "--no-progress"]) == 0
     again = _summary(out / "bed_summary.csv")[0]
     assert again["mean_bed_height_m"] == row["mean_bed_height_m"]
-    assert json.loads((run / "result.json").read_text())["cached"] is True
+    assert json.loads((run / "result.json").read_text(encoding="utf-8"))["cached"] is True
     assert result["cached"] is False
     assert _raw_times(run / "case") == ["0.01"]  # the hit left the finished case alone
 

@@ -43,7 +43,7 @@ def _bed(out, end: float, *extra: str) -> int:
 
 
 def _params(case):
-    return json.loads((case / "case.json").read_text())["parameters"]
+    return json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]
 
 
 def test_fold_keeps_the_window_means_and_the_snapshot_planes(tmp_path, monkeypatch):
@@ -86,7 +86,8 @@ def test_block_means_keep_a_linear_signal():
 def _probe(path, t, p):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("# Time\tareaAverage(p)\n" + "".join(f"{a:.9g}\t{b:.9g}\n"
-                                                       for a, b in zip(t, p, strict=True)))
+                                                       for a, b in zip(t, p, strict=True)),
+                                                           encoding="utf-8")
 
 
 def test_window_means_weigh_time_not_rows(tmp_path):
@@ -136,7 +137,7 @@ def small_run(tmp_path_factory):
 def test_saved_state_resumes_on_a_fresh_machine_exactly(small_run, monkeypatch):
     """Uninterrupted 0 -> 16 ms against 0 -> 8 ms, save, delete everything, resume to 16."""
     run = small_run
-    state = json.loads((run.state / "state.json").read_text())
+    state = json.loads((run.state / "state.json").read_text(encoding="utf-8"))
     assert state["restart_time_s"] == pytest.approx(0.008) and state["exact"] is True
     assert state["n_ranks"] == 2 and state["parameters"] == _params(run.at8)
     # the skeleton reads like a case: the same metrics as the case it came from
@@ -150,7 +151,7 @@ def test_saved_state_resumes_on_a_fresh_machine_exactly(small_run, monkeypatch):
     # a new machine: no case, no cache; --resume found the state and continued from 8 ms
     case = run.case
     assert (case / bed_state.RESTORED_FILE).is_file()
-    log = (case / "log.DPMFoam").read_text()
+    log = (case / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.00805" in log and "Time = 0.00795" not in log
     s_whole, s_part = read_series(run.whole), read_series(case)
     np.testing.assert_array_equal(s_part["time"], s_whole["time"])
@@ -171,13 +172,14 @@ def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
     states.mkdir(parents=True)
     (states / "state.json").write_text(json.dumps({
         "parameters": {**params, "youngs_modulus": 5e7, "end_time": 9.0},
-        "restart_time_s": 1.0, "n_ranks": 2}))
+        "restart_time_s": 1.0, "n_ranks": 2}), encoding="utf-8")
     (states / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
     found, misses = restore.find_state([tmp_path / "states"], params)
     assert found is None and misses == ["youngs_modulus: 50000000.0 -> 100000000.0"]
     # only the settings that decide the dynamics count: end_time may differ
     (states / "state.json").write_text(json.dumps({
-        "parameters": {**params, "end_time": 9.0}, "restart_time_s": 1.0, "n_ranks": 2}))
+        "parameters": {**params, "end_time": 9.0}, "restart_time_s": 1.0, "n_ranks": 2}),
+            encoding="utf-8")
     assert restore.find_state([tmp_path / "states"], {**params, "end_time": 2.0})[0] \
         == states
     # but a state past the end asked for is not resumed (0.01 s here)
@@ -193,10 +195,10 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     assert _bed(out, 0.008) == 0
     case = out / "u2umf" / "case"
     dt0 = _params(case)["dt"]
-    control = (case / "system" / "controlDict").read_text()
+    control = (case / "system" / "controlDict").read_text(encoding="utf-8")
     assert _bed(out, 0.012, "--resume", "--set", "dt=4e-5") == 2
     assert _params(case)["dt"] == dt0 and not bed_state.read_changes(case)
-    assert (case / "system" / "controlDict").read_text() == control
+    assert (case / "system" / "controlDict").read_text(encoding="utf-8") == control
     assert _bed(out, 0.012, "--set", "dt=4e-5", "--switch-setting", "dt") == 2  # no --resume
     assert _bed(out, 0.012, "--resume", "--switch-setting", "end_time") == 2  # not dynamics
     assert _bed(out, 0.012, "--resume", "--switch-setting", "bogus") == 2
@@ -204,13 +206,13 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     [change] = bed_state.read_changes(case)
     assert change["at_s"] == pytest.approx(0.008) and change["changed"] == {"dt": [dt0, 4e-5]}
     assert _params(case)["dt"] == 4e-5
-    log = (case / "log.DPMFoam").read_text()
+    log = (case / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.00804" in log and "Time = 0.00802" not in log
     assert read_series(case)["time"][-1] == pytest.approx(0.012)
     monkeypatch.setattr(fold, "BLOCK_S", 0.004)
     states = tmp_path / "states" / "small"
     assert main(["bed-state", "save", str(case), "--to", str(states)]) == 0
-    state = json.loads((states / "state.json").read_text())
+    state = json.loads((states / "state.json").read_text(encoding="utf-8"))
     assert state["settings_changes"] == [change] == bed_state.read_changes(states)
     # a fresh machine starting another velocity from that state: found only with the
     # velocity named as switched, its change recorded after the state's own
@@ -226,14 +228,14 @@ def test_resume_with_other_dynamics_is_refused_unless_switched(tmp_path, monkeyp
     first, second = bed_state.read_changes(moved)
     assert first == change and second["at_s"] == pytest.approx(0.012)
     assert second["changed"] == {"u_over_umf": [2.0, 1.5]}
-    log = (moved / "log.DPMFoam").read_text()
+    log = (moved / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.01204" in log and "Time = 0.00004" not in log
 
 
 # -- a save killed, on a full disk; a damaged newest state (issue 28; docs/faults.md) ------
 
 def _t(state) -> float:
-    return json.loads((state / bed_state.STATE_FILE).read_text())["restart_time_s"]
+    return json.loads((state / bed_state.STATE_FILE).read_text(encoding="utf-8"))["restart_time_s"]
 
 
 def _temporaries(dest) -> set[str]:
@@ -254,7 +256,7 @@ def _forked(argv: list[str], stderr=None) -> int:
             if stderr is not None:
                 fd = os.open(stderr, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
                 os.dup2(fd, 2)
-                sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
+                sys.stderr = open(2, "w", encoding="utf-8", buffering=1, closefd=False)  # noqa: SIM115
             rc = main(argv)
         except BaseException:  # noqa: BLE001 - whatever happens, the child exits here
             pass
@@ -355,7 +357,7 @@ def test_a_full_disk_during_a_save_leaves_the_previous_state(small_run, small_di
     ballast = small_disk / "ballast"
     with filled(ballast):
         rc = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
-    text = err.read_text()
+    text = err.read_text(encoding="utf-8")
     assert rc == 3, text
     line = _one_line(text, "dpmval: no space left on device writing ")
     assert f"(file system {small_disk}: " in line, line
@@ -392,7 +394,7 @@ def test_resume_uses_another_state_only_when_named(small_run, tmp_path, capsys, 
     assert _bed(out, 0.016, "--resume", "--state", str(states / "small-16ms")) == 3
     assert _bed(out, 0.016, "--state", str(states / "small-8ms")) == 2  # needs --resume
     assert _bed(out, 0.010, "--resume", "--state", str(states / "small-8ms")) == 0
-    log = (out / "u2umf" / "case" / "log.DPMFoam").read_text()
+    log = (out / "u2umf" / "case" / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.00805" in log and "Time = 0.00795" not in log
     a, b = read_series(out / "u2umf" / "case"), read_series(small_run.whole)
     n = len(a["time"])

@@ -147,9 +147,9 @@ def _fixture_state(root: Path, u: float) -> Path:
     dest = root / f"fixture-u{u:g}"
     shutil.copytree(src, dest, ignore=shutil.ignore_patterns("restart-*.tar.xz"))
     for name in ("state.json", "case.json"):
-        meta = json.loads((dest / name).read_text())
+        meta = json.loads((dest / name).read_text(encoding="utf-8"))
         meta["parameters"]["u_over_umf"] = u
-        (dest / name).write_text(json.dumps(meta))
+        (dest / name).write_text(json.dumps(meta), encoding="utf-8")
     write_state_manifest(dest)  # a deliberate change: the copy's own manifest
     return dest
 
@@ -203,12 +203,13 @@ def test_a_decided_window_gives_verdicts(tmp_path, monkeypatch):
     repeated behind itself, in a tmp dir): every column is judged."""
     dest = _fixture_state(tmp_path, 1.5)
     series = dest / "reduced" / "series.csv"
-    lines = series.read_text().splitlines()
+    lines = series.read_text(encoding="utf-8").splitlines()
     rows = [r.split(",") for r in lines[1:]]
     tail = [r for r in rows if float(r[0]) > 2.785]
     last = float(rows[-1][0])
     extra = [[f"{last + 0.01 * (i + 1):.2f}"] + r[1:] for i, r in enumerate(tail)]
-    series.write_text("\n".join([lines[0]] + [",".join(r) for r in rows + extra]) + "\n")
+    series.write_text("\n".join([lines[0]] + [",".join(r) for r in rows + extra]) + "\n",
+                      encoding="utf-8")
     write_state_manifest(dest)
     monkeypatch.setenv(STATE_ENV, str(tmp_path))
     run = ref_load.load_references()["runs"][1.5]
@@ -234,7 +235,7 @@ def test_bed_summary_carries_the_window_and_the_verdicts(tmp_path):
     row = write_run_outputs({**result, "parameters": params, "arrays": arrays},
                             tmp_path / "u2umf", label="u2umf", profile="paper")
     path = write_summary([row], tmp_path / "bed_summary.csv")
-    got = next(csv.DictReader(open(path)))
+    got = next(csv.DictReader(open(path, encoding="utf-8")))
     assert float(got["window_start_s"]) == pytest.approx(2.79)
     assert got["window_verdict"] == "stationary" and got["window_decided"] == "False"
     assert "1.84 s < 3 s" in got["window_status"] and float(got["last_switch_s"]) == 1.59

@@ -69,7 +69,7 @@ def test_an_interrupted_child_is_ended_with_what_it_started(tmp_path):
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
-    pid = int(pid_file.read_text())
+    pid = int(pid_file.read_text(encoding="utf-8"))
     for _ in range(100):  # reaped by its own parent, or by init once that is gone
         try:
             os.kill(pid, 0)

@@ -199,7 +199,7 @@ def test_paper_cases_within_bounds(tmp_path):
         assert abs(r["impulse_vs_paper_pct"]) < 1 and abs(r["interp_vs_paper_pct"]) < 2
     assert abs(results[8]["impulse_error_pct"]) > 10 and results[8]["checks_passed"]
     assert results[8]["contact_samples"] <= 1
-    with open(tmp_path / "collisions.csv") as fh:
+    with open(tmp_path / "collisions.csv", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     need = {"case", "impulse_Ns", "impulse_theory_Ns", "impulse_error_pct",
             "paper_impulse_Ns", "interp_max_m", "paper_interp_max_m", "e_estimated",
@@ -246,7 +246,7 @@ def test_initial_spin_is_read_and_kept_without_friction(scene, tmp_path, cache):
 def _dat(path, rows):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("# x y z U\n" + "".join(" ".join(repr(float(v)) for v in r) + "\n"
-                                            for r in rows))
+                                            for r in rows), encoding="utf-8")
 
 
 def test_a_trace_file_reads_to_the_same_doubles_and_a_cut_one_is_refused(tmp_path):
@@ -258,7 +258,7 @@ def test_a_trace_file_reads_to_the_same_doubles_and_a_cut_one_is_refused(tmp_pat
     _dat(tmp_path / "a.dat", rows)
     got = _read_dat(str(tmp_path / "a.dat"))
     assert got.shape == (2, 6) and np.array_equal(got, rows)  # bit for bit
-    (tmp_path / "b.dat").write_text("# x y z U\n1 2 3 4 5 6\n7 8 9\n")
+    (tmp_path / "b.dat").write_text("# x y z U\n1 2 3 4 5 6\n7 8 9\n", encoding="utf-8")
     with pytest.raises(HarnessError, match="not a table"):
         _read_dat(str(tmp_path / "b.dat"))
 
@@ -320,7 +320,8 @@ def test_a_cache_folder_that_cannot_be_written_only_means_compiling(tmp_path, mo
     from dpmval.scenes import base
 
     blocked = tmp_path / "file"
-    blocked.write_text("")  # a file where the cache folder would be: every write fails
+    # a file where the cache folder would be: every write fails
+    blocked.write_text("", encoding="utf-8")
     monkeypatch.setenv("DPMVAL_CACHE", str(blocked))
     base.make_environment.cache_clear()
     scene = CollisionScene()

@@ -31,7 +31,7 @@ def test_openfoam_org_without_dpmfoam_is_refused_by_name(tmp_path, monkeypatch, 
     fake.mkdir()
     for app in ("denseParticleFoam", "blockMesh"):
         script = fake / app
-        script.write_text("#!/bin/sh\nexit 0\n")
+        script.write_text("#!/bin/sh\nexit 0\n", encoding="utf-8")
         script.chmod(0o755)
     monkeypatch.setenv("PATH", str(fake))
     with pytest.raises(FoamNotFound) as err:
@@ -58,7 +58,7 @@ def test_the_build_line_is_kept_and_checked_against_the_files(fresh_lookup, monk
     library it loads still have the size, time and inode they had (an upgrade asks again)."""
     first = foam_env.find_foam()
     memo = foam_env._build_memo(str(first.solver_path), first.env)
-    kept = json.loads(memo.read_text())
+    kept = json.loads(memo.read_text(encoding="utf-8"))
     assert kept["build"] == first.build
     assert str(first.solver_path.resolve()) in kept["stamps"]
     assert any("libOpenFOAM" in p for p in kept["stamps"])
@@ -70,11 +70,12 @@ def test_the_build_line_is_kept_and_checked_against_the_files(fresh_lookup, monk
     # a library "upgraded" (its recorded stamp no longer matches): asked again
     lib = next(p for p in kept["stamps"] if "libOpenFOAM" in p)
     kept["stamps"][lib][1] += 1
-    memo.write_text(json.dumps(kept))
+    memo.write_text(json.dumps(kept), encoding="utf-8")
     foam_env.find_foam.cache_clear()
     assert foam_env.find_foam().build == first.build and len(asked) == 1
-    assert json.loads(memo.read_text())["stamps"][lib][1] == kept["stamps"][lib][1] - 1
+    stamps = json.loads(memo.read_text(encoding="utf-8"))["stamps"]
+    assert stamps[lib][1] == kept["stamps"][lib][1] - 1
     # a memo that does not parse is asked past, never served
-    memo.write_text("{not json")
+    memo.write_text("{not json", encoding="utf-8")
     foam_env.find_foam.cache_clear()
     assert foam_env.find_foam().build == first.build and len(asked) == 2

@@ -85,7 +85,7 @@ def test_windows_finds_cases_and_refuses_wrong_paths(bed_out, tmp_path, foam):
     assert [w.u_over_umf for w in found] == pytest.approx([1.5])
     assert ef.windows([tmp_path / "not-yet"]) == []   # validate's bed step has not run
     bogus = tmp_path / "x.txt"
-    bogus.write_text("x")
+    bogus.write_text("x", encoding="utf-8")
     with pytest.raises(ParameterError):
         ef.windows([bogus])
     # the command refuses it before running anything (exit 2: bad input)

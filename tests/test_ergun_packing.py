@@ -228,7 +228,7 @@ def test_the_shipped_packings_verify_and_one_is_the_quick_ergun_beds():
         key = path.stem
         with np.load(path) as z:
             x = z["x"]
-        meta = json.loads(path.with_suffix(".json").read_text())
+        meta = json.loads(path.with_suffix(".json").read_text(encoding="utf-8"))
         assert meta["key"] == key and meta["sha256"] == ps.positions_digest(x)
         assert ps.shipped_problems(key) == []  # its manifest: both files, size and SHA-256
     prof = es.PROFILES["quick"]

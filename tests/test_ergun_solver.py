@@ -40,7 +40,7 @@ def sweep_out(tmp_path_factory):
 
 
 def _rows(out):
-    with open(out / "ergun.csv") as fh:
+    with open(out / "ergun.csv", encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
 
 
@@ -55,7 +55,7 @@ def test_files_and_columns(sweep_out, foam):
         assert 0.2 < float(r["voidage"]) < 0.5 and 0.2 < float(r["alpha_mean"]) < 0.5
         assert float(r["window_start_s"]) < float(r["window_end_s"])
     assert (out / "ergun.png").stat().st_size > 10_000
-    js = json.loads((out / "ergun.json").read_text())
+    js = json.loads((out / "ergun.json").read_text(encoding="utf-8"))
     assert js["umf"]["umf_ergun"] > 0 and math.isfinite(js["umf"]["umf_simulated"])
     assert "MSER" in js["window_method"]
     assert {"check", "alpha_mean", "alpha_layers"} <= set(js["voidage_definition"])

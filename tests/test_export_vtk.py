@@ -64,7 +64,7 @@ def test_export_writes_fields_and_particles_readable_by_meshio(bed_case, tmp_pat
     pvd = ET.parse(out / "particles.pvd").getroot()
     files = [d.get("file") for d in pvd.iter("DataSet")]
     assert files == info["particles"]
-    series = json.loads((out / "fluid.vtu.series").read_text())
+    series = json.loads((out / "fluid.vtu.series").read_text(encoding="utf-8"))
     assert [f["name"] for f in series["files"]] == info["fluid"]
     times = [f["time"] for f in series["files"]]
     assert times == sorted(times)

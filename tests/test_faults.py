@@ -254,17 +254,17 @@ def test_a_killed_holder_leaves_no_stale_lock(tmp_path):
          f"with folder_lock({str(folder)!r}):\n    print('held', flush=True); time.sleep(600)"],
         stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
-    assert f"process {holder.pid}" in lock_path(folder).read_text()
+    assert f"process {holder.pid}" in lock_path(folder).read_text(encoding="utf-8")
     holder.kill()  # SIGKILL: no cleanup code runs
     holder.wait(30)
     with folder_lock(folder):  # the kernel dropped the lock with the process
-        assert f"process {os.getpid()}" in lock_path(folder).read_text()
+        assert f"process {os.getpid()}" in lock_path(folder).read_text(encoding="utf-8")
 
 
 # -- SIGINT during the collision suite ----------------------------------------------------
 
 def _collisions_csv(path: Path) -> list[dict[str, str]]:
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     return [{k: v for k, v in r.items() if k not in ("wall_s", "cached")} for r in rows]
 
@@ -321,8 +321,9 @@ def _first_write(case: Path) -> bool:
     log = next((p for p in logs if p.is_file()), None)
     if not written or log is None:
         return False
-    dt = json.loads((case / "case.json").read_text())["parameters"]["dt"]
-    steps = re.findall(r"^Time = ([0-9.eE+-]+)", log.read_text(errors="replace"), re.M)
+    dt = json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]["dt"]
+    steps = re.findall(r"^Time = ([0-9.eE+-]+)", log.read_text(errors="replace",
+                                                               encoding="utf-8"), re.M)
     return bool(steps) and float(steps[-1]) >= min(written) + 2 * dt
 
 
@@ -475,10 +476,10 @@ def test_a_half_written_store_is_repaired_on_resume(tmp_path, bed_reference, dam
     notes = [ln for ln in resumed.stderr.splitlines() if "bed reducer: " in ln]
     for text in expect:
         assert any(text in ln for ln in notes), (text, notes)
-    log = (case / "log.DPMFoam").read_text()
+    log = (case / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Time = 0.00605" in log and "Time = 0.00595" not in log  # from the 6 ms folder
     worst = _series_close(case, bed_reference)
-    with open(coupling) as fh:  # whole rows only, one per snapshot time it holds
+    with open(coupling, encoding="utf-8") as fh:  # whole rows only, one per snapshot time it holds
         times = [r["time"] for r in csv.DictReader(fh)]
     assert len(times) == len(set(times)) and "0.01" in times
     if damage.startswith("series"):
@@ -507,7 +508,7 @@ def test_cache_info_and_prune(tmp_path, capsys, monkeypatch):
     now = time.time()
     for i, key in enumerate(keys):  # last used 40, 30, 20, 10 days ago
         os.utime(cache.path(key) / MANIFEST, (now - (40 - 10 * i) * 86400,) * 2)
-    (cache.path(keys[3]) / "result.json").write_text("{")  # corrupt
+    (cache.path(keys[3]) / "result.json").write_text("{", encoding="utf-8")  # corrupt
     stale = cache.path(keys[0]).with_name(".tmp-killed-writer")
     stale.mkdir()
     os.utime(stale, (now - 7200,) * 2)

@@ -53,7 +53,8 @@ def test_broken_dictionary_raises_with_log_excerpt(tmp_path, foam):
     case = scene.render(scene.resolve(FEW_STEPS), tmp_path / "broken")
     run_app(case, "blockMesh", progress=False)
     props = case / "constant" / "kinematicCloudProperties"
-    props.write_text(props.read_text().replace("pairSpringSliderDashpot;", "noSuchModel;"))
+    text = props.read_text(encoding="utf-8")
+    props.write_text(text.replace("pairSpringSliderDashpot;", "noSuchModel;"), encoding="utf-8")
     with pytest.raises(SolverError) as err:
         run_app(case, "DPMFoam", progress=False)
     assert "FOAM FATAL" in err.value.log_excerpt
@@ -104,7 +105,7 @@ def test_failed_run_leaves_no_cache_entry(tmp_path, foam, cache, monkeypatch):
     def render_broken(p, case_dir):
         case = real_render(p, case_dir)
         g = case / "constant" / "g"
-        g.write_text(g.read_text().replace("value", "valu"))
+        g.write_text(g.read_text(encoding="utf-8").replace("value", "valu"), encoding="utf-8")
         return case
 
     monkeypatch.setattr(scene, "render", render_broken)
@@ -120,7 +121,8 @@ def test_cli_doctor_and_render_only(tmp_path, capsys, foam):
                  "--out", str(tmp_path)]) == 0
     case = tmp_path / "bed-smoke"
     assert (case / "case.json").is_file() and (case / "system" / "decomposeParDict").is_file()
-    assert "numberOfSubdomains 2;" in (case / "system" / "decomposeParDict").read_text()
+    decompose = (case / "system" / "decomposeParDict").read_text(encoding="utf-8")
+    assert "numberOfSubdomains 2;" in decompose
 
 
 def test_allrun_runs_the_rendered_case_by_hand(tmp_path, foam):
@@ -139,10 +141,10 @@ def test_restart_continues_from_the_latest_time(tmp_path, foam):
     run_app(case, "blockMesh", progress=False)
     run_solver(case, "DPMFoam", progress=False)
     control = case / "system" / "controlDict"
-    control.write_text(control.read_text().replace("endTime         4e-05;",
-                                                   "endTime         8e-05;"))
+    control.write_text(control.read_text(encoding="utf-8").replace("endTime         4e-05;",
+                                                   "endTime         8e-05;"), encoding="utf-8")
     result = run_solver(case, "DPMFoam", progress=False, resume=True)
-    log_text = (case / "log.DPMFoam").read_text()
+    log_text = (case / "log.DPMFoam").read_text(encoding="utf-8")
     assert "Create mesh for time = 4e-05" in log_text
     assert log_text.count("\nTime = ") == 2 and result.last_time == pytest.approx(8e-5)
 
@@ -154,8 +156,8 @@ def test_restart_of_a_decomposed_case_keeps_processor_folders(tmp_path, foam):
     run_app(case, "blockMesh", progress=False)
     run_solver(case, "DPMFoam", np=2, progress=False)
     control = case / "system" / "controlDict"
-    control.write_text(control.read_text().replace("endTime         4e-05;",
-                                                   "endTime         6e-05;"))
+    control.write_text(control.read_text(encoding="utf-8").replace("endTime         4e-05;",
+                                                   "endTime         6e-05;"), encoding="utf-8")
     result = run_solver(case, "DPMFoam", np=2, progress=False, resume=True)
     assert result.last_time == pytest.approx(6e-5)
     assert (case / "processor0" / "2e-05").is_dir()  # not wiped by a fresh decomposePar

@@ -22,7 +22,7 @@ FACADE = {"dpmval", "dpmval.__main__"}
 
 def layering() -> list[set[str]]:
     """The README's arrow line, as groups from the top layer down."""
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
     section = text.split("## Where things are", 1)[1]
     line = next(m.group(1) for m in re.finditer(r"`([^`]*→[^`]*)`", section))
     return [{name.strip() for name in group.split("·")} for group in line.split("→")]
@@ -66,8 +66,8 @@ def imported(tree: ast.AST, name: str, is_package: bool, known: dict[str, Path])
 
 def graph() -> dict[str, set[str]]:
     known = modules()
-    return {name: imported(ast.parse(path.read_text()), name, path.name == "__init__.py",
-                           known)
+    return {name: imported(ast.parse(path.read_text(encoding="utf-8")), name,
+                           path.name == "__init__.py", known)
             for name, path in known.items()}
 
 
@@ -148,7 +148,7 @@ def test_function_level_imports_say_why():
     dependency and says so in a comment on its line."""
     bad = []
     for path in sorted(modules().values()):
-        lines = path.read_text().splitlines()
+        lines = path.read_text(encoding="utf-8").splitlines()
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 for n in ast.walk(node):
@@ -195,5 +195,5 @@ def test_no_module_over_600_lines():
     """A module is one concept; past 600 lines it is several (split by concept, not by
     line count)."""
     long = sorted(f"{p.relative_to(ROOT)}: {n}" for p in modules().values()
-                  if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES)
+                  if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES)
     assert not long, "modules over 600 lines:\n" + "\n".join(long)

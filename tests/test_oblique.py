@@ -141,12 +141,12 @@ def test_oblique_command_smoke(tmp_path: Path, capsys) -> None:
     out = tmp_path / "results" / "oblique"
     code = main(["oblique", "--profile", "smoke", "--out", str(out), "--max-cores", "2"])
     assert code == 1
-    with open(out / "oblique.csv", newline="") as fh:
+    with open(out / "oblique.csv", encoding="utf-8", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 2 * 2 * 2 * 3
     for name in ("fig_oblique_psi.png", "fig_oblique_convergence.png"):
         assert (out / name).stat().st_size > 10_000
-    summ = json.loads((out / "oblique_summary.json").read_text())
+    summ = json.loads((out / "oblique_summary.json").read_text(encoding="utf-8"))
     assert summ["agreement"]["cases"] == 8
     assert max(v for k, v in summ["agreement"].items() if k.startswith("max_rel_")) < 1e-9
     kept = [c for c in summ["checks"] if c["backend"] == "refdem-kept"]
@@ -159,7 +159,7 @@ def test_oblique_command_smoke(tmp_path: Path, capsys) -> None:
     assert fine and all(float(r["spin1_error_pct"]) < -2.0 for r in fine)
     assert np.isfinite([float(r["psi2_compliant"]) for r in rows]).all()
     code = main(["oblique", "--profile", "smoke", "--out", str(out)])
-    with open(out / "oblique.csv", newline="") as fh:
+    with open(out / "oblique.csv", encoding="utf-8", newline="") as fh:
         again = list(csv.DictReader(fh))
     assert code == 1 and all(r["cached"] == "True" for r in again)
     # the report on this run, judged against the shipped baseline (its smoke-profile rows):
@@ -172,7 +172,7 @@ def test_oblique_command_smoke(tmp_path: Path, capsys) -> None:
                  str(tmp_path / "report"), "--no-pdf", "--gate", "paper"]) == 1
     printed = capsys.readouterr().out
     assert "gate paper: Gross sliding: tangential impulse" in printed
-    verdict = json.loads((tmp_path / "report" / "verdict.json").read_text())
+    verdict = json.loads((tmp_path / "report" / "verdict.json").read_text(encoding="utf-8"))
     assert verdict["gates"]["baseline"] == [], verdict["gates"]["baseline"]
     assert verdict["sentence"].endswith("known deviations of DPMFoam v1912, unchanged"), \
         verdict["sentence"]
@@ -182,7 +182,7 @@ def test_oblique_command_smoke(tmp_path: Path, capsys) -> None:
     assert status["Gross sliding: spin after the impact vs rigid-body theory "
                   "(refdem, kept)"] == "pass"
     assert status["refdem reproduces DPMFoam's tangential numbers"] == "pass"
-    html = (tmp_path / "report" / "index.html").read_text()
+    html = (tmp_path / "report" / "index.html").read_text(encoding="utf-8")
     tables = parse(html).tables
     assert {"table-oblique-ab", "table-oblique-verdicts", "table-oblique-sliding"} <= set(
         tables)

@@ -94,7 +94,7 @@ def test_values_are_coerced_from_strings():
 
 def _rebound_mu(case) -> dict[str, float]:
     """The ``mu`` of each patch in the rendered localInteractionCoeffs, as DPMFoam reads it."""
-    text = (case / "constant" / "kinematicCloudProperties").read_text()
+    text = (case / "constant" / "kinematicCloudProperties").read_text(encoding="utf-8")
     block = text[text.index("localInteractionCoeffs"):text.index("heatTransferModel")]
     return {m[0]: float(m[1]) for m in re.findall(
         r"(\w+)\s*\{\s*type rebound;\s*e\s+[^;]+;\s*mu\s+([^;]+);", block)}
@@ -124,7 +124,7 @@ def test_a_state_saved_before_front_back_friction_existed_still_resumes(tmp_path
     state = tmp_path / "states" / "old"
     state.mkdir(parents=True)
     (state / bed_state.STATE_FILE).write_text(json.dumps(
-        {"parameters": saved, "restart_time_s": 1.0, "n_ranks": 1}))
+        {"parameters": saved, "restart_time_s": 1.0, "n_ranks": 1}), encoding="utf-8")
     (state / f"{bed_state.RESTART_PREFIX}processor0.tar.xz").write_bytes(b"")
     assert restore.find_state([tmp_path / "states"], params) == (state, [])
     other = scene.resolve({"end_time": 2.0, "front_back_friction": 0})

@@ -161,11 +161,11 @@ def test_package_fingerprint_sees_every_edit(tmp_path: Path) -> None:
     from dpmval.execution.key import package_fingerprint
 
     (tmp_path / "refdem").mkdir()
-    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics\n")
+    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics\n", encoding="utf-8")
     seen = {package_fingerprint(tmp_path)}
-    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics  # \n")
+    (tmp_path / "refdem" / "contact.py").write_text("import dpmval.physics  # \n", encoding="utf-8")
     seen.add(package_fingerprint(tmp_path))
-    (tmp_path / "physics.py").write_text("")
+    (tmp_path / "physics.py").write_text("", encoding="utf-8")
     seen.add(package_fingerprint(tmp_path))
     (tmp_path / "physics.py").rename(tmp_path / "params.py")
     seen.add(package_fingerprint(tmp_path))

@@ -39,7 +39,7 @@ def test_bed_command_runs_refdem_into_the_bed_store(tmp_path: Path) -> None:
     p = read_pressure(case)
     assert len(p["time"]) == 4 and np.all(p["p_top"] == 0.0) and np.all(p["p_bottom"] > 0)
     assert (case / "reduced" / "coupling.csv").is_file()
-    assert "u2umf" in (out / "bed_summary.csv").read_text()
+    assert "u2umf" in (out / "bed_summary.csv").read_text(encoding="utf-8")
     with np.load(case / STATE_DIR / STATE_FILE) as z:
         assert int(z["steps"]) == 4
 

@@ -50,8 +50,9 @@ def _render_and_run(scene: BedScene, params: dict, case: Path, tight: bool = Fal
     scene.render(params, case)
     if tight:
         fvs = case / "system" / "fvSolution"
-        fvs.write_text(re.sub(r"solvers\s*\{.*?\n\}\n", TIGHT_SOLVERS, fvs.read_text(),
-                              count=1, flags=re.S))
+        text = fvs.read_text(encoding="utf-8")
+        fvs.write_text(re.sub(r"solvers\s*\{.*?\n\}\n", TIGHT_SOLVERS, text, count=1, flags=re.S),
+                       encoding="utf-8")
     run_app(case, "blockMesh", progress=False)
     run_solver(case, "DPMFoam", progress=False)
 
@@ -74,13 +75,13 @@ def test_mesh_faces_and_map_match_blockmesh(tmp_path: Path) -> None:
     scene.render(params, tmp_path / "case")
     control = tmp_path / "case" / "system" / "controlDict"
     control.write_text(re.sub(r"writeFormat\s+binary;", "writeFormat ascii;",
-                              control.read_text()))
+                              control.read_text(encoding="utf-8")), encoding="utf-8")
     run_app(tmp_path / "case", "blockMesh", progress=False)
     poly = tmp_path / "case" / "constant" / "polyMesh"
-    text = (poly / "points").read_text()
+    text = (poly / "points").read_text(encoding="utf-8")
     pts = np.array(re.findall(r"\(([-0-9.e]+) ([-0-9.e]+) ([-0-9.e]+)\)", text), float)
     faces = [tuple(int(v) for v in m.split())
-             for m in re.findall(r"4\(([0-9 ]+)\)", (poly / "faces").read_text())]
+             for m in re.findall(r"4\(([0-9 ]+)\)", (poly / "faces").read_text(encoding="utf-8"))]
     assert len(faces) == len(read_label_list(poly / "owner"))
     for f in faces:
         p = pts[list(f)]
@@ -119,7 +120,7 @@ def test_fixed_bed_ergun_points_match_dpmfoam(tmp_path: Path) -> None:
         foam = run_point(setup, f * prof.umf, "fixed", tmp_path, end_time=end,
                          min_start=end / 2)
         case = Path(foam.case_dir)
-        params = json.loads((case / "case.json").read_text())["parameters"]
+        params = json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]
         system = build(case, params)
         t, dp = [], []
         rho, height, g = params["gas_density"], params["height"], params["gravity"]
@@ -163,7 +164,7 @@ def test_single_particle_terminal_velocity_matches_dpmfoam(tmp_path: Path) -> No
     1 % of the drag law's terminal velocity (what is left is the gas the particle drags
     along with it, and e^-8.6 of the start)."""
     pos = tmp_path / "pos.txt"
-    pos.write_text("0.003 0.0123 0.305\n")
+    pos.write_text("0.003 0.0123 0.305\n", encoding="utf-8")
     scene = BedScene()
     params = scene.resolve(dict(SETTLE, positions_file=str(pos)))
     case = tmp_path / "case"

@@ -142,7 +142,8 @@ def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foa
     state's time, the lever's edit is in its fvSolution, the rows carry a speedup and
     deviations from stock and from the state's own settings; a reanalysis rebuilds them."""
     monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache"))
-    t0 = json.loads((ref_load.reference_dir() / "state.json").read_text())["restart_time_s"]
+    state = (ref_load.reference_dir() / "state.json").read_text(encoding="utf-8")
+    t0 = json.loads(state)["restart_time_s"]
     window = 5e-4
     summary = sl.bench_bed_state_levers(tmp_path, window_s=window,
                                         levers=[sl.REFERENCE_LABEL,
@@ -150,28 +151,31 @@ def test_state_levers_continue_the_reference_state_with_each_lever(tmp_path, foa
     assert [r["setting"] for r in summary["rows"]] == ["stock", sl.REFERENCE_LABEL,
                                                        "reference+nCorrectors=1"]
     cases = tmp_path / "bed_state_levers" / "cases"
-    fv = (cases / "reference_nCorrectors=1" / "system" / "fvSolution").read_text()
+    fv = (cases / "reference_nCorrectors=1" / "system" / "fvSolution").read_text(encoding="utf-8")
     assert "nCorrectors     1;" in fv
-    assert "nCorrectors     2;" in (cases / "stock" / "system" / "fvSolution").read_text()
-    stock_cloud = (cases / "stock" / "constant" / "kinematicCloudProperties").read_text()
+    stock = cases / "stock"
+    assert "nCorrectors     2;" in (stock / "system" / "fvSolution").read_text(encoding="utf-8")
+    stock_cloud = (stock / "constant" / "kinematicCloudProperties").read_text(encoding="utf-8")
     assert "1e+08" in stock_cloud or "100000000" in stock_cloud
     # the paper's gas step for every setting but the dt lever, whatever the state ran at
     for name in ("stock", "reference_nCorrectors=1"):
-        assert "deltaT          2e-05;" in (cases / name / "system" / "controlDict").read_text()
+        control = (cases / name / "system" / "controlDict").read_text(encoding="utf-8")
+        assert "deltaT          2e-05;" in control
     for case in cases.iterdir():
-        series = (case / "reduced" / "series.csv").read_text().splitlines()
+        series = (case / "reduced" / "series.csv").read_text(encoding="utf-8").splitlines()
         last = float(series[-1].split(",")[0])
         assert last == pytest.approx(t0 + window, abs=1e-9)
     table = tmp_path / "bed_state_levers" / "levers.csv"
-    rows = list(csv.DictReader(open(table)))
+    rows = list(csv.DictReader(open(table, encoding="utf-8")))
     ref, lever = rows[1], rows[2]
     assert float(lever["speedup"]) > 0 and float(lever["steps"]) >= 25
     assert float(lever["start_s"]) == t0
     assert float(ref["max_dev_ref_pct"]) == 0.0  # the reference against itself
     assert math.isfinite(float(lever["max_dev_ref_pct"]))
-    table.write_text(table.read_text().replace(",stable,", ",,", 1))  # a lost status
+    table.write_text(table.read_text(encoding="utf-8").replace(",stable,", ",,", 1),
+                     encoding="utf-8")  # a lost status
     assert main(["bench", "bed-state-levers", "--reanalyze", "--out", str(tmp_path)]) == 0
-    again = list(csv.DictReader(open(table)))
+    again = list(csv.DictReader(open(table, encoding="utf-8")))
     assert [r["max_dev_ref_pct"] for r in again] == [r["max_dev_ref_pct"] for r in rows]
     assert [r["wall_s"] for r in again] == [r["wall_s"] for r in rows]
     assert [r["status"] for r in again] == [r["status"] for r in rows]

@@ -28,7 +28,7 @@ def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
     results = copy_fixtures(tmp / "results")
     summary = build_report(results, tmp / "reports", pdf=False)
-    html = (tmp / "reports" / "index.html").read_text()
+    html = (tmp / "reports" / "index.html").read_text(encoding="utf-8")
     return {"summary": summary, "html": html, "doc": parse(html), "results": results}
 
 
@@ -64,7 +64,7 @@ def test_layout_finds_fixtures_and_skips_case_folders(tmp_path):
     junk = results / "bed" / "u2umf" / "case"
     (junk / "processor0" / "0.1").mkdir(parents=True)
     (junk / "reduced").mkdir()
-    (junk / "reduced" / "series.csv").write_text("time,mean_height_m\n0,1\n")
+    (junk / "reduced" / "series.csv").write_text("time,mean_height_m\n0,1\n", encoding="utf-8")
     (junk / "snap.png").write_bytes(b"x")
     layout = paths.Layout(results)
     assert layout.table("collisions").name == "collisions.csv"
@@ -229,7 +229,7 @@ def test_provenance_lists_every_case_key(built):
 
 def test_no_results_at_all(tmp_path):
     summary = build_report(tmp_path / "empty", tmp_path / "out", pdf=False)
-    html = (tmp_path / "out" / "index.html").read_text()
+    html = (tmp_path / "out" / "index.html").read_text(encoding="utf-8")
     assert summary["overall"] == "incomplete"
     # every check misses its results, but the reference bed run's: it ships in the package
     assert all(c.status == "missing" for c in summary["checks"]
@@ -249,12 +249,12 @@ def test_partial_results_only_ergun(tmp_path):
     results = tmp_path / "results"
     (results / "ergun").mkdir(parents=True)
     (results / "ergun" / "ergun.csv").write_text(
-        (FIXTURES / "ergun" / "ergun.csv").read_text())
+        (FIXTURES / "ergun" / "ergun.csv").read_text(encoding="utf-8"), encoding="utf-8")
     summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
     by = {c.name: c.status for c in summary["checks"]}
     assert by["Δp vs Ergun below 0.6 Umf"] == "pass"
     assert by["Impulse vs paper's DPMFoam"] == "missing"
-    html = (tmp_path / "out" / "index.html").read_text()
+    html = (tmp_path / "out" / "index.html").read_text(encoding="utf-8")
     assert "dpmval collisions" in html and "table-ergun" in parse(html).tables
 
 
@@ -262,11 +262,11 @@ def test_broken_files_do_not_crash(tmp_path):
     results = tmp_path / "results"
     for sub in ("collisions", "bed", "ergun", "bench"):
         (results / sub).mkdir(parents=True)
-    (results / "collisions" / "collisions.csv").write_text("not,a\n\"broken")
-    (results / "bed" / "bed_summary.csv").write_text("")
-    (results / "ergun" / "ergun.csv").write_text("u_m_s,dp_Pa\nabc,def\n")
-    (results / "bench" / "x.json").write_text("{not json")
-    (results / "collisions" / "force_time.csv").write_text("case,t_s\n1,2\n")
+    (results / "collisions" / "collisions.csv").write_text("not,a\n\"broken", encoding="utf-8")
+    (results / "bed" / "bed_summary.csv").write_text("", encoding="utf-8")
+    (results / "ergun" / "ergun.csv").write_text("u_m_s,dp_Pa\nabc,def\n", encoding="utf-8")
+    (results / "bench" / "x.json").write_text("{not json", encoding="utf-8")
+    (results / "collisions" / "force_time.csv").write_text("case,t_s\n1,2\n", encoding="utf-8")
     summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
     assert summary["html"].is_file()
     assert all(c.status in ("missing", "n/a", "fail") for c in summary["checks"]
@@ -377,9 +377,9 @@ def test_stale_results_are_flagged(tmp_path):
     repo = tmp_path / "repo"
     (repo / "dpmval" / "commands").mkdir(parents=True)
     code = repo / "dpmval" / "commands" / "ergun.py"
-    code.write_text("# producer\n")
+    code.write_text("# producer\n", encoding="utf-8")
     table = tmp_path / "ergun.csv"
-    table.write_text("u_m_s\n1\n")
+    table.write_text("u_m_s\n1\n", encoding="utf-8")
     old = time.time() - 3600
     os.utime(table, (old, old))
     fr = provenance.freshness("ergun", table, None, repo_root=repo)
@@ -394,7 +394,7 @@ def test_stale_banner_in_html(tmp_path, monkeypatch):
     os.utime(results / "ergun" / "ergun.csv", (old, old))
     monkeypatch.setattr(paths, "producer_files", lambda s, r=None: [Path(provenance.__file__)])
     summary = build_report(results, tmp_path / "out", pdf=False, figures=False)
-    html = (tmp_path / "out" / "index.html").read_text()
+    html = (tmp_path / "out" / "index.html").read_text(encoding="utf-8")
     assert "Possibly stale" in html
     erg = [c for c in summary["checks"] if c.section == "ergun"]
     assert all(c.stale for c in erg)
@@ -438,7 +438,7 @@ def test_report_from_a_real_run(tmp_path):
     assert main(["collisions", "--cases", "1,14,26", "--backend", "both",
                  "--out", str(results / "collisions")]) == 0
     summary = build_report(results, tmp_path / "out", pdf=False)
-    doc = parse(summary["html"].read_text())
+    doc = parse(summary["html"].read_text(encoding="utf-8"))
     produced = pd.read_csv(results / "collisions" / "collisions.csv")
     rows = {int(r[0]): r for r in doc.tables["table-collisions-1"]["body"]
             + doc.tables["table-collisions-2"]["body"]}
@@ -464,7 +464,7 @@ def test_real_collisions_output(tmp_path):
     summary = build_report(results, tmp_path / "out", pdf=False)
     c = {x.name: x for x in summary["checks"] if x.section == "collisions"}
     assert all(x.status == "pass" for x in c.values()), c
-    html = summary["html"].read_text()
+    html = summary["html"].read_text(encoding="utf-8")
     doc = parse(html)
     assert [int(r[0]) for r in doc.tables["table-refdem"]["body"]] == [1, 8, 17, 26]
     assert "20 of 20 pass" in html
@@ -482,7 +482,7 @@ def test_bed_key_from_run_folder(tmp_path):
     results = copy_fixtures(tmp_path / "results")
     (results / "bed" / "u1.5umf" / "result.json").write_text(
         '{"key": "' + "ab" * 32 + '", "stored_at": "2026-01-02T03:04:05+0000", '
-        '"parameters": {"u_over_umf": 1.5}}')
+        '"parameters": {"u_over_umf": 1.5}}', encoding="utf-8")
     secs = {"bed": load.load_bed(paths.Layout(results))}
     rows = {r["case"]: r for r in provenance.provenance_rows(secs)}
     assert rows["u/Umf = 1.5"]["key"] == "ab" * 32

@@ -129,7 +129,8 @@ def page_width(html: Path, tmp: Path, width: int = 1280) -> dict:
     """The document's scroll width and the window's, in headless Chromium at ``width``
     (a copy of the page with a measuring script; the page itself has none)."""
     probe = tmp / f"probe-{width}.html"
-    probe.write_text(html.read_text().replace("</body>", MEASURE + "</body>"))
+    probe.write_text(html.read_text(encoding="utf-8").replace("</body>", MEASURE + "</body>"),
+                     encoding="utf-8")
     proc = chromium([f"--window-size={width},900", "--virtual-time-budget=5000", "--dump-dom",
                      probe.resolve().as_uri()], timeout=180)
     m = re.search(r'data-measure="([^"]*)"', proc.stdout)
@@ -184,6 +185,6 @@ def test_a_long_value_gets_a_short_form_and_still_fits(tmp_path, monkeypatch):
     summary = build_report(results, tmp_path / "reports", pdf=True, figures=False)
     c = summary["checks"][0]
     assert len(c.short) <= 30 and c.short.endswith("…")
-    html = summary["html"].read_text()
+    html = summary["html"].read_text(encoding="utf-8")
     assert long_value in html  # its full text, in its section
     assert_summary_fits(summary, tmp_path)

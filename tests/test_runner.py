@@ -24,12 +24,12 @@ def _fake_app(tmp_path, foam, name: str, body: str):
     bindir = tmp_path / "bin"
     bindir.mkdir(exist_ok=True)
     script = bindir / name
-    script.write_text("#!/bin/sh\n" + body)
+    script.write_text("#!/bin/sh\n" + body, encoding="utf-8")
     script.chmod(0o755)
     env = dict(foam.env, PATH=f"{bindir}:{foam.env['PATH']}")
     case = tmp_path / "case"
     (case / "system").mkdir(parents=True, exist_ok=True)
-    (case / "system" / "controlDict").write_text("startTime 0;\nendTime 3;\n")
+    (case / "system" / "controlDict").write_text("startTime 0;\nendTime 3;\n", encoding="utf-8")
     return case, dataclasses.replace(foam, env=env)
 
 
@@ -46,7 +46,7 @@ sleep 60
         run_app(case, "fakeFoam", foam=fake, progress=False)
     assert time.monotonic() - t0 < 20  # killed on sight, not after the sleep
     assert "NaN" in err.value.reason and "= nan" in err.value.log_excerpt
-    assert (case / "log.fakeFoam").read_text().count("Time =") == 2
+    assert (case / "log.fakeFoam").read_text(encoding="utf-8").count("Time =") == 2
 
 
 def test_nonzero_exit_without_fatal_message(tmp_path, foam):
@@ -128,15 +128,15 @@ def test_kill_9_of_dpmval_ends_a_silent_application(tmp_path, foam, np_):
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     pidfile = tmp_path / "app.pids"
     deadline = time.monotonic() + 120
-    while not (pidfile.is_file() and len(pidfile.read_text().split()) == np_):
+    while not (pidfile.is_file() and len(pidfile.read_text(encoding="utf-8").split()) == np_):
         assert runner.poll() is None, runner.stderr.read() if runner.stderr else ""
         assert time.monotonic() < deadline, "the application never started"
         time.sleep(0.1)
-    apps = [int(p) for p in pidfile.read_text().split()]
+    apps = [int(p) for p in pidfile.read_text(encoding="utf-8").split()]
 
     def alive(pid: int) -> bool:
         try:
-            return "zombie" not in open(f"/proc/{pid}/status").read()
+            return "zombie" not in open(f"/proc/{pid}/status", encoding="utf-8").read()
         except OSError:
             return False
 

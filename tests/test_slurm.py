@@ -109,7 +109,7 @@ def test_collision_sweep_as_one_array_no_wait_then_collect(tmp_path, slurm, caps
     capsys.readouterr()
     from_slurm = collect(record, progress=False)
     assert [r["parameters"]["impact_angle_deg"] for r in from_slurm] == [0.0, 20.0, 40.0]
-    assert len(json.loads((tmp_path / "r.json").read_text())) == 3
+    assert len(json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))) == 3
 
     scene = get_scene("collision")
     jobs = [CaseJob("collision", scene.resolve({"impact_angle_deg": a}),
@@ -294,7 +294,7 @@ def test_ergun_settle_and_point_on_slurm_match_local(tmp_path, slurm):
     assert p_there.window == p_here.window
 
     def keys(root: Path) -> set[str]:
-        return {json.loads(p.read_text())["key"] for p in root.rglob("result.json")}
+        return {json.loads(p.read_text(encoding="utf-8"))["key"] for p in root.rglob("result.json")}
 
     local_keys = keys(Path(os.environ["DPMVAL_CACHE"]))
     assert len(local_keys) == 2 and keys(tmp_path / "sc") == local_keys
@@ -308,7 +308,7 @@ def _stress(out: Path, *extra: str) -> list[dict[str, str]]:
             "youngs_modulus=5e10", "--values", "collision_resolution_steps=1,12",
             "--out", str(out), *extra]
     assert main(argv) == 0
-    with open(out / "stress.csv", newline="") as fh:
+    with open(out / "stress.csv", encoding="utf-8", newline="") as fh:
         return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
 
 
@@ -317,7 +317,8 @@ def test_stress_sweep_on_slurm_classifies_as_local(tmp_path, slurm, monkeypatch)
     there = _stress(tmp_path / "s", "--executor", "slurm", "--record-dir",
                     str(tmp_path / "rec"))
     [record] = (tmp_path / "rec").iterdir()
-    assert len(json.loads((record / "record.json").read_text())["cases"]) == 2  # one array
+    recorded = json.loads((record / "record.json").read_text(encoding="utf-8"))
+    assert len(recorded["cases"]) == 2  # one array
     monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "local-cache"))
     here = _stress(tmp_path / "l")
     assert there == here

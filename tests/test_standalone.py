@@ -59,7 +59,8 @@ def _venv_with_wheel(tmp: Path, env: dict[str, str]) -> Path:
     site = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                      tmp, env).stdout.strip())
     here = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
-    (site / "dpmval-test-dependencies.pth").write_text("\n".join(sorted(here)) + "\n")
+    (site / "dpmval-test-dependencies.pth").write_text("\n".join(sorted(here)) + "\n",
+                                                       encoding="utf-8")
     inst = _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps",
                  "--no-index", "-q", str(wheel)], tmp, env)
     assert inst.returncode == 0, inst.stderr[-3000:]
@@ -96,7 +97,8 @@ def test_wheel_runs_collisions_and_renders_the_bed_from_an_empty_folder(tmp_path
     coll = _run([str(bin_dir / "dpmval"), "collisions", "--cases", "1,14"], work, env)
     t_coll = time.monotonic() - t1
     assert coll.returncode == 0, coll.stdout[-2000:] + coll.stderr[-3000:]
-    with open(work / "results" / "collisions" / "collisions.csv", newline="") as fh:
+    table = work / "results" / "collisions" / "collisions.csv"
+    with open(table, encoding="utf-8", newline="") as fh:
         rows = {int(r["case"]): r for r in csv.DictReader(fh)}
     assert sorted(rows) == [1, 14]
     for case, r in rows.items():
@@ -106,7 +108,7 @@ def test_wheel_runs_collisions_and_renders_the_bed_from_an_empty_folder(tmp_path
         assert abs(float(r["impulse_vs_paper_pct"])) <= 1.0, case
     rep = _run([str(bin_dir / "dpmval"), "report", "--no-pdf"], work, env)
     assert rep.returncode == 0, rep.stderr[-3000:]
-    html = (work / "reports" / "index.html").read_text()
+    html = (work / "reports" / "index.html").read_text(encoding="utf-8")
     assert "not found" not in html and "not found" not in rep.stdout + rep.stderr
     for name in ("Impulse vs theory", "Impulse vs paper", "Max interpenetration vs paper"):
         line = next(ln for ln in rep.stdout.splitlines() if name in ln)
@@ -118,8 +120,8 @@ def test_wheel_runs_collisions_and_renders_the_bed_from_an_empty_folder(tmp_path
     for rel in ("Allrun", "case.json", "system/controlDict", "system/blockMeshDict",
                 "constant/kinematicCloudProperties", "0/U.air", "0/p"):
         assert (case / rel).is_file(), rel
-    assert "DPMFoam" in (case / "Allrun").read_text()
-    assert "24750" in (case / "case.json").read_text()
+    assert "DPMFoam" in (case / "Allrun").read_text(encoding="utf-8")
+    assert "24750" in (case / "case.json").read_text(encoding="utf-8")
     print(f"wheel build + new venv + install {t_install:.1f} s; collisions 1,14 "
           f"{t_coll:.1f} s")
 

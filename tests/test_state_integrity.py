@@ -63,20 +63,20 @@ def test_manifest_names_what_is_wrong_with_each_file(tmp_path):
     root = tmp_path / "f"
     (root / "sub").mkdir(parents=True)
     (root / "a.bin").write_bytes(b"a" * 1000)
-    (root / "sub" / "b.csv").write_text("x\n1\n")
-    (root / "c.txt").write_text("keep")
+    (root / "sub" / "b.csv").write_text("x\n1\n", encoding="utf-8")
+    (root / "c.txt").write_text("keep", encoding="utf-8")
     write_manifest(root / MANIFEST, root, ["a.bin", "sub/b.csv", "c.txt"])
     listed = read_manifest(root / MANIFEST)
     assert problems(root, listed) == []
     _truncate(root / "a.bin", 100)
-    (root / "sub" / "b.csv").write_text("x\n2\n")  # same size, other bytes
+    (root / "sub" / "b.csv").write_text("x\n2\n", encoding="utf-8")  # same size, other bytes
     (root / "c.txt").unlink()
     assert problems(root, listed, unlisted=["stray.npz"]) == [
         ("a.bin", "truncated (100 bytes, the manifest says 1000)"),
         ("c.txt", "missing (the manifest lists 4 bytes)"),
         ("sub/b.csv", "SHA-256 differs from the manifest (same size: altered or damaged)"),
         ("stray.npz", "not in the manifest (no save wrote it)")]
-    (root / MANIFEST).write_text('{"files": {"a.bin": {"size": 3}}}')
+    (root / MANIFEST).write_text('{"files": {"a.bin": {"size": 3}}}', encoding="utf-8")
     with pytest.raises(ValueError, match="unreadable"):
         read_manifest(root / MANIFEST)
 
@@ -148,7 +148,8 @@ def test_choose_state_names_an_alternative_or_none(tmp_path):
         d = root / "s"
         (d / "reduced").mkdir(parents=True)
         (d / "state.json").write_text(json.dumps({"parameters": params,
-                                                  "restart_time_s": t, "n_ranks": 2}))
+                                                  "restart_time_s": t, "n_ranks": 2}),
+                                                      encoding="utf-8")
         for i in (0, 1):
             (d / f"restart-processor{i}.tar.xz").write_bytes(b"x" * 10)
         bed_state_manifest = d / MANIFEST
@@ -169,7 +170,7 @@ def test_choose_state_names_an_alternative_or_none(tmp_path):
     (newest / "restart-processor0.tar.xz").unlink()
     with pytest.raises(CorruptData, match=r"restart-processor0\.tar\.xz: missing"):
         restore.choose_state(roots, params)
-    (older / "reduced" / "extra.csv").write_text("t\n")
+    (older / "reduced" / "extra.csv").write_text("t\n", encoding="utf-8")
     with pytest.raises(CorruptData, match="no other saved state of these settings verifies"):
         restore.choose_state(roots, params)
     with pytest.raises(CorruptData, match=r"extra\.csv: not in the manifest"):
@@ -204,15 +205,16 @@ def test_the_report_refuses_a_damaged_reference_store(tmp_path, capsys, monkeypa
 def test_replace_dir_swaps_in_one_step_and_a_cut_fallback_is_recovered(tmp_path):
     new, dest = tmp_path / ".d.tmp", tmp_path / "d"
     new.mkdir()
-    (new / "v").write_text("2")
-    assert replace_dir(new, dest) is None and (dest / "v").read_text() == "2"
+    (new / "v").write_text("2", encoding="utf-8")
+    assert replace_dir(new, dest) is None and (dest / "v").read_text(encoding="utf-8") == "2"
     new.mkdir()
-    (new / "v").write_text("3")
+    (new / "v").write_text("3", encoding="utf-8")
     old = replace_dir(new, dest)
-    assert old == new and (old / "v").read_text() == "2" and (dest / "v").read_text() == "3"
+    assert old == new and (old / "v").read_text(encoding="utf-8") == "2"
+    assert (dest / "v").read_text(encoding="utf-8") == "3"
     # the fallback (no RENAME_EXCHANGE) cut between its two renames: put back
     os.rename(dest, tmp_path / ".d.old-12345")
-    assert recover_dir(dest) and (dest / "v").read_text() == "3"
+    assert recover_dir(dest) and (dest / "v").read_text(encoding="utf-8") == "3"
     assert not recover_dir(dest)
 
 
@@ -221,11 +223,13 @@ def test_a_save_over_another_runs_state_is_refused(tmp_path, capsys):
     one (nor one of other dynamics); the default folder is the run's own."""
     states = tmp_path / "states"
     ref = _copy_shipped(states / "bed-u2umf")
-    params = dict(json.loads((ref / "case.json").read_text())["parameters"], u_over_umf=1.5)
+    meta = json.loads((ref / "case.json").read_text(encoding="utf-8"))
+    params = dict(meta["parameters"], u_over_umf=1.5)
     case = tmp_path / "runs" / "bed-u1.5" / "u1.5umf" / "case"
     (case / "reduced").mkdir(parents=True)
-    (case / "case.json").write_text(json.dumps({"scene": "bed", "parameters": params}))
-    (case / "reduced" / "series.csv").write_text("time\n")
+    (case / "case.json").write_text(json.dumps({"scene": "bed", "parameters": params}),
+                                    encoding="utf-8")
+    (case / "reduced" / "series.csv").write_text("time\n", encoding="utf-8")
     before = (ref / MANIFEST).read_bytes()
     assert main(["bed-state", "save", str(case), "--to", str(ref)]) == 2
     err = capsys.readouterr().err
@@ -234,10 +238,10 @@ def test_a_save_over_another_runs_state_is_refused(tmp_path, capsys):
     assert (ref / MANIFEST).read_bytes() == before and state_problems(ref) == []
     other = tmp_path / "other"
     other.mkdir()
-    (other / "notes.txt").write_text("mine")
+    (other / "notes.txt").write_text("mine", encoding="utf-8")
     assert main(["bed-state", "save", str(case), "--to", str(other)]) == 2
     assert "holds something else" in capsys.readouterr().err
-    assert (other / "notes.txt").read_text() == "mine"
+    assert (other / "notes.txt").read_text(encoding="utf-8") == "mine"
 
 
 # -- the reducer's CSVs ---------------------------------------------------------------------

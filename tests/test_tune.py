@@ -46,7 +46,7 @@ def test_tune_bed_picks_fastest_within_budget(tmp_path):
     path = tmp_path / "levers.csv"
     rows = [("stock", "stable", "1", "1", "0"), ("E=1e7", "inaccurate", "2.6", "2.5", "4.0"),
             ("np=2", "stable", "1.7", "0.9", "0.5"), ("bad", "unstable", "9", "9", "")]
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(("setting", "status", "speedup", "cpu_speedup", "max_dev_pct"))
         w.writerows(rows)
@@ -54,7 +54,7 @@ def test_tune_bed_picks_fastest_within_budget(tmp_path):
     assert tune_bed(5.0, path)["setting"] == "E=1e7"
     # a second bench run's table: rows compare through their own stock-relative speedups
     other = tmp_path / "levers2.csv"
-    with open(other, "w", newline="") as fh:
+    with open(other, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(("setting", "status", "speedup", "cpu_speedup", "max_dev_pct"))
         w.writerows([("stock", "stable", "1", "1", "0"),
@@ -68,7 +68,8 @@ def test_tune_bed_picks_fastest_within_budget(tmp_path):
 
 def _only_unstable(tmp_path):
     path = tmp_path / "bad.csv"
-    path.write_text("setting,status,speedup,cpu_speedup,max_dev_pct\nx,unstable,9,9,\n")
+    path.write_text("setting,status,speedup,cpu_speedup,max_dev_pct\nx,unstable,9,9,\n",
+                    encoding="utf-8")
     return path
 
 
@@ -162,5 +163,5 @@ def test_stress_counts_the_tangential_error_under_each_backends_model(tmp_path):
     assert reset[1000]["status"] == "inaccurate" and "jt_error" in reset[1000]["reasons"]
     assert reset[1000]["jt_error_pct"] < -5
     assert kept[1000]["status"] == "stable" and abs(kept[1000]["jt_error_pct"]) < 1
-    with open(tmp_path / "refdem" / "stress.csv") as fh:
+    with open(tmp_path / "refdem" / "stress.csv", encoding="utf-8") as fh:
         assert "jt_error_pct" in next(csv.reader(fh))

@@ -47,7 +47,7 @@ BED_TIMEOUT_S = 1200  # generous: a crowded machine ran 1000 steps of this bed i
 def page_data(path: Path) -> dict:
     """The embedded JSON of a live page (or of Chromium's DOM dump of it)."""
     m = re.search(r'<script type="application/json" id="live-data">(.*?)</script>',
-                  path.read_text() if isinstance(path, Path) else path, re.S)
+                  path.read_text(encoding="utf-8") if isinstance(path, Path) else path, re.S)
     assert m, "no live-data block in the page"
     return json.loads(m.group(1))
 
@@ -109,7 +109,7 @@ def test_batch_means_and_trend_by_hand():
 
 def _dat(path: Path, rows, header=True, tail=""):
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a") as fh:
+    with open(path, "a", encoding="utf-8") as fh:
         if header:
             fh.write("# Time          \tareaAverage(p)\n")
         fh.write("".join(f"{a:<16.8g}\t{b:.8e}\n" for a, b in rows) + tail)
@@ -159,7 +159,8 @@ def _fake_case(case: Path, times, mtimes, end_time=1.0) -> dict:
 
     params = {**BED_SPEC.defaults(), "end_time": end_time, "write_interval": 0.01}
     (case / "reduced" / "snap").mkdir(parents=True)
-    (case / "case.json").write_text(json.dumps({"scene": "bed", "parameters": params}))
+    (case / "case.json").write_text(json.dumps({"scene": "bed", "parameters": params}),
+                                    encoding="utf-8")
     rows = [",".join(SERIES_COLUMNS)]
     n_cells = grid_of(params).n_cells
     for t, m in zip(times, mtimes, strict=True):
@@ -168,7 +169,7 @@ def _fake_case(case: Path, times, mtimes, end_time=1.0) -> dict:
         np.savez(path, time=t, volume=np.zeros(n_cells), count=np.zeros(n_cells),
                  velocity=np.zeros((n_cells, 3)))
         os.utime(path, (m, m))
-    (case / "reduced" / "series.csv").write_text("\n".join(rows) + "\n")
+    (case / "reduced" / "series.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
     return params
 
 
@@ -179,7 +180,7 @@ def test_status_rate_and_wall_from_file_times(tmp_path):
     mtimes = now - 3600 - 60 * (10 - np.arange(1, 11)) - np.where(np.arange(10) < 5, 7200, 0)
     _fake_case(tmp_path, times, mtimes)
     (tmp_path / "reduced" / "wall_s.json").write_text(json.dumps(
-        {"wall_s": 100.0, "running_since": now - 4000}))
+        {"wall_s": 100.0, "running_since": now - 4000}), encoding="utf-8")
     d = live_state(tmp_path, now=now).data
     assert d["status"] == "stalled"
     assert d["wall_per_simulated_s"] == pytest.approx(6000.0)  # the pause left out
@@ -191,7 +192,7 @@ def test_status_rate_and_wall_from_file_times(tmp_path):
     case2.mkdir()
     _fake_case(case2, times, mtimes + 3590)
     (case2 / "reduced" / "wall_s.json").write_text(json.dumps(
-        {"wall_s": 100.0, "running_since": now - 4000}))
+        {"wall_s": 100.0, "running_since": now - 4000}), encoding="utf-8")
     d = live_state(case2, now=now).data
     assert d["status"] == "running" and d["eta_utc"]
     assert d["wall_s_json"] == pytest.approx(4100.0)
@@ -216,7 +217,7 @@ def test_rate_after_a_resume_is_the_resumed_runs_own(tmp_path):
     params = _fake_case(tmp_path, np.concatenate([restored, new]), mtimes, end_time=6.0)
     (tmp_path / "reduced" / "wall_s.json").write_text(json.dumps(
         {"wall_s": 50_000.0, "restart_s": 4.63, "resumed_at": t_restore + 200,
-         "ended_at": mtimes[-1] + 30}))
+         "ended_at": mtimes[-1] + 30}), encoding="utf-8")
     d = live_state(tmp_path, now=now).data
     assert d["status"] == "stalled"
     assert d["wall_per_simulated_s"] == pytest.approx(rate, rel=1e-6)
@@ -234,7 +235,7 @@ def test_rate_after_a_resume_is_the_resumed_runs_own(tmp_path):
                np.concatenate([t0 - 500 + np.linspace(0, 80, len(restored)),
                                [now - 10]]), end_time=6.0)
     (case2 / "reduced" / "wall_s.json").write_text(json.dumps(
-        {"wall_s": 50_000.0, "restart_s": 4.63, "running_since": t0}))
+        {"wall_s": 50_000.0, "restart_s": 4.63, "running_since": t0}), encoding="utf-8")
     d = live_state(case2, now=now).data
     assert d["status"] == "running"
     assert d["wall_per_simulated_s"] == pytest.approx((now - t0) / 0.01, rel=1e-6)
@@ -275,7 +276,8 @@ def test_hook_rate_limited_and_never_raises(tmp_path):
 
 def test_watch_bad_input(tmp_path, capsys):
     assert main(["watch", str(tmp_path / "nowhere")]) == 2
-    (tmp_path / "case.json").write_text(json.dumps({"scene": "collision", "parameters": {}}))
+    (tmp_path / "case.json").write_text(json.dumps({"scene": "collision", "parameters": {}}),
+                                        encoding="utf-8")
     assert main(["watch", str(tmp_path)]) == 2
     assert main(["watch", str(tmp_path), "--interval", "0"]) == 2
     err = capsys.readouterr().err
@@ -295,7 +297,7 @@ def bed_run(tmp_path_factory):
            "DPMVAL_LIVE_INTERVAL": "1"}
     cmd = [sys.executable, "-m", "dpmval", "bed", "--profile", "smoke", "--u-umf", "2",
            *SMALL_BED, "--np", "1", "--out", str(tmp / "bed"), "--no-progress"]
-    log = open(tmp / "bed.log", "w")
+    log = open(tmp / "bed.log", "w", encoding="utf-8")
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
     try:
@@ -368,7 +370,8 @@ def test_watch_a_running_bed(bed_run):
 
 def test_finished_page_equals_store_in_chromium(bed_run):
     proc, case, tmp = bed_run
-    assert proc.wait(timeout=BED_TIMEOUT_S) == 0, (tmp / "bed.log").read_text()[-2000:]
+    code = proc.wait(timeout=BED_TIMEOUT_S)
+    assert code == 0, (tmp / "bed.log").read_text(encoding="utf-8")[-2000:]
     assert not _solvers_of(case)  # nothing of this run is left running
     check_finished_page(case, tmp)
 
@@ -424,7 +427,7 @@ def check_finished_page(case: Path, tmp: Path) -> None:
     assert "[finished]" in out and re.search(rf"snapshots reduced\s+{len(t)}\b", out)
     # the page is not part of the case's cache key
     key = case_key(case, "v1912")
-    (case / "live.html").write_text("changed")
+    (case / "live.html").write_text("changed", encoding="utf-8")
     assert case_key(case, "v1912") == key
     # the state builder never needs the page
     assert live_state(case).data["simulated_s"] == t[-1]
@@ -450,6 +453,6 @@ def test_two_writers_of_one_file_do_not_collide(tmp_path):
     for th in threads:
         th.join()
     assert not errors
-    lines = set(target.read_text().splitlines())
+    lines = set(target.read_text(encoding="utf-8").splitlines())
     assert len(lines) == 1  # one writer's whole text, never a mix
     assert [p.name for p in tmp_path.iterdir()] == ["live.html"]

@@ -72,7 +72,7 @@ def step_series(case: Path) -> list[dict[str, float]]:
     rows: list[dict[str, float]] = []
     for log in _logs(case):
         with (gzip.open(log, "rt", errors="replace") if log.suffix == ".gz"
-              else open(log, errors="replace")) as fh:
+              else open(log, encoding="utf-8", errors="replace")) as fh:
             steps = [r for r in parse_log_lines(fh) if r.get("execution_s") is not None]
         # the first steps carry the start-up
         for prev, r in zip(steps[5:], steps[6:], strict=False):
@@ -87,7 +87,7 @@ def fit_case(case: Path | str) -> dict[str, Any]:
     meta = case / "case.json"
     if not meta.is_file():
         raise ParameterError("case", str(case), "a bed case folder (holds case.json)")
-    params = json.loads(meta.read_text())["parameters"]
+    params = json.loads(meta.read_text(encoding="utf-8"))["parameters"]
     occ = {round(o["time"], 6): o for o in occupancy_series(case, params)}
     steps = step_series(case)
     interval = float(params["write_interval"])

@@ -357,7 +357,8 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
                 row[k] = v
         case = out / "cases" / safe_label(r["setting"])
         if (case / "case.json").is_file() and row.get("cpu_s") is not None:
-            row["_params"] = json.loads((case / "case.json").read_text())["parameters"]
+            meta = json.loads((case / "case.json").read_text(encoding="utf-8"))
+            row["_params"] = meta["parameters"]
             logp = case / "log.DPMFoam"
             row["_log"] = read_solver_log(logp) if logp.is_file() else None
             row.update(step_costs(row["_log"]))

@@ -48,7 +48,7 @@ GROUPS: tuple[tuple[str, str], ...] = (
 def solver_pids(case: Path) -> list[int]:
     """The DPMFoam ranks running ``case`` (by its ``-case`` argument)."""
     out = subprocess.run(["pgrep", "-f", f"^\\S*DPMFoam -case {case.resolve()}( |$)"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, encoding="utf-8")
     return [int(p) for p in out.stdout.split()]
 
 
@@ -86,12 +86,12 @@ def bench_bed_profile(out_dir: Path, cases: list[Path], seconds: float = 20.0) -
             data = Path(tmp) / "perf.data"
             rec = subprocess.run([perf, "record", "-F", "499", "-p", ",".join(map(str, pids)),
                                   "-o", str(data), "--", "sleep", str(seconds)],
-                                 capture_output=True, text=True)
+                                 capture_output=True, text=True, encoding="utf-8")
             if rec.returncode != 0 or not data.is_file():
                 raise HarnessError(f"perf record failed: {rec.stderr.strip()[-300:]}")
             rep = subprocess.run([perf, "report", "-i", str(data), "--no-children",
                                   "--sort", "symbol", "--stdio"],
-                                 capture_output=True, text=True)
+                                 capture_output=True, text=True, encoding="utf-8")
         rows = parse_report(rep.stdout)
         shares = group_shares(rows)
         result["cases"][str(case)] = {"groups": shares, "top": rows[:15]}

@@ -120,12 +120,12 @@ def edit_fv_solution(case: Path, edits: dict[str, str]) -> None:
     if not edits:
         return
     path = case / "system" / "fvSolution"
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     for pattern, repl in edits.items():
         text, n = re.subn(pattern, repl, text)
         if n == 0:
             raise HarnessError(f"{path}: the lever edit {pattern!r} matched nothing")
-    path.write_text(text)
+    path.write_text(text, encoding="utf-8")
 
 
 def setting_params(state: dict[str, Any], overrides: dict[str, Any], t0: float,
@@ -147,7 +147,7 @@ def run_setting(label: str, overrides: dict[str, Any], edits: dict[str, str], sr
                 work: Path, window_s: float) -> dict[str, Any]:
     """One setting from the state: restore, re-render with the lever, edit, run, reduce."""
     scene = get_scene("bed")
-    state = json.loads((src / "state.json").read_text())
+    state = json.loads((src / "state.json").read_text(encoding="utf-8"))
     t0 = float(state["restart_time_s"])
     params = setting_params(state, overrides, t0, window_s)
     allow = set(changed_settings(state["parameters"], params))
@@ -269,7 +269,7 @@ def reanalyze(out_dir: Path) -> dict[str, Any]:
             row[k] = float(r[k]) if r.get(k) else None
         case = out / "cases" / safe_label(r["setting"])
         if (case / "case.json").is_file() and row["cpu_s"] is not None:
-            params = json.loads((case / "case.json").read_text())["parameters"]
+            params = json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]
             row.update(case_row(case, params, float(row["start_s"] or 0.0)))
         rows.append(row)
     summary = finish(rows)

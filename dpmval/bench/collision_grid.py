@@ -198,7 +198,7 @@ def pareto(rows: list[dict[str, Any]], cost: str = "cpu_s", error: str = "error_
 def write_csv(path: Path, rows: list[dict[str, Any]], fields: tuple[str, ...] = FIELDS
               ) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
         w.writeheader()
         for r in rows:
@@ -338,7 +338,7 @@ def _cheapest(rows: list[dict[str, Any]], error: str, budget: float
 def rows_from_csv(path: Path) -> list[dict[str, Any]]:
     """Re-read grid.csv (numbers back to floats) to re-summarize without re-running."""
     out = []
-    with open(path, newline="") as fh:
+    with open(path, encoding="utf-8", newline="") as fh:
         for raw in csv.DictReader(fh):
             row: dict[str, Any] = {}
             for k, v in raw.items():

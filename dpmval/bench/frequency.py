@@ -204,7 +204,7 @@ def bench_frequency(out_dir: Path, draws: int = DRAWS) -> dict[str, Any]:
     rows = study(fitted, draws=draws) + study(replace(fitted, share=CLEAR_SHARE), draws=draws)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "frequency.csv", "w", newline="") as fh:
+    with open(out_dir / "frequency.csv", "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)

@@ -93,7 +93,7 @@ def timed(argv: Sequence[str], cwd: Path | None = None, env: dict[str, str] | No
     proc.stderr.close()
     rss = float("nan")
     if rss_file:
-        text = Path(rss_file).read_text().split()
+        text = Path(rss_file).read_text(encoding="utf-8").split()
         Path(rss_file).unlink()
         rss = float(text[-1]) / 1024 if text and text[-1].isdigit() else rss
     if proc.returncode != 0:
@@ -186,8 +186,8 @@ def suite_order(cases: Path) -> list[Path]:
     steps, :func:`dpmval.suites.collisions.run_collisions`)."""
     scene = CollisionScene()
     found = sorted(cases.glob("case*-openfoam"))
-    steps = {c: scene.n_steps(json.loads((c / "case.json").read_text())["parameters"])
-             for c in found}
+    steps = {c: scene.n_steps(
+        json.loads((c / "case.json").read_text(encoding="utf-8"))["parameters"]) for c in found}
     return sorted(found, key=lambda c: -steps[c])
 
 

@@ -99,5 +99,6 @@ def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> d
         "speedup_wall": foam["wall_s"] / ref["wall_s"],
         "speedup_cpu": foam["cpu_s_master"] * np_ranks / ref["cpu_s"],
     }
-    (Path(out_dir) / "refdem-bed.json").write_text(json.dumps(out, indent=2) + "\n")
+    (Path(out_dir) / "refdem-bed.json").write_text(json.dumps(out, indent=2) + "\n",
+                                                   encoding="utf-8")
     return out

@@ -101,5 +101,6 @@ def run_bench(target: str, out_dir: Path, *, executor: Any = None,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = spec.run(out_dir, **kw)
-    (out_dir / f"{target}.json").write_text(json.dumps(result, indent=2, default=str))
+    (out_dir / f"{target}.json").write_text(json.dumps(result, indent=2, default=str),
+                                            encoding="utf-8")
     return result

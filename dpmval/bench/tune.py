@@ -208,7 +208,7 @@ def tune_bed(max_error_pct: float, levers_csv: Path | list[Path], *, confirm: bo
     for table in tables:
         if not table.is_file():
             raise HarnessError(f"{table} not found: run `dpmval bench bed-levers` first")
-        with open(table, newline="") as fh:
+        with open(table, encoding="utf-8", newline="") as fh:
             rows += [dict(r, _source=str(table)) for r in csv.DictReader(fh)]
 
     def num(v: str | None) -> float:
@@ -255,5 +255,5 @@ def run_tune(scene: str, max_error: str | float, out: Path, *,
                           work=out / "bed", executor=executor)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"tune_{scene}.json"
-    path.write_text(json.dumps(result, indent=2, default=str))
+    path.write_text(json.dumps(result, indent=2, default=str), encoding="utf-8")
     return result, path

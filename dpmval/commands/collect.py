@@ -30,6 +30,6 @@ def run(args: argparse.Namespace) -> int:
         return 4
     shown = [readable(r) for r in results]
     if args.json:
-        args.json.write_text(json.dumps(shown, indent=2, default=str) + "\n")
+        args.json.write_text(json.dumps(shown, indent=2, default=str) + "\n", encoding="utf-8")
     print(json.dumps(shown, indent=2, default=str))
     return 0

@@ -114,6 +114,6 @@ def last_verdict(reports: Path, since: float) -> dict | None:
     try:
         if path.stat().st_mtime < since - 1:
             return None
-        return json.loads(path.read_text())
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None

@@ -53,7 +53,7 @@ def read_case_meta(case_dir: Path) -> dict[str, Any]:
     if not meta_path.is_file():
         raise HarnessError(f"{case_dir}: no case.json; render the case first "
                            "(exec-case runs an already-rendered case)")
-    return json.loads(meta_path.read_text())
+    return json.loads(meta_path.read_text(encoding="utf-8"))
 
 
 def _has_output(case_dir: Path) -> bool:
@@ -79,7 +79,7 @@ def _reached(case_dir: Path) -> float:
     last = latest_time(case_dir)
     log_path = case_dir / "log.DPMFoam"
     if log_path.is_file():
-        for line in log_path.read_text(errors="replace").splitlines():
+        for line in log_path.read_text(errors="replace", encoding="utf-8").splitlines():
             m = TIME_RE.match(line)
             if m:
                 last = max(last, float(m.group(1)))
@@ -142,7 +142,7 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
                            f"{scene.result_version}; render it again")
     np = int(np if np is not None else params.get("np", 1))
     seg_path = case_dir / SEGMENTS_FILE
-    state: dict[str, Any] = (json.loads(seg_path.read_text())
+    state: dict[str, Any] = (json.loads(seg_path.read_text(encoding="utf-8"))
                              if seg_path.is_file() and not force else {})
     # a resumed case keeps the key of its first segment, whatever the scene did to the
     # case files while running (the cache key is that of the rendered case)
@@ -153,7 +153,7 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
         return hit
     segments: list[dict[str, float]] = state["segments"] if resume else []
     if segment_s:
-        seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n")
+        seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n", encoding="utf-8")
     t0 = time.monotonic()
     finished = True
     if segment_s and backend == "openfoam" and _default_run_case(scene):
@@ -177,7 +177,7 @@ def execute_rendered(case_dir: Path | str, *, np: int | None = None,
                        backend=backend, **live_monitor(scene, case_dir, params))
     if not finished:
         segments.append({"wall_s": time.monotonic() - t0, "reached": _reached(case_dir)})
-        seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n")
+        seg_path.write_text(json.dumps({"key": key, "segments": segments}) + "\n", encoding="utf-8")
         log.info("%s: segment over at t=%g; the next job resumes", case_dir.name,
                  segments[-1]["reached"])
         return {"state": "segment", "key": key, "reached": segments[-1]["reached"],

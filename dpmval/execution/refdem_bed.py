@@ -123,7 +123,7 @@ class Probes:
             folder = case / "postProcessing" / name / time_name(start)
             folder.mkdir(parents=True, exist_ok=True)
             path = folder / "surfaceFieldValue.dat"
-            with open(path, "w") as fh:
+            with open(path, "w", encoding="utf-8") as fh:
                 fh.write(f"# Region type : patch {patch}\n# Faces         : 0\n"
                          f"# Area          : {area:.8e}\n# Scale factor  : 1.00000000e+00\n"
                          "# Time          \tareaAverage(p)\n")
@@ -135,7 +135,7 @@ class Probes:
 
     def flush(self) -> None:
         for k, path in enumerate(self.files):
-            with open(path, "a") as fh:
+            with open(path, "a", encoding="utf-8") as fh:
                 fh.writelines(f"{time_name(r[0]):<16}\t{r[1 + k]:.8e}\n" for r in self.rows)
         self.rows.clear()
 

@@ -190,7 +190,7 @@ class SlurmExecutor(Executor):
             for t, c in enumerate(tasks):
                 c["task"] = t
             script = record / f"job-np{np_ranks}.sh"
-            script.write_text(batch_script(tasks, record, cache_root, segment_s))
+            script.write_text(batch_script(tasks, record, cache_root, segment_s), encoding="utf-8")
             script.chmod(0o755)
             ids: list[str] = []
             for seg in range(opt.segments):
@@ -275,7 +275,7 @@ def load_record(record: Path | str) -> tuple[Path, dict[str, Any]]:
     path = record / RECORD
     if not path.is_file():
         raise SlurmError(f"{record}: no {RECORD} (not a dpmval job record folder)")
-    return record.resolve(), json.loads(path.read_text())
+    return record.resolve(), json.loads(path.read_text(encoding="utf-8"))
 
 
 def queue_states(job_ids: Sequence[str]) -> dict[str, str]:
@@ -309,7 +309,8 @@ def case_states(record: Path, data: dict[str, Any],
     out = []
     for c in data["cases"]:
         status_file = record / "status" / f"{c['index']}.json"
-        status = json.loads(status_file.read_text()) if status_file.is_file() else {}
+        status = (json.loads(status_file.read_text(encoding="utf-8")) if status_file.is_file()
+                  else {})
         entry = {"index": c["index"], "label": c["label"], "key": c["key"],
                  "status": status}
         states = [queue.get(f"{j}_{c['task']}") for j in c["job_ids"]]
@@ -408,7 +409,7 @@ def _log_tail(record: Path, case: dict[str, Any], lines: int = 8) -> tuple[Path 
     logs = [p for p in logs if p.is_file()]
     if not logs:
         return None, ""
-    tail = logs[-1].read_text(errors="replace").splitlines()[-lines:]
+    tail = logs[-1].read_text(errors="replace", encoding="utf-8").splitlines()[-lines:]
     return logs[-1], "".join("\n    " + line for line in tail)
 
 

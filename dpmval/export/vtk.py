@@ -183,13 +183,13 @@ def _write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
     lines += [f'    <DataSet timestep="{t:.12g}" group="" part="0" file={quoteattr(name)}/>'
               for t, name in entries]
     lines += ["  </Collection>", "</VTKFile>", ""]
-    path.write_text("\n".join(lines))
+    path.write_text("\n".join(lines), encoding="utf-8")
 
 
 def _write_series(path: Path, entries: list[tuple[float, str]]) -> None:
     path.write_text(json.dumps({"file-series-version": "1.0",
                                 "files": [{"name": n, "time": t} for t, n in entries]},
-                               indent=1) + "\n")
+                               indent=1) + "\n", encoding="utf-8")
 
 
 def export_vtk(case: Path | str, out: Path | str | None = None,

@@ -74,8 +74,8 @@ def _base_environment() -> dict[str, str]:
 def _libraries(solver: str, env: dict[str, str]) -> list[str]:
     """The shared libraries ``solver`` loads (``ldd``; [] when ldd is missing or fails)."""
     try:
-        out = subprocess.run(["ldd", solver], env=env, capture_output=True, text=True,
-                             timeout=60, stdin=subprocess.DEVNULL)
+        out = subprocess.run(["ldd", solver], env=env, capture_output=True,
+                             encoding="utf-8", timeout=60, stdin=subprocess.DEVNULL)
     except (OSError, subprocess.TimeoutExpired):
         return []
     return sorted(set(re.findall(r"=>\s*(/\S+)", out.stdout))) if out.returncode == 0 else []
@@ -111,7 +111,7 @@ def _probe_build(solver: str, env: dict[str, str]) -> str:
     they all still match (an upgrade or a rebuild of any of them asks again)."""
     memo = _build_memo(solver, env)
     try:
-        kept = json.loads(memo.read_text())
+        kept = json.loads(memo.read_text(encoding="utf-8"))
         if kept["stamps"] and _stamps(list(kept["stamps"])) == kept["stamps"]:
             return str(kept["build"])
     except (OSError, ValueError, KeyError, TypeError):
@@ -129,8 +129,8 @@ def _probe_build(solver: str, env: dict[str, str]) -> str:
 def _ask_build(solver: str, env: dict[str, str]) -> str:
     """Ask the solver for its build line; `-help` prints it without a case."""
     try:
-        out = subprocess.run([solver, "-help"], env=env, capture_output=True, text=True,
-                             timeout=60, stdin=subprocess.DEVNULL)
+        out = subprocess.run([solver, "-help"], env=env, capture_output=True,
+                             encoding="utf-8", timeout=60, stdin=subprocess.DEVNULL)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise FoamNotFound(f"{solver} found but could not be started: {exc}") from exc
     text = out.stdout + out.stderr
@@ -149,7 +149,7 @@ def _version_from(build: str, project_dir: Path) -> str:
         return "v" + match.group(1)
     api = project_dir / "META-INFO" / "api-info"
     if api.is_file():
-        m = re.search(r"api=(\d+)", api.read_text())
+        m = re.search(r"api=(\d+)", api.read_text(encoding="utf-8"))
         if m:
             return "v" + m.group(1)
     return build.split()[0] if build else "unknown"

@@ -74,5 +74,5 @@ def read_solver_log(path: Path | str):
     """Parse ``log.DPMFoam`` into a DataFrame, one row per time step."""
     import pandas as pd  # heavy (~0.6 s): only for callers that want the table
 
-    with open(path, errors="replace") as fh:
+    with open(path, encoding="utf-8", errors="replace") as fh:
         return pd.DataFrame(list(parse_log_lines(fh)))

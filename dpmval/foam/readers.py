@@ -338,7 +338,7 @@ def read_postprocessing(path: Path | str):
     path = Path(path)
     columns: list[str] | None = None
     rows: list[list[float]] = []
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         for line in fh:
             if line.startswith("#"):
                 words = line[1:].replace("\t", " ").split()

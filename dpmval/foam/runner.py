@@ -134,7 +134,7 @@ def run_command(cmd: Sequence[str], *, timeout: float = 60.0,
     once ``timeout`` is over (the command is killed); the exit code is the caller's to
     judge.
     """
-    return subprocess.run(list(cmd), capture_output=True, text=True, timeout=timeout,
+    return subprocess.run(list(cmd), capture_output=True, encoding="utf-8", timeout=timeout,
                           stdin=subprocess.DEVNULL, env=None if env is None else dict(env))
 
 
@@ -153,7 +153,7 @@ class RunResult:
 def _control_number(case: Path, entry: str) -> float | None:
     """A number entry of system/controlDict (None if unreadable or absent)."""
     try:
-        text = (case / "system" / "controlDict").read_text()
+        text = (case / "system" / "controlDict").read_text(encoding="utf-8")
     except OSError:
         return None
     match = re.search(rf"^\s*{entry}\s+([-+0-9.eE]+)\s*;", text, re.MULTILINE)
@@ -278,7 +278,7 @@ class _Progress:
 def _excerpt(log_path: Path, hit_line: int | None, context_after: int = 30,
              tail: int = 40) -> str:
     try:
-        lines = log_path.read_text(errors="replace").splitlines()
+        lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
     except OSError:
         return ""
     if hit_line is not None:
@@ -352,7 +352,7 @@ def run_app(
     tmp_log = log_path.with_name(log_path.name + ".running")
     if STOPPING.is_set():
         raise Stopped(f"{app} not started: interrupted")
-    with open(tmp_log, "w") as logf:
+    with open(tmp_log, "w", encoding="utf-8") as logf:
         env = dict(foam.env, PWD=str(case))  # else OpenFOAM warns "PWD is not the cwd()"
         started: list[subprocess.Popen] = []
         try:
@@ -361,7 +361,7 @@ def run_app(
                     raise Stopped(f"{app} not started: interrupted")
                 started.append(subprocess.Popen(
                     cmd, cwd=case, env=env, stdout=subprocess.PIPE,
-                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, encoding="utf-8",
                     errors="replace", bufsize=1, start_new_session=True))
                 _LIVE.add(started[0])
         except BaseException:  # an interrupt between the start and the registration
@@ -496,7 +496,7 @@ def run_solver(
 def tail_log(log_path: Path, lines: int = 40) -> str:
     """The last lines of a log (for error messages from callers)."""
     try:
-        with open(log_path, errors="replace") as fh:
+        with open(log_path, encoding="utf-8", errors="replace") as fh:
             return "".join(collections.deque(fh, maxlen=lines))
     except OSError:
         return ""

@@ -52,7 +52,7 @@ def write_initial_cloud(case_dir: Path, xyz: ArrayLike, celli: ArrayLike, d: Arr
         body = (f"{n}{{{values}}}\n" if isinstance(values, str) and n > 1
                 else f"{n}\n(\n" + "\n".join([values] * n if isinstance(values, str)
                                              else values) + "\n)\n")
-        (out / name).write_text(_header(name, cls, location) + body)
+        (out / name).write_text(_header(name, cls, location) + body, encoding="utf-8")
 
     # v1912 ascii "positions": (x y z) celli
     field("positions", CLOUD_CLASS,
@@ -82,4 +82,4 @@ def write_initial_cloud(case_dir: Path, xyz: ArrayLike, celli: ArrayLike, d: Arr
     uniform.mkdir(parents=True, exist_ok=True)
     (uniform / "cloudProperties").write_text(
         _header("cloudProperties", "dictionary", f"0/uniform/lagrangian/{cloud}")
-        + f"geometry positions;\n\nprocessor0\n{{\n    particleCount {n};\n}}\n")
+        + f"geometry positions;\n\nprocessor0\n{{\n    particleCount {n};\n}}\n", encoding="utf-8")

@@ -76,7 +76,7 @@ def resolve_case(path: Path | str) -> Path:
 
 def load_params(case: Path) -> dict[str, Any]:
     try:
-        meta = json.loads((case / "case.json").read_text())
+        meta = json.loads((case / "case.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ParameterError("DIR", str(case), f"a readable case.json ({exc})") from None
     if meta.get("scene") not in BED_SCENES or "parameters" not in meta:
@@ -127,7 +127,7 @@ def last_invocation(case: Path) -> dict[str, float]:
     (``restart_s``: the simulated time it restarted from, 0 for a fresh run; ``since``:
     its unix start), from ``reduced/wall_s.json``; NaN where a case predates them."""
     try:
-        meta = json.loads((case / REDUCED / "wall_s.json").read_text())
+        meta = json.loads((case / REDUCED / "wall_s.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         meta = {}
     def num(key: str) -> float:
@@ -203,7 +203,7 @@ def wall_so_far(case: Path, status: str, beat: float, now: float) -> float:
     run goes, and up to its last solver step when it was interrupted.
     """
     try:
-        meta = json.loads((case / REDUCED / "wall_s.json").read_text())
+        meta = json.loads((case / REDUCED / "wall_s.json").read_text(encoding="utf-8"))
         wall = float(meta["wall_s"])
         since = float(meta["running_since"]) if meta.get("running_since") else math.nan
     except (OSError, ValueError, KeyError, TypeError):

@@ -88,7 +88,7 @@ def _read_local(root: Path, key: str) -> tuple[np.ndarray, dict[str, Any]] | Non
     if not (path.is_file() and meta_path.is_file()):
         return None
     try:
-        x, meta = np.load(path), json.loads(meta_path.read_text())
+        x, meta = np.load(path), json.loads(meta_path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return (x, meta) if _verified(x, meta, key, root) else None
@@ -142,7 +142,7 @@ def seal_shipped(key: str, root: Path | None = None) -> bool:
         return False
     with np.load(root / f"{key}.npz") as z:
         x = np.asarray(z["x"], float)
-    meta = json.loads((root / f"{key}.json").read_text())
+    meta = json.loads((root / f"{key}.json").read_text(encoding="utf-8"))
     if meta.get("key") != key or meta.get("sha256") != positions_digest(x):
         raise CorruptData(root / f"{key}.npz", "its positions do not hash to the digest "
                           f"in {key}.json", "not sealed")
@@ -158,7 +158,7 @@ def _read_shipped(key: str) -> tuple[np.ndarray, dict[str, Any]] | None:
     require_shipped(key, root)  # before a byte of it is used
     with np.load(path) as z:
         x = np.asarray(z["x"], float)
-    meta = json.loads(meta_path.read_text())
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
     return (x, {**meta, "source": "shipped"}) if _verified(x, meta, key, root) else None
 
 
@@ -187,7 +187,7 @@ def cached_settle_packing(cache_dir: Path | None = None,
     root.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npy")
     np.save(tmp, x)
-    meta_path.write_text(json.dumps(meta, indent=2, default=list) + "\n")
+    meta_path.write_text(json.dumps(meta, indent=2, default=list) + "\n", encoding="utf-8")
     tmp.replace(path)  # last: an entry without its positions is no entry
     return x, {**meta, "cached": False}
 
@@ -201,7 +201,8 @@ def ship_packing(key: str, cache_dir: Path | None = None, dest: Path | None = No
     if not path.is_file() or not meta_path.is_file():
         raise ParameterError("key", key, f"a settled packing in {root} (<key>.npy + .json)")
     x = np.load(path)
-    meta = {**json.loads(meta_path.read_text()), "key": key, "sha256": positions_digest(x)}
+    meta = {**json.loads(meta_path.read_text(encoding="utf-8")), "key": key,
+            "sha256": positions_digest(x)}
     out = Path(dest or shipped_dir())
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{key}.tmp.npz"

@@ -62,7 +62,7 @@ def module_sources(*roots: str, root: Path | None = None) -> list[Path]:
         if path is None:
             continue  # a name imported from a module, not a module of its own
         seen[name] = path
-        tree = ast.parse(path.read_text(), filename=str(path))
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
         todo.extend(m for m in _imported(tree, name, path.name == "__init__.py")
                     if m == "dpmval" or m.startswith("dpmval."))
     return sorted(set(seen.values()))

@@ -205,7 +205,7 @@ def gate_lines(checks: list[Check], mode: str) -> list[str]:
 def member_note(folder: Path) -> str:
     """What a member is (the first line of ``FOLDER/MEMBER``, else the folder's name)."""
     try:
-        line = (folder / "MEMBER").read_text().strip().splitlines()[0]
+        line = (folder / "MEMBER").read_text(encoding="utf-8").strip().splitlines()[0]
         return f"{folder.name} ({line})"
     except (OSError, IndexError):
         return folder.name

@@ -45,7 +45,7 @@ def write_verdict(path: Path, ctx: dict[str, Any]) -> None:
                         "baseline_text": c.baseline.text if c.baseline else None}
                        for c in checks]}
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, ensure_ascii=False, default=str))
+    tmp.write_text(json.dumps(data, indent=1, ensure_ascii=False, default=str), encoding="utf-8")
     os.replace(tmp, path)
 
 

@@ -53,7 +53,7 @@ def chromium(args: list[str], timeout: float = 180) -> subprocess.CompletedProce
         raise FileNotFoundError("no chromium on PATH (Debian: apt-get install chromium)")
     with tempfile.TemporaryDirectory(prefix="dpmval-chromium-") as profile:
         cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args]
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+        return subprocess.run(cmd, capture_output=True, encoding="utf-8", timeout=timeout,
                               stdin=subprocess.DEVNULL, env={**os.environ, "HOME": profile})
 
 

@@ -51,7 +51,7 @@ def cache_entry(key: Any) -> dict[str, Any] | None:
     try:
         meta = ResultCache().path(key) / "result.json"
         if meta.is_file():
-            return json.loads(meta.read_text())
+            return json.loads(meta.read_text(encoding="utf-8"))
     except Exception:  # noqa: BLE001
         return None
     return None
@@ -96,7 +96,7 @@ def git_info(repo_root: Path = paths.REPO_ROOT) -> dict[str, str]:
     def run(*args: str) -> str:
         try:
             out = subprocess.run(["git", *args], cwd=repo_root, capture_output=True,
-                                 text=True, timeout=10)
+                                 text=True, encoding="utf-8", timeout=10)
             return out.stdout.strip() if out.returncode == 0 else ""
         except (OSError, subprocess.TimeoutExpired):
             return ""
@@ -125,7 +125,7 @@ def sidecar(data: SectionData, row: pd.Series) -> dict[str, Any] | None:
         candidates = sorted(base.glob("*/result.json"))
     for path in candidates:
         try:
-            meta = json.loads(path.read_text())
+            meta = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             continue
         u = (meta.get("parameters") or {}).get("u_over_umf")

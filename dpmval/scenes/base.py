@@ -112,7 +112,7 @@ def render_tree(template_dir: Path, case_dir: Path, context: Mapping[str, Any]) 
             dest = case_dir / rel.with_suffix("")
             dest.parent.mkdir(parents=True, exist_ok=True)
             text = env.get_template(template_name.as_posix()).render(**context)
-            dest.write_text(text)
+            dest.write_text(text, encoding="utf-8")
         else:
             dest = case_dir / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
@@ -185,6 +185,6 @@ class Scene:
         meta = {"scene": self.name, "result_version": self.result_version,
                 "parameters": params}
         (case_dir / "case.json").write_text(json.dumps(meta, indent=2, sort_keys=True,
-                                                       default=list) + "\n")
+                                                       default=list) + "\n", encoding="utf-8")
         return case_dir
 

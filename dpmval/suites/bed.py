@@ -125,7 +125,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         # a fresh machine: continue from a committed state of this run, if there is one
         found, misses = choose_state(state_roots(), params, allow=switch, explicit=state)
         if found is not None:
-            saved = json.loads((found / "state.json").read_text())["parameters"]
+            saved = json.loads((found / "state.json").read_text(encoding="utf-8"))["parameters"]
             changed = switched_settings(saved, params, switch)
             t = restore_state(found, case, scene, params, allow=switch)
             record_change(case, t, changed)
@@ -140,7 +140,7 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         if procs and len(procs) != np_ranks:
             raise ParameterError("np", np_ranks, f"{len(procs)} to resume {case} (it is "
                                  "decomposed that way); or drop --resume to start afresh")
-        before = json.loads((case / "case.json").read_text())["parameters"]
+        before = json.loads((case / "case.json").read_text(encoding="utf-8"))["parameters"]
         changed = switched_settings(before, params, switch)  # refused before any change
         if changed:
             record_change(case, restart_time(case), changed)
@@ -195,7 +195,8 @@ def collect_partial(scene: Any, params: dict[str, Any], case: Path) -> dict[str,
     wall_file = case / "reduced" / "wall_s.json"
     result, arrays = scene.collect(case, params)
     result = dict(result)
-    wall = json.loads(wall_file.read_text())["wall_s"] if wall_file.is_file() else None
+    wall = (json.loads(wall_file.read_text(encoding="utf-8"))["wall_s"] if wall_file.is_file()
+            else None)
     result.update(wall_s=wall, scene=scene.name, np=params["np"], parameters=params,
                   case_dir=str(case.resolve()), partial=True, cached=False, arrays=arrays)
     return result

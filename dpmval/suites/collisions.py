@@ -105,10 +105,10 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
          for r in results]).encode()).hexdigest()
     outputs = ("collisions.csv", "checks.csv", "force_time.csv")
     fresh = all(not r.get("cached") for r in results)
-    if (fresh or not stamp.is_file() or stamp.read_text() != digest
+    if (fresh or not stamp.is_file() or stamp.read_text(encoding="utf-8") != digest
             or not all((out_dir / n).is_file() for n in outputs)):
         write_outputs(results, out_dir)
-        stamp.write_text(digest)
+        stamp.write_text(digest, encoding="utf-8")
     return results
 
 
@@ -123,12 +123,12 @@ def longest_first(jobs: list[Any]) -> list[int]:
 
 def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
     """collisions.csv, checks.csv, force_time.csv and the two Fig. 5 analogues."""
-    with open(out_dir / "collisions.csv", "w", newline="") as fh:
+    with open(out_dir / "collisions.csv", "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=ROW_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in results:
             w.writerow({k: r.get(k) for k in ROW_FIELDS})
-    with open(out_dir / "checks.csv", "w", newline="") as fh:
+    with open(out_dir / "checks.csv", "w", encoding="utf-8", newline="") as fh:
         fields = ("case", "backend", "check", "metric", "value", "reference", "diff_pct",
                   "tol_pct", "kind", "passed")
         w = csv.DictWriter(fh, fieldnames=fields)
@@ -137,7 +137,7 @@ def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
             for c in r["check_results"]:
                 w.writerow({"case": r["case"], "backend": r["backend"], **c})
     curves: dict[tuple[int, str], dict[str, Any]] = {}
-    with open(out_dir / "force_time.csv", "w", newline="") as fh:
+    with open(out_dir / "force_time.csv", "w", encoding="utf-8", newline="") as fh:
         cw = csv.writer(fh)
         cw.writerow(("case", "backend", "t_s", "force_N", "normal_force_N", "overlap_m"))
         for r in results:

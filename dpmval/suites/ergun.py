@@ -232,7 +232,8 @@ def run_ergun(profile: str, *, velocities=None, mode: str | None = None, out: Pa
                          "note": "solver CPU seconds from the logs (cached points keep "
                                  "theirs): the wall time on idle cores, less start-up"},
     }
-    (out / "ergun.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    (out / "ergun.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
+                                    encoding="utf-8")
     return summary
 
 
@@ -257,7 +258,7 @@ def _row(setup, p) -> dict:
 
 def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...]) -> None:
     """``rows`` in ``columns`` order (other keys dropped), floats to 6 significant figures."""
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(columns))
         w.writeheader()
         for r in rows:

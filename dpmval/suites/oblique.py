@@ -179,7 +179,7 @@ def run_oblique(profile: str, out_dir: Path, *, executor: Any = None, force: boo
     write_csv(out_dir / "oblique.csv", rows)
     tmp = out_dir / ".oblique_summary.json.tmp"
     tmp.write_text(json.dumps({"profile": profile, "perturb": perturb, **analysis}, indent=2,
-                              default=float))
+                              default=float), encoding="utf-8")
     tmp.replace(out_dir / "oblique_summary.json")
     curves = theory_curves(entries)
     psi_figure(rows, curves, out_dir / "fig_oblique_psi.png")
@@ -462,7 +462,7 @@ def rel_diff(a: float | None, b: float | None, scale: float | None = None) -> fl
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as fh:
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=ROW_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in rows:

@@ -379,7 +379,7 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, merge: bool = False) ->
     path = out / "stress.csv"
     if merge and path.is_file():
         sweeps = {r["sweep"] for r in rows}
-        with open(path, newline="") as fh:
+        with open(path, encoding="utf-8", newline="") as fh:
             old = [dict(r) for r in csv.DictReader(fh) if r["sweep"] not in sweeps]
         for r in old:
             for k in ("youngs_modulus", "dt", "collision_resolution_steps", "speed",
@@ -388,7 +388,7 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, merge: bool = False) ->
                     r[k] = float(r[k])
         rows = old + rows
     write_rows(path, rows, FIELDS)
-    with open(out / "boundary.csv", "w", newline="") as fh:
+    with open(out / "boundary.csv", "w", encoding="utf-8", newline="") as fh:
         b = boundary(rows)
         w = csv.DictWriter(fh, fieldnames=("sweep", "y_name", "y", "x_name",
                                            "smallest_stable", "largest_stable",

@@ -19,7 +19,7 @@ from dpmval.refdem.cfd.mesh import PATCHES, BoxMesh
 
 
 def _boundary_patches(case: Path) -> dict[str, tuple[int, int]]:
-    text = (case / "constant" / "polyMesh" / "boundary").read_text()
+    text = (case / "constant" / "polyMesh" / "boundary").read_text(encoding="utf-8")
     out = {}
     for m in re.finditer(r"(\w+)\s*\{[^}]*?nFaces\s+(\d+);\s*startFace\s+(\d+);", text):
         out[m.group(1)] = (int(m.group(3)), int(m.group(2)))

@@ -31,7 +31,7 @@ def _u_of_series(path: Path, base: Path) -> float | None:
     meta = path.parent / "result.json"
     if meta.is_file():
         try:
-            u = json.loads(meta.read_text()).get("parameters", {}).get("u_over_umf")
+            u = json.loads(meta.read_text(encoding="utf-8")).get("parameters", {}).get("u_over_umf")
             if is_num(u):
                 return float(u)
         except (OSError, ValueError, AttributeError):

@@ -39,7 +39,7 @@ def load_bench(layout: paths.Layout) -> SectionData:
     entries = []
     for path in files:
         try:
-            obj = json.loads(path.read_text())
+            obj = json.loads(path.read_text(encoding="utf-8"))
         except Exception as exc:  # noqa: BLE001
             data.problems.append(f"{path.name}: unreadable ({type(exc).__name__})")
             continue

@@ -73,7 +73,7 @@ def load_collisions(layout: paths.Layout, paper: dict[str, pd.DataFrame]) -> Sec
     data.extra["curves"] = read_curves(data.series, data.problems)
     data.extra["agreement_files"] = layout.extra("collisions")
     note = paths.note("collision_inferences")
-    data.extra["inferences"] = note.read_text() if note else None
+    data.extra["inferences"] = note.read_text(encoding="utf-8") if note else None
     if data.table_path is None:
         return data
     df = read_csv(data.table_path, data.problems)
@@ -183,7 +183,7 @@ def refdem_agreement(df: pd.DataFrame, main: str, files: list[Path],
                                      "quantity": str(r.get("quantity", ", ".join(rel_cols))),
                                      "source": path.name})
             else:
-                obj = json.loads(path.read_text())
+                obj = json.loads(path.read_text(encoding="utf-8"))
                 items = obj if isinstance(obj, list) else [obj]
                 for it in items:
                     if not isinstance(it, dict):

@@ -53,7 +53,7 @@ def load_ergun_extra(table_path: Path | None) -> dict[str, Any]:
         return out
     root = Path(table_path).parent
     try:
-        out["summary"] = json.loads((root / "ergun.json").read_text())
+        out["summary"] = json.loads((root / "ergun.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         log.info("ergun report: no ergun.json (%s)", exc)
     for key, name in (("mesh", "mesh_sensitivity.csv"), ("fluidized", "fluidized.csv")):

@@ -55,7 +55,7 @@ def load_oblique(results: Path, collisions: SectionData) -> dict[str, Any]:
         return out
     try:
         df = pd.read_csv(table)
-        out["summary"] = json.loads((root / "oblique_summary.json").read_text())
+        out["summary"] = json.loads((root / "oblique_summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError, pd.errors.EmptyDataError) as exc:
         out["problems"].append(f"could not read {table}: {exc}")
         return out

@@ -72,7 +72,7 @@ def find_states(roots: list[Path] | None = None) -> dict[float, Path]:
         best: dict[float, tuple[float, Path]] = {}
         for sf in sorted(Path(root).glob(f"*/{STATE_FILE}")) if Path(root).is_dir() else []:
             try:
-                state = json.loads(sf.read_text())
+                state = json.loads(sf.read_text(encoding="utf-8"))
                 t = float(state["restart_time_s"])
             except (OSError, ValueError, KeyError, TypeError):
                 continue
@@ -105,7 +105,7 @@ def load_state(sdir: Path) -> dict[str, Any] | None:
     """One velocity's statistics over its window, verdicts, maps and provenance (None
     for a state without samples)."""
     require_store(sdir)  # its folded store verifies, or nothing of it is read
-    state = json.loads((sdir / STATE_FILE).read_text())
+    state = json.loads((sdir / STATE_FILE).read_text(encoding="utf-8"))
     params = dict(state["parameters"])
     series = read_series(sdir)
     if not len(series["time"]):

@@ -109,7 +109,7 @@ def _weight(path: Path) -> float:
 
 def _write_probe(path: Path, t: np.ndarray, p: np.ndarray, note: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as fh:
+    with open(path, "w", encoding="utf-8") as fh:
         fh.write(f"# {note}\n# Time          \tareaAverage(p)\n")
         for ti, pi in zip(t, p, strict=True):
             fh.write(f"{ti:.9g}\t{pi:.9g}\n")
@@ -117,7 +117,7 @@ def _write_probe(path: Path, t: np.ndarray, p: np.ndarray, note: str) -> None:
 
 def copy_rows_until(src: Path, dest: Path, t_last: float) -> None:
     """Copy a CSV whose first column is the time: its header and the rows to ``t_last``."""
-    with open(dest, "w", newline="") as fout:
+    with open(dest, "w", encoding="utf-8", newline="") as fout:
         rows = csv.reader(io.StringIO(appended_text(src)))  # whole rows only
         w = csv.writer(fout)
         w.writerow(next(rows))
@@ -136,14 +136,14 @@ def write_skeleton(case: Path, out: Path, params: dict[str, Any], t_last: float)
             copy_rows_until(case / REDUCED / name, red / name, t_last)
     snaps = snapshot_files(case)
     fold_snapshots(snaps, t_last, red / "snap")
-    (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}))
+    (red / "wall_s.json").write_text(json.dumps({"wall_s": spent_wall_s(case)}), encoding="utf-8")
     if (case / REDUCED / CHANGES_FILE).is_file():
         shutil.copyfile(case / REDUCED / CHANGES_FILE, red / CHANGES_FILE)
     # the particles' vertical momentum per snapshot: kept rows plus the new snapshots
     m_p = float(bm.sphere_mass(params["particle_diameter"], params["particle_density"]))
     mom = dict(read_momentum(case))
     mom.update(snapshot_momentum(snaps, m_p))
-    with open(red / MOMENTUM_FILE, "w") as fh:
+    with open(red / MOMENTUM_FILE, "w", encoding="utf-8") as fh:
         fh.write("time,momentum_z_Ns\n")
         for ts in sorted(mom):
             if ts <= t_last + 1e-9:

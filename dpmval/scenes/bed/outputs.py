@@ -72,7 +72,7 @@ def paper_values(u_over_umf: float) -> dict[str, float]:
 
 def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
     names = list(columns)
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for row in zip(*(columns[n] for n in names), strict=True):
@@ -112,7 +112,8 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
             row.update({f"{v.key}_verdict": v.status, f"{v.key}_dev_pct": v.dev_pct,
                         f"{v.key}_tol_pct": v.tol_pct})
     shown = {k: v for k, v in result.items() if k != "arrays"}
-    (out / "result.json").write_text(json.dumps(shown, indent=2, default=str) + "\n")
+    (out / "result.json").write_text(json.dumps(shown, indent=2, default=str) + "\n",
+                                     encoding="utf-8")
     try:
         write_figures(result, out, paper=row)
     except ImportError:  # matplotlib missing: the CSVs are still complete
@@ -130,11 +131,11 @@ def write_summary(rows: list[dict[str, Any]], path: Path) -> Path:
     columns = list(SUMMARY_COLUMNS) + list(PAPER_COLUMNS)
     labels = {r.get("label") for r in rows}
     if path.is_file():
-        with open(path) as fh:
+        with open(path, encoding="utf-8") as fh:
             old = [r for r in csv.DictReader(fh) if r.get("label") not in labels]
         rows = old + list(rows)
     rows = sorted(rows, key=lambda r: float(r.get("u_over_umf") or 0))
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
         for row in rows:

@@ -133,7 +133,7 @@ def write_noise(ref: Path, noise: dict[str, tuple[np.ndarray, np.ndarray]],
     per time the members' RMS deviation and the bound's noise, its running maximum."""
     path = ref / NOISE_FILE
     tmp = path.with_suffix(".tmp")
-    with open(tmp, "w", newline="") as fh:
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(NOISE_COLUMNS)
         for q, (t, rms) in noise.items():
@@ -152,7 +152,7 @@ def read_noise(ref: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     if not path.is_file():
         return {}
     rows: dict[str, list[tuple[float, float]]] = {}
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         if "time_s" not in (reader.fieldnames or ()):
             return {}
@@ -167,7 +167,7 @@ def noise_members(ref: Path) -> list[str]:
     path = ref / NOISE_FILE
     if not path.is_file():
         return []
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         first = next(csv.DictReader(fh), None)
     return [m for m in (first or {}).get("members", "").split("; ") if m]
 

@@ -59,7 +59,7 @@ def find_states(roots: list[Path], params: dict[str, Any], allow: Collection[str
     misses: list[str] = []
     for folder in state_dirs(roots):
         try:
-            state = json.loads((folder / STATE_FILE).read_text())
+            state = json.loads((folder / STATE_FILE).read_text(encoding="utf-8"))
             t = float(state["restart_time_s"])
         except (OSError, ValueError, KeyError, TypeError):
             continue
@@ -197,7 +197,7 @@ def _restore(held: Path, state_dir: Path, case: Path, scene: Any, params: dict[s
         set_restart_inlet(built, params)  # a switched velocity reaches the restart too
         (built / RESTORED_FILE).write_text(json.dumps(
             {"state": str(state_dir), "restart_time_s": state["restart_time_s"],
-             "exact": state["exact"], "saved_at": state["saved_at"]}) + "\n")
+             "exact": state["exact"], "saved_at": state["saved_at"]}) + "\n", encoding="utf-8")
         built.rename(case)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

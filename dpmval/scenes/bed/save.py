@@ -120,7 +120,8 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
                  "restart_time_s": t_restart, "wall_s": wall, "note": note}],
             "restart_bytes": sum(a.stat().st_size for a in restart_archives(tmp)),
         }
-        (tmp / STATE_FILE).write_text(json.dumps(state, indent=1, default=str) + "\n")
+        (tmp / STATE_FILE).write_text(json.dumps(state, indent=1, default=str) + "\n",
+                                      encoding="utf-8")
         shutil.copyfile(case / "case.json", tmp / "case.json")
         for name in KEPT_FILES:  # measured once about the run, not produced by a save
             if (dest / name).is_file():
@@ -285,7 +286,7 @@ def _foam_build(case: Path) -> str:
     for name in ("log.DPMFoam.running", "log.DPMFoam", "log.blockMesh"):
         path = case / name
         if path.is_file():
-            with open(path, errors="replace") as fh:
+            with open(path, encoding="utf-8", errors="replace") as fh:
                 for line in fh:
                     if line.lstrip().startswith("Build"):
                         return line.split(":", 1)[1].strip()
@@ -295,7 +296,7 @@ def _foam_build(case: Path) -> str:
 def _git_commit(start: Path) -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=start, capture_output=True,
-                             text=True, timeout=10, check=False)
+                             text=True, encoding="utf-8", timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return out.stdout.strip() or "unknown"

@@ -301,11 +301,11 @@ def segment_end(params: dict[str, Any], restart: float) -> float:
 
 def set_end_time(case_dir: Path, end: float) -> None:
     path = case_dir / "system" / "controlDict"
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     new = re.sub(r"^(endTime\s+)[^;]+;", lambda m: f"{m.group(1)}{foam_value(end)};", text,
                  count=1, flags=re.MULTILINE)
     if new != text:
-        path.write_text(new)
+        path.write_text(new, encoding="utf-8")
 
 
 def stash_logs(case_dir: Path, keep_last: bool = False) -> None:
@@ -529,7 +529,7 @@ def settled_packing(params: dict[str, Any]) -> np.ndarray:
 
 def read_positions_text(path: Path) -> np.ndarray:
     """Positions from ``x y z`` lines or an OpenFOAM vectorField ``((x y z) ...)``."""
-    text = path.read_text()
+    text = path.read_text(encoding="utf-8")
     if "FoamFile" in text:
         text = text[text.index("}", text.index("FoamFile")) + 1:]
         text = text[text.index("(") + 1:text.rindex(")")]
@@ -553,4 +553,4 @@ def write_positions_file(path: Path, positions: np.ndarray) -> None:
     ]
     lines += [f"({x:.9g} {y:.9g} {z:.9g})" for x, y, z in positions]
     lines += [")", ""]
-    path.write_text("\n".join(lines))
+    path.write_text("\n".join(lines), encoding="utf-8")

@@ -78,7 +78,7 @@ def restart_key(case: Path) -> str:
     path = case / RESTORED_FILE
     if not path.is_file():
         return ""
-    info = json.loads(path.read_text())
+    info = json.loads(path.read_text(encoding="utf-8"))
     return "" if info.get("exact", True) else f":approximate-restart@{info['restart_time_s']}"
 
 
@@ -117,19 +117,21 @@ def mismatches(saved: dict[str, Any], wanted: dict[str, Any], allow: Collection[
 
 def case_params(case: Path) -> dict[str, Any]:
     """The parameters a case was rendered with (``case.json``; a saved state keeps it)."""
-    meta = json.loads((Path(case) / "case.json").read_text())
+    meta = json.loads((Path(case) / "case.json").read_text(encoding="utf-8"))
     return cast(dict[str, Any], meta.get("parameters", meta))
 
 
 def read_state(dest: Path) -> dict[str, Any]:
-    return json.loads((dest / STATE_FILE).read_text())
+    return json.loads((dest / STATE_FILE).read_text(encoding="utf-8"))
 
 
 
 def read_changes(case: Path | str) -> list[dict[str, Any]]:
     """The dynamics settings a case (or a saved state) switched half-way, oldest first."""
     path = Path(case) / REDUCED / CHANGES_FILE
-    return cast(list[dict[str, Any]], json.loads(path.read_text())) if path.is_file() else []
+    if not path.is_file():
+        return []
+    return cast(list[dict[str, Any]], json.loads(path.read_text(encoding="utf-8")))
 
 
 def settings_at(case: Path | str, t: float) -> dict[str, Any]:
@@ -178,7 +180,7 @@ def spent_wall_s(case: Path) -> float:
     path = case / REDUCED / "wall_s.json"
     if not path.is_file():
         return math.nan
-    data = json.loads(path.read_text())
+    data = json.loads(path.read_text(encoding="utf-8"))
     total = float(data["wall_s"])
     since = data.get("running_since")
     if since:
@@ -206,7 +208,7 @@ def read_momentum(case: Path | str) -> list[tuple[float, float]]:
     path = Path(case) / REDUCED / MOMENTUM_FILE
     if not path.is_file():
         return []
-    with open(path) as fh:
+    with open(path, encoding="utf-8") as fh:
         return [(float(r["time"]), float(r["momentum_z_Ns"])) for r in csv.DictReader(fh)]
 
 

@@ -159,7 +159,7 @@ def _store_problems(state_dir: Path, t: float) -> Problems:
                           f"does not load ({type(exc).__name__}: {exc})"))
     for path in sorted(red.glob("*.csv")):
         try:
-            np.genfromtxt(io.StringIO(path.read_text()), delimiter=",", names=True,
+            np.genfromtxt(io.StringIO(path.read_text(encoding="utf-8")), delimiter=",", names=True,
                           ndmin=1, invalid_raise=True)
         except (OSError, ValueError) as exc:
             found.append((path.relative_to(state_dir).as_posix(),

@@ -55,7 +55,7 @@ def case_parameters(case: Path) -> dict[str, Any]:
     path = case / "case.json"
     if not path.is_file():
         raise ParameterError("case", str(case), "a bed case folder holding case.json")
-    meta = json.loads(path.read_text())
+    meta = json.loads(path.read_text(encoding="utf-8"))
     if meta.get("scene") != "bed":
         raise ParameterError("case", str(case), f"a bed case (this is {meta.get('scene')!r})")
     return meta["parameters"]

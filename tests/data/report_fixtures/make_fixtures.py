@@ -147,7 +147,7 @@ def bench() -> None:
     (out / "readers.json").write_text(json.dumps({
         "benchmark": "readers", "n_particles": 24750, "fields": "positions+U+d",
         "median_ms": 11.8, "min_ms": 10.9, "target_ms": 20.0, "ratio_to_target": 0.59},
-        indent=2) + "\n")
+        indent=2) + "\n", encoding="utf-8")
     dts = [1e-5, 5e-6, 1e-6, 5e-7, 1e-7]
     pd.DataFrame({"backend": ["openfoam"] * 5 + ["refdem"] * 5, "dt_s": dts * 2,
                   "wall_s": [1.9, 2.4, 6.0, 11.0, 52.0, 0.002, 0.003, 0.01, 0.02, 0.09],
