@@ -37,7 +37,8 @@ from typing import Any
 import numpy as np
 
 from dpmval.errors import HarnessError, ParameterError
-from dpmval.foam.runner import run_app, run_solver
+from dpmval.foam.mesh_cache import block_mesh
+from dpmval.foam.runner import run_solver
 from dpmval.foam.writers import write_initial_cloud
 from dpmval.metrics.collision import collision_metrics, theoretical_impulse
 from dpmval.metrics.trace import CollisionTrace
@@ -135,7 +136,8 @@ class CollisionScene(Scene):
             return
         if np != 1:
             raise ParameterError("np", np, "1: a two-particle impact on one cell is serial")
-        run_app(case_dir, "blockMesh", progress=False, timeout=timeout)
+        # the suite's 37 cases have 20 distinct boxes: a mesh made before is copied
+        block_mesh(case_dir, timeout=timeout)
         # read and delete each step's trace files while DPMFoam runs: a fine-dt case
         # never holds more than a step or two of them on disk
         collector = TraceCollector(Path(case_dir) / TRACE_DIR, params["dt"])
