@@ -285,18 +285,50 @@ def test_the_collector_reads_in_batches_and_misses_no_step(tmp_path):
     assert not [p for f in TRACE_FIELDS for p in (root / f).iterdir()]
 
 
-def test_the_suite_starts_the_longest_cases_first():
-    from dpmval.execution import CaseJob
+def test_the_suite_starts_the_figure_cases_then_the_others_longest_first():
     from dpmval.scenes.collision.paper_cases import load_cases
-    from dpmval.suites.collisions import longest_first
+    from dpmval.suites.collisions import FIGURE_TABLE, start_order
 
     scene = CollisionScene()
     cases = load_cases()
-    jobs = [CaseJob("collision", scene.resolve(cases[n].params), f"c{n}") for n in cases]
-    order = longest_first(jobs)
-    steps = [scene.n_steps(jobs[i].params) for i in order]
-    assert sorted(order) == list(range(37)) and steps == sorted(steps, reverse=True)
-    assert list(cases)[order[0]] == 37  # the longest of the paper's cases
+    tables = [c.table for c in cases.values()]
+    steps = [scene.n_steps(scene.resolve(c.params)) for c in cases.values()]
+    order = start_order(tables, steps)
+    assert sorted(order) == list(range(37))
+    plotted = [i for i in order if tables[i] == FIGURE_TABLE]
+    assert order[:len(plotted)] == plotted and len(plotted) == 25  # Table 1 first
+    for group in (plotted, order[len(plotted):]):
+        assert [steps[i] for i in group] == sorted((steps[i] for i in group), reverse=True)
+    rest = order[len(plotted):]
+    assert list(cases)[rest[0]] == 37  # the longest of the paper's cases...
+    # ...starts with more than its own length of other work left for the second core (a
+    # solver's start costs ~170 steps: case 1 took 0.35 s for 17, case 37 2.56 s for 1178)
+    assert sum(steps[i] + 170 for i in rest[1:]) > 1.5 * (steps[rest[0]] + 170)
+
+
+def test_the_figures_are_drawn_while_the_other_cases_run(tmp_path, monkeypatch):
+    """Fresh results of every case a figure plots: the figures are drawn in their own
+    thread as soon as those are done, and are the bytes drawing them at the end gives; a
+    cached rerun draws nothing ahead."""
+    import threading
+
+    from dpmval.suites import collisions as suite
+
+    calls = []
+    draw = suite.figures
+
+    def spy(results, curves):
+        calls.append((threading.current_thread().name, [r["case"] for r in results]))
+        return draw(results, curves)
+
+    monkeypatch.setattr(suite, "figures", spy)
+    results = suite.run_collisions([26, 8, 9], tmp_path, force=True)
+    assert calls == [("dpmval-figures", [8, 9])]  # Table 1's, in the cases' order
+    at_end = draw(results, suite.force_curves(results))
+    assert list(at_end) == ["fig5a_no_cohesion.png"]  # no cohesive case among them
+    assert (tmp_path / "fig5a_no_cohesion.png").read_bytes() == at_end["fig5a_no_cohesion.png"]
+    suite.run_collisions([26, 8, 9], tmp_path)  # all cached, outputs as they are
+    assert len(calls) == 1
 
 
 def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path):

@@ -11,7 +11,7 @@ medians), so a load that comes and goes during the bench moves both sides alike:
    run by hand with ``./Allrun`` (goal <= 2.5x, overhead <= 0.15 s);
 3. **the suite**: ``dpmval collisions --force`` (37 cases) against the same 37 rendered
    cases' ``./Allrun``, as many at a time as the suite runs (the usable cores) and in
-   the suite's own order, longest first (goal <= 1.3x).
+   the suite's own order (goal <= 1.3x).
 
 Every command is the real CLI in a fresh interpreter (``python -m dpmval``), with its own
 result cache under OUT (warmed by one untimed run, as a user's is: the solver's build
@@ -43,7 +43,9 @@ from typing import Any
 from dpmval.errors import HarnessError
 from dpmval.foam.env import usable_cores
 from dpmval.scenes.bed.state import REFERENCE_BED, reference_root
+from dpmval.scenes.collision.paper_cases import load_cases
 from dpmval.scenes.collision.scene import CollisionScene
+from dpmval.suites.collisions import start_order
 
 #: goals of issue 27's rows 1-3 (wall ratios) and the one-collision overhead (s)
 GOALS = {"startup": 3.0, "collision": 2.5, "collision_overhead_s": 0.15, "suite": 1.3}
@@ -182,13 +184,17 @@ def collision_row(work: Path, env: dict[str, str], repeat: int) -> dict[str, Any
 
 
 def suite_order(cases: Path) -> list[Path]:
-    """The rendered cases in the order the suite starts them: longest first (by fluid
-    steps, :func:`dpmval.suites.collisions.run_collisions`)."""
+    """The rendered cases in the order the suite starts them
+    (:func:`dpmval.suites.collisions.start_order`: the cases its figures plot first,
+    each group longest first)."""
     scene = CollisionScene()
+    tables = {n: c.table for n, c in load_cases().items()}
     found = sorted(cases.glob("case*-openfoam"))
-    steps = {c: scene.n_steps(json.loads((c / "case.json").read_text())["parameters"])
-             for c in found}
-    return sorted(found, key=lambda c: -steps[c])
+    order = start_order(
+        [tables[int(c.name[4:6])] for c in found],
+        [scene.n_steps(json.loads((c / "case.json").read_text())["parameters"])
+         for c in found])
+    return [found[i] for i in order]
 
 
 def floor(cases: Sequence[Path], env: dict[str, str], width: int) -> Run:

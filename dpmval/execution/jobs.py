@@ -12,7 +12,7 @@ from __future__ import annotations
 import abc
 import copy
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -87,6 +87,19 @@ class Executor(abc.ABC):
 
     def run_one(self, job: CaseJob) -> dict[str, Any]:
         return self.run([job])[0]
+
+    def run_streaming(self, jobs: Sequence[CaseJob],
+                      on_result: Callable[[int, dict[str, Any]], None]
+                      ) -> list[dict[str, Any]]:
+        """:meth:`run`, also handing ``on_result(index, result)`` each job's result as
+        soon as it is there, so a caller can start on what needs only some of the jobs
+        (the collision suite draws its figures while the cases no figure plots still
+        run). Here: all at the end; :class:`~dpmval.execution.local.LocalExecutor`: as
+        each job finishes, in its worker thread."""
+        results = self.run(jobs)
+        for i, result in enumerate(results):
+            on_result(i, result)
+        return results
 
     def using(self, cache: ResultCache | None) -> Executor:
         """This executor storing into ``cache`` (benches keep their timings private)."""

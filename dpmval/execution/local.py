@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 from dpmval import ast_guard
@@ -39,8 +39,19 @@ class LocalExecutor(Executor):
 
     def run(self, jobs: Sequence[CaseJob]) -> list[dict[str, Any]]:
         """All results, or the first failure (no new case starts after one failed)."""
-        jobs = list(jobs)
-        outcomes = self._run(jobs, stop_on_error=True)
+        return self._run_all(list(jobs), None)
+
+    def run_streaming(self, jobs: Sequence[CaseJob],
+                      on_result: Callable[[int, dict[str, Any]], None]
+                      ) -> list[dict[str, Any]]:
+        """:meth:`run`, calling ``on_result(index, result)`` in the job's worker thread
+        as soon as it is done (an exception there fails that job)."""
+        return self._run_all(list(jobs), on_result)
+
+    def _run_all(self, jobs: list[CaseJob],
+                 on_result: Callable[[int, dict[str, Any]], None] | None
+                 ) -> list[dict[str, Any]]:
+        outcomes = self._run(jobs, stop_on_error=True, on_result=on_result)
         errors = [(j, o) for j, o in zip(jobs, outcomes, strict=True)
                   if isinstance(o, BaseException)]
         if errors:
@@ -56,7 +67,8 @@ class LocalExecutor(Executor):
         return cast("list[dict[str, Any] | BaseException]",
                     self._run(list(jobs), stop_on_error=False))
 
-    def _run(self, jobs: list[CaseJob], stop_on_error: bool
+    def _run(self, jobs: list[CaseJob], stop_on_error: bool,
+             on_result: Callable[[int, dict[str, Any]], None] | None = None
              ) -> list[dict[str, Any] | BaseException | None]:
         """Start jobs in order as their ranks fit the free cores; None: never started."""
         self.check_jobs(jobs)
@@ -73,6 +85,8 @@ class LocalExecutor(Executor):
                                  np=job.np, force=job.force, cache=self.cache,
                                  timeout=job.timeout, backend=job.backend,
                                  progress=self.progress and alone)
+                if on_result is not None:
+                    on_result(i, result)
                 outcomes[i] = result
                 if not alone:
                     state = "cached" if result.get("cached") else "done"

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import logging
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -76,7 +78,10 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
     Cases go to ``executor`` (default: concurrently on this machine's cores; SLURM with
     ``--executor slurm``). The outputs are rewritten only when a result changed (their
     digest is kept in ``DIR/.outputs-digest``): redrawing two figures would otherwise
-    dominate a warm run.
+    dominate a warm run. When the cases the figures plot are all run afresh, the figures
+    are drawn as soon as those are done, while the rest still run (:func:`start_order`
+    starts them first): drawn after the last case, they were the suite's serial end
+    (~1 CPU-s, a quarter of the 37 cases' wall on two free cores).
     """
     cases = load_cases(approach_speed=approach_speed or PAPER_FIT_SPEED)
     out_dir = Path(out_dir)
@@ -91,9 +96,18 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
                     out_dir / "cases" / f"case{c.case:02d}-{b}", backend=b, force=force,
                     label=f"case{c.case:02d}-{b}")
             for c, b in tasks]
-    order = longest_first(jobs)
+    order = start_order([c.table for c, _ in tasks],
+                        [scene.n_steps(j.params) for j in jobs])
+    early = _EarlyFigures([i for i, (c, _) in enumerate(tasks) if c.table == FIGURE_TABLE])
     t0 = time.monotonic()
-    done = executor.run([jobs[i] for i in order])
+    try:
+        done = executor.run_streaming(
+            [jobs[i] for i in order],
+            lambda k, r: early.add(order[k], annotate(tasks[order[k]][0], r,
+                                                      tasks[order[k]][1])))
+    finally:
+        early.join()
+    drawn = early.drawn()
     raw: list[dict[str, Any]] = [{}] * len(jobs)
     for i, r in zip(order, done, strict=True):
         raw[i] = r
@@ -107,22 +121,81 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
     fresh = all(not r.get("cached") for r in results)
     if (fresh or not stamp.is_file() or stamp.read_text() != digest
             or not all((out_dir / n).is_file() for n in outputs)):
-        write_outputs(results, out_dir)
+        write_outputs(results, out_dir, figures_drawn=drawn)
         stamp.write_text(digest)
     return results
 
 
-def longest_first(jobs: list[Any]) -> list[int]:
-    """The jobs' indices in the order they start: the most fluid steps first (a case's
-    cost is its solver's start plus its steps), so the last to finish is a short one and
-    no core idles behind a long case at the end (in case order case 37, the longest, ran
-    alone for the last ~10 % of the suite); ties keep the case order."""
-    scene = CollisionScene()
-    return sorted(range(len(jobs)), key=lambda i: -scene.n_steps(jobs[i].params))
+#: the paper's table whose cases the Fig. 5 analogues plot
+FIGURE_TABLE = 1
 
 
-def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
-    """collisions.csv, checks.csv, force_time.csv and the two Fig. 5 analogues."""
+def start_order(tables: list[int], steps: list[int]) -> list[int]:
+    """The indices of cases (their paper table, their fluid steps) in the order they
+    start: the cases a figure plots first, then the others, each group longest first.
+
+    Longest first (a case's cost is its solver's start plus its steps), so the last to
+    finish is a short one and no core idles behind a long case at the end (in case
+    order case 37, the longest, ran alone for the last ~10 % of the suite); the figure
+    cases first, so the figures are drawn while the others run (Table 2's 12 cases are
+    ~40 % of the suite's solver time, several times the figures' CPU, and its longest,
+    case 37, still starts with more than its own length of work left for the other
+    core: 6.7 s of solver time against its 2.6 s).
+    Ties keep the case order."""
+    return sorted(range(len(steps)),
+                  key=lambda i: (tables[i] != FIGURE_TABLE, -steps[i]))
+
+
+class _EarlyFigures:
+    """Draws the figures in a thread of their own once every case they plot has a fresh
+    result (a cached one means the outputs may stay as they are: nothing is drawn ahead).
+    The PNGs are kept in memory until :func:`write_outputs` decides to write them."""
+
+    def __init__(self, plotted: list[int]):
+        self.waiting = set(plotted)
+        self.results: dict[int, dict[str, Any]] = {}
+        self.lock = threading.Lock()
+        self.thread: threading.Thread | None = None
+        self.pngs: dict[str, bytes] | None = None
+        self.error: BaseException | None = None
+
+    def add(self, index: int, result: dict[str, Any]) -> None:
+        """Case ``index``'s annotated result (called from the executor's threads)."""
+        with self.lock:
+            if index not in self.waiting or self.thread is not None:
+                return
+            if result.get("cached"):
+                self.waiting.clear()  # no figures ahead
+                return
+            self.results[index] = result
+            if len(self.results) < len(self.waiting):
+                return
+            sel = [self.results[i] for i in sorted(self.results)]  # the cases' order
+            self.thread = threading.Thread(target=self._draw, args=(sel,),
+                                           name="dpmval-figures")
+        self.thread.start()
+
+    def _draw(self, results: list[dict[str, Any]]) -> None:
+        try:
+            self.pngs = figures(results, force_curves(results))
+        except BaseException as exc:  # noqa: B036 - raised by drawn() in the caller
+            self.error = exc
+
+    def join(self) -> None:
+        if self.thread is not None:
+            self.thread.join()
+
+    def drawn(self) -> dict[str, bytes] | None:
+        """The PNGs drawn ahead (None: none were), once :meth:`join` returned."""
+        if self.error is not None:
+            raise self.error
+        return self.pngs
+
+
+def write_outputs(results: list[dict[str, Any]], out_dir: Path,
+                  figures_drawn: dict[str, bytes] | None = None) -> None:
+    """collisions.csv, checks.csv, force_time.csv and the two Fig. 5 analogues (drawn now
+    unless ``figures_drawn`` holds them, drawn ahead from these same results)."""
     with open(out_dir / "collisions.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=ROW_FIELDS, extrasaction="ignore")
         w.writeheader()
@@ -136,28 +209,36 @@ def write_outputs(results: list[dict[str, Any]], out_dir: Path) -> None:
         for r in results:
             for c in r["check_results"]:
                 w.writerow({"case": r["case"], "backend": r["backend"], **c})
-    curves: dict[tuple[int, str], dict[str, Any]] = {}
+    curves = force_curves(results)
     with open(out_dir / "force_time.csv", "w", newline="") as fh:
         cw = csv.writer(fh)
         cw.writerow(("case", "backend", "t_s", "force_N", "normal_force_N", "overlap_m"))
         for r in results:
-            if "arrays" not in r:
+            curve = curves.get((r["case"], r["backend"]))
+            if curve is None:
                 continue
-            curve = force_curve(CollisionTrace.from_arrays(r["arrays"]))
-            curves[(r["case"], r["backend"])] = curve
             for row in zip(curve["t_s"], curve["force_N"], curve["normal_force_N"],
                            curve["overlap_m"], strict=True):
                 cw.writerow((r["case"], r["backend"], *(f"{v:.9g}" for v in row)))
-    _figures(results, curves, out_dir)
+    pngs = figures(results, curves) if figures_drawn is None else figures_drawn
+    for name, png in pngs.items():
+        (out_dir / name).write_bytes(png)
 
 
-def _figures(results: list[dict[str, Any]], curves: dict, out_dir: Path) -> None:
+def force_curves(results: list[dict[str, Any]]) -> dict[tuple[int, str], dict[str, Any]]:
+    """Each result's force curve (of those that carry their arrays), by (case, backend)."""
+    return {(r["case"], r["backend"]): force_curve(CollisionTrace.from_arrays(r["arrays"]))
+            for r in results if "arrays" in r}
+
+
+def figures(results: list[dict[str, Any]], curves: dict) -> dict[str, bytes]:
+    """The Fig. 5 analogues of ``results`` (Table 1's), as PNG bytes by file name."""
     plt = pyplot()
-
+    pngs = {}
     groups = {"fig5a_no_cohesion.png": ("Normal collision, no cohesion", False),
               "fig5b_cohesion.png": ("Normal collision, with cohesion", True)}
     for name, (title, cohesive) in groups.items():
-        sel = [r for r in results if r["table"] == 1
+        sel = [r for r in results if r["table"] == FIGURE_TABLE
                and (r["parameters"]["cohesion_energy_density"] > 0) == cohesive
                and (r["case"], r["backend"]) in curves]
         if not sel:
@@ -186,8 +267,11 @@ def _figures(results: list[dict[str, Any]], curves: dict, out_dir: Path) -> None
         axes[0][0].set_ylabel("normal contact force on particle 1 [N]")
         fig.suptitle(title + " (DPMFoam samples, one per time step)", fontsize=11)
         fig.tight_layout()
-        fig.savefig(out_dir / name, dpi=130, bbox_inches="tight")
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=130, bbox_inches="tight")
         plt.close(fig)
+        pngs[name] = buf.getvalue()
+    return pngs
 
 
 def summary(results: list[dict[str, Any]]) -> str:
