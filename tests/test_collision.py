@@ -332,15 +332,18 @@ def test_the_figures_are_drawn_while_the_other_cases_run(tmp_path, monkeypatch):
 
 
 def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path):
-    from dpmval.scenes import base
+    import shutil
+
+    from dpmval.scenes import templating
 
     scene = CollisionScene()
     params = scene.resolve({})
-    base.make_environment.cache_clear()  # made under this test's cache folder
+    templating.make_environment.cache_clear()  # made under this test's cache folder
     scene.render(params, tmp_path / "a")
     kept = list((tmp_path / "default-cache" / "templates").rglob("*.cache"))
     assert kept  # the isolated cache of conftest
-    base.make_environment.cache_clear()  # a new process, as far as Jinja knows
+    templating.make_environment.cache_clear()  # a new process, as far as Jinja knows
+    shutil.rmtree(tmp_path / "default-cache" / "rendered")  # rendered, not copied
     scene.render(params, tmp_path / "b")
     for f in (tmp_path / "a").rglob("*"):
         if f.is_file():
@@ -348,14 +351,49 @@ def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path)
                                       ).read_bytes(), f
 
 
+def test_a_rendering_done_before_is_written_from_its_kept_files(tmp_path, monkeypatch,
+                                                                 caplog):
+    """Kept rendered files: the same bytes and modes as a render, no Jinja; a damaged
+    entry is dropped and the case rendered; a context that is not plain data has no
+    key."""
+    from dpmval.scenes import rendered, templating
+
+    scene = CollisionScene()
+    params = scene.resolve({})
+    scene.render(params, tmp_path / "a")
+    made = []
+    real = templating.make_environment
+    monkeypatch.setattr(templating, "make_environment",
+                        lambda *a: made.append(a) or real(*a))
+    scene.render(params, tmp_path / "b")
+    assert not made  # nothing rendered: the kept files were written
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*")
+                   if p.is_file())
+    for rel in files:
+        a, b = tmp_path / "a" / rel, tmp_path / "b" / rel
+        assert a.read_bytes() == b.read_bytes() and a.stat().st_mode == b.stat().st_mode
+    [entry] = (tmp_path / "default-cache" / "rendered").glob("*/*")
+    control = entry / "files" / "system" / "controlDict"
+    control.write_bytes(control.read_bytes().replace(b"DPMFoam", b"icoFoam"))
+    scene.render(params, tmp_path / "c")
+    assert made and "does not verify" in caplog.text
+    assert (tmp_path / "c/system/controlDict").read_bytes() == \
+        (tmp_path / "a/system/controlDict").read_bytes()
+    assert rendered.plain({"a": [1.0, (2, "x")], "b": None}) is not None
+    assert rendered.plain({"a": np.float64(1.0)}) is None  # np.float64 is a float subclass
+    assert rendered.plain({"a": [1, 2]}) != rendered.plain({"a": (1, 2)})
+
+
 def test_a_cache_folder_that_cannot_be_written_only_means_compiling(tmp_path, monkeypatch):
-    from dpmval.scenes import base
+    from dpmval.scenes import templating
 
     blocked = tmp_path / "file"
     blocked.write_text("")  # a file where the cache folder would be: every write fails
     monkeypatch.setenv("DPMVAL_CACHE", str(blocked))
-    base.make_environment.cache_clear()
+    templating.make_environment.cache_clear()
     scene = CollisionScene()
     scene.render(scene.resolve({}), tmp_path / "case")
     assert (tmp_path / "case" / "system" / "controlDict").is_file()
-    base.make_environment.cache_clear()
+    scene.render(scene.resolve({}), tmp_path / "again")  # nothing was kept: rendered
+    assert (tmp_path / "again" / "system" / "controlDict").is_file()
+    templating.make_environment.cache_clear()

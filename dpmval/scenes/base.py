@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
 import json
 import os
 import shutil
@@ -19,12 +20,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar, cast
 
-import jinja2
-
-from dpmval.cache import default_cache_dir
 from dpmval.errors import ParameterError
 from dpmval.foam.runner import run_app, run_solver
 from dpmval.params import ParamSpec
+from dpmval.scenes import rendered
 
 # case_templates/ of the repository, installed as the package dpmval._templates (setup.py):
 # found the same way in an editable install, a wheel or a plain install
@@ -47,79 +46,69 @@ def foam_value(value: Any) -> str:
     return str(value)
 
 
-# how the templates are compiled (besides StrictUndefined and the loader)
-JINJA_OPTIONS: dict[str, Any] = {"keep_trailing_newline": True, "trim_blocks": True,
-                                 "lstrip_blocks": True, "autoescape": False}
+def _plan(template_dir: Path) -> list[tuple[Path, str, bool]]:
+    """What rendering ``template_dir`` writes: (source, the case file's relative name,
+    rendered as a template), partials (``_*``, only included) left out."""
+    plan = []
+    for src in sorted(template_dir.rglob("*")):
+        if src.is_dir() or src.name.startswith("_"):
+            continue
+        rel = src.relative_to(template_dir)
+        if rel.parts[0] == INITIAL_TEMPLATE_DIR:  # OpenFOAM's convention: 0.orig -> 0
+            rel = Path("0", *rel.parts[1:])
+        template = rel.suffix == ".j2"
+        plan.append((src, (rel.with_suffix("") if template else rel).as_posix(), template))
+    return plan
 
 
 @functools.cache
-def make_environment(template_dir: Path) -> jinja2.Environment:
-    """One Jinja environment per template folder: compiled templates are reused across
-    cases (a 37-case suite otherwise spends most of a warm run recompiling them); Jinja
-    still checks modification times, so edited templates are picked up. Across processes
-    the compiled code is kept beside the result cache (Jinja's bytecode cache, keyed by
-    the template's name and checked against its source's checksum): compiling a scene's
-    templates costs a one-impact run ~40 ms of its ~0.5 s."""
-    env = jinja2.Environment(
-        bytecode_cache=KeptBytecode(_bytecode_dir()),
-        # scene templates first, then shared includes ({% include "foam_header.j2" %})
-        loader=jinja2.FileSystemLoader([str(template_dir), str(TEMPLATE_ROOT / "_common")]),
-        undefined=jinja2.StrictUndefined, **JINJA_OPTIONS)
-    env.filters["foam"] = foam_value
-    return env
-
-
-class KeptBytecode(jinja2.FileSystemBytecodeCache):
-    """Jinja's bytecode cache whose folder may vanish or refuse writes (a pruned or
-    read-only cache): the compiled code is then not kept, and the render goes on."""
-
-    def load_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
-        try:
-            super().load_bytecode(bucket)
-        except OSError:  # no folder (or a file in its place): compiled afresh
-            pass
-
-    def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
-        try:
-            os.makedirs(self.directory, exist_ok=True)
-            super().dump_bytecode(bucket)
-        except OSError:
-            pass
-
-
-def _bytecode_dir() -> str:
-    """The templates' compiled code folder. Jinja checks a template's source and the
-    Python version, not the options it was compiled with: they and Jinja's version name
-    the folder."""
-    made_by = f"{jinja2.__version__}:{sorted(JINJA_OPTIONS.items())}:StrictUndefined"
-    digest = hashlib.sha256(made_by.encode()).hexdigest()[:16]
-    return str(default_cache_dir() / "templates" / digest)
+def _renderer() -> str:
+    """What renders besides the templates and the context: this module (its filter, the
+    file layout), the Jinja options and environment (:mod:`dpmval.scenes.templating`)
+    and Jinja's own version, found without importing Jinja."""
+    spec = importlib.util.find_spec("jinja2")
+    parts = [Path(__file__), Path(__file__).with_name("templating.py"),
+             Path(spec.origin) if spec and spec.origin else None]
+    h = hashlib.sha256()
+    for path in parts:
+        h.update(path.read_bytes() if path is not None else b"no jinja2")
+    return h.hexdigest()
 
 
 def render_tree(template_dir: Path, case_dir: Path, context: Mapping[str, Any]) -> list[Path]:
-    """Render ``template_dir`` into ``case_dir``; returns the files written."""
-    env = make_environment(template_dir)
+    """Render ``template_dir`` into ``case_dir``; returns the files written.
+
+    A rendering done before (the same templates, includes, context and renderer) is
+    written from its kept, verified files (:mod:`dpmval.scenes.rendered`) without
+    importing Jinja."""
+    plan = _plan(template_dir)
+    common = TEMPLATE_ROOT / "_common"
+    sources = [src for src, _, _ in plan] + sorted(p for p in common.rglob("*") if p.is_file())
+    key = rendered.render_key(sources, TEMPLATE_ROOT, _renderer(), context)
+    kept = rendered.restore(key) if key else None
+    if kept is not None and set(kept) != {name for _, name, _ in plan}:
+        kept = None  # pragma: no cover - the key holds the plan's names
+    env = None
     written: list[Path] = []
-    for src in sorted(template_dir.rglob("*")):
-        if src.is_dir():
-            continue
-        rel = template_name = src.relative_to(template_dir)
-        if src.name.startswith("_"):  # partials, only included by other templates
-            continue
-        if rel.parts[0] == INITIAL_TEMPLATE_DIR:  # OpenFOAM's convention: 0.orig -> 0
-            rel = Path("0", *rel.parts[1:])
-        if rel.suffix == ".j2":
-            dest = case_dir / rel.with_suffix("")
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            text = env.get_template(template_name.as_posix()).render(**context)
-            dest.write_text(text)
+    for src, name, template in plan:
+        dest = case_dir / name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        if kept is not None:
+            dest.write_bytes(kept[name])
+        elif template:
+            if env is None:
+                from dpmval.scenes import templating  # heavy (jinja2): a render not kept
+
+                env = templating.make_environment(template_dir, common, foam_value)
+            rel = src.relative_to(template_dir).as_posix()
+            dest.write_text(env.get_template(rel).render(**context))
         else:
-            dest = case_dir / rel
-            dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
         if dest.name.startswith("All") or os.access(src, os.X_OK):
             dest.chmod(dest.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
         written.append(dest)
+    if key and kept is None:
+        rendered.keep(key, case_dir, [name for _, name, _ in plan])
     return written
 
 
