@@ -285,30 +285,65 @@ def test_the_collector_reads_in_batches_and_misses_no_step(tmp_path):
     assert not [p for f in TRACE_FIELDS for p in (root / f).iterdir()]
 
 
-def test_the_suite_starts_the_longest_cases_first():
-    from dpmval.execution import CaseJob
+def test_the_suite_starts_the_figure_cases_then_the_others_longest_first():
     from dpmval.scenes.collision.paper_cases import load_cases
-    from dpmval.suites.collisions import longest_first
+    from dpmval.suites.collisions import FIGURE_TABLE, start_order
 
     scene = CollisionScene()
     cases = load_cases()
-    jobs = [CaseJob("collision", scene.resolve(cases[n].params), f"c{n}") for n in cases]
-    order = longest_first(jobs)
-    steps = [scene.n_steps(jobs[i].params) for i in order]
-    assert sorted(order) == list(range(37)) and steps == sorted(steps, reverse=True)
-    assert list(cases)[order[0]] == 37  # the longest of the paper's cases
+    tables = [c.table for c in cases.values()]
+    steps = [scene.n_steps(scene.resolve(c.params)) for c in cases.values()]
+    order = start_order(tables, steps)
+    assert sorted(order) == list(range(37))
+    plotted = [i for i in order if tables[i] == FIGURE_TABLE]
+    assert order[:len(plotted)] == plotted and len(plotted) == 25  # Table 1 first
+    for group in (plotted, order[len(plotted):]):
+        assert [steps[i] for i in group] == sorted((steps[i] for i in group), reverse=True)
+    rest = order[len(plotted):]
+    assert list(cases)[rest[0]] == 37  # the longest of the paper's cases...
+    # ...starts with more than its own length of other work left for the second core (a
+    # solver's start costs ~170 steps: case 1 took 0.35 s for 17, case 37 2.56 s for 1178)
+    assert sum(steps[i] + 170 for i in rest[1:]) > 1.5 * (steps[rest[0]] + 170)
+
+
+def test_the_figures_are_drawn_while_the_other_cases_run(tmp_path, monkeypatch):
+    """Fresh results of every case a figure plots: the figures are drawn in their own
+    thread as soon as those are done, and are the bytes drawing them at the end gives; a
+    cached rerun draws nothing ahead."""
+    import threading
+
+    from dpmval.suites import collisions as suite
+
+    calls = []
+    draw = suite.figures
+
+    def spy(results, curves):
+        calls.append((threading.current_thread().name, [r["case"] for r in results]))
+        return draw(results, curves)
+
+    monkeypatch.setattr(suite, "figures", spy)
+    results = suite.run_collisions([26, 8, 9], tmp_path, force=True)
+    assert calls == [("dpmval-figures", [8, 9])]  # Table 1's, in the cases' order
+    at_end = draw(results, suite.force_curves(results))
+    assert list(at_end) == ["fig5a_no_cohesion.png"]  # no cohesive case among them
+    assert (tmp_path / "fig5a_no_cohesion.png").read_bytes() == at_end["fig5a_no_cohesion.png"]
+    suite.run_collisions([26, 8, 9], tmp_path)  # all cached, outputs as they are
+    assert len(calls) == 1
 
 
 def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path):
-    from dpmval.scenes import base
+    import shutil
+
+    from dpmval.scenes import templating
 
     scene = CollisionScene()
     params = scene.resolve({})
-    base.make_environment.cache_clear()  # made under this test's cache folder
+    templating.make_environment.cache_clear()  # made under this test's cache folder
     scene.render(params, tmp_path / "a")
     kept = list((tmp_path / "default-cache" / "templates").rglob("*.cache"))
     assert kept  # the isolated cache of conftest
-    base.make_environment.cache_clear()  # a new process, as far as Jinja knows
+    templating.make_environment.cache_clear()  # a new process, as far as Jinja knows
+    shutil.rmtree(tmp_path / "default-cache" / "rendered")  # rendered, not copied
     scene.render(params, tmp_path / "b")
     for f in (tmp_path / "a").rglob("*"):
         if f.is_file():
@@ -316,15 +351,50 @@ def test_compiled_templates_are_kept_beside_the_cache_and_render_alike(tmp_path)
                                       ).read_bytes(), f
 
 
+def test_a_rendering_done_before_is_written_from_its_kept_files(tmp_path, monkeypatch,
+                                                                 caplog):
+    """Kept rendered files: the same bytes and modes as a render, no Jinja; a damaged
+    entry is dropped and the case rendered; a context that is not plain data has no
+    key."""
+    from dpmval.scenes import rendered, templating
+
+    scene = CollisionScene()
+    params = scene.resolve({})
+    scene.render(params, tmp_path / "a")
+    made = []
+    real = templating.make_environment
+    monkeypatch.setattr(templating, "make_environment",
+                        lambda *a: made.append(a) or real(*a))
+    scene.render(params, tmp_path / "b")
+    assert not made  # nothing rendered: the kept files were written
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*")
+                   if p.is_file())
+    for rel in files:
+        a, b = tmp_path / "a" / rel, tmp_path / "b" / rel
+        assert a.read_bytes() == b.read_bytes() and a.stat().st_mode == b.stat().st_mode
+    [entry] = (tmp_path / "default-cache" / "rendered").glob("*/*")
+    control = entry / "files" / "system" / "controlDict"
+    control.write_bytes(control.read_bytes().replace(b"DPMFoam", b"icoFoam"))
+    scene.render(params, tmp_path / "c")
+    assert made and "does not verify" in caplog.text
+    assert (tmp_path / "c/system/controlDict").read_bytes() == \
+        (tmp_path / "a/system/controlDict").read_bytes()
+    assert rendered.plain({"a": [1.0, (2, "x")], "b": None}) is not None
+    assert rendered.plain({"a": np.float64(1.0)}) is None  # np.float64 is a float subclass
+    assert rendered.plain({"a": [1, 2]}) != rendered.plain({"a": (1, 2)})
+
+
 def test_a_cache_folder_that_cannot_be_written_only_means_compiling(tmp_path, monkeypatch):
-    from dpmval.scenes import base
+    from dpmval.scenes import templating
 
     blocked = tmp_path / "file"
     # a file where the cache folder would be: every write fails
     blocked.write_text("", encoding="utf-8")
     monkeypatch.setenv("DPMVAL_CACHE", str(blocked))
-    base.make_environment.cache_clear()
+    templating.make_environment.cache_clear()
     scene = CollisionScene()
     scene.render(scene.resolve({}), tmp_path / "case")
     assert (tmp_path / "case" / "system" / "controlDict").is_file()
-    base.make_environment.cache_clear()
+    scene.render(scene.resolve({}), tmp_path / "again")  # nothing was kept: rendered
+    assert (tmp_path / "again" / "system" / "controlDict").is_file()
+    templating.make_environment.cache_clear()
