@@ -2,15 +2,17 @@
 refdem-bed``): wall time per simulated second at the reference settings, both codes on
 the same case in the same run.
 
-The case is the reference run's (docs/bed.md): the paper's bed (24 750 particles,
-2 x 30 x 90 cells) at 2.0 Umf with E = 1e7 for pairs and walls, collisionResolutionSteps
-6 and the gas step 5e-5 s, from the dense packing at rest. DPMFoam runs it on ``np``
-ranks (the reference run's 2), refdem on this process (numba's threads for the particle
-tracks). Both are timed over the same steps after a warm-up (DPMFoam: its injection and
-first lists; refdem: numba's compilation, read from the cache when it exists), DPMFoam
-from its log's ClockTime and ExecutionTime, refdem by its own clocks. The machine may be
-shared: the two runs go one after the other, so the ratio is of one run, the absolute
-figures are this machine's at that hour.
+The case is the reference run's (docs/bed.md): the paper's bed (24 750 particles, 2 x 30
+x 90 cells) at 2.0 Umf with E = 1e7 for pairs and walls, collisionResolutionSteps 6 and
+the gas step 5e-5 s, from the dense packing at rest. DPMFoam runs it on ``np`` ranks
+(the reference run's 2), refdem on this process: the cloud on numba's threads (as many
+as the cores the process may use, :func:`dpmval.refdem.cfd.parcloud.default_threads`),
+the gas's pressure factorisation on a worker thread beside its momentum predictor. Both
+are timed over the same steps after a warm-up (DPMFoam: its injection and first lists;
+refdem: numba's compilation, read from the cache when it exists), DPMFoam from its log's
+ClockTime and ExecutionTime, refdem by its own clocks. The machine may be shared: the
+two runs go one after the other, so the ratio is of one run, the absolute figures are
+this machine's at that hour.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def time_refdem(case: Path, params: dict[str, Any], steps: int) -> dict[str, flo
         system.step()
         nsub.append(system.last_nsub)
     return {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-            "mean_subcycles": float(np.mean(nsub)),
+            "mean_subcycles": float(np.mean(nsub)), "threads": system.threads,
             **{k: system.timing[k] - before[k] for k in before}}
 
 
@@ -94,6 +96,7 @@ def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> d
         "refdem_wall_per_step_s": ref["wall_s"] / steps,
         "refdem_cpu_per_step_s": ref["cpu_s"] / steps,
         "refdem_mean_subcycles": ref["mean_subcycles"],
+        "refdem_threads": ref["threads"],
         "refdem_cloud_share": ref["cloud_s"] / ref["wall_s"],
         "refdem_gas_share": ref["gas_s"] / ref["wall_s"],
         "speedup_wall": foam["wall_s"] / ref["wall_s"],

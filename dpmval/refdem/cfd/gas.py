@@ -153,6 +153,10 @@ class GasSolver:
         # UcEqn.H 12-18: rAUc, rAUcf, phicForces (symmetry: no normal force flux)
         rAU = V / (diag + bav)
         rAUf = gk.scalar_faces(rAU)
+        # pEqn.H's matrix depends on these alone: factorised on a worker thread while the
+        # momentum predictor runs (the same factor: only the wall time changes)
+        gam = [alphaf[d] * rAUf[d] for d in range(3)]
+        kp = self._p_matrix(gam)
         q = rAU * su / self.rho
         qf = gk.face_flux_of(q, bx, by, bz, self.kinds, A, _NO_BOUNDARY)
         pf = [qf[d] + rAUf[d] * self.g[d] * A[d] for d in range(3)]
@@ -164,8 +168,6 @@ class GasSolver:
             gk.sgs_solve(up, lo, diag + bdiag[c], rhs, st.U[c], GS_TOLERANCE, 200)
         self.update_u_boundaries(st)
         # pEqn.H, nCorrectors 2: the same matrix both times, ddtCorr of the old times
-        gam = [alphaf[d] * rAUf[d] for d in range(3)]
-        kp = self._p_matrix(gam)
         ob = _pack(Ub_old)
         u0f = gk.face_flux_of(U_old, *ob, self.kinds, A, _ALL_BOUNDARY)
         ddtc = [alphaf[d] * rAUf[d] * self._ddt_corr_of(u0f[d], phi_old[d], d)
@@ -225,7 +227,8 @@ class GasSolver:
 
     def _p_matrix(self, gam: list[np.ndarray]) -> BandedSPD:
         """pEqn.H 57-66's matrix: -laplacian(alphacf rAUcf, p), symmetric positive definite
-        (the fixedValue top), factorised once for both correctors (the same matrix)."""
+        (the fixedValue top), factorised once for both correctors (the same matrix), on
+        :mod:`.linsolve`'s worker thread."""
         m = self.mesh
         A = m.area
         diag = np.zeros(m.shape)
@@ -240,7 +243,7 @@ class GasSolver:
                 if PATCHES[(d, side)] == "top":
                     gb = boundary_face(gam[d], d, side) * A[d]
                     _add_layer(diag[None], (gb * self.delta_b[d])[None], d, side)
-        return BandedSPD(self.topo, diag, off)
+        return BandedSPD(self.topo, diag, off, background=True)
 
     def _p_rhs(self, st: GasState, gam: list[np.ndarray], alphaf: list[np.ndarray],
                phi_hbya: list[np.ndarray], alpha: np.ndarray, alpha_old: np.ndarray

@@ -121,7 +121,7 @@ def _pid(q0: int, q1: int, q2: int, nx: int, ny: int) -> int:
     return q0 + (nx + 1) * (q1 + (ny + 1) * q2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_point(x0: float, x1: float, x2: float, cell: int, lo0: float, lo1: float,
                lo2: float, h0: float, h1: float, h2: float, nx: int, ny: int,
                uc: np.ndarray, up: np.ndarray) -> tuple[float, float, float]:

@@ -11,9 +11,11 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from dpmval.refdem.cfd.cloud import move_collide, theta_cells, track
+from dpmval.refdem.cfd import cloud, parcloud
+from dpmval.refdem.cfd.cloud import theta_cells
 from dpmval.refdem.cfd.gas import GasSolver, GasState
 from dpmval.refdem.cfd.interp import PointInterpolation
 from dpmval.refdem.cfd.mesh import BoxMesh
@@ -69,7 +71,11 @@ class CfdDem:
 
     def __init__(self, mesh: BoxMesh, gas: GasSolver, particles: Particles,
                  pair: np.ndarray, wall: np.ndarray, options: CloudOptions,
-                 state: GasState | None = None):
+                 state: GasState | None = None, threads: int | None = None,
+                 serial: bool = False):
+        """``threads``: numba's threads for the cloud (None: the cores this process may
+        use, :func:`.parcloud.default_threads`); ``serial``: the single-threaded kernels
+        of :mod:`.cloud` instead (the same results to the bit, :mod:`.parcloud`)."""
         self.mesh = mesh
         self.gas = gas
         self.p = particles
@@ -96,6 +102,11 @@ class CfdDem:
         self.utrans = np.zeros((mesh.n_cells, 3))
         self.ucoeff = np.zeros(mesh.n_cells)
         self.timing = {"cloud_s": 0.0, "gas_s": 0.0}   # wall seconds spent in each
+        self.serial = serial
+        self.threads = 1 if serial else parcloud.set_threads(threads)
+        self.bufc = np.zeros((n, parcloud.TRACK_SLOTS), dtype=np.int64)
+        self.bufv = np.zeros((n, parcloud.TRACK_SLOTS, 4))
+        self.nbuf = np.zeros(n, dtype=np.int64)
 
     def _face_u(self) -> np.ndarray:
         """The gas velocity on each wall plane's faces, (planes, b, a, 3)."""
@@ -125,17 +136,21 @@ class CfdDem:
         muc = rhoc * self.gas.nu
         pe = np.asarray(o.patch_e, float)
         pm = np.asarray(o.patch_mu, float)
+        if not self.serial:
+            numba.set_num_threads(self.threads)  # numba's setting is per calling thread
+        work = () if self.serial else (self.bufc, self.bufv, self.nbuf)
         if o.inject and self.steps == 0:
-            track(p.x, p.v, self.cell, p.m, p.d, p.rho, dt, MAX_CO, m.length_scale, lo, h,
-                  dims, uc, up, alpha, rhoc, muc, g, o.drag, o.gravity, o.coupled, pe, pm,
-                  self.utrans, self.ucoeff, o.cellpoint)
+            (cloud.track if self.serial else parcloud.track)(
+                p.x, p.v, self.cell, p.m, p.d, p.rho, dt, MAX_CO, m.length_scale, lo, h,
+                dims, uc, up, alpha, rhoc, muc, g, o.drag, o.gravity, o.coupled, pe, pm,
+                self.utrans, self.ucoeff, o.cellpoint, *work)
         (self.nb_start, self.nb_j, self.nb_h, self.nb_act,
-         self.last_nsub) = move_collide(
+         self.last_nsub) = (cloud.move_collide if self.serial else parcloud.move_collide)(
             dt, o.collisions, p.x, p.v, p.L, p.f, p.tq, self.cell, p.d, p.rho, p.m,
             p.inertia, self.pair, self.wall, self.planes, self._face_u(), self.hw,
             self.nb_start, self.nb_j, self.nb_h, self.nb_act, self.x_ref, self.skin,
             MAX_CO, m.length_scale, lo, h, dims, uc, up, alpha, rhoc, muc, g, o.drag,
-            o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint)
+            o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint, *work)
         theta = theta_cells(self.cell, p.d, m.n_cells).reshape(m.shape) / m.volume
         t1 = time.perf_counter()
         self.gas.advance(st, theta, self.utrans.T.reshape(3, *m.shape),
