@@ -6,12 +6,15 @@ kernels (:mod:`dpmval.refdem.cfd.parcloud`) keep every sum's order. The quick be
 the velocities stirred after the injection step so that tracks cross cell faces and
 rebound at walls and the Verlet list is rebuilt: serial kernels, one thread, two threads,
 and two threads with the tracks' slots too few (their serial re-track) agree in every
-array of the state, bit for bit.
+array of the state, bit for bit; so do two beds stepped at once on two Python threads
+(the local runner runs cases on threads; numba's workqueue layer must not be entered
+twice at once: :data:`dpmval.refdem.cfd.parcloud.LOCK`).
 """
 
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numba
@@ -57,8 +60,13 @@ def test_threads_are_bit_identical_to_the_serial_cloud(tmp_path: Path) -> None:
     scene.render(params, case)
     ref = _run(case, params, serial=True)
     assert int(ref["rebuilt"]) > 0  # the list was rebuilt at least once
-    for kw in ({"threads": 1}, {"threads": 2}, {"threads": 2, "slots": 2}):
-        got = _run(case, params, **kw)
+    with ThreadPoolExecutor(2) as pool:
+        pair = [pool.submit(_run, case, params, threads=2) for _ in range(2)]
+        together = [f.result() for f in pair]
+    runs = [_run(case, params, threads=1), _run(case, params, threads=2),
+            _run(case, params, threads=2, slots=2), *together]
+    for kw, got in zip(("1", "2", "2, 2 slots", "together a", "together b"), runs,
+                       strict=True):
         for k, v in ref.items():
             assert got[k].dtype == v.dtype and got[k].shape == v.shape, (kw, k)
             assert got[k].tobytes() == v.tobytes(), (kw, k)

@@ -18,12 +18,15 @@ The thread count is the cores this process may run on (``os.sched_getaffinity``)
 ``NUMBA_NUM_THREADS`` when that is set; :func:`set_threads` changes it. numba's threading
 layer is ``workqueue`` unless ``NUMBA_THREADING_LAYER`` says otherwise: OpenMP's threads
 spin-wait between parallel regions, which on cores shared with the solver runs costs as
-OpenBLAS's did (docs/refdem-cfd.md).
+OpenBLAS's did (docs/refdem-cfd.md). That layer must not be entered from two threads at
+once (numba aborts the process), and the local runner runs cases on threads
+(:mod:`dpmval.execution.local`): callers hold :data:`LOCK` around the kernels.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 
 import numba
 import numpy as np
@@ -38,6 +41,10 @@ from dpmval.refdem.integrate import n_sub_cycles
 #: contributions (pieces with drag) a track keeps per particle and sub-cycle before it
 #: is run again serially (a piece per maxCo fraction and per cell face crossed: ~4-5)
 TRACK_SLOTS = 12
+
+#: held while a kernel below runs: two beds stepping on two threads take turns (each
+#: uses every core meanwhile)
+LOCK = threading.Lock()
 
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]

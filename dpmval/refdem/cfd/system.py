@@ -7,6 +7,7 @@ with the cloud's UTrans and UCoeff.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -136,21 +137,22 @@ class CfdDem:
         muc = rhoc * self.gas.nu
         pe = np.asarray(o.patch_e, float)
         pm = np.asarray(o.patch_mu, float)
-        if not self.serial:
-            numba.set_num_threads(self.threads)  # numba's setting is per calling thread
-        work = () if self.serial else (self.bufc, self.bufv, self.nbuf)
-        if o.inject and self.steps == 0:
-            (cloud.track if self.serial else parcloud.track)(
-                p.x, p.v, self.cell, p.m, p.d, p.rho, dt, MAX_CO, m.length_scale, lo, h,
-                dims, uc, up, alpha, rhoc, muc, g, o.drag, o.gravity, o.coupled, pe, pm,
-                self.utrans, self.ucoeff, o.cellpoint, *work)
-        (self.nb_start, self.nb_j, self.nb_h, self.nb_act,
-         self.last_nsub) = (cloud.move_collide if self.serial else parcloud.move_collide)(
-            dt, o.collisions, p.x, p.v, p.L, p.f, p.tq, self.cell, p.d, p.rho, p.m,
-            p.inertia, self.pair, self.wall, self.planes, self._face_u(), self.hw,
-            self.nb_start, self.nb_j, self.nb_h, self.nb_act, self.x_ref, self.skin,
-            MAX_CO, m.length_scale, lo, h, dims, uc, up, alpha, rhoc, muc, g, o.drag,
-            o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint, *work)
+        with contextlib.nullcontext() if self.serial else parcloud.LOCK:
+            if not self.serial:
+                numba.set_num_threads(self.threads)  # numba's setting is per calling thread
+            work = () if self.serial else (self.bufc, self.bufv, self.nbuf)
+            if o.inject and self.steps == 0:
+                (cloud.track if self.serial else parcloud.track)(
+                    p.x, p.v, self.cell, p.m, p.d, p.rho, dt, MAX_CO, m.length_scale, lo, h,
+                    dims, uc, up, alpha, rhoc, muc, g, o.drag, o.gravity, o.coupled, pe, pm,
+                    self.utrans, self.ucoeff, o.cellpoint, *work)
+            (self.nb_start, self.nb_j, self.nb_h, self.nb_act,
+             self.last_nsub) = (cloud.move_collide if self.serial else parcloud.move_collide)(
+                dt, o.collisions, p.x, p.v, p.L, p.f, p.tq, self.cell, p.d, p.rho, p.m,
+                p.inertia, self.pair, self.wall, self.planes, self._face_u(), self.hw,
+                self.nb_start, self.nb_j, self.nb_h, self.nb_act, self.x_ref, self.skin,
+                MAX_CO, m.length_scale, lo, h, dims, uc, up, alpha, rhoc, muc, g, o.drag,
+                o.gravity, o.coupled, pe, pm, self.utrans, self.ucoeff, o.cellpoint, *work)
         theta = theta_cells(self.cell, p.d, m.n_cells).reshape(m.shape) / m.volume
         t1 = time.perf_counter()
         self.gas.advance(st, theta, self.utrans.T.reshape(3, *m.shape),
