@@ -204,6 +204,13 @@ def test_a_set_up_change_fails_the_baseline_gate(tmp_path, capsys):
         lines[-1], lines[-1]
     verdict = json.loads((tmp_path / "r" / "verdict.json").read_text(encoding="utf-8"))
     assert verdict["gates"]["baseline"] and verdict["gates"]["paper"]
+    # a baseline measured from it names its folders, not this machine's paths (the
+    # shipped one is checked for paths by tests/test_standalone.py)
+    out = tmp_path / "mine.json"
+    assert main(["baseline", "update", "--results", str(res), "--member", str(res),
+                 "--out", str(out)]) == 0
+    prov = baseline_data.load(out).provenance
+    assert prov["results"] == ["results"] and prov["members"][0].endswith(": results")
 
 
 def _validate(tmp_path, gate: list[str], codes: dict[str, int], gated: list[str]):

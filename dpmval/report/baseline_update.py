@@ -41,7 +41,9 @@ def update(results: list[Path], members: list[Path], out: Path,
                              "with at least one check that passed or failed (these have none)")
     prov = provenance([Path(r) for r in results], member_checks, git_info(),
                       foam_info(), dpmval.__version__)
-    prov["members"] = [f"{note}: {m}" for note, m in
+    # folder names, not paths: a shipped baseline must not hold one machine's paths
+    prov["results"] = [Path(r).name for r in results]
+    prov["members"] = [f"{note}: {Path(m).name}" for note, m in
                        zip(member_checks, members, strict=True)]
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
