@@ -109,6 +109,23 @@ def mismatch(actual: dict[str, Any], want: dict[str, Any]) -> str | None:
     return None
 
 
+def read_verified(root: Path, listed: dict[str, dict[str, Any]]
+                  ) -> tuple[dict[str, bytes] | None, str]:
+    """Every listed file's bytes under ``root``, each as the manifest lists it, or None and
+    the first file's problem (the kept-files caches return only what verifies)."""
+    blobs = {}
+    for name, want in listed.items():
+        try:
+            blob = (root / name).read_bytes()
+        except OSError as exc:
+            return None, f"{name}: {exc.strerror or exc}"
+        what = mismatch(entry_of(blob), want)
+        if what is not None:
+            return None, f"{name}: {what}"
+        blobs[name] = blob
+    return blobs, ""
+
+
 def problems(root: Path, listed: dict[str, dict[str, Any]],
              skip: Callable[[str], bool] = lambda name: False,
              unlisted: Iterable[str] = ()) -> list[tuple[str, str]]:

@@ -35,7 +35,7 @@ from pathlib import Path
 from dpmval.cache import default_cache_dir
 from dpmval.foam.env import FoamEnv, find_foam
 from dpmval.foam.runner import run_app
-from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest
+from dpmval.manifest import MANIFEST, entry_of, read_manifest, read_verified
 
 log = logging.getLogger(__name__)
 
@@ -99,18 +99,10 @@ def _restore(entry: Path, case: Path) -> bool:
         if entry.exists():  # killed writers never leave one: the entry is damaged
             _drop(entry, "its manifest is missing or unreadable")
         return False
-    blobs = {}
-    for name, want in listed.items():
-        try:
-            blob = (entry / name).read_bytes()
-        except OSError as exc:
-            _drop(entry, f"{name}: {exc.strerror or exc}")
-            return False
-        what = mismatch(entry_of(blob), want)
-        if what is not None:
-            _drop(entry, f"{name}: {what}")
-            return False
-        blobs[name] = blob
+    blobs, problem = read_verified(entry, listed)
+    if blobs is None:
+        _drop(entry, problem)
+        return False
     if LOG not in blobs or not any(n.startswith("polyMesh/") for n in blobs):
         _drop(entry, "no mesh or no log listed")
         return False

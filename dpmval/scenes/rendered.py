@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from dpmval.cache import default_cache_dir
-from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest
+from dpmval.manifest import MANIFEST, entry_of, read_manifest, read_verified
 
 log = logging.getLogger(__name__)
 
@@ -83,18 +83,10 @@ def restore(key: str) -> dict[str, bytes] | None:
         if entry.exists():  # a writer never leaves one without its manifest
             _drop(entry, "its manifest is missing or unreadable")
         return None
-    blobs = {}
-    for name, want in listed.items():
-        try:
-            blob = (entry / "files" / name).read_bytes()
-        except OSError as exc:
-            _drop(entry, f"{name}: {exc.strerror or exc}")
-            return None
-        what = mismatch(entry_of(blob), want)
-        if what is not None:
-            _drop(entry, f"{name}: {what}")
-            return None
-        blobs[name] = blob
+    blobs, problem = read_verified(entry / "files", listed)
+    if blobs is None:
+        _drop(entry, problem)
+        return None
     return blobs
 
 
