@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dpmval.execution.refdem_bed import build
+from dpmval.execution.refdem_bed import build, build_at
 from dpmval.foam.readers import read_case_cloud
 from dpmval.foam.runner import run_app, run_solver
 from dpmval.refdem.cfd import foamio
@@ -227,3 +227,34 @@ def test_packed_bed_first_steps_match_dpmfoam(tmp_path: Path) -> None:
             ours = np.abs(mine[k] - fs[k]).max() / scale
             assert ours <= 2 * own + 1e-12, (t, k, ours, own)
     shutil.rmtree(tight, ignore_errors=True)
+
+
+def test_continuing_a_dpmfoam_time_is_dpmfoam_s_own_restart(tmp_path: Path) -> None:
+    """refdem built from a written DPMFoam time (``build_at``: the cloud and the gas of
+    the binary write, the fixedFluxPressure gradients, the old time) and stepped on lands
+    where DPMFoam's continuous run does, to the round-off of the first-steps test above:
+    the quick bed's first 10 steps with tight solver tolerances and contacts off (the
+    one state ``build_at`` cannot take is DPMFoam's contact histories), continued from
+    step 5. The written fields are binary doubles: a restart from them is exact."""
+    scene = BedScene()
+    params = scene.resolve({**FIRST_STEPS, "collisions": False}, profile="quick")
+    case = tmp_path / "tight"
+    _render_and_run(scene, params, case, tight=True)
+    times = _times(case)
+    assert len(times) == 10, times
+    system = build_at(case, params, float(times[4]))
+    assert system.t == float(times[4]) and system.steps == 5
+    mesh = system.mesh
+    fmap = foamio.FaceMap(case, mesh)
+    for t in times[5:]:
+        system.step()
+        assert abs(system.t - float(t)) <= 1e-12, (system.t, t)
+        st = system.state
+        mine = {"U": st.U, "p": st.p, "phi": np.concatenate([f.ravel() for f in st.phi])}
+        theirs = _fields(case, t, mesh, fmap)
+        cloud = read_case_cloud(case, float(t), fields=("U",))
+        assert np.abs(system.p.x - cloud["xyz"]).max() <= 1e-12, t
+        assert np.abs(system.p.v - cloud["U"]).max() <= 1e-8 * np.abs(cloud["U"]).max(), t
+        for k in mine:
+            rel = np.abs(mine[k] - theirs[k]).max() / np.abs(theirs[k]).max()
+            assert rel <= 1e-11, (t, k, rel)

@@ -13,21 +13,32 @@ refdem: numba's compilation, read from the cache when it exists), DPMFoam from i
 ClockTime and ExecutionTime, refdem by its own clocks. The machine may be shared: the
 two runs go one after the other, so the ratio is of one run, the absolute figures are
 this machine's at that hour.
+
+Two starts, both timed in one run: from rest (the dense packing; DPMFoam's cheapest
+steps, ~2 sub-cycles) and from the bubbling bed (the shipped 2.0 Umf reference state,
+``dpmval/reference_runs/bed-u2umf``, restored exactly for DPMFoam and continued on refdem
+from the same written time: :func:`dpmval.execution.refdem_bed.build_at`). The bubbling
+ratio is the headline: the reference runs spend their hours there, and their wall per
+simulated second (docs/bed.md) is that of the bubbling step.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dpmval.execution.refdem_bed import build
+from dpmval.execution.refdem_bed import build, build_at
 from dpmval.foam.logs import read_solver_log
 from dpmval.foam.runner import run_app, run_solver
+from dpmval.refdem.cfd.system import CfdDem
+from dpmval.scenes.bed.restore import refresh_case, restore_state
 from dpmval.scenes.bed.scene import BedScene
+from dpmval.scenes.bed.state import REFERENCE_BED, changed_settings, reference_root
 
 #: the reference run's dynamics (dpmval/reference_runs/bed-u2umf, docs/bed.md)
 REFERENCE = {"youngs_modulus": 1e7, "wall_youngs_modulus": 1e7,
@@ -44,10 +55,36 @@ def bench_case(steps: int, np_ranks: int) -> dict[str, Any]:
                                "field_average": False, "np": np_ranks})
 
 
-def time_dpmfoam(case: Path, params: dict[str, Any], steps: int) -> dict[str, float]:
+def bubbling_case(steps: int, work: Path) -> tuple[Path, dict[str, Any], float]:
+    """The shipped 2.0 Umf reference state restored into ``work`` for ``WARMUP + steps +
+    1`` more steps at its own settings (the reference settings), its start time's gas
+    reconstructed for refdem."""
+    src = reference_root() / REFERENCE_BED
+    state = json.loads((src / "state.json").read_text(encoding="utf-8"))
+    t0 = float(state["restart_time_s"])
+    scene = BedScene()
+    dt = state["parameters"]["dt"]
+    params = scene.resolve({**state["parameters"], **REFERENCE,
+                            "end_time": round(t0 + (WARMUP + steps + 1) * dt, 9),
+                            "write_interval": 1.0, "pressure_probes": False,
+                            "field_average": False, "particle_store_interval": 0.0},
+                           profile="paper")
+    shutil.rmtree(work, ignore_errors=True)  # timings must be this run's
+    if work.exists():
+        raise RuntimeError(f"{work}: could not clear the previous bench case")
+    restore_state(src, work, scene, params, allow=set(changed_settings(state["parameters"],
+                                                                       params)))
+    refresh_case(scene, params, work)
+    run_app(work, "reconstructPar", ["-time", f"{t0:g}", "-noLagrangian"], progress=False)
+    return work, params, t0
+
+
+def time_dpmfoam(case: Path, params: dict[str, Any], steps: int,
+                 restored: bool = False) -> dict[str, float]:
     """DPMFoam's wall and (master rank's) CPU seconds over the timed steps."""
-    run_app(case, "blockMesh", progress=False)
-    run_solver(case, "DPMFoam", np=params["np"], progress=False)
+    if not restored:
+        run_app(case, "blockMesh", progress=False)
+    run_solver(case, "DPMFoam", np=params["np"], progress=False, resume=restored)
     df = read_solver_log(case / "log.DPMFoam")
     if len(df) < WARMUP + steps:
         raise RuntimeError(f"{case}: {len(df)} steps in the log, {WARMUP + steps} expected")
@@ -60,9 +97,8 @@ def time_dpmfoam(case: Path, params: dict[str, Any], steps: int) -> dict[str, fl
             "mean_subcycles": float(sub.mean())}
 
 
-def time_refdem(case: Path, params: dict[str, Any], steps: int) -> dict[str, float]:
-    """refdem's wall and CPU seconds over the same steps of the same rendered case."""
-    system = build(case, params)
+def time_refdem(system: CfdDem, steps: int) -> dict[str, float]:
+    """refdem's wall and CPU seconds over the same steps of the same case."""
     for _ in range(WARMUP):
         system.step()
     nsub = []
@@ -76,17 +112,11 @@ def time_refdem(case: Path, params: dict[str, Any], steps: int) -> dict[str, flo
             **{k: system.timing[k] - before[k] for k in before}}
 
 
-def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> dict[str, Any]:
-    """Both codes on the reference case; writes and returns the rates and their ratio."""
-    params = bench_case(steps, np_ranks)
-    dt = params["dt"]
-    case = Path(out_dir) / "refdem-bed" / "case"
-    BedScene().render(params, case)
-    foam = time_dpmfoam(case, params, steps)
-    ref = time_refdem(case, params, steps)
+def rates(foam: dict[str, float], ref: dict[str, float], steps: int, dt: float,
+          np_ranks: int) -> dict[str, Any]:
+    """Both codes' cost per step and per simulated second, and their ratios."""
     simulated = steps * dt
-    out = {
-        "case": "paper bed, 2.0 Umf, E 1e7 (pair and wall), CRS 6, dt 5e-5 s, from rest",
+    return {
         "steps_timed": steps, "simulated_s": simulated, "dpmfoam_ranks": np_ranks,
         "dpmfoam_wall_per_simulated_s": foam["wall_s"] / simulated,
         "dpmfoam_wall_per_step_s": foam["wall_s"] / steps,
@@ -102,6 +132,29 @@ def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> d
         "speedup_wall": foam["wall_s"] / ref["wall_s"],
         "speedup_cpu": foam["cpu_s_master"] * np_ranks / ref["cpu_s"],
     }
-    (Path(out_dir) / "refdem-bed.json").write_text(json.dumps(out, indent=2) + "\n",
-                                                   encoding="utf-8")
+
+
+def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> dict[str, Any]:
+    """Both codes from rest and from the bubbling state; writes and returns the rates and
+    their ratios (``speedup_wall``: the bubbling bed's)."""
+    out_dir = Path(out_dir)
+    params = bench_case(steps, np_ranks)
+    case = out_dir / "refdem-bed" / "case"
+    BedScene().render(params, case)
+    foam = time_dpmfoam(case, params, steps)
+    rest = rates(foam, time_refdem(build(case, params), steps), steps, params["dt"], np_ranks)
+    bub_case, bub_params, t0 = bubbling_case(steps, out_dir / "refdem-bed" / "bubbling")
+    system = build_at(bub_case, bub_params, t0)   # before DPMFoam writes on from t0
+    ref = time_refdem(system, steps)
+    foam = time_dpmfoam(bub_case, bub_params, steps, restored=True)
+    bubbling = rates(foam, ref, steps, bub_params["dt"], bub_params["np"])
+    out = {
+        "case": "paper bed, 2.0 Umf, E 1e7 (pair and wall), CRS 6, dt 5e-5 s",
+        "from_rest": rest,
+        "bubbling": {"start_s": t0, "state": REFERENCE_BED, **bubbling},
+        "speedup_wall": bubbling["speedup_wall"],
+        "speedup_cpu": bubbling["speedup_cpu"],
+    }
+    (out_dir / "refdem-bed.json").write_text(json.dumps(out, indent=2) + "\n",
+                                             encoding="utf-8")
     return out

@@ -30,8 +30,10 @@ from typing import Any, cast
 import numpy as np
 
 from dpmval.errors import SolverError, SolverTimeout
+from dpmval.foam.readers import read_case_cloud
 from dpmval.physics import alpha_from_restitution
-from dpmval.refdem.cfd.gas import GasSolver
+from dpmval.refdem.cfd.foamio import read_gas
+from dpmval.refdem.cfd.gas import GasSolver, GasState
 from dpmval.refdem.cfd.mesh import BoxMesh
 from dpmval.refdem.cfd.system import CfdDem, CloudOptions, Particles
 from dpmval.refdem.contact import pair_material, wall_material
@@ -104,6 +106,62 @@ def build(case_dir: Path | str, params: dict[str, Any]) -> CfdDem:
                     inlet_velocity=inlet_velocity(params))
     pair, wall = materials(params)
     return CfdDem(mesh, gas, particles, pair, wall, options(params))
+
+
+def build_at(case_dir: Path | str, params: dict[str, Any], time_s: float) -> CfdDem:
+    """The CFD-DEM of a DPMFoam bed case at one of its written times: a bubbling state of
+    DPMFoam's continued on refdem (``bench refdem-bed`` times both codes from it).
+
+    It takes what the case's binary write holds to the bit: every particle's position
+    (the cloud's cartesian ``positions``), velocity, angular momentum and diameter (in
+    DPMFoam's order, serial or decomposed: :func:`~dpmval.foam.readers.read_case_cloud`),
+    and the gas's U, p, phi, alpha with U's boundary values, the fixedFluxPressure
+    gradients the next momentum predictor reads, and the old time (the step after a
+    restart has one: GeometricField::oldTime reads it as the current). The gas must be
+    in a serial time folder (``reconstructPar -time``). What it does not take: DPMFoam's
+    contact histories (``collisionRecords*``), so the tangential springs of the contacts
+    open at that time restart from zero, and the Verlet list is built afresh (a list is a
+    superset of the contacts: it changes no force). With ``collisions`` off the
+    continuation is DPMFoam's own restart (tests/test_refdem_cfd.py)."""
+    case = Path(case_dir)
+    folder = _time_folder(case, time_s)
+    mesh = mesh_of(params)
+    cloud = read_case_cloud(case, time_s, fields=("U", "d", "angularMomentum"))
+    n = len(cloud["d"])
+    rho_p = params["fixed_bed_density"] if params["fixed_bed"] else params["particle_density"]
+    particles = Particles(x=np.ascontiguousarray(cloud["xyz"], float),
+                          v=np.ascontiguousarray(cloud["U"], float),
+                          L=np.ascontiguousarray(cloud["angularMomentum"], float),
+                          d=np.ascontiguousarray(cloud["d"], float), rho=np.full(n, rho_p))
+    gas = GasSolver(mesh, dt=params["dt"], nu=params["gas_viscosity"] / params["gas_density"],
+                    rho=params["gas_density"], g=(0.0, 0.0, -params["gravity"]),
+                    inlet_velocity=inlet_velocity(params))
+    fields = read_gas(case, folder.name, mesh)
+    st = gas.initial_state()
+    state = GasState(U=fields["U"], Ub=st.Ub, p=fields["p"],
+                     pgrad={s: fields["pgrad"][s] for s in st.pgrad}, phi=fields["phi"],
+                     alpha=fields["alpha"], steps=1)
+    gas.update_u_boundaries(state)   # the symmetry planes' values (the file has none)
+    state.Ub.update(fields["Ub"])    # and the written ones as written
+    pair, wall = materials(params)
+    system = CfdDem(mesh, gas, particles, pair, wall, options(params), state=state)
+    system.t = float(folder.name)
+    system.steps = int(round(system.t / params["dt"]))  # past the injection step
+    return system
+
+
+def _time_folder(case: Path, time_s: float) -> Path:
+    """The serial time folder of ``time_s`` holding the gas (a refusal names what is
+    missing: a decomposed case's time must be reconstructed first)."""
+    for folder in case.iterdir():
+        try:
+            t = float(folder.name)
+        except ValueError:
+            continue
+        if abs(t - time_s) <= 1e-9 * max(1.0, abs(time_s)) and (folder / "U.air").is_file():
+            return folder
+    raise FileNotFoundError(f"{case}: no serial time folder {time_s:g} with U.air "
+                            "(reconstructPar -time it first)")
 
 
 def cloud_of(system: CfdDem) -> dict[str, np.ndarray]:

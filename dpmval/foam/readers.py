@@ -272,7 +272,8 @@ def _match_brace(data: bytes, pos: int, header: Header | None = None) -> int:
 
 
 def read_vol_field(path: Path | str) -> VolField:
-    """Read a volScalarField/volVectorField: internalField and each patch's type/value."""
+    """Read a volScalarField/volVectorField: internalField and each patch's type, value
+    and (fixedGradient-type patches) gradient."""
     data = Path(path).read_bytes()
     header, body = _parse_header(data)
     prim = "vector" if "Vector" in header.cls else "scalar"
@@ -302,6 +303,11 @@ def read_vol_field(path: Path | str) -> VolField:
             vm = re.compile(rb"(?<![\w])value\s+").search(data, chunk_start, p_close)
             if vm:
                 entry["value"], _ = _parse_field_value(data, vm.end(), header, prim)
+            # a fixedGradient-type patch's own gradient (fixedFluxPressure's, which the
+            # next step's momentum predictor reads before pEqn sets it again)
+            gm = re.compile(rb"(?<![\w])gradient\s+").search(data, chunk_start, p_close)
+            if gm:
+                entry["gradient"], _ = _parse_field_value(data, gm.end(), header, prim)
             patches[m.group(1).decode().strip('"')] = entry
             i = p_close + 1
     return VolField(name=header.obj, internal=internal, patches=patches)

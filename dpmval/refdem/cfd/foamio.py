@@ -104,7 +104,8 @@ def cells(values: object, mesh: BoxMesh) -> np.ndarray:
 
 def read_gas(case: Path, time: str, mesh: BoxMesh, fmap: FaceMap | None = None
              ) -> dict[str, Any]:
-    """U.air, p, phi.air, alpha.air and the cloud's UTrans/UCoeff of one written time."""
+    """U.air, p (with the fixedFluxPressure patches' gradients), phi.air, alpha.air and the
+    cloud's UTrans/UCoeff of one written time."""
     case = Path(case)
     fmap = fmap or FaceMap(case, mesh)
     folder = case / time
@@ -117,6 +118,8 @@ def read_gas(case: Path, time: str, mesh: BoxMesh, fmap: FaceMap | None = None
     out["p"] = cells(pf.internal, mesh)
     out["pb"] = {s: fmap.patch_values(np.asarray(pf.patches[PATCHES[s]]["value"]), *s)
                  for s in PATCHES if "value" in pf.patches[PATCHES[s]]}
+    out["pgrad"] = {s: fmap.patch_values(np.asarray(pf.patches[PATCHES[s]]["gradient"]), *s)
+                    for s in PATCHES if "gradient" in pf.patches[PATCHES[s]]}
     if (folder / "phi.air").is_file():
         ph = read_vol_field(folder / "phi.air")
         out["phi"] = fmap.surface(np.asarray(ph.internal, float),
