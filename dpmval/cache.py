@@ -9,8 +9,17 @@ a complete folder (the last rename wins). A read verifies the manifest on the ve
 it then parses: an entry that does not verify (a disk error, a truncated copy, a hand
 edit) is never served but moved to ``quarantine/`` with a warning, and counts as a miss.
 
+Beside the results live the kept-file caches (:data:`KEPT`): blockMesh's meshes
+(``meshes/``, :mod:`dpmval.foam.mesh_cache`) and rendered case files (``rendered/``,
+:mod:`dpmval.scenes.rendered`), laid out the same way (``<kind>/<key[:2]>/<key>/`` with a
+manifest). ``dpmval cache info|prune`` shows and trims all three with one policy: each
+is only a saving (a pruned mesh is meshed again, a pruned rendering rendered again), and
+a cache trimmed only of its results would still grow without bound. An entry is removed
+by renaming it to a dot name first (:func:`remove_entry`), so a reader racing with a
+prune finds the whole entry or none: a miss, never a part of one.
+
 Where: ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
-(never inside the installed package). ``dpmval cache info|prune`` shows and trims it.
+(never inside the installed package).
 """
 
 from __future__ import annotations
@@ -34,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # numpy at run time only where arrays are read or written
     import numpy as np
 
-from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest
+from dpmval.manifest import MANIFEST, entry_of, mismatch, read_manifest, read_verified
 from dpmval.outdir import removed_on_failure
 
 log = logging.getLogger(__name__)
@@ -45,6 +54,24 @@ _VOLATILE_PREFIXES = ("log.", "processor", "postProcessing", "dynamicCode", "red
 QUARANTINE = "quarantine"
 # a temporary folder this old belongs to a writer that was killed, not a live one
 STALE_TEMP_S = 3600.0
+#: what an entry being removed is renamed to first (in its own folder): a dot name no
+#: reader takes for an entry; one a removal was cut short in goes at the next prune
+GONE = ".gone-"
+
+
+@dataclass(frozen=True)
+class KeptKind:
+    """A kept-file cache beside the results: ``<cache>/<name>/<key[:2]>/<key>/``."""
+
+    files: str  # the folder below an entry that its manifest's names are relative to
+    what: str  # what its entries hold, for `dpmval cache info`
+
+
+#: the kept-file caches that `dpmval cache info|prune` show and trim with the results
+KEPT = {
+    "meshes": KeptKind("", "blockMesh's meshes (dpmval.foam.mesh_cache)"),
+    "rendered": KeptKind("files", "rendered case files (dpmval.scenes.rendered)"),
+}
 
 
 def default_cache_dir() -> Path:
@@ -101,16 +128,68 @@ class EntryInfo:
     path: Path
     bytes: int
     used: float  # last read or write (mtime of the manifest), seconds since the epoch
+    kind: str = "results"  # or a name of KEPT
+
+
+def remove_entry(entry: Path) -> bool:
+    """Remove an entry folder so that no reader ever sees a part of it: it is renamed to
+    a :data:`GONE` name in its own folder first (one atomic step, after which a reader
+    finds no entry: a miss), then deleted. False: it was gone already (another remover
+    came first). A removal cut short leaves only the dot folder, which no reader takes
+    for an entry and the next ``dpmval cache prune`` deletes."""
+    gone = entry.with_name(f"{GONE}{entry.name[:12]}-{uuid.uuid4().hex[:8]}")
+    try:
+        os.rename(entry, gone)
+    except FileNotFoundError:
+        return False
+    shutil.rmtree(gone, ignore_errors=True)
+    return True
+
+
+def touch_used(entry: Path) -> None:
+    """Mark ``entry`` used now (its manifest's mtime): ``dpmval cache prune`` removes by
+    last use (``--older-than``), least recent first (``--max-size``)."""
+    try:
+        os.utime(entry / MANIFEST)
+    except OSError:
+        pass  # a read-only cache is still a cache
+
+
+def verify_kept(entry: Path, kind: str) -> str | None:
+    """None if a kept-file entry of ``kind`` verifies against its manifest, else why not
+    (the check its own cache makes before it copies a byte; nothing is moved)."""
+    try:
+        listed = read_manifest(entry / MANIFEST)
+    except ValueError as exc:
+        return f"manifest.json {exc}"
+    if not listed:
+        return "manifest.json lists no file"
+    blobs, problem = read_verified(entry / KEPT[kind].files, listed)
+    return None if blobs is not None else problem
 
 
 def _is_hex(name: str, length: int) -> bool:
     return len(name) == length and all(c in "0123456789abcdef" for c in name)
 
 
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except FileNotFoundError:  # removed meanwhile (a reader dropped it, another prune)
+        return 0
+
+
 def _tree_bytes(path: Path) -> int:
     if path.is_file():
-        return path.stat().st_size
-    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+        return _size(path)
+    return sum(_size(p) for p in path.rglob("*") if p.is_file())
+
+
+def _mtime(path: Path) -> float | None:
+    try:
+        return path.stat().st_mtime
+    except FileNotFoundError:
+        return None
 
 
 class ResultCache:
@@ -145,10 +224,7 @@ class ResultCache:
                     continue  # another writer renamed a new entry in meanwhile: read that
                 self.quarantine(key, str(exc))
                 return None
-            try:  # last use, for `dpmval cache prune --max-size` (least recent first)
-                os.utime(entry / MANIFEST)
-            except OSError:
-                pass  # a read-only cache is still a cache
+            touch_used(entry)
             result["cached"] = True
             return result
         return None  # pragma: no cover - the loop returns
@@ -261,29 +337,43 @@ class ResultCache:
         raise OSError(errno.EBUSY, "could not install the cache entry", str(entry))
 
     def drop(self, key: str) -> None:
-        shutil.rmtree(self.path(key), ignore_errors=True)
+        remove_entry(self.path(key))
 
     # -- housekeeping (dpmval cache info|prune) ----------------------------------------
-    def _shards(self) -> Iterator[Path]:
-        if not self.root.is_dir():
+    def _shards(self, base: Path | None = None) -> Iterator[Path]:
+        base = self.root if base is None else base
+        if not base.is_dir():
             return
-        for shard in sorted(self.root.iterdir()):
+        for shard in sorted(base.iterdir()):
             if shard.is_dir() and len(shard.name) == 2 and _is_hex(shard.name, 2):
                 yield shard
 
-    def entries(self) -> list[EntryInfo]:
+    def _entries_in(self, base: Path, kind: str) -> list[EntryInfo]:
         out = []
-        for shard in self._shards():
+        for shard in self._shards(base):
             for entry in shard.iterdir():
                 if entry.is_dir() and _is_hex(entry.name, 64):
-                    probe = entry / MANIFEST
-                    used = (probe if probe.exists() else entry).stat().st_mtime
-                    out.append(EntryInfo(entry.name, entry, _tree_bytes(entry), used))
+                    used = _mtime(entry / MANIFEST)
+                    if used is None:  # no manifest: unverifiable, the folder's own time
+                        used = _mtime(entry)
+                    if used is not None:  # else removed while we looked
+                        out.append(EntryInfo(entry.name, entry, _tree_bytes(entry), used,
+                                             kind))
         return out
 
+    def entries(self) -> list[EntryInfo]:
+        """The result entries."""
+        return self._entries_in(self.root, "results")
+
+    def kept_entries(self, kind: str) -> list[EntryInfo]:
+        """The entries of the kept-file cache ``kind`` (a name of :data:`KEPT`)."""
+        return self._entries_in(self.root / kind, kind)
+
     def temporaries(self) -> list[Path]:
-        """Half-written folders of writers that are still going or were killed."""
-        return [p for shard in self._shards() for p in shard.iterdir()
+        """Half-written folders of writers that are still going or were killed (results
+        and kept files), and removals cut short (:data:`GONE`)."""
+        bases = [self.root, *(self.root / kind for kind in KEPT)]
+        return [p for base in bases for shard in self._shards(base) for p in shard.iterdir()
                 if p.name.startswith(".")]
 
     def quarantined(self) -> list[Path]:
@@ -294,13 +384,20 @@ class ResultCache:
         entries = self.entries()
         shards = set(self._shards())
         other = [p for p in (sorted(self.root.iterdir()) if self.root.is_dir() else [])
-                 if p.name != QUARANTINE and p not in shards]
+                 if p.name != QUARANTINE and p.name not in KEPT and p not in shards]
+        kept = {}
+        for kind in KEPT:
+            ks = self.kept_entries(kind)
+            kept[kind] = {"entries": len(ks), "bytes": sum(e.bytes for e in ks),
+                          "oldest_use": min((e.used for e in ks), default=None),
+                          "newest_use": max((e.used for e in ks), default=None)}
         return {
             "root": self.root,
             "entries": len(entries),
             "entries_bytes": sum(e.bytes for e in entries),
             "oldest_use": min((e.used for e in entries), default=None),
             "newest_use": max((e.used for e in entries), default=None),
+            "kept": kept,
             "quarantined": len(self.quarantined()),
             "quarantined_bytes": sum(_tree_bytes(p) for p in self.quarantined()),
             "temporaries": len(self.temporaries()),
@@ -312,10 +409,13 @@ class ResultCache:
               now: float | None = None) -> list[tuple[Path, int, str]]:
         """Remove entries; returns ``(path, bytes, why)`` of each (``dry_run``: would).
 
-        Always removes temporaries older than :data:`STALE_TEMP_S` (killed writers).
-        ``older_than_s``: entries not used for that long. ``max_bytes``: least recently
-        used entries until the rest fit. ``corrupt``: verify every entry, then empty the
-        quarantine (what it held and what this check moved there).
+        Results and kept files (:data:`KEPT`) alike, each entry by its own last use.
+        Always removes temporaries older than :data:`STALE_TEMP_S` (killed writers) and
+        removals cut short. ``older_than_s``: entries not used for that long.
+        ``max_bytes``: least recently used entries, of all kinds together, until the
+        rest fit. ``corrupt``: verify every entry, then empty the quarantine (what it
+        held and what this check moved there); a corrupt kept entry is removed, as its
+        own cache would. An entry goes by :func:`remove_entry`: never half there.
         """
         now = time.time() if now is None else now
         removed: list[tuple[Path, int, str]] = []
@@ -325,8 +425,17 @@ class ResultCache:
             if not dry_run:
                 shutil.rmtree(path, ignore_errors=True)
 
+        def remove_one(e: EntryInfo, why: str) -> None:
+            removed.append((e.path, e.bytes, why))
+            if not dry_run:
+                remove_entry(e.path)
+
         for tmp in self.temporaries():
-            if now - tmp.stat().st_mtime > STALE_TEMP_S:
+            if tmp.name.startswith(GONE):
+                remove(tmp, "left by a removal cut short")
+                continue
+            mtime = _mtime(tmp)  # None: its writer renamed it into place meanwhile
+            if mtime is not None and now - mtime > STALE_TEMP_S:
                 remove(tmp, "left by a killed writer")
         if corrupt:
             for e in self.entries():
@@ -336,17 +445,22 @@ class ResultCache:
                         removed.append((e.path, e.bytes, f"corrupt: {reason}"))
                     else:
                         self.quarantine(e.key, reason)
+            for kind in KEPT:
+                for e in self.kept_entries(kind):
+                    reason = verify_kept(e.path, kind)
+                    if reason is not None:
+                        remove_one(e, f"corrupt: {reason}")
             for q in self.quarantined():
                 remove(q, "quarantined")
-        entries = sorted((e for e in self.entries() if e.path.is_dir()),
-                         key=lambda e: e.used)
+        everything = [*self.entries(), *(e for kind in KEPT for e in self.kept_entries(kind))]
         gone = {p for p, _, _ in removed}
-        entries = [e for e in entries if e.path not in gone]
+        entries = sorted((e for e in everything if e.path.is_dir() and e.path not in gone),
+                         key=lambda e: e.used)
         if older_than_s is not None:
             keep = []
             for e in entries:
                 if now - e.used > older_than_s:
-                    remove(e.path, f"unused for {(now - e.used) / 86400:.1f} days")
+                    remove_one(e, f"unused for {(now - e.used) / 86400:.1f} days")
                 else:
                     keep.append(e)
             entries = keep
@@ -355,7 +469,7 @@ class ResultCache:
             for e in entries:  # least recently used first
                 if total <= max_bytes:
                     break
-                remove(e.path, "over the size limit (least recently used)")
+                remove_one(e, "over the size limit (least recently used)")
                 total -= e.bytes
         return removed
 

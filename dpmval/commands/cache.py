@@ -3,6 +3,9 @@ trim it; copy a settled packing into the package so a bare clone reuses it.
 
 The cache is ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
 (see :mod:`dpmval.cache`). Pruning only ever costs reruns: every entry can be recomputed.
+Beside the results it holds kept blockMesh meshes (``meshes/``) and rendered case files
+(``rendered/``); ``info`` counts them and ``prune`` trims them by the same rules, since
+they too grow with every new case and cost only a re-mesh or a re-render when gone.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import argparse
 import re
 import time
 
-from dpmval.cache import ResultCache
+from dpmval.cache import KEPT, ResultCache
 from dpmval.commands.common import size_text
 from dpmval.errors import ParameterError
 
@@ -29,13 +32,14 @@ def parse_size(text: str) -> int:
 def add_args(p: argparse.ArgumentParser) -> None:
     csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
     csub.add_parser("info", help="where the cache is and what it holds")
-    prune = csub.add_parser("prune", help="remove entries (they are recomputed when "
+    prune = csub.add_parser("prune", help="remove entries: results, kept meshes and "
+                                          "rendered files (they are recomputed when "
                                           "needed); needs at least one option")
     prune.add_argument("--older-than", type=float, default=None, metavar="DAYS",
                        help="entries not used for more than DAYS days")
     prune.add_argument("--max-size", type=parse_size, default=None, metavar="SIZE",
-                       help="least recently used entries until the rest fit SIZE "
-                            "(e.g. 500M, 2G)")
+                       help="least recently used entries, of every kind together, until "
+                            "the rest fit SIZE (e.g. 500M, 2G)")
     prune.add_argument("--corrupt", action="store_true",
                        help="verify every entry against its manifest; remove the corrupt "
                             "ones and everything quarantined")
@@ -70,6 +74,10 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"cache       {info['root']}{'' if cache.root.exists() else ' (not created yet)'}")
     print(f"entries     {info['entries']} ({size_text(info['entries_bytes'])}); "
           f"used {when(info['oldest_use'])} .. {when(info['newest_use'])}")
+    for kind, kept in info["kept"].items():
+        print(f"{kind:<12}{kept['entries']} ({size_text(kept['bytes'])}); "
+              f"used {when(kept['oldest_use'])} .. {when(kept['newest_use'])}; "
+              f"{KEPT[kind].what}")
     print(f"quarantine  {info['quarantined']} corrupt entries "
           f"({size_text(info['quarantined_bytes'])}) in {cache.root / 'quarantine'}")
     print(f"temporary   {info['temporaries']} half-written (running or killed writers)")

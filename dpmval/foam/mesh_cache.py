@@ -20,6 +20,10 @@ whole. A copy is made only from bytes that verify against the manifest; an entry
 does not verify is removed with a warning and the case is meshed by blockMesh. The case
 stays runnable by hand: its ``Allrun`` still runs blockMesh; ``log.blockMesh`` says where
 the copy came from, followed by the log of the blockMesh run that made it.
+
+A copy marks its entry used (the manifest's mtime), so ``dpmval cache prune`` trims the
+meshes by last use with the results (:mod:`dpmval.cache`); a prune renames an entry
+away before deleting it, and a copy that finds its entry gone meanwhile is a plain miss.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from dpmval.cache import default_cache_dir
+from dpmval.cache import default_cache_dir, remove_entry, touch_used
 from dpmval.foam.env import FoamEnv, find_foam
 from dpmval.foam.runner import run_app
 from dpmval.manifest import MANIFEST, entry_of, read_manifest, read_verified
@@ -106,6 +110,7 @@ def _restore(entry: Path, case: Path) -> bool:
     if LOG not in blobs or not any(n.startswith("polyMesh/") for n in blobs):
         _drop(entry, "no mesh or no log listed")
         return False
+    touch_used(entry)
     for name, blob in blobs.items():
         dest = case / LOG if name == LOG else case / "constant" / name
         dest.parent.mkdir(parents=True, exist_ok=True)
@@ -144,6 +149,10 @@ def _store(entry: Path, case: Path) -> None:
 
 
 def _drop(entry: Path, why: str) -> None:
-    log.warning("mesh cache entry %s does not verify (%s): removed; blockMesh runs", entry,
-                why)
-    shutil.rmtree(entry, ignore_errors=True)
+    """Remove a damaged entry; one already gone was pruned (or dropped by another case)
+    while this one read it: a miss, not damage."""
+    if remove_entry(entry):
+        log.warning("mesh cache entry %s does not verify (%s): removed; blockMesh runs",
+                    entry, why)
+    else:
+        log.debug("mesh cache entry %s went while it was read: blockMesh runs", entry)

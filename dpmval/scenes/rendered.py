@@ -13,7 +13,9 @@ any other object, whose repr need not say all it holds) has no key: it is render
 An entry holds the rendered files and a manifest (size and SHA-256 of each,
 :mod:`dpmval.manifest`), written to a temporary folder and renamed into place whole;
 files are written into a case only from bytes that verify, and an entry that does not
-verify is removed with a warning (the case is then rendered).
+verify is removed with a warning (the case is then rendered). A read marks its entry used
+(the manifest's mtime), so ``dpmval cache prune`` trims these by last use with the
+results (:mod:`dpmval.cache`); an entry pruned while it is read is a plain miss.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from dpmval.cache import default_cache_dir
+from dpmval.cache import default_cache_dir, remove_entry, touch_used
 from dpmval.manifest import MANIFEST, entry_of, read_manifest, read_verified
 
 log = logging.getLogger(__name__)
@@ -87,6 +89,7 @@ def restore(key: str) -> dict[str, bytes] | None:
     if blobs is None:
         _drop(entry, problem)
         return None
+    touch_used(entry)
     return blobs
 
 
@@ -119,6 +122,10 @@ def keep(key: str, case_dir: Path, names: Iterable[str]) -> None:
 
 
 def _drop(entry: Path, why: str) -> None:
-    log.warning("rendered-files entry %s does not verify (%s): removed; the case is "
-                "rendered", entry, why)
-    shutil.rmtree(entry, ignore_errors=True)
+    """Remove a damaged entry; one already gone was pruned (or dropped by another render)
+    while this one read it: a miss, not damage."""
+    if remove_entry(entry):
+        log.warning("rendered-files entry %s does not verify (%s): removed; the case is "
+                    "rendered", entry, why)
+    else:
+        log.debug("rendered-files entry %s went while it was read: rendered", entry)
