@@ -139,14 +139,20 @@ def test_prune_older_than_trims_meshes_and_renderings_and_a_lookup_rebuilds(
     assert mesh.is_dir()
 
 
-def test_prune_max_size_takes_the_least_recently_used_of_every_kind(tmp_path):
-    results = ResultCache()
+def _one_mesh_two_renderings(tmp_path):
+    """A kept mesh (of rendering a) and two kept renderings (a, and b of another CRS)."""
     a = _render(tmp_path, "a")
     mesh_cache.block_mesh(a)
     (mesh,) = _kept("meshes")
     (r_a,) = _kept("rendered")
     _render(tmp_path, "b", collision_resolution_steps=100)
     (r_b,) = _kept("rendered") - {r_a}
+    return mesh, r_a, r_b
+
+
+def test_prune_max_size_takes_the_least_recently_used_of_every_kind(tmp_path):
+    results = ResultCache()
+    mesh, r_a, r_b = _one_mesh_two_renderings(tmp_path)
     key = "03" * 32
     results.put(key, {"i": 3})
     ages = {mesh: 30, results.path(key): 25, r_a: 20, r_b: 5}
@@ -161,12 +167,7 @@ def test_prune_max_size_takes_the_least_recently_used_of_every_kind(tmp_path):
 
 
 def test_prune_corrupt_removes_damaged_kept_entries(tmp_path, capsys):
-    a = _render(tmp_path, "a")
-    mesh_cache.block_mesh(a)
-    (mesh,) = _kept("meshes")
-    (r_a,) = _kept("rendered")
-    _render(tmp_path, "b", collision_resolution_steps=100)
-    (r_b,) = _kept("rendered") - {r_a}
+    mesh, r_a, r_b = _one_mesh_two_renderings(tmp_path)
     points = mesh / "polyMesh" / "points"
     points.write_bytes(points.read_bytes().replace(b"0.00", b"0.01", 1))  # same size
     (r_a / "files" / "system" / "controlDict").unlink()
