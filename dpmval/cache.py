@@ -71,6 +71,7 @@ class KeptKind:
 KEPT = {
     "meshes": KeptKind("", "blockMesh's meshes (dpmval.foam.mesh_cache)"),
     "rendered": KeptKind("files", "rendered case files (dpmval.scenes.rendered)"),
+    "figures": KeptKind("files", "drawn figures (dpmval.plotting.kept_figures)"),
 }
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from dpmval import cache as cache_mod
+from dpmval import kept
 from dpmval.cache import GONE, KEPT, MANIFEST, ResultCache
 from dpmval.cli import main
 from dpmval.foam import mesh_cache
@@ -68,11 +69,13 @@ def _jinja_calls(monkeypatch) -> list:
 
 def test_the_kept_caches_are_where_info_and_prune_look():
     root = ResultCache().root
-    assert set(KEPT) == {"meshes", "rendered"}
+    assert set(KEPT) == {"meshes", "rendered", "figures"}
     assert mesh_cache.mesh_root() == root / "meshes"
     key = "ab" * 32
     assert rendered.entry_path(key) == root / "rendered" / "ab" / key
-    assert KEPT["rendered"].files == "files"  # the manifest's names are below files/
+    assert kept.entry_path("figures", key) == root / "figures" / "ab" / key
+    # the manifest's names are below files/
+    assert KEPT["rendered"].files == KEPT["figures"].files == "files"
 
 
 def test_info_counts_meshes_and_rendered_as_their_own_kinds(tmp_path, capsys):
@@ -247,7 +250,7 @@ def test_a_lookup_racing_with_prune_is_a_clean_miss(tmp_path, monkeypatch, caplo
     c = _render(tmp_path, "c")  # that prune took the rendering too: rendered, kept
     (rend,) = _kept("rendered")
     made = _jinja_calls(monkeypatch)
-    monkeypatch.setattr(rendered, "read_manifest", _pruned_after(rendered.read_manifest))
+    monkeypatch.setattr(kept, "read_manifest", _pruned_after(kept.read_manifest))
     d = _render(tmp_path, "d")
     assert made and _files(d) == _files(c) and rend.is_dir()  # rendered by Jinja, kept
 

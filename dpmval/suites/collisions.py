@@ -18,15 +18,18 @@ import json
 import logging
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dpmval.errors import CheckFailed
 from dpmval.execution import CaseJob
 from dpmval.execution.local import LocalExecutor
 from dpmval.metrics.collision import force_curve
 from dpmval.metrics.trace import CollisionTrace
-from dpmval.plotting import preload, pyplot
+from dpmval.plotting import kept_figures, pyplot
 from dpmval.scenes.collision.paper_cases import PAPER_FIT_SPEED, load_cases
 from dpmval.scenes.collision.scene import CollisionScene
 
@@ -81,14 +84,14 @@ def run_collisions(numbers: list[int], out_dir: Path, *,
     dominate a warm run. When the cases the figures plot are all run afresh, the figures
     are drawn as soon as those are done, while the rest still run (:func:`start_order`
     starts them first): drawn after the last case, they were the suite's serial end
-    (~1 CPU-s, a quarter of the 37 cases' wall on two free cores).
+    (~1 CPU-s, a quarter of the 37 cases' wall on two free cores). Data drawn before by
+    the same code come from their kept copy instead (:func:`figures`): pyplot is then
+    not even imported.
     """
     cases = load_cases(approach_speed=approach_speed or PAPER_FIT_SPEED)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stamp = out_dir / ".outputs-digest"
-    if force or not stamp.is_file():  # the figures will be drawn: import while cases run
-        preload()
     executor = executor or LocalExecutor(cache=cache, progress=False)
     scene = CollisionScene()
     tasks = [(cases[n], b) for n in numbers for b in backends]
@@ -232,9 +235,20 @@ def force_curves(results: list[dict[str, Any]]) -> dict[tuple[int, str], dict[st
 
 
 def figures(results: list[dict[str, Any]], curves: dict) -> dict[str, bytes]:
-    """The Fig. 5 analogues of ``results`` (Table 1's), as PNG bytes by file name."""
-    plt = pyplot()
-    pngs = {}
+    """The Fig. 5 analogues of ``results`` (Table 1's), as PNG bytes by file name: drawn,
+    or their kept copy when the same data were drawn by the same code before
+    (:func:`dpmval.plotting.kept_figures`)."""
+    spec, arrays = figure_spec(results, curves)
+    return kept_figures(spec, arrays, draw_figures, code=[Path(__file__)])
+
+
+def figure_spec(results: list[dict[str, Any]], curves: dict
+                ) -> tuple[list[dict[str, Any]], list[np.ndarray]]:
+    """Everything :func:`draw_figures` draws: per figure its panels (one per Young's
+    modulus) and lines (label, indices of its time and force arrays), as plain data, and
+    the arrays."""
+    arrays: list[np.ndarray] = []
+    spec = []
     groups = {"fig5a_no_cohesion.png": ("Normal collision, no cohesion", False),
               "fig5b_cohesion.png": ("Normal collision, with cohesion", True)}
     for name, (title, cohesive) in groups.items():
@@ -243,34 +257,50 @@ def figures(results: list[dict[str, Any]], curves: dict) -> dict[str, bytes]:
                and (r["case"], r["backend"]) in curves]
         if not sel:
             continue
-        moduli = sorted({r["parameters"]["youngs_modulus"] for r in sel})
-        fig, axes = plt.subplots(1, len(moduli), figsize=(4.2 * len(moduli), 4.2),
-                                 squeeze=False)
-        for ax, modulus in zip(axes[0], moduli, strict=True):
+        panels = []
+        for modulus in sorted({r["parameters"]["youngs_modulus"] for r in sel}):
+            lines = []
             for r in (r for r in sel if r["parameters"]["youngs_modulus"] == modulus):
                 c = curves[(r["case"], r["backend"])]
                 p = r["parameters"]
                 label = (f"{r['case']}: dt={p['dt']:g}, CRS={p['collision_resolution_steps']}"
                          + (f", CED={p['cohesion_energy_density']:g}" if cohesive else "")
                          + ("" if r["backend"] == "openfoam" else f" [{r['backend']}]"))
-                ax.plot(c["t_s"] * 1e6, c["normal_force_N"], marker=".", ms=3, lw=1,
-                        label=label)
-            ax.set_title(f"E = {modulus:g} Pa", fontsize=10)
+                arrays += [np.asarray(c["t_s"]), np.asarray(c["normal_force_N"])]
+                lines.append({"label": label, "t": len(arrays) - 2, "f": len(arrays) - 1})
+            left = -0.1 * max(r["hertz_t_contact_s"] for r in sel
+                              if r["parameters"]["youngs_modulus"] == modulus) * 1e6
+            panels.append({"modulus": float(modulus), "left": float(left), "lines": lines})
+        spec.append({"name": name, "title": title, "panels": panels})
+    return spec, arrays
+
+
+def draw_figures(spec: list[dict[str, Any]], arrays: Sequence[np.ndarray]) -> dict[str, bytes]:
+    """The PNGs of :func:`figure_spec`'s figures (reads nothing else)."""
+    plt = pyplot()
+    pngs = {}
+    for fig_spec in spec:
+        panels = fig_spec["panels"]
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2),
+                                 squeeze=False)
+        for ax, panel in zip(axes[0], panels, strict=True):
+            for line in panel["lines"]:
+                ax.plot(arrays[line["t"]] * 1e6, arrays[line["f"]], marker=".", ms=3, lw=1,
+                        label=line["label"])
+            ax.set_title(f"E = {panel['modulus']:g} Pa", fontsize=10)
             ax.set_xlabel("time from first contact sample [µs]")
-            ax.set_xlim(left=-0.1 * max(r["hertz_t_contact_s"] for r in sel
-                                        if r["parameters"]["youngs_modulus"] == modulus)
-                        * 1e6)
+            ax.set_xlim(left=panel["left"])
             ax.grid(alpha=0.3)
             # under the panel: inside, 16 entries covered the curves they name
             ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.14),
                       frameon=False)
         axes[0][0].set_ylabel("normal contact force on particle 1 [N]")
-        fig.suptitle(title + " (DPMFoam samples, one per time step)", fontsize=11)
+        fig.suptitle(fig_spec["title"] + " (DPMFoam samples, one per time step)", fontsize=11)
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=130, bbox_inches="tight")
         plt.close(fig)
-        pngs[name] = buf.getvalue()
+        pngs[fig_spec["name"]] = buf.getvalue()
     return pngs
 
 
