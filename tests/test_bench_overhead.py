@@ -44,6 +44,12 @@ def test_the_table_has_every_row_with_its_ratios_and_goal():
                   "cpu_ratio": 2.0, "goal": 1.3}}
     lines = ov.table(summary)
     assert [line.split()[0] for line in lines[1:]] == ["1", "2", "overhead", "3"]
+    # with the pairs' own ratios, each of rows 2 and 3 says their spread
+    summary["suite"]["pair_ratios"] = [1.3, 0.95, 1.1]
+    spread = ov.table(summary)
+    assert spread[:5] == lines and spread[5].split()[:2] == ["each", "pair"]
+    assert "0.95 to 1.30 over 3 pairs" in spread[5]
+    assert ov.pair_ratios([ov.Run(2.0, 1.0, 1.0)], [ov.Run(1.6, 1.0, 1.0)]) == [1.25]
     assert "dpmval --help" in lines[1] and lines[1].rstrip().endswith("<= 3")
     assert "2.00" in lines[2] and lines[2].rstrip().endswith("<= 2.5")
     assert lines[3].rstrip().endswith("<= 0.15 s")

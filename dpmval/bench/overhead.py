@@ -135,6 +135,13 @@ def medians(runs: Sequence[Run]) -> dict[str, float]:
             "rss_mib": max(r.rss_mib for r in runs)}
 
 
+def pair_ratios(ours: Sequence[Run], raw: Sequence[Run]) -> list[float]:
+    """Each alternated pair's own wall ratio: their spread says how far this machine's
+    speed moved during the bench (the floor itself, identical work, moved by 40 % within
+    ten minutes on one machine: docs/overhead.md), which one median hides."""
+    return [a.wall_s / b.wall_s for a, b in zip(ours, raw, strict=True)]
+
+
 def alternate(a: Any, b: Any, repeat: int) -> tuple[list[Run], list[Run]]:
     """``a()`` and ``b()`` (each returning a :class:`Run`) alternately, ``repeat`` pairs."""
     ra, rb = [], []
@@ -180,6 +187,7 @@ def collision_row(work: Path, env: dict[str, str], repeat: int) -> dict[str, Any
     a, b = medians(ours), medians(raw)
     return {"dpmval": a, "allrun": b, "ratio": a["wall_s"] / b["wall_s"],
             "cpu_ratio": a["cpu_s"] / b["cpu_s"], "overhead_s": a["wall_s"] - b["wall_s"],
+            "pair_ratios": pair_ratios(ours, raw),
             "goal": GOALS["collision"], "goal_overhead_s": GOALS["collision_overhead_s"]}
 
 
@@ -243,7 +251,7 @@ def suite_row(work: Path, env: dict[str, str], repeat: int) -> dict[str, Any]:
     a, b = medians(ours), medians(raw)
     return {"dpmval": a, "floor": b, "cases": len(cases), "at_a_time": width,
             "ratio": a["wall_s"] / b["wall_s"], "cpu_ratio": a["cpu_s"] / b["cpu_s"],
-            "goal": GOALS["suite"]}
+            "pair_ratios": pair_ratios(ours, raw), "goal": GOALS["suite"]}
 
 
 def table(summary: dict[str, Any]) -> list[str]:
@@ -262,12 +270,20 @@ def table(summary: dict[str, Any]) -> list[str]:
     for name, m in s["commands"].items():
         row(f"1 start-up: dpmval {name}", m, n, m["ratio"], m["cpu_ratio"],
             f"<= {s['goal']:g}")
+    def spread(r: dict[str, Any]) -> None:
+        pairs = r.get("pair_ratios") or []
+        if len(pairs) > 1:
+            lines.append(f"{'  each pair (wall x)':<40} {min(pairs):.2f} to {max(pairs):.2f} "
+                         f"over {len(pairs)} pairs")
+
     row("2 one collision vs its ./Allrun", c["dpmval"], c["allrun"], c["ratio"],
         c["cpu_ratio"], f"<= {c['goal']:g}")
     lines.append(f"{'  overhead':<40} {c['overhead_s']:7.3f} s{'':>35} "
                  f"<= {c['goal_overhead_s']:g} s")
+    spread(c)
     row(f"3 suite ({u['cases']} cases) vs Allrun {u['at_a_time']} at a time",
         u["dpmval"], u["floor"], u["ratio"], u["cpu_ratio"], f"<= {u['goal']:g}")
+    spread(u)
     return lines
 
 
