@@ -10,10 +10,12 @@ it then parses: an entry that does not verify (a disk error, a truncated copy, a
 edit) is never served but moved to ``quarantine/`` with a warning, and counts as a miss.
 
 Beside the results live the kept-file caches (:data:`KEPT`): blockMesh's meshes
-(``meshes/``, :mod:`dpmval.foam.mesh_cache`) and rendered case files (``rendered/``,
-:mod:`dpmval.scenes.rendered`), laid out the same way (``<kind>/<key[:2]>/<key>/`` with a
-manifest). ``dpmval cache info|prune`` shows and trims all three with one policy: each
-is only a saving (a pruned mesh is meshed again, a pruned rendering rendered again), and
+(``meshes/``, :mod:`dpmval.foam.mesh_cache`), rendered case files (``rendered/``,
+:mod:`dpmval.scenes.rendered`) and drawn figures (``figures/``,
+:func:`dpmval.plotting.kept_figures`), laid out the same way (``<kind>/<key[:2]>/<key>/``
+with a manifest). ``dpmval cache info|prune`` shows and trims them all with one policy:
+each is only a saving (a pruned mesh is meshed again, a pruned rendering rendered again,
+a pruned figure drawn again), and
 a cache trimmed only of its results would still grow without bound. An entry is removed
 by renaming it to a dot name first (:func:`remove_entry`), so a reader racing with a
 prune finds the whole entry or none: a miss, never a part of one.
@@ -136,12 +138,18 @@ def remove_entry(entry: Path) -> bool:
     """Remove an entry folder so that no reader ever sees a part of it: it is renamed to
     a :data:`GONE` name in its own folder first (one atomic step, after which a reader
     finds no entry: a miss), then deleted. False: it was gone already (another remover
-    came first). A removal cut short leaves only the dot folder, which no reader takes
-    for an entry and the next ``dpmval cache prune`` deletes."""
+    came first), or it cannot be renamed (a read-only cache: a damaged entry there stays
+    a miss, as before, and the command goes on). A removal cut short leaves only the dot
+    folder, which no reader takes for an entry and the next ``dpmval cache prune``
+    deletes."""
     gone = entry.with_name(f"{GONE}{entry.name[:12]}-{uuid.uuid4().hex[:8]}")
     try:
         os.rename(entry, gone)
     except FileNotFoundError:
+        return False
+    except OSError as exc:
+        log.warning("cache entry %s cannot be removed (%s): left as it is", entry,
+                    exc.strerror or exc)
         return False
     shutil.rmtree(gone, ignore_errors=True)
     return True
@@ -427,9 +435,8 @@ class ResultCache:
                 shutil.rmtree(path, ignore_errors=True)
 
         def remove_one(e: EntryInfo, why: str) -> None:
-            removed.append((e.path, e.bytes, why))
-            if not dry_run:
-                remove_entry(e.path)
+            if dry_run or remove_entry(e.path):  # listed only if it is gone by this prune
+                removed.append((e.path, e.bytes, why))
 
         for tmp in self.temporaries():
             if tmp.name.startswith(GONE):

@@ -61,6 +61,7 @@ def plain(value: Any) -> str | None:
 
 
 def entry_path(kind: str, key: str) -> Path:
+    """Where the entry of ``key`` of ``kind`` lives (whether or not it exists)."""
     return default_cache_dir() / kind / key[:2] / key
 
 
@@ -85,7 +86,7 @@ def keep(kind: str, key: str, blobs: Mapping[str, bytes]) -> None:
     """Keep ``blobs`` (relative name -> bytes) under ``key`` (an entry there stays; a
     cache that cannot be written keeps nothing)."""
     entry = entry_path(kind, key)
-    if entry.exists():
+    if entry.exists() or not blobs:  # an entry lists at least one file (verify_kept)
         return
     try:
         entry.parent.mkdir(parents=True, exist_ok=True)

@@ -19,6 +19,7 @@ import glob
 import hashlib
 import importlib.metadata
 import os
+import platform
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -43,6 +44,7 @@ def pyplot() -> Any:
 
 
 def _version(dist: str) -> str:
+    """An installed distribution's version (``-``: not installed), without importing it."""
     try:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
@@ -61,27 +63,39 @@ def _config_files() -> list[Path]:
     cache = Path(os.environ.get("MPLCONFIGDIR") or
                  Path(os.environ.get("XDG_CACHE_HOME") or home / ".cache") / "matplotlib")
     rc = os.environ.get("MATPLOTLIBRC")
-    candidates = ([Path(rc), Path(rc) / "matplotlibrc"] if rc else []) + [
-        Path.cwd() / "matplotlibrc", config / "matplotlibrc"]
-    found = [p for p in candidates if p.is_file()][:1]
+    candidates = [Path.cwd() / "matplotlibrc",  # matplotlib_fname's order; every one
+                  *([Path(rc), Path(rc) / "matplotlibrc"] if rc else []),  # that exists
+                  config / "matplotlibrc"]  # counts, not just the first it would take
+    found = [p for p in candidates if p.is_file()]
     return found + sorted(Path(p) for p in glob.glob(str(cache / "fontlist-*.json")))
 
 
-def figure_key(spec: Any, arrays: Sequence[np.ndarray], code: Iterable[Path]) -> str | None:
-    """The key of drawing ``spec`` (plain data) and ``arrays`` with the modules ``code``
-    (None: ``spec`` is not plain data, so it has no key)."""
+def figure_key(spec: Any, arrays: Sequence[np.ndarray], code: Iterable[Path],
+               draw: Callable[..., Any] | None = None) -> str | None:
+    """The key of ``draw`` drawing ``spec`` (plain data) and ``arrays`` with the modules
+    ``code``. None (draw, keep nothing): ``spec`` is not plain data, an array holds
+    objects (its bytes would be addresses), or matplotlib has no font list yet (the first
+    drawing writes it, so the key made before would not be the next one's)."""
     text = kept.plain(spec)
-    if text is None:
+    configs = _config_files()
+    if (text is None or any(np.asarray(a).dtype.hasobject for a in arrays)
+            or not any(p.name.startswith("fontlist-") for p in configs)):
         return None
-    h = hashlib.sha256(f"figures 1\0{sys.version}\0{text}\0".encode())
+    name = "" if draw is None else ".".join(  # a function, or an object with __call__
+        getattr(draw, a, getattr(type(draw), a)) for a in ("__module__", "__qualname__"))
+    h = hashlib.sha256(f"figures 1\0{sys.version}\0{platform.machine()}\0{name}\0"
+                       f"{text}\0".encode())
     for dist in DRAWN_BY:
         h.update(f"{dist}={_version(dist)}\0".encode())
-    for path in [*code, Path(__file__), *_config_files()]:
+    for path in [*code, Path(__file__), *configs]:
         blob = path.read_bytes()
         h.update(f"{path.name}\0{len(blob)}\0".encode() + blob)
     mpl = sys.modules.get("matplotlib")
     if mpl is not None:  # imported already: the settings it draws with are the live ones
-        h.update(repr(sorted(mpl.rcParams.items())).encode())
+        # (read as stored: rcParams' own lookup of "backend" imports pyplot; pyplot()
+        # draws on Agg whatever it says)
+        h.update(repr(sorted((k, v) for k, v in dict.items(mpl.rcParams)
+                             if k != "backend")).encode())
     for a in arrays:
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}\0".encode() + a.tobytes())
@@ -94,10 +108,10 @@ def kept_figures(spec: Any, arrays: Sequence[np.ndarray],
     """``draw(spec, arrays)``'s PNGs by file name, from their kept copy when the data,
     the drawing code (the modules ``code``, this one) and matplotlib's set-up are those
     they were drawn from; drawn (and kept) otherwise. ``draw`` must read nothing else."""
-    key = figure_key(spec, arrays, code)
+    key = figure_key(spec, arrays, code, draw)
     pngs = kept.restore("figures", key) if key else None
     if pngs is None:
         pngs = draw(spec, arrays)
-        if key:
+        if key and pngs:
             kept.keep("figures", key, pngs)
     return pngs

@@ -261,3 +261,22 @@ def test_a_lookup_racing_with_prune_is_a_clean_miss(tmp_path, monkeypatch, caplo
     assert results.get(key) is None
     assert results.quarantined() == [] and not results.path(key).exists()
     assert "does not verify" not in caplog.text and "corrupt" not in caplog.text
+
+
+def test_an_entry_that_cannot_be_removed_stays_a_miss_and_is_not_listed(
+        tmp_path, monkeypatch, caplog):
+    """A read-only cache (EACCES, EROFS): remove_entry says so and returns False, the
+    command goes on, and prune lists only what it removed."""
+    results = ResultCache()
+    key = "07" * 32
+    results.put(key, {"i": 7})
+    _age(results.path(key), 40)
+
+    def refuse(src, dst):
+        raise PermissionError(13, "Permission denied", str(src))
+
+    monkeypatch.setattr(cache_mod.os, "rename", refuse)
+    assert cache_mod.remove_entry(results.path(key)) is False
+    assert "cannot be removed" in caplog.text and results.path(key).is_dir()
+    assert results.prune(older_than_s=35 * DAY) == []
+    assert results.get(key)["i"] == 7  # still served: it verifies

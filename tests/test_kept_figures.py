@@ -144,9 +144,51 @@ def test_a_second_process_takes_the_kept_copy_without_importing_matplotlib(tmp_p
     script.write_text(SCRIPT + "\nsys.stderr.write(str('matplotlib' in sys.modules))\n",
                       encoding="utf-8")
     marks = tmp_path / "marks.txt"
+    # matplotlib's font list exists before the first key (on a machine where it does not,
+    # the first drawing writes it and keeps nothing: figure_key)
+    subprocess.run([sys.executable, "-c", "import matplotlib.font_manager"], check=True,
+                   cwd=tmp_path)
     out = [subprocess.run([sys.executable, str(script), str(marks), __file__], check=True,
                           capture_output=True, text=True, encoding="utf-8", cwd=tmp_path)
            for _ in range(2)]
     assert out[0].stdout == out[1].stdout and out[0].stdout.startswith("89504e47")
     assert marks.read_text(encoding="utf-8") == "drawn\n"
     assert [o.stderr.strip().rsplit(maxsplit=1)[-1] for o in out] == ["True", "False"]
+
+
+def test_two_drawings_of_the_same_data_are_two_entries(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    pyplot()
+    one, two = Drawer(), Drawer()
+
+    def other(spec, arrays):  # another drawing of the same inputs
+        return two(spec, arrays)
+
+    spec, arrays = {"label": "a"}, [np.arange(3.0)]
+    first = kept_figures(spec, arrays, one, CODE)
+    assert kept_figures(spec, arrays, other, CODE) == first  # same pixels, drawn again
+    assert one.calls == 1 and two.calls == 1
+    assert len(ResultCache().kept_entries("figures")) == 2
+
+
+def test_every_matplotlibrc_that_exists_is_in_the_key(tmp_path, monkeypatch):
+    """matplotlib takes ./matplotlibrc before $MATPLOTLIBRC: both count, whichever wins."""
+    monkeypatch.chdir(tmp_path)
+    pyplot()
+    spec, arrays = {"label": "a"}, [np.arange(3.0)]
+    (tmp_path / "env.rc").write_text("lines.linewidth: 2\n", encoding="utf-8")
+    monkeypatch.setenv("MATPLOTLIBRC", str(tmp_path / "env.rc"))
+    (tmp_path / "matplotlibrc").write_text("lines.linewidth: 3\n", encoding="utf-8")
+    before = figure_key(spec, arrays, CODE)
+    (tmp_path / "matplotlibrc").write_text("lines.linewidth: 9\n", encoding="utf-8")
+    assert figure_key(spec, arrays, CODE) != before
+    middle = figure_key(spec, arrays, CODE)
+    (tmp_path / "env.rc").write_text("lines.linewidth: 4\n", encoding="utf-8")
+    assert figure_key(spec, arrays, CODE) != middle
+
+
+def test_no_key_for_object_arrays_and_nothing_kept_for_no_figure(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert figure_key({"a": 1}, [np.array([1.0, None], dtype=object)], CODE) is None
+    assert kept_figures([], [], lambda spec, arrays: {}, CODE) == {}
+    assert not ResultCache().kept_entries("figures")  # an entry lists at least one file

@@ -3,9 +3,10 @@ trim it; copy a settled packing into the package so a bare clone reuses it.
 
 The cache is ``$DPMVAL_CACHE``, else ``$XDG_CACHE_HOME/dpmval``, else ``~/.cache/dpmval``
 (see :mod:`dpmval.cache`). Pruning only ever costs reruns: every entry can be recomputed.
-Beside the results it holds kept blockMesh meshes (``meshes/``) and rendered case files
-(``rendered/``); ``info`` counts them and ``prune`` trims them by the same rules, since
-they too grow with every new case and cost only a re-mesh or a re-render when gone.
+Beside the results it holds kept blockMesh meshes (``meshes/``), rendered case files
+(``rendered/``) and drawn figures (``figures/``); ``info`` counts them and ``prune``
+trims them by the same rules, since they too grow with every new case and cost only a
+re-mesh, a re-render or a redraw when gone.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def parse_size(text: str) -> int:
 def add_args(p: argparse.ArgumentParser) -> None:
     csub = p.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
     csub.add_parser("info", help="where the cache is and what it holds")
-    prune = csub.add_parser("prune", help="remove entries: results, kept meshes and "
-                                          "rendered files (they are recomputed when "
+    prune = csub.add_parser("prune", help="remove entries: results, kept meshes, "
+                                          "rendered files and figures (they are recomputed when "
                                           "needed); needs at least one option")
     prune.add_argument("--older-than", type=float, default=None, metavar="DAYS",
                        help="entries not used for more than DAYS days")

@@ -139,8 +139,8 @@ def build_at(case_dir: Path | str, params: dict[str, Any], time_s: float) -> Cfd
     fields = read_gas(case, folder.name, mesh)
     st = gas.initial_state()
     state = GasState(U=fields["U"], Ub=st.Ub, p=fields["p"],
-                     pgrad={s: fields["pgrad"][s] for s in st.pgrad}, phi=fields["phi"],
-                     alpha=fields["alpha"], steps=1)
+                     pgrad={s: fields["pgrad"].get(s, st.pgrad[s]) for s in st.pgrad},
+                     phi=fields["phi"], alpha=fields["alpha"], steps=1)
     gas.update_u_boundaries(state)   # the symmetry planes' values (the file has none)
     state.Ub.update(fields["Ub"])    # and the written ones as written
     pair, wall = materials(params)
