@@ -12,12 +12,21 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import pytest
 
 from dpmval.cache import ResultCache
 from dpmval.plotting import figure_key, kept_figures, pyplot
 from dpmval.suites.collisions import draw_figures, figure_spec
 
 CODE = [Path(__file__)]
+
+
+@pytest.fixture(autouse=True)
+def _font_list():
+    """matplotlib imported, so its font list exists (a fresh machine's first drawing
+    writes it, and keys are only made once it does: figure_key), whichever test runs
+    first."""
+    pyplot()
 
 
 class Drawer:
