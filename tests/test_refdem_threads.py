@@ -8,7 +8,10 @@ rebound at walls and the Verlet list is rebuilt: serial kernels, one thread, two
 and two threads with the tracks' slots too few (their serial re-track) agree in every
 array of the state, bit for bit; so do two beds stepped at once on two Python threads
 (the local runner runs cases on threads; numba's workqueue layer must not be entered
-twice at once: :data:`dpmval.refdem.cfd.parcloud.LOCK`).
+twice at once: :data:`dpmval.refdem.cfd.parcloud.LOCK`). The threads are OpenMP's, with
+their passive wait policy (faster than workqueue's on the bubbling bed, measured in
+docs/refdem-cfd.md): the solver's Debian packages bring libgomp, so a machine set up by
+``make test`` runs them.
 """
 
 from __future__ import annotations
@@ -71,6 +74,8 @@ def test_threads_are_bit_identical_to_the_serial_cloud(tmp_path: Path) -> None:
             assert got[k].dtype == v.dtype and got[k].shape == v.shape, (kw, k)
             assert got[k].tobytes() == v.tobytes(), (kw, k)
     parcloud.set_threads()
+    assert numba.threading_layer() == "omp"
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
 
 
 def test_thread_count_follows_the_affinity_mask(monkeypatch: pytest.MonkeyPatch) -> None:

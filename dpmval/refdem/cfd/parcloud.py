@@ -16,11 +16,16 @@ number of threads (tests/test_refdem_cfd.py checks serial, one and two threads).
 
 The thread count is the cores this process may run on (``os.sched_getaffinity``), or
 ``NUMBA_NUM_THREADS`` when that is set; :func:`set_threads` changes it. numba's threading
-layer is ``workqueue`` unless ``NUMBA_THREADING_LAYER`` says otherwise: OpenMP's threads
-spin-wait between parallel regions, which on cores shared with the solver runs costs as
-OpenBLAS's did (docs/refdem-cfd.md). That layer must not be entered from two threads at
-once (numba aborts the process), and the local runner runs cases on threads
-(:mod:`dpmval.execution.local`): callers hold :data:`LOCK` around the kernels.
+layer is OpenMP (GNU libgomp, which the solver's Debian packages bring) with
+``OMP_WAIT_POLICY=PASSIVE``, falling back to ``workqueue`` where libgomp is missing, unless
+``NUMBA_THREADING_LAYER`` says otherwise. Measured on the bubbling bed (docs/refdem-cfd.md):
+workqueue's two threads ran a track in 1.46-1.55x less wall than one where two processes
+of one thread each lose nothing, and the whole step was 1.19-1.32x slower than under
+OpenMP; OpenMP's default policy spins between regions (+35 % CPU, which on cores shared
+with the solver runs is taken from them, as OpenBLAS's spinning was) for no wall gained
+over PASSIVE. workqueue must not be entered from two threads at once (numba aborts the
+process), and the local runner runs cases on threads (:mod:`dpmval.execution.local`):
+callers hold :data:`LOCK` around the kernels, whichever layer runs them.
 """
 
 from __future__ import annotations
@@ -47,7 +52,10 @@ TRACK_SLOTS = 12
 LOCK = threading.Lock()
 
 if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
+    # libgomp reads its policy when it is loaded, at numba's first parallel launch
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    numba.config.THREADING_LAYER = "default"  # type: ignore[attr-defined]
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # type: ignore[attr-defined]
 
 
 def default_threads() -> int:
