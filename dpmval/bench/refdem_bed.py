@@ -20,11 +20,20 @@ steps, ~2 sub-cycles) and from the bubbling bed (the shipped 2.0 Umf reference s
 from the same written time: :func:`dpmval.execution.refdem_bed.build_at`). The bubbling
 ratio is the headline: the reference runs spend their hours there, and their wall per
 simulated second (docs/bed.md) is that of the bubbling step.
+
+And the machine's throughput: refdem's long runs are several beds (three velocities), and
+two beds on one thread each advance faster together than one bed on both threads (the
+threads do not use two cores fully; DPMFoam's two 1-rank runs gave it only 1.05x, docs/
+bed.md). So from the bubbling state two refdem processes of one thread each also run the
+same steps side by side, started together after their warm-up; ``throughput_ratio`` is
+DPMFoam's wall per step against the machine's wall per bed-step of the pair.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import multiprocessing
 import shutil
 import time
 from pathlib import Path
@@ -112,6 +121,52 @@ def time_refdem(system: CfdDem, steps: int) -> dict[str, float]:
             **{k: system.timing[k] - before[k] for k in before}}
 
 
+def _pair_worker(case: str, params: dict[str, Any], t0: float, steps: int,
+                 barrier: Any, out: Any) -> None:
+    """One of :func:`time_refdem_pair`'s processes: the bubbling bed on one thread."""
+    system = build_at(case, params, t0)
+    system.threads = 1
+    for _ in range(WARMUP):
+        system.step()
+    barrier.wait()
+    w0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        system.step()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    out.put({"wall_s": wall, "cpu_s": cpu, "state_sha256": state_digest(system)})
+
+
+def state_digest(system: CfdDem) -> str:
+    """SHA-256 of a system's whole state (:meth:`CfdDem.arrays`, by name): the pair's two
+    processes must have stepped the same bed as this one."""
+    h = hashlib.sha256()
+    for name, arr in sorted(system.arrays().items()):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()
+
+
+def time_refdem_pair(case: Path, params: dict[str, Any], t0: float,
+                     steps: int) -> dict[str, Any]:
+    """Two 1-thread refdem processes on the same bubbling steps at once (module
+    docstring). Spawned, not forked: a process that has run OpenMP's threads must not fork
+    one that runs them again."""
+    ctx = multiprocessing.get_context("spawn")
+    barrier, out = ctx.Barrier(2), ctx.Queue()
+    procs = [ctx.Process(target=_pair_worker, args=(str(case), params, t0, steps, barrier,
+                                                    out)) for _ in range(2)]
+    for proc in procs:
+        proc.start()
+    got = [out.get() for _ in procs]
+    for proc in procs:
+        proc.join()
+    walls = [g["wall_s"] / steps for g in got]
+    return {"wall_per_step_s_each": walls,
+            "cpu_per_step_s_each": [g["cpu_s"] / steps for g in got],
+            "state_sha256_each": [g["state_sha256"] for g in got],
+            "machine_wall_per_bed_step_s": max(walls) / 2}
+
+
 def rates(foam: dict[str, float], ref: dict[str, float], steps: int, dt: float,
           np_ranks: int) -> dict[str, Any]:
     """Both codes' cost per step and per simulated second, and their ratios."""
@@ -146,14 +201,20 @@ def bench_refdem_bed(out_dir: Path, *, steps: int = 100, np_ranks: int = 2) -> d
     bub_case, bub_params, t0 = bubbling_case(steps, out_dir / "refdem-bed" / "bubbling")
     system = build_at(bub_case, bub_params, t0)   # before DPMFoam writes on from t0
     ref = time_refdem(system, steps)
+    del system
+    pair = time_refdem_pair(bub_case, bub_params, t0, steps)
     foam = time_dpmfoam(bub_case, bub_params, steps, restored=True)
     bubbling = rates(foam, ref, steps, bub_params["dt"], bub_params["np"])
+    bubbling["two_beds_one_thread_each"] = pair
+    bubbling["throughput_ratio"] = (bubbling["dpmfoam_wall_per_step_s"]
+                                    / pair["machine_wall_per_bed_step_s"])
     out = {
         "case": "paper bed, 2.0 Umf, E 1e7 (pair and wall), CRS 6, dt 5e-5 s",
         "from_rest": rest,
         "bubbling": {"start_s": t0, "state": REFERENCE_BED, **bubbling},
         "speedup_wall": bubbling["speedup_wall"],
         "speedup_cpu": bubbling["speedup_cpu"],
+        "throughput_ratio": bubbling["throughput_ratio"],
     }
     (out_dir / "refdem-bed.json").write_text(json.dumps(out, indent=2) + "\n",
                                              encoding="utf-8")
