@@ -49,6 +49,8 @@ COMMANDS = (
     ("baseline", "baseline", "show or re-measure the baseline of DPMFoam v1912's known "
      "deviations (the report's second verdict)"),
     ("bed", "bed", "the fluidized bed (paper Sect. 4.2): Tables 4-5, Figs. 7-9"),
+    ("bed-compare", "bed_compare", "two bed runs (two codes, two settings): every Tables "
+     "4-5 column within 2 combined SE, each over its own stationary window"),
     ("bed-state", "bed_state", "save, list, verify or seal the committable state of a "
      "long bed run (resumed by `dpmval bed --resume` on another machine)"),
     ("bench", "bench", "benchmarks (run time, ratios)"),
