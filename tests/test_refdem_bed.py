@@ -3,6 +3,7 @@ its own, an exact restart (no DPMFoam run: the comparisons are test_refdem_cfd.p
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +33,16 @@ def test_bed_command_runs_refdem_into_the_bed_store(tmp_path: Path) -> None:
                "--u-umf", "2.0", *[f"--set={k}={v}" for k, v in SHORT.items()
                                    if k != "u_over_umf"]])
     assert rc == 0
-    case = out / "u2umf" / "case"
+    case = out / "u2umf-refdem" / "case"   # beside a DPMFoam run's u2umf, not over it
     series = read_series(case)
     assert np.allclose(series["time"], [4e-5, 8e-5])
     assert len(snapshot_files(case)) == 2
     p = read_pressure(case)
     assert len(p["time"]) == 4 and np.all(p["p_top"] == 0.0) and np.all(p["p_bottom"] > 0)
     assert (case / "reduced" / "coupling.csv").is_file()
-    assert "u2umf" in (out / "bed_summary.csv").read_text(encoding="utf-8")
+    with open(out / "bed_summary.csv", encoding="utf-8") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["label"] == "u2umf-refdem" and row["backend"] == "refdem"
     with np.load(case / STATE_DIR / STATE_FILE) as z:
         assert int(z["steps"]) == 4
 

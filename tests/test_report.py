@@ -488,3 +488,19 @@ def test_bed_key_from_run_folder(tmp_path):
     assert rows["u/Umf = 1.5"]["key"] == "ab" * 32
     assert rows["u/Umf = 1.5"]["run_at"] is not None
     assert rows["u/Umf = 2"]["key"] is None
+
+
+def test_a_refdem_bed_row_is_named_as_refdem_s(tmp_path):
+    """A row of ``dpmval bed --backend refdem`` in bed_summary.csv is the reference CFD-DEM's,
+    not DPMFoam's: the Tables 4-5 analogues say so beside DPMFoam's own row."""
+    results = copy_fixtures(tmp_path / "results")
+    path = results / "bed" / "bed_summary.csv"
+    df = pd.read_csv(path)
+    extra = df[df.u_over_umf == 2.0].copy()
+    extra["label"], extra["backend"] = "u2umf-refdem", "refdem"
+    pd.concat([df, extra]).to_csv(path, index=False)
+    data = load.load_bed(paths.Layout(results))
+    rows = [r for r in load.bed_comparison(data, load.load_paper(), "table4",
+                                           ("mean_bed_height_m",))
+            if r["kind"] == "run" and abs(r["u"] - 2.0) < 0.01]
+    assert sorted(r["source"] for r in rows) == ["this run", "this run (refdem)"]

@@ -74,8 +74,13 @@ def run_velocities(runs: list[tuple[dict[str, Any], str]], out: Path, *, profile
                    backend: str = "openfoam", state: Path | None = None) -> Path:
     """Run (or, ``collect_only``, read) every planned velocity into ``out/<label>/case``,
     write each one's outputs and the summary table; returns the table's path.
-    ``backend``: ``openfoam`` (DPMFoam) or ``refdem`` (the reference CFD-DEM, locally)."""
+    ``backend``: ``openfoam`` (DPMFoam) or ``refdem`` (the reference CFD-DEM, locally),
+    whose runs are labelled ``<label>-refdem``: beside DPMFoam's in one output folder it
+    must not take over its case folder or its row of the summary (rows are kept by label).
+    """
     scene = BedScene()
+    if backend != "openfoam":
+        runs = [(params, f"{label}-{backend}") for params, label in runs]
     if executor is not None and executor.name != "local" and not collect_only \
             and backend == "openfoam":
         # the cluster runs every velocity at once, as one job array (chained with

@@ -120,7 +120,9 @@ def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str
                     paper_foam = r
         if run is not None and "u_over_umf" in run:
             for _, r in run[(run["u_over_umf"] - u).abs() < 0.01].iterrows():
-                row = {"source": "this run", "u": u, "kind": "run",
+                code = r.get("backend") if isinstance(r.get("backend"), str) else ""
+                row = {"source": "this run" if code in ("", "openfoam") else
+                       f"this run ({code})", "u": u, "kind": "run",
                        "simulated_s": r.get("simulated_s"),
                        "profile": r.get("profile") if isinstance(r.get("profile"), str) else "",
                        "paper_setup": r.get("paper_setup")

@@ -23,7 +23,7 @@ SUMMARY_COLUMNS = (
     "u_over_umf", "mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",
     "E_tot_J", "E_pot_pct", "E_gran_pct", "E_conv_pct", "E_rot_pct", "wall_s",
     "simulated_s", "n_particles", "np",
-    "label", "profile", "paper_setup", "youngs_modulus", "dt", "window_start_s",
+    "label", "backend", "profile", "paper_setup", "youngs_modulus", "dt", "window_start_s",
     "window_end_s", "particles_lost", "mass_error_rel", "pressure_drop_mean_Pa",
     "bed_weight_pressure_Pa", "wall_s_per_simulated_s", "case_disk_MB",
     # the window by the one rule (metrics.stationarity) and whether Tables 4-5 are decided
@@ -99,7 +99,8 @@ def write_run_outputs(result: dict[str, Any], out: Path, *, label: str,
     if maps:
         np.savez_compressed(out / "maps.npz", **maps)
     row: dict[str, Any] = {c: result.get(c) for c in SUMMARY_COLUMNS}
-    row.update(u_over_umf=params["u_over_umf"], label=label, profile=profile,
+    row.update(u_over_umf=params["u_over_umf"], label=label,
+               backend=result.get("backend") or "openfoam", profile=profile,
                paper_setup=paper_setup(params), youngs_modulus=params["youngs_modulus"],
                dt=params["dt"], np=result.get("np", params["np"]),
                n_particles=params["n_particles"])
