@@ -10,6 +10,8 @@ import numpy as np
 
 from dpmval.execution.key import rendered_key
 from dpmval.execution.refdem_bed import STATE_DIR, STATE_FILE, run_bed_case
+from dpmval.report.load.reference import load_codes, load_references
+from dpmval.report.reference_checks import codes_check
 from dpmval.scenes.bed.reduce import read_pressure, read_series, snapshot_files
 from dpmval.scenes.bed.scene import BedScene
 
@@ -43,6 +45,16 @@ def test_bed_command_runs_refdem_into_the_bed_store(tmp_path: Path) -> None:
     with open(out / "bed_summary.csv", encoding="utf-8") as fh:
         (row,) = list(csv.DictReader(fh))
     assert row["label"] == "u2umf-refdem" and row["backend"] == "refdem"
+    # the report's code-to-code row finds it and sets it against the shipped 2.0 Umf
+    # reference state: n/a (neither window is decided), both sides and every column named
+    codes = load_codes(out, load_references())
+    assert codes["refdem_case"] == str(case)
+    check = codes_check(codes)
+    assert check.status == "n/a" and check.measured == "windows not decided"
+    assert "A refdem to 0.00 s" in check.detail and "B DPMFoam to 4.63 s" in check.detail
+    assert check.detail.count("(n/a)") == 8
+    empty = codes_check(load_codes(tmp_path / "nothing", load_references()))
+    assert empty.status == "n/a" and "missing: refdem's run" in empty.detail
     with np.load(case / STATE_DIR / STATE_FILE) as z:
         assert int(z["steps"]) == 4
 

@@ -185,7 +185,7 @@ def _reference_statuses() -> tuple[str, ...]:
     return ("n/a", "pass", "fail") if decided else ("n/a",)
 
 
-N_REFERENCE_CHECKS = 5  # a row per velocity (1.25, 1.5, 2.0 Umf), the two trend rows
+N_REFERENCE_CHECKS = 6  # a row per velocity (1.25, 1.5, 2.0 Umf), the two trend rows, code to code
 
 
 def test_summary_lines_with_tolerances(built):

@@ -14,6 +14,7 @@ from typing import Any
 
 from dpmval.metrics.bed import ENERGY_TERMS, energy_deviation_split
 from dpmval.metrics.tables45 import TOL_FLOOR_PCT, TOL_SE, TOL_SPREAD, VELOCITIES, u_label
+from dpmval.metrics.two_runs import TOL_CODES_SE
 from dpmval.report.fmt import sig
 from dpmval.report.model import Check
 
@@ -90,10 +91,67 @@ def trend_checks(trend: list[dict[str, Any]]) -> list[Check]:
     return out
 
 
+def _pm(v: float) -> str:
+    return f" ± {sig(v, 2)}" if v == v else ""
+
+
+def _pair_text(c: dict[str, Any]) -> str:
+    """One column of the code-to-code row: A ± SE vs B ± SE, and its verdict."""
+    return (f"{c['label']} {sig(c['a'], 4)}{_pm(c['a_se'])} vs {sig(c['b'], 4)}"
+            f"{_pm(c['b_se'])} {c['unit']} ({c['status']})")
+
+
+CODES_NAME = "Reference run 2.0 Umf vs refdem: Tables 4–5 code to code"
+CODES_TOL = (f"each column within {TOL_CODES_SE:g} combined SE, each run over its own "
+             "stationary window (issue 30 item 3)")
+
+
+def codes_check(codes: dict[str, Any] | None) -> Check:
+    """refdem's 2.0 Umf bed against DPMFoam's reference run (:func:`~dpmval.report.load.
+    reference.load_codes`): n/a, naming what is missing, until both exist and their
+    windows are decided."""
+    anchor = "bed-reference"
+    codes = codes or {}
+    if "error" in codes:
+        return Check("bed", CODES_NAME, CODES_TOL, "n/a", measured="could not be read",
+                     detail=codes["error"], anchor=anchor)
+    if codes.get("comparison") is None:
+        missing = [what for what, key in (("refdem's run (results bed/u2umf-refdem/case, "
+                                           "docs/refdem-cfd.md has the command)",
+                                           "refdem_case"),
+                                          ("DPMFoam's 2.0 Umf reference state", "dpmfoam_state"))
+                   if not codes.get(key)]
+        return Check("bed", CODES_NAME, CODES_TOL, "n/a", measured="not run yet",
+                     detail="missing: " + "; ".join(missing), anchor=anchor)
+    cmp = codes["comparison"]
+    cols = cmp["columns"]
+    fails = [c for c in cols if c["status"] == "fail"]
+    status = cmp["status"]
+    if status == "fail":
+        measured = "; ".join(f"{c['label']} {c['z']:+.1f} combined SE" for c in fails)
+    elif status == "pass":
+        measured = f"{sum(c['status'] == 'pass' for c in cols)} of {len(cols)} columns agree"
+    else:
+        measured = "windows not decided"
+    sides = "; ".join(f"{name} {r['code']} to {r['t_last']:.2f} s, {r['window_status']}"
+                      for name, r in (("A", cmp["a"]), ("B", cmp["b"])))
+    balance = ", ".join(
+        f"{name} {r['stats']['pressure_drop_vs_weight_pct']:+.2f} %"
+        for name, r in (("A", cmp["a"]), ("B", cmp["b"]))
+        if isinstance(r["stats"].get("pressure_drop_vs_weight_pct"), float))
+    detail = f"{sides}; " + "; ".join(_pair_text(c) for c in cols)
+    if balance:
+        detail += f"; momentum balance (Δp less dP/dt vs the bed's weight): {balance}"
+    return Check("bed", CODES_NAME, CODES_TOL, status, measured=measured, detail=detail,
+                 anchor=anchor)
+
+
 def reference_checks(refs: dict[str, Any] | None) -> list[Check]:
-    """Every velocity's row, then the trend rows (``refs``: ``load_references``)."""
+    """Every velocity's row, then the trend rows and the code-to-code row (``refs``:
+    ``load_references``, with ``codes`` from ``load_codes``)."""
     runs = (refs or {}).get("runs") or {}
     checks = [velocity_check(u, runs.get(u)) for u in VELOCITIES]
     if refs is not None:
         checks += trend_checks(refs.get("trend") or [])
+        checks.append(codes_check(refs.get("codes")))
     return checks

@@ -23,7 +23,7 @@ from dpmval.report.load.ergun import load_ergun
 from dpmval.report.load.oblique import load_oblique
 from dpmval.report.load.paper import load_paper
 from dpmval.report.load.quick_bed import load_quick_bed
-from dpmval.report.load.reference import load_references
+from dpmval.report.load.reference import load_codes, load_references
 from dpmval.report.model import Results, SectionData
 from dpmval.scenes.bed.outputs import TABLE4, TABLE5
 
@@ -59,6 +59,14 @@ def load_all(results: Path) -> Results:
         problems.append(f"reference bed runs: {type(exc).__name__}: {exc}")
         references = None
     reference = (references or {}).get("runs", {}).get(2.0)
+    if references is not None:
+        try:   # refdem's 2.0 Umf bed in the results, against the reference run
+            references["codes"] = load_codes(layout.dir("bed"), references)
+        except CorruptData:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the check then says it could not load
+            log.exception("loading the refdem bed run failed")
+            references["codes"] = {"error": f"{type(exc).__name__}: {exc}"}
     try:
         quick = load_quick_bed(results)
     except CorruptData:

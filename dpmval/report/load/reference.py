@@ -30,6 +30,7 @@ from dpmval.scenes.bed.collect import (
     statistics_with_se,
     window_span,
 )
+from dpmval.scenes.bed.compare import compare_beds
 from dpmval.scenes.bed.coupling import read_budget
 from dpmval.scenes.bed.outputs import paper_setup
 from dpmval.scenes.bed.reduce import read_pressure_blocks, read_series
@@ -171,3 +172,42 @@ def reference_budget(sdir: Path, params: dict[str, Any], t_start: float = STARTU
                         b["collision_fz_N"][sel], t_mom, pz, pressure["time"], dp_area,
                         bed_weight_pa(params) * area, gas_weight_n(params), float(t[0]),
                         float(t[-1]), BUDGET_BATCH_S)
+
+
+CODES_U_OVER_UMF = 2.0   # issue 30 item 3: refdem's 2.0 Umf bed against the reference run
+
+
+def find_refdem_bed(bed_dir: Path, u_over_umf: float = CODES_U_OVER_UMF) -> Path | None:
+    """A refdem run of the paper's bed at ``u_over_umf`` among a bed output folder's cases
+    (``dpmval bed --backend refdem`` labels them ``<label>-refdem``), the one furthest on."""
+    best: tuple[float, Path] | None = None
+    for case in sorted(Path(bed_dir).glob("*-refdem/case")) if Path(bed_dir).is_dir() else []:
+        try:
+            params = json.loads((case / "case.json").read_text(encoding="utf-8"))
+            params = params.get("parameters", params)
+            series = read_series(case)
+        except (OSError, ValueError, KeyError):
+            continue
+        u = params.get("u_over_umf")
+        if not isinstance(u, int | float) or not math.isclose(float(u), u_over_umf):
+            continue
+        if paper_setup(params) == "no" or not len(series["time"]):
+            continue
+        t = float(series["time"][-1])
+        if best is None or t > best[0]:
+            best = (t, case)
+    return best[1] if best else None
+
+
+def load_codes(bed_dir: Path, refs: dict[str, Any] | None) -> dict[str, Any]:
+    """refdem's 2.0 Umf bed (A) against DPMFoam's reference run (B), every Tables 4-5
+    column within 2 combined SE (:func:`dpmval.scenes.bed.compare.compare_beds`); what is
+    missing, named."""
+    run = ((refs or {}).get("runs") or {}).get(CODES_U_OVER_UMF)
+    case = find_refdem_bed(bed_dir)
+    out: dict[str, Any] = {"refdem_case": str(case) if case else None,
+                           "dpmfoam_state": str(run["dir"]) if run else None}
+    if case is None or run is None:
+        return out
+    out["comparison"] = compare_beds(case, run["dir"])
+    return out
