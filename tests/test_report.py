@@ -14,6 +14,7 @@ from dpmval.report import load, paths, provenance
 from dpmval.report.build import build_report, collect
 from dpmval.report.fmt import pct, seconds, sig
 from dpmval.report.model import Check
+from dpmval.report.tables.bed import _source_label
 from tests.report_helpers import FIXTURES, as_float, copy_fixtures, parse
 
 EXPECTED_TABLES = ("table-checks", "table-collisions-1", "table-collisions-2", "table-refdem",
@@ -504,3 +505,4 @@ def test_a_refdem_bed_row_is_named_as_refdem_s(tmp_path):
                                            ("mean_bed_height_m",))
             if r["kind"] == "run" and abs(r["u"] - 2.0) < 0.01]
     assert sorted(r["source"] for r in rows) == ["this run", "this run (refdem)"]
+    assert sorted(_source_label(r) for r in rows) == ["this run (DPMFoam)", "this run (refdem)"]

@@ -121,8 +121,9 @@ def bed_comparison(data: SectionData, paper: dict[str, pd.DataFrame], table: str
         if run is not None and "u_over_umf" in run:
             for _, r in run[(run["u_over_umf"] - u).abs() < 0.01].iterrows():
                 code = r.get("backend") if isinstance(r.get("backend"), str) else ""
-                row = {"source": "this run" if code in ("", "openfoam") else
-                       f"this run ({code})", "u": u, "kind": "run",
+                code = "" if code in ("", "openfoam") else code
+                row = {"source": f"this run ({code})" if code else "this run", "code": code,
+                       "u": u, "kind": "run",
                        "simulated_s": r.get("simulated_s"),
                        "profile": r.get("profile") if isinstance(r.get("profile"), str) else "",
                        "paper_setup": r.get("paper_setup")

@@ -55,7 +55,8 @@ def bed_tables(rows4: list[dict[str, Any]], rows5: list[dict[str, Any]]) -> list
 
 def _source_label(r: dict[str, Any]) -> str:
     if r["kind"] == "run":
-        label = f"this run ({r['profile']})" if r.get("profile") else "this run (DPMFoam)"
+        parts = [x for x in (r.get("code"), r.get("profile")) if x]   # refdem's: named
+        label = f"this run ({', '.join(parts)})" if parts else "this run (DPMFoam)"
         return label + (" †" if r.get("paper_setup") in ("no", "material-differs") else "")
     return "DPMFoam (paper)" if r["source"] == "DPMFoam" else str(r["source"])
 
