@@ -16,7 +16,7 @@ from typing import Any
 
 from dpmval.errors import CheckFailed
 from dpmval.metrics.two_runs import TOL_CODES_SE
-from dpmval.outdir import check_parent_writable
+from dpmval.outdir import check_parent_writable, write_atomic
 from dpmval.scenes.bed.compare import compare_beds
 
 
@@ -72,9 +72,7 @@ def run(args: argparse.Namespace) -> int:
         out = {k: v for k, v in res.items() if k not in ("a", "b")}
         for side in ("a", "b"):
             out[side] = {k: v for k, v in res[side].items() if k != "params"}
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(out, indent=2, default=str) + "\n", encoding="utf-8")
-        tmp.replace(args.json)
+        write_atomic(args.json, json.dumps(out, indent=2, default=str) + "\n")
     if res["status"] == "fail":
         bad = [c["label"] for c in res["columns"] if c["status"] == "fail"]
         raise CheckFailed(f"A and B differ beyond {TOL_CODES_SE:g} combined SE in "
