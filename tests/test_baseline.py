@@ -9,6 +9,7 @@ oblique run's gates are checked on the run tests/test_oblique.py already makes).
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 
@@ -261,3 +262,40 @@ def test_validate_gates_on_the_baseline_by_default(tmp_path, capsys):
     code, _ = _validate(tmp_path, [], {"bed": 3}, [])  # a broken step fails either gate
     assert code == 3
     assert capsys.readouterr().out.strip().endswith("(gate baseline: passes; bed exited 3)")
+
+
+def test_extend_widens_a_band_by_another_machine_s_member(tmp_path, capsys):
+    """``baseline extend``: a member whose value lies outside a row's band widens it (the
+    value and the other rows stay), one inside leaves it as it was, one that fails where the
+    baseline passes is left out and named, the shipped state's rows are untouched, and the
+    member is in the provenance. The member: the report fixtures' results."""
+    from tests.report_helpers import FIXTURES
+
+    member = tmp_path / "mF"
+    shutil.copytree(FIXTURES, member)
+    (member / "MEMBER").write_text("machine member: another machine\n", encoding="utf-8")
+    scope = "cases 1–36"
+    rows = [Row("collisions.impulse_vs_theory", scope, "i", "pass", -1.90, -1.92, -1.90, "m2"),
+            Row("collisions.impulse_vs_paper", scope, "p", "pass", -0.27, -0.30, -0.20, "m2"),
+            Row("collisions.interp_vs_paper", scope, "x", "fail", -0.5, -0.6, -0.4, "m2"),
+            Row("bed.reference", "2.0", "r", "n/a", None, None, None, "state",
+                from_state=True)]
+    old = tmp_path / "old.json"
+    old.write_text(baseline_data.dumps(rows, {"label": "DPMFoam v1912", "members": ["mA"]}),
+                   encoding="utf-8")
+    out = tmp_path / "new.json"
+    assert main(["baseline", "extend", "--member", str(member), "--baseline", str(old),
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "wrote" in text and "1 band widened" in text
+    assert "collisions.interp_vs_paper [cases 1–36]: mF (machine member: another machine) " \
+        "passes where the baseline fails (left out)" in text
+    new = baseline_data.load(out)
+    wide = new.row("collisions.impulse_vs_theory", scope)
+    assert (wide.value, wide.low, wide.high) == (-1.90, pytest.approx(-1.955162924), -1.90)
+    assert wide.band_source == "m2; widened by mF (machine member: another machine)"
+    assert new.row("collisions.impulse_vs_paper", scope) == rows[1]
+    assert new.row("collisions.interp_vs_paper", scope) == rows[2]
+    assert new.row("bed.reference", "2.0") == rows[3]
+    assert new.provenance["members"] == ["mA", "mF (machine member: another machine): mF"]
+    assert "extended" in new.provenance

@@ -2,7 +2,9 @@
 
 ``show`` prints the rows (value, band, cause) of the baseline the report judges against;
 ``update --results R [--member M ...] --out FILE`` re-measures one from results folders
-(the band: the range over R and its members) with its provenance.
+(the band: the range over R and its members) with its provenance; ``extend --member M
+[--baseline FILE] --out FILE`` widens a baseline's bands by members measured since (another
+machine's run of the same validations).
 """
 
 from __future__ import annotations
@@ -35,9 +37,36 @@ def add_args(p: argparse.ArgumentParser) -> None:
     up.add_argument("--previous", type=Path, default=None, metavar="FILE",
                     help="the baseline whose causes (and, for checks no member measured, "
                     "band widths) to keep (default: --out if it exists, else the shipped one)")
+    ext = sub.add_parser("extend", help="widen a baseline's bands by new members")
+    ext.add_argument("--member", type=Path, action="append", required=True, metavar="DIR",
+                     help="a results folder of the same validations on another machine, rank "
+                     "count or perturbation (repeatable; its MEMBER file says which)")
+    ext.add_argument("--baseline", type=Path, default=None, metavar="FILE",
+                     help="the baseline to widen (default $DPMVAL_BASELINE, else the shipped)")
+    ext.add_argument("--out", type=Path, required=True, metavar="FILE",
+                     help="where to write it (may be --baseline itself)")
+
+
+def run_extend(args: argparse.Namespace) -> int:
+    check_parent_writable(args.out)
+    for folder in args.member:
+        if not folder.is_dir():
+            raise ParameterError("--member", str(folder), "an existing results folder (this "
+                                 "one does not exist)")
+    base = baseline_data.load(args.baseline)
+    from dpmval.report.baseline_update import extend  # heavy (the report): `extend` only
+
+    rows, skipped = extend(base, args.member, args.out)
+    for line in skipped:
+        print(f"left out: {line}")
+    widened = sum(r != base.rows.get((r.key, r.scope)) for r in rows)
+    print(f"wrote {args.out}: {len(rows)} rows, {widened} band{'s' * (widened != 1)} widened")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.baseline_cmd == "extend":
+        return run_extend(args)
     if args.baseline_cmd == "show":
         base = baseline_data.load(args.baseline)
         print(f"baseline {base.path}")

@@ -7,18 +7,27 @@ oblique --perturb 1e-12``, ``dpmval bed --np 1``). A member's folder may hold a 
 ``MEMBER`` file saying what it is; it is quoted in each row's band source. The file is
 written with its provenance (commit, OpenFOAM build, date, the folders measured), so a
 user with another solver build can keep their own baseline.
+
+``dpmval baseline extend`` adds members to a baseline whose own folders are gone (another
+machine's run of the same validations, say): each row keeps its value, and its band grows to
+take in every new member's value of the same check and scope. A member that fails a check
+the baseline passes (or passes one it fails) is not a realisation of that behaviour: its
+value is left out, and listed.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import dpmval
 from dpmval import baseline as baseline_data
 from dpmval.baseline import Baseline, Row
 from dpmval.errors import ParameterError
-from dpmval.report.baseline import measure, member_note, provenance
+from dpmval.report.baseline import check_key, measure, member_note, provenance
 from dpmval.report.build import checks_of
 from dpmval.report.provenance import foam_info, git_info
 
@@ -50,3 +59,42 @@ def update(results: list[Path], members: list[Path], out: Path,
     tmp.write_text(baseline_data.dumps(rows, prov), encoding="utf-8")
     os.replace(tmp, out)
     return rows
+
+
+def extend(base: Baseline, members: list[Path], out: Path) -> tuple[list[Row], list[str]]:
+    """Widen ``base``'s bands by ``members`` (module docstring) and write it to ``out``
+    (atomically); the rows written and the lines saying what was left out."""
+    member_checks = {member_note(Path(m)): checks_of(m)[1] for m in members}
+    rows, skipped = [], []
+    for (key, scope), row in sorted(base.rows.items()):
+        if row.from_state or row.low is None or row.high is None:
+            rows.append(row)
+            continue
+        low, high, who = row.low, row.high, []
+        for name, checks in member_checks.items():
+            c = next((x for x in checks if check_key(x) == key and x.scope == scope
+                      and x.value is not None and math.isfinite(x.value)), None)
+            if c is None or c.status not in ("pass", "fail"):
+                continue
+            if c.status != row.status:
+                verb = {"pass": "passes", "fail": "fails"}
+                skipped.append(f"{key} [{scope}]: {name} {verb[c.status]} where the baseline "
+                               f"{verb.get(row.status, row.status)} (left out)")
+                continue
+            v = float(c.value)  # type: ignore[arg-type]  # finite: checked above
+            low, high = min(low, v), max(high, v)
+            who.append(name)
+        if who and (low, high) != (row.low, row.high):   # a member outside the band
+            row = replace(row, low=low, high=high,
+                          band_source=f"{row.band_source}; widened by " + ", ".join(who))
+        rows.append(row)
+    prov = dict(base.provenance)
+    prov["members"] = [*prov.get("members", []),
+                       *(f"{note}: {Path(m).name}" for note, m in
+                         zip(member_checks, members, strict=True))]
+    prov["extended"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(baseline_data.dumps(rows, prov), encoding="utf-8")
+    os.replace(tmp, out)
+    return rows, skipped
