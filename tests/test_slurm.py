@@ -345,7 +345,7 @@ NO_CASES = {"collect", "doctor", "exec-case", "export", "report", "slurm status"
             "bed-state save", "bed-state show", "bed-state noise", "bed-state verify",
             "bed-state seal", "watch", "cache info",
             "cache prune", "cache ship-packing", "coupling", "baseline show",
-            "baseline update"}
+            "baseline update", "baseline extend", "bed-compare"}
 
 
 def _commands(parser, prefix: str = "") -> dict[str, object]:
