@@ -178,8 +178,8 @@ def test_machine_path_pattern():
 # ---------------------------------------------------------------------------- bad outputs
 
 # what a command needs besides --out to get past argument parsing
-POSITIONAL = {"baseline update": ["--results", "."], "bench": ["readers"],
-              "export": [".", "--vtk"], "run": ["bed", "--render-only"],
+POSITIONAL = {"baseline update": ["--results", "."], "baseline extend": ["--member", "."],
+              "bench": ["readers"], "export": [".", "--vtk"], "run": ["bed", "--render-only"],
               "slurm submit": ["collision"], "stress": ["collision"], "tune": ["collision"],
               "watch": ["."]}
 
