@@ -18,7 +18,6 @@ value is left out, and listed.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +26,7 @@ import dpmval
 from dpmval import baseline as baseline_data
 from dpmval.baseline import Baseline, Row
 from dpmval.errors import ParameterError
+from dpmval.outdir import write_atomic
 from dpmval.report.baseline import check_key, measure, member_note, provenance
 from dpmval.report.build import checks_of
 from dpmval.report.provenance import foam_info, git_info
@@ -54,10 +54,7 @@ def update(results: list[Path], members: list[Path], out: Path,
     prov["results"] = [Path(r).name for r in results]
     prov["members"] = [f"{note}: {Path(m).name}" for note, m in
                        zip(member_checks, members, strict=True)]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(baseline_data.dumps(rows, prov), encoding="utf-8")
-    os.replace(tmp, out)
+    write_atomic(out, baseline_data.dumps(rows, prov))
     return rows
 
 
@@ -93,8 +90,5 @@ def extend(base: Baseline, members: list[Path], out: Path) -> tuple[list[Row], l
                        *(f"{note}: {Path(m).name}" for note, m in
                          zip(member_checks, members, strict=True))]
     prov["extended"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(baseline_data.dumps(rows, prov), encoding="utf-8")
-    os.replace(tmp, out)
+    write_atomic(out, baseline_data.dumps(rows, prov))
     return rows, skipped

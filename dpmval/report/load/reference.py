@@ -37,6 +37,7 @@ from dpmval.scenes.bed.reduce import read_pressure_blocks, read_series
 from dpmval.scenes.bed.state import (
     REFERENCE_BED,
     STATE_FILE,
+    case_params,
     momentum_series,
     read_changes,
     reference_root,
@@ -183,8 +184,7 @@ def find_refdem_bed(bed_dir: Path, u_over_umf: float = CODES_U_OVER_UMF) -> Path
     best: tuple[float, Path] | None = None
     for case in sorted(Path(bed_dir).glob("*-refdem/case")) if Path(bed_dir).is_dir() else []:
         try:
-            params = json.loads((case / "case.json").read_text(encoding="utf-8"))
-            params = params.get("parameters", params)
+            params = case_params(case)
             series = read_series(case)
         except (OSError, ValueError, KeyError):
             continue
