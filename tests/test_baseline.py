@@ -17,7 +17,9 @@ from dpmval import baseline as baseline_data
 from dpmval.baseline import Baseline, Row
 from dpmval.cli import main
 from dpmval.errors import ParameterError
+from dpmval.metrics.bands import band_rule, prediction_band
 from dpmval.report import baseline as rb
+from dpmval.report import baseline_update as bu
 from dpmval.report.model import Check
 
 
@@ -116,13 +118,18 @@ def test_measure_takes_the_band_from_the_members():
                                check("jt", "fail", -15.0, scope="other")]}
     previous = base(row("jt", "fail", -15.0, 0.1, cause="the spring reset"),
                     row("lonely", "pass", 0.5, 0.25))
-    rows = {r.key: r for r in rb.measure(main, members, previous)}
+    rows = {r.key: r for r in bu.measure(main, members, previous)}
     assert set(rows) == {"jt", "agree", "lonely", "alone"}  # nothing for a missing check
-    jt = rows["jt"]
-    assert (jt.value, jt.low, jt.high) == (-15.96, -15.97, -15.96)
+    jt = rows["jt"]  # two realisations: their mean ± t(1, 0.995)·s·√1.5 = ±63.657·0.00707·1.225
+    assert jt.samples == (-15.96, -15.97)
+    assert (jt.value, jt.low, jt.high) == (-15.96, pytest.approx(-15.965 - 0.55128, abs=1e-5),
+                                           pytest.approx(-15.965 + 0.55128, abs=1e-5))
     assert jt.cause == "the spring reset" and "m1 (round-off)" in jt.band_source
-    assert (rows["agree"].low, rows["agree"].high) == (2.9e-12, 3.2e-12)
-    assert "m2 (1 rank)" in rows["agree"].band_source
+    assert jt.band_source.startswith(band_rule(2) + ": the main results and m1")
+    agree = rows["agree"]
+    assert agree.samples == (3.0e-12, 3.2e-12, 2.9e-12)
+    assert (agree.low, agree.high) == prediction_band(agree.samples)
+    assert "m2 (1 rank)" in agree.band_source
     lonely = rows["lonely"]  # no member: the previous width, around the new value
     assert (lonely.low, lonely.high) == (0.75, 1.25) and "kept" in lonely.band_source
     alone = rows["alone"]  # one realisation and nothing before: no band, pass/fail only
@@ -133,13 +140,42 @@ def test_measure_takes_the_band_from_the_members():
     assert kinds([check("alone", "pass", 1.0)], base(alone)) == ["better"]
 
 
+def test_the_band_is_a_prediction_interval_for_one_more_realisation():
+    """The textbook numbers: t(2, 0.995) = 9.925 (three realisations), the range kept where
+    it is wider, a zero-width band for values that agree, a refusal for no or bad values."""
+    low, high = prediction_band([1.0, 2.0, 3.0])  # mean 2, s 1: ±9.9248·√(4/3) = ±11.4602
+    assert low == pytest.approx(2 - 11.4602, abs=1e-4) and high == pytest.approx(2 + 11.4602,
+                                                                                  abs=1e-4)
+    assert prediction_band([5.0, 5.0, 5.0]) == (5.0, 5.0)
+    assert prediction_band([7.0]) == (7.0, 7.0)
+    low, high = prediction_band([1.0, 2.0, 3.0], level=0.5)  # t(2, 0.75) = 0.8165: ±0.943
+    assert (low, high) == (1.0, 3.0)  # narrower than the range: the range
+    many = [0.0, 1.0] * 50  # n = 100: t(99, 0.995) = 2.626, s = 0.5025, half-width 1.326
+    assert prediction_band(many)[1] == pytest.approx(0.5 + 1.3264, abs=1e-4)
+    for bad in ([], [1.0, float("nan")]):
+        with pytest.raises(ValueError):
+            prediction_band(bad)
+
+
+def test_the_first_fresh_machine_stays_inside_a_band_of_the_two_before():
+    """The case that made the rule: the quick bed's momentum residual on two realisations
+    of one machine (20.85, 19.02 % of W) and then a fresh machine's 20.88. The range of the
+    two left it; the prediction interval of the two holds it, and of the three a doubled
+    residual (a regression) still falls outside."""
+    two = prediction_band([20.852201324780655, 19.0151579148033])
+    assert two[0] <= 20.87821497070004 <= two[1]
+    three = prediction_band([20.852201324780655, 19.0151579148033, 20.87821497070004])
+    assert three[0] < 19.0 and three[1] < 2 * 20.85
+
+
 def test_baseline_file_round_trip_and_bad_files(tmp_path):
-    rows = [KNOWN, FINE]
+    rows = [KNOWN, FINE, Row("sam", "s", "sam", "pass", 1.0, 0.0, 2.0, "m", samples=(1.0, 1.5))]
     path = tmp_path / "b.json"
     path.write_text(baseline_data.dumps(rows, {"label": "DPMFoam v1912", "commit": "abc"}),
                     encoding="utf-8")
     b = baseline_data.load(path)
     assert b.label == "DPMFoam v1912" and b.row("jt", "s") == KNOWN
+    assert b.row("sam", "s") == rows[2]
     assert json.loads(path.read_text(encoding="utf-8"))["provenance"]["commit"] == "abc"
     for bad in ("", "{}", '{"rows": [{"key": 1}]}'):
         path.write_text(bad, encoding="utf-8")
@@ -160,6 +196,9 @@ def test_the_shipped_baseline():
         else:
             assert r.within(r.value), key
             assert r.from_state or "realisations" in r.band_source, (key, r.band_source)
+            if not r.from_state:  # the band is the one its samples give
+                assert r.samples and r.samples[0] == r.value, key
+                assert (r.low, r.high) == prediction_band(r.samples), key
         if r.status == "fail":
             assert r.cause and r.reference.startswith("docs/"), (key, scope)
     failing = {k for (k, _), r in b.rows.items() if r.status == "fail"}
@@ -299,3 +338,25 @@ def test_extend_widens_a_band_by_another_machine_s_member(tmp_path, capsys):
     assert new.row("bed.reference", "2.0") == rows[3]
     assert new.provenance["members"] == ["mA", "mF (machine member: another machine): mF"]
     assert "extended" in new.provenance
+    # a row that keeps its samples re-derives its band from them and the member's value
+    # (-1.955162924): three realisations, t(2, 0.995) = 9.925, so it narrows from two's
+    # (t(1, 0.995) = 63.66)
+    kept = [Row("collisions.impulse_vs_theory", scope, "i", "pass", -1.90, -3.13, -0.69,
+                band_rule(2) + ": the main results and m2", samples=(-1.90, -1.92)),
+            Row("collisions.impulse_vs_paper", scope, "p", "pass", -0.27,
+                *prediction_band((-0.27, -0.27 - 1e-9)), "m2", samples=(-0.27, -0.27 - 1e-9))]
+    old.write_text(baseline_data.dumps(kept, {"label": "DPMFoam v1912"}), encoding="utf-8")
+    assert main(["baseline", "extend", "--member", str(member), "--baseline", str(old),
+                 "--out", str(out)]) == 0
+    assert "1 band widened, 1 narrowed" in capsys.readouterr().out
+    new = baseline_data.load(out)
+    three = new.row("collisions.impulse_vs_theory", scope)
+    assert three.samples == (-1.90, -1.92, pytest.approx(-1.955162924))
+    assert (three.low, three.high) == (pytest.approx(-2.2450997), pytest.approx(-1.6050090))
+    assert three.band_source == (band_rule(3) + ": the main results and m2, mF (machine "
+                                 "member: another machine)")
+    # two realisations 1e-9 apart, then a third 5e-3 away: the band widens to take it in
+    wider = new.row("collisions.impulse_vs_paper", scope)
+    assert wider.samples == (-0.27, -0.27 - 1e-9, pytest.approx(-0.2752199049))
+    assert (wider.low, wider.high) == prediction_band(wider.samples)
+    assert wider.low < -0.30 and wider.high > -0.24 and wider.value == -0.27

@@ -35,8 +35,11 @@ from dpmval.scenes import get_scene
 pytestmark = pytest.mark.solver
 
 ROOT = Path(__file__).resolve().parents[1]
-# run-specific fields; everything else must match between local and SLURM
-VOLATILE = {"wall_s", "cached", "stored_at", "case_dir", "arrays", "segments"}
+# run-specific fields; everything else must match between local and SLURM. case_disk_MB
+# counts the solver's log, whose timing lines ("ExecutionTime = 3.07 s") grow a digit when
+# the machine is loaded: 161 bytes apart once beside the 2-rank reference run
+VOLATILE = {"wall_s", "cached", "stored_at", "case_dir", "arrays", "segments",
+            "case_disk_MB"}
 SMALL_BED = {"n_particles": 200, "end_time": 1e-4, "write_interval": 5e-5}
 
 

@@ -12,12 +12,17 @@ update``): ``provenance`` (commit, OpenFOAM build, date, the results folders mea
 and ``rows``, one per (check key, scope):
 
 * ``value``: the number the check's verdict is about, measured on the main results;
-* ``low``/``high``: the noise band, the range of that number over the main results and
-  the *members* (the same validations rerun on another rank count, another machine or
+* ``low``/``high``: the noise band, made from that number's values on the main results
+  and the *members* (the same validations rerun on another rank count, another machine or
   with a round-off perturbation); a count or an exact quantity has ``low == high``; both
   null where no spread has been measured yet (then only pass/fail is compared: a band
   from one realisation would be a guess);
-* ``band_source``: which members the band was measured over;
+* ``samples``: every realisation's value, the main results' first (empty in a file
+  written before they were kept): the band is made from them
+  (:func:`dpmval.metrics.bands.prediction_band`: the range joined with the 99 % prediction
+  interval for one more realisation, so a fresh machine's chaotic bed leaves it about 1 time
+  in 100 per row instead of 1 in 2);
+* ``band_source``: which members the band was measured over, and how;
 * ``status``: pass or fail against the paper/theory when measured;
 * ``cause``, ``reference``: why v1912 gives it (kept over updates: knowledge, not a
   measurement);
@@ -63,6 +68,7 @@ class Row:
     reference: str = ""
     unit: str = ""
     from_state: bool = False
+    samples: tuple[float, ...] = ()
 
     def within(self, value: float) -> bool:
         """Inside the band (its ends included)."""
@@ -111,7 +117,8 @@ def load(path: Path | str | None = None) -> Baseline:
     what = "--baseline" if path is not None else (ENV if os.environ.get(ENV) else "baseline")
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
-        rows = [Row(**r) for r in data["rows"]]
+        rows = [Row(**{**r, "samples": tuple(float(v) for v in r.get("samples", ()))})
+                for r in data["rows"]]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ParameterError(what, str(p), f"a baseline file written by `dpmval baseline "
                              f"update` ({type(exc).__name__}: {exc})") from None

@@ -2,9 +2,10 @@
 
 ``show`` prints the rows (value, band, cause) of the baseline the report judges against;
 ``update --results R [--member M ...] --out FILE`` re-measures one from results folders
-(the band: the range over R and its members) with its provenance; ``extend --member M
-[--baseline FILE] --out FILE`` widens a baseline's bands by members measured since (another
-machine's run of the same validations).
+(the band: the range over R and its members joined with the 99 % prediction interval for
+one more realisation) with its provenance; ``extend --member M [--baseline FILE] --out
+FILE`` takes members measured since (another machine's run of the same validations) into
+a baseline's bands.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     up.add_argument("--previous", type=Path, default=None, metavar="FILE",
                     help="the baseline whose causes (and, for checks no member measured, "
                     "band widths) to keep (default: --out if it exists, else the shipped one)")
-    ext = sub.add_parser("extend", help="widen a baseline's bands by new members")
+    ext = sub.add_parser("extend", help="take new members into a baseline's bands")
     ext.add_argument("--member", type=Path, action="append", required=True, metavar="DIR",
                      help="a results folder of the same validations on another machine, rank "
                      "count or perturbation (repeatable; its MEMBER file says which)")
@@ -45,6 +46,26 @@ def add_args(p: argparse.ArgumentParser) -> None:
                      help="the baseline to widen (default $DPMVAL_BASELINE, else the shipped)")
     ext.add_argument("--out", type=Path, required=True, metavar="FILE",
                      help="where to write it (may be --baseline itself)")
+
+
+def band_changes(base: baseline_data.Baseline, rows: list[baseline_data.Row]) -> str:
+    """"2 bands widened, 1 narrowed": what ``extend`` did to the bands it re-derived (one
+    that neither holds nor lies inside the old one has "moved")."""
+    wider = narrower = moved = 0
+    for r in rows:
+        old = base.rows.get((r.key, r.scope))
+        if old is None or old.low is None or old.high is None or r.low is None \
+                or r.high is None or (r.low, r.high) == (old.low, old.high):
+            continue
+        if r.low <= old.low and r.high >= old.high:
+            wider += 1
+        elif r.low >= old.low and r.high <= old.high:
+            narrower += 1
+        else:
+            moved += 1
+    text = f"{wider} band{'s' * (wider != 1)} widened"
+    return text + (f", {narrower} narrowed" if narrower else "") + \
+        (f", {moved} moved" if moved else "")
 
 
 def run_extend(args: argparse.Namespace) -> int:
@@ -59,8 +80,7 @@ def run_extend(args: argparse.Namespace) -> int:
     rows, skipped = extend(base, args.member, args.out)
     for line in skipped:
         print(f"left out: {line}")
-    widened = sum(r != base.rows.get((r.key, r.scope)) for r in rows)
-    print(f"wrote {args.out}: {len(rows)} rows, {widened} band{'s' * (widened != 1)} widened")
+    print(f"wrote {args.out}: {len(rows)} rows, {band_changes(base, rows)}")
     return 0
 
 

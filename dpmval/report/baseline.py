@@ -21,9 +21,9 @@ Checks of the shipped reference run (anchor ``bed-reference``) are computed from
 ``dpmval/reference_runs/``, not from the results under test, so their baseline is that
 state itself (``from_state``): known by construction, whatever its windows and columns.
 
-:func:`gate` turns the verdicts into an exit code (``--gate paper|baseline``),
-:func:`sentence` into the one line the banner and ``dpmval validate`` end with, and
-:func:`measure` re-measures a baseline from results folders (``dpmval baseline update``).
+:func:`gate` turns the verdicts into an exit code (``--gate paper|baseline``) and
+:func:`sentence` into the one line the banner and ``dpmval validate`` end with; a baseline
+is measured from results folders by :mod:`dpmval.report.baseline_update`.
 """
 
 from __future__ import annotations
@@ -209,55 +209,6 @@ def member_note(folder: Path) -> str:
         return f"{folder.name} ({line})"
     except (OSError, IndexError):
         return folder.name
-
-
-def measure(main: list[Check], members: dict[str, list[Check]],
-            previous: Baseline | None) -> list[Row]:
-    """Baseline rows from the checks of the main results and of each member (name →
-    checks): the value is the main results', the band the range over all of them.
-
-    A check no member measured keeps the previous baseline's band width around its new
-    value (saying so), or gets no band (then only its pass/fail is compared). Causes and
-    references are carried over from the previous baseline (knowledge, not measurement)."""
-    rows = []
-    for c in main:
-        if c.status not in ("pass", "fail"):
-            continue
-        if c.anchor != REFERENCE_ANCHOR and (c.value is None or not math.isfinite(c.value)):
-            continue
-        key = check_key(c)
-        prev = previous.row(key, c.scope) if previous else None
-        known = prev or (next(iter(previous.by_key(key)), None) if previous else None)
-        cause, ref = (known.cause, known.reference) if known else ("", "")
-        if c.anchor == REFERENCE_ANCHOR:
-            rows.append(Row(key, c.scope, c.name, c.status, c.value, c.value, c.value,
-                            "the shipped state (recomputed from it on every report)",
-                            cause or STATE_CAUSE, ref or "docs/bed.md", from_state=True))
-            continue
-        value = float(c.value)  # type: ignore[arg-type]  # finite: checked above
-        vals, who = [value], []
-        for name, checks in members.items():
-            v = next((x.value for x in checks if check_key(x) == key and x.scope == c.scope
-                      and x.status in ("pass", "fail") and x.value is not None
-                      and math.isfinite(x.value)), None)
-            if v is not None:
-                vals.append(float(v))
-                who.append(name)
-        low: float | None
-        high: float | None
-        if who:
-            low, high = min(vals), max(vals)
-            source = f"range over {len(vals)} realisations: the main results and " + \
-                ", ".join(who)
-        elif prev is not None and prev.low is not None and prev.high is not None \
-                and prev.value is not None:
-            low, high = value + prev.low - prev.value, value + prev.high - prev.value
-            source = prev.band_source + " (width kept from the previous baseline)"
-        else:  # a band from one realisation would be a guess: pass/fail only, until one is
-            low = high = None
-            source = "not measured: one realisation, no member (only pass/fail is compared)"
-        rows.append(Row(key, c.scope, c.name, c.status, value, low, high, source, cause, ref))
-    return rows
 
 
 def provenance(results: list[Path], members: dict[str, list[Check]], git: dict[str, str],
