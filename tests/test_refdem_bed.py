@@ -102,3 +102,81 @@ def test_resume_is_exact(tmp_path: Path) -> None:
         for k in a.files:
             assert np.array_equal(a[k], b[k]), k
     assert np.array_equal(read_series(full)["E_tot_J"], read_series(part)["E_tot_J"])
+
+
+def _refdem_bed(out: Path, end: float, *extra: str) -> int:
+    from dpmval.cli import main
+
+    sets = [f"--set={k}={v}" for k, v in {**SHORT, "end_time": end}.items()
+            if k != "u_over_umf"]
+    return main(["bed", "--profile", "quick", "--backend", "refdem", "--out", str(out),
+                 "--u-umf", "2.0", *sets, *extra])
+
+
+def test_a_saved_refdem_state_resumes_on_a_fresh_machine_exactly(tmp_path: Path,
+                                                                 monkeypatch, capsys) -> None:
+    """``bed-state save`` of a refdem case commits its restart (``restart-refdem.tar.xz``,
+    ``"backend": "refdem"``); it verifies to the last byte; on a "fresh machine" (no case,
+    another result cache) ``--resume`` finds it and ends in the state of an uninterrupted
+    run, bit for bit. The two codes' states stay apart: a DPMFoam run never resumes from
+    it, it is never saved over a DPMFoam run's state, and the report never takes it for a
+    velocity's reference run."""
+    import shutil
+
+    from dpmval.cli import main
+    from dpmval.report.load import reference
+    from dpmval.scenes.bed import restore
+    from dpmval.scenes.bed.state import RESTORED_FILE, read_state, reference_root
+
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache-a"))
+    assert _refdem_bed(tmp_path / "whole", 8e-5) == 0
+    assert _refdem_bed(tmp_path / "part", 4e-5) == 0
+    part = tmp_path / "part" / "u2umf-refdem" / "case"
+    states = tmp_path / "states"
+    dest = states / "bed-u2umf-refdem"
+    assert main(["bed-state", "save", str(part), "--to", str(dest), "--note", "t"]) == 0
+    state = read_state(dest)
+    assert state["backend"] == "refdem" and state["restart_time_s"] == 4e-5
+    assert state["openfoam"] == "not used (refdem)"
+    assert sorted(p.name for p in dest.glob("restart-*")) == ["restart-refdem.tar.xz"]
+    assert main(["bed-state", "verify", "--deep", str(dest)]) == 0
+    # an archive holding another time's restart does not restore (whatever the manifest)
+    import tarfile
+
+    from dpmval.scenes.bed.verify import restorable_problems
+
+    odd = tmp_path / "odd"
+    shutil.copytree(dest, odd)
+    with tarfile.open(odd / "restart-refdem.tar.xz", "w:xz") as tar:
+        tar.add(tmp_path / "whole" / "u2umf-refdem" / "case" / STATE_DIR / STATE_FILE,
+                arcname=f"{STATE_DIR}/{STATE_FILE}")
+    assert restorable_problems(odd) == [("restart-refdem.tar.xz", "its refdem/state.npz is "
+                                         "at t = 8e-05 s, not the restart time 4e-05 s")]
+    # a DPMFoam run of the same settings does not see it; the report does not take it
+    params = _params()
+    assert restore.find_states([states], params)[0] == []
+    assert [t for t, _ in restore.find_states([states], params, backend="refdem")[0]] \
+        == [4e-5]
+    assert reference.find_states([states]) == {}
+    # nor is it written over a DPMFoam run's state
+    foam = states / "bed-u2umf"
+    shutil.copytree(reference_root() / "bed-u2umf", foam)
+    capsys.readouterr()
+    assert main(["bed-state", "save", str(part), "--to", str(foam)]) == 2
+    assert "refdem run's state (it holds a openfoam run's" in capsys.readouterr().err
+    shutil.rmtree(foam)
+    # a fresh machine: the case and its cache gone
+    shutil.rmtree(tmp_path / "part")
+    monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache-b"))
+    monkeypatch.setenv("DPMVAL_STATE_DIR", str(states))
+    assert _refdem_bed(tmp_path / "part", 8e-5, "--resume") == 0
+    assert (part / RESTORED_FILE).is_file()
+    assert not (part / "constant" / "polyMesh" / "faces").is_file()  # no mesh: not needed
+    whole = tmp_path / "whole" / "u2umf-refdem" / "case"
+    with np.load(whole / STATE_DIR / STATE_FILE) as a, np.load(part / STATE_DIR / STATE_FILE) as b:
+        assert a.files == b.files
+        for k in a.files:
+            assert np.array_equal(a[k], b[k]), k
+    sw, sp = read_series(whole), read_series(part)
+    for col in ("time", "mean_height_m", "E_kin_J", "E_tot_J"):
+        assert np.array_equal(sw[col], sp[col]), col

@@ -16,7 +16,8 @@ own reducer (:meth:`dpmval.scenes.bed.reduce.BedReducer.store`), ``reduced/coupl
 (the momentum budget from its UTrans, UCoeff, alpha), and the probes
 ``postProcessing/pressureDrop|pressureTop/<start>/surfaceFieldValue.dat`` every step in
 surfaceFieldValue's format. Its restart is ``refdem/state.npz`` (the exact state, written
-at every write time): ``--resume`` continues from it.
+at every write time): ``--resume`` continues from it, and ``dpmval bed-state save``
+commits it (``restart-refdem.tar.xz``) so that a fresh clone's ``--resume`` does too.
 """
 
 from __future__ import annotations
@@ -42,11 +43,11 @@ from dpmval.scenes.bed.backends import BedBackend, register
 from dpmval.scenes.bed.budget import budget_of
 from dpmval.scenes.bed.reduce import BedReducer, PollHook, time_name
 from dpmval.scenes.bed.scene import inlet_velocity, read_positions_text
+from dpmval.scenes.bed.state import REFDEM_DIR, REFDEM_FILE
 
 log = logging.getLogger(__name__)
 
-STATE_DIR = "refdem"
-STATE_FILE = "state.npz"
+STATE_DIR, STATE_FILE = REFDEM_DIR, REFDEM_FILE  # one name, the bed state's (it saves it)
 PROBES = (("pressureDrop", "bottom"), ("pressureTop", "top"))
 LOG_EVERY_S = 60.0
 
@@ -221,9 +222,11 @@ def run_bed_case(case_dir: Path | str, params: dict[str, Any], *, resume: bool =
     """Run the rendered case to ``end_time`` (from its saved state with ``resume``)."""
     case = Path(case_dir)
     system = build(case, params)
-    if resume and load_state(system, case):
-        log.info("refdem bed: resuming %s at t = %g s", case, system.t)
     reducer = BedReducer(case, params, delete_raw=False)
+    if resume and load_state(system, case):
+        # a kill can cut a reduced CSV's last row: cut it before anything is appended
+        reducer.repair()
+        log.info("refdem bed: resuming %s at t = %g s", case, system.t)
     a = system.mesh.area
     n_faces = system.mesh.cells[0] * system.mesh.cells[1]
     probes = Probes(case, system.t, (a[2] * n_faces, a[2] * n_faces))

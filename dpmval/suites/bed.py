@@ -126,9 +126,10 @@ def run_bed(scene: Any, params: dict[str, Any], case: Path, *, resume: bool = Fa
         raise ParameterError("--state", str(state), f"used with --resume when the case folder "
                              f"does not exist yet ({case} exists: it resumes from itself)"
                              if resume else "used with --resume")
-    if resume and not case.exists() and backend == "openfoam":
+    if resume and not case.exists():
         # a fresh machine: continue from a committed state of this run, if there is one
-        found, misses = choose_state(state_roots(), params, allow=switch, explicit=state)
+        found, misses = choose_state(state_roots(), params, allow=switch, explicit=state,
+                                     backend=backend)
         if found is not None:
             saved = json.loads((found / "state.json").read_text(encoding="utf-8"))["parameters"]
             changed = switched_settings(saved, params, switch)

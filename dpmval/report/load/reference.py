@@ -41,6 +41,7 @@ from dpmval.scenes.bed.state import (
     momentum_series,
     read_changes,
     reference_root,
+    state_backend,
     state_roots,
 )
 from dpmval.scenes.bed.verify import require_store
@@ -54,10 +55,12 @@ def reference_dir(root: Path | None = None) -> Path:
 
 
 def _velocity_of(state: dict[str, Any]) -> float | None:
-    """The paper velocity a saved state ran at, if it is the paper's bed at one."""
+    """The paper velocity a saved state ran at, if it is DPMFoam's run of the paper's bed
+    at one (a refdem state is the code-to-code row's, never a velocity's reference)."""
     params = state.get("parameters") or {}
     u = params.get("u_over_umf")
-    if state.get("scene") != "bed" or not isinstance(u, int | float):
+    if state.get("scene") != "bed" or not isinstance(u, int | float) \
+            or state_backend(state) != "openfoam":
         return None
     try:
         if paper_setup(params) == "no":

@@ -8,7 +8,8 @@ and which other matching state verifies, to be named with ``--state`` if wanted 
 of another time is another run's history; it is never swapped in unasked).
 :func:`restore_state` renders the case anew, meshes and decomposes it, then lays the
 state's reduced store and restart folders into it, so the run continues from the saved
-time exactly.
+time exactly. A state of the reference CFD-DEM (``"backend": "refdem"``) is found only
+by a refdem run and restores its one restart file instead of processor folders.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from dpmval.scenes.bed.state import (
     mismatches,
     read_state,
     restart_archives,
+    state_backend,
     state_dirs,
 )
 from dpmval.scenes.bed.verify import (
@@ -50,11 +52,12 @@ from dpmval.scenes.bed.verify import (
 log = logging.getLogger(__name__)
 
 
-def find_states(roots: list[Path], params: dict[str, Any], allow: Collection[str] = ()
-                ) -> tuple[list[tuple[float, Path]], list[str]]:
-    """The resumable saved states under ``roots`` whose dynamics match ``params`` but for
-    ``allow``, as (restart time, folder), newest first; with none, for the nearest miss
-    the parameters that differ."""
+def find_states(roots: list[Path], params: dict[str, Any], allow: Collection[str] = (),
+                backend: str = "openfoam") -> tuple[list[tuple[float, Path]], list[str]]:
+    """The resumable saved states of ``backend``'s runs under ``roots`` whose dynamics
+    match ``params`` but for ``allow``, as (restart time, folder), newest first; with none,
+    for the nearest miss the parameters that differ (a state of the other code is never
+    one: it is another computation)."""
     found: list[tuple[float, Path]] = []
     misses: list[str] = []
     for folder in state_dirs(roots):
@@ -62,6 +65,8 @@ def find_states(roots: list[Path], params: dict[str, Any], allow: Collection[str
             state = json.loads((folder / STATE_FILE).read_text(encoding="utf-8"))
             t = float(state["restart_time_s"])
         except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if state_backend(state) != backend:
             continue
         diff = mismatches(state.get("parameters", {}), params, allow)
         if diff:
@@ -87,16 +92,17 @@ def lists_restart(folder: Path) -> bool:
         return False
 
 
-def find_state(roots: list[Path], params: dict[str, Any], allow: Collection[str] = ()
-               ) -> tuple[Path | None, list[str]]:
+def find_state(roots: list[Path], params: dict[str, Any], allow: Collection[str] = (),
+               backend: str = "openfoam") -> tuple[Path | None, list[str]]:
     """The newest of :func:`find_states` (None if none), and the nearest miss's
     differences when there is none."""
-    found, misses = find_states(roots, params, allow)
+    found, misses = find_states(roots, params, allow, backend)
     return (found[0][1] if found else None), misses
 
 
 def choose_state(roots: list[Path], params: dict[str, Any], allow: Collection[str] = (),
-                 explicit: Path | None = None) -> tuple[Path | None, list[str]]:
+                 explicit: Path | None = None, backend: str = "openfoam"
+                 ) -> tuple[Path | None, list[str]]:
     """The state a fresh ``--resume`` restores (None: none fits; then the nearest miss's
     differences), verified: a state that does not verify is refused
     (:class:`~dpmval.errors.CorruptData`: the file, what is wrong, and the other matching
@@ -106,13 +112,17 @@ def choose_state(roots: list[Path], params: dict[str, Any], allow: Collection[st
         if not is_state(explicit) or not restart_archives(explicit):
             raise ParameterError("--state", str(explicit), "a saved state folder with its "
                                  f"restart archives ({STATE_FILE}, restart-*.tar.xz)")
-        t = float(read_state(explicit)["restart_time_s"])
+        saved = read_state(explicit)
+        if state_backend(saved) != backend:
+            raise ParameterError("--state", str(explicit), f"a state of a {backend} run "
+                                 f"(this one is of a {state_backend(saved)} run)")
+        t = float(saved["restart_time_s"])
         if t > params["end_time"] + 1e-9:
             raise ParameterError("--state", str(explicit), f"a state saved before end_time "
                                  f"{params['end_time']:g} s (this one is at {t:g} s)")
         require_state(explicit, hint="nothing was started")
         return explicit, []
-    found, misses = find_states(roots, params, allow)
+    found, misses = find_states(roots, params, allow, backend)
     if not found:
         return None, misses
     best = found[0][1]
@@ -176,7 +186,8 @@ def _restore(held: Path, state_dir: Path, case: Path, scene: Any, params: dict[s
     if diff:
         raise ParameterError("--resume", str(state_dir), "a state saved with the same "
                              "settings; these differ: " + "; ".join(diff))
-    if state["n_ranks"] != params["np"]:
+    refdem = state_backend(state) == "refdem"
+    if not refdem and state["n_ranks"] != params["np"]:
         raise ParameterError("np", params["np"], f"{state['n_ranks']} to resume from "
                              f"{state_dir} (its restart is decomposed that way)")
     if case.exists():
@@ -185,9 +196,10 @@ def _restore(held: Path, state_dir: Path, case: Path, scene: Any, params: dict[s
     tmp = Path(tempfile.mkdtemp(dir=case.parent, prefix=f".{case.name}.restore-"))
     try:
         built = scene.render(params, tmp / "case")
-        run_app(built, "blockMesh", progress=False)
-        if params["np"] > 1:
-            run_app(built, "decomposePar", ["-force"], progress=False)
+        if not refdem:  # refdem builds its box from the parameters, on one process
+            run_app(built, "blockMesh", progress=False)
+            if params["np"] > 1:
+                run_app(built, "decomposePar", ["-force"], progress=False)
         for item in (REDUCED, "postProcessing"):
             if (held / item).is_dir():
                 shutil.copytree(held / item, built / item, dirs_exist_ok=True)

@@ -33,17 +33,22 @@ from dpmval.scenes.bed.scene import run_label
 from dpmval.scenes.bed.state import (
     KEPT_FILES,
     RECORD_PREFIX,
+    REFDEM_DIR,
+    REFDEM_FILE,
     RESTART_PREFIX,
     STATE_FILE,
     STATE_VERSION,
+    case_backend,
     case_params,
     is_state,
     mismatches,
     read_changes,
     read_state,
+    refdem_time,
     restart_archives,
     settings_at,
     spent_wall_s,
+    state_backend,
 )
 from dpmval.scenes.bed.verify import (
     first_problem,
@@ -57,9 +62,12 @@ log = logging.getLogger(__name__)
 
 
 def restart_time(case: Path) -> float:
-    """The newest time that is reduced and present (complete) on every processor."""
+    """The newest time that is reduced and present (complete) on every processor; for a
+    refdem case the time of its restart file, which must be reduced."""
     series = read_series(case)
     done = {time_name(float(t)) for t in series["time"]}
+    if case_backend(case) == "refdem":
+        return _reduced_refdem_time(case, case / REFDEM_DIR / REFDEM_FILE, done)
     common: set[str] | None = None
     for root in raw_roots(case):
         names = {time_name(t) for t in written_times(root)}
@@ -79,18 +87,30 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
 
     ``exact=False`` leaves the collision records out (an approximate restart: every
     contact's tangential spring starts from zero), for measuring what they change.
+
+    A refdem case (:func:`~dpmval.scenes.bed.state.case_backend`) saves its one restart
+    file as ``restart-refdem.tar.xz``, and its state says ``"backend": "refdem"``: only a
+    refdem run resumes from it, and only into a folder of refdem states.
     """
     case = Path(case).resolve()
     dest = Path(dest).resolve()
     params = case_params(case)
+    backend = case_backend(case)
+    if backend == "refdem" and not exact:
+        raise ParameterError("--approximate", str(case), "a DPMFoam case (a refdem restart "
+                             "is exact or nothing: its contacts are in one file)")
     dest.parent.mkdir(parents=True, exist_ok=True)
     clean_temporaries(dest)
-    previous = previous_state(dest, case, params)
+    previous = previous_state(dest, case, params, backend)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}.tmp-{os.getpid()}-"))
     tmp.chmod(0o755)  # mkdtemp's 0700 would reach the repository and the wheel
     with removed_on_failure(tmp):
-        roots = raw_roots(case)
-        t_restart = _copy_restart(case, roots, tmp / "raw")
+        if backend == "refdem":
+            roots = [case]
+            t_restart = _copy_refdem_restart(case, tmp / "raw")
+        else:
+            roots = raw_roots(case)
+            t_restart = _copy_restart(case, roots, tmp / "raw")
         write_skeleton(case, tmp, params, t_restart)
         for folder in sorted((tmp / "raw").iterdir()):
             name = folder.name if folder.name != "." else "case"
@@ -106,13 +126,14 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
         state = {
             "state_version": STATE_VERSION,
             "scene": "bed",
+            "backend": backend,
             "restart_time_s": t_restart,
             "exact": exact,
             "n_ranks": len(roots) if roots != [case] else 1,
             "wall_s": wall,
             "saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "dpmval_commit": _git_commit(Path(__file__).parent),
-            "openfoam": _foam_build(case),
+            "openfoam": _foam_build(case) if backend == "openfoam" else "not used (refdem)",
             "parameters": params,
             "settings_changes": read_changes(case),
             "sessions": previous.get("sessions", []) + [
@@ -142,11 +163,13 @@ def save_state(case: Path | str, dest: Path | str, *, exact: bool = True,
 
 
 
-def previous_state(dest: Path, case: Path, params: dict[str, Any]) -> dict[str, Any]:
+def previous_state(dest: Path, case: Path, params: dict[str, Any],
+                   backend: str = "openfoam") -> dict[str, Any]:
     """The state a save into ``dest`` replaces ({} if none), after checking that it may:
-    it must be this run's (the same velocity label, and the dynamics the case had at the
-    state's time: a switch the run made later, e.g. of the gas step, is the same run),
-    and the files a save keeps from it must verify (they are copied into the new one)."""
+    it must be this run's (the same code, the same velocity label, and the dynamics the
+    case had at the state's time: a switch the run made later, e.g. of the gas step, is
+    the same run), and the files a save keeps from it must verify (they are copied into
+    the new one)."""
     if not is_state(dest):
         if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
             raise ParameterError("--to", str(dest), "a new folder or a saved state's (this "
@@ -156,6 +179,10 @@ def previous_state(dest: Path, case: Path, params: dict[str, Any]) -> dict[str, 
         require_state(dest, restart=False, hint="restore it (git checkout) or remove it, "
                       "then save again; nothing was written")
     old = read_state(dest)
+    if state_backend(old) != backend:
+        raise ParameterError("--to", str(dest), f"a folder for this {backend} run's state "
+                             f"(it holds a {state_backend(old)} run's: the two codes' "
+                             "states are kept apart)")
     old_params = old.get("parameters", {})
     label, old_label = run_label(params), run_label(old_params)
     diff = mismatches(old_params, settings_at(case, float(old["restart_time_s"])))
@@ -251,6 +278,28 @@ def _copy_restart(case: Path, roots: list[Path], out: Path, tries: int = 5) -> f
             time.sleep(1.0)
     raise HarnessError(f"{case}: its restart folders kept changing while being saved; "
                        "pause the run (or let it finish a snapshot) and save again")
+
+
+def _copy_refdem_restart(case: Path, out: Path) -> float:
+    """Copy a refdem case's restart file into ``out/refdem/``; returns its time.
+
+    The runner replaces the file (write-then-rename) at every write time: the copy is one
+    whole file, old or new; its own time is read from the copy, and must be reduced."""
+    target = out / REFDEM_DIR / REFDEM_FILE
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(case / REFDEM_DIR / REFDEM_FILE, target)
+    return _reduced_refdem_time(case, target, {time_name(float(x)) for x in
+                                               read_series(case)["time"]})
+
+
+def _reduced_refdem_time(case: Path, path: Path, done: set[str]) -> float:
+    """The time of the refdem restart file ``path`` of ``case``, which must be reduced
+    (a restart the store has no snapshot of would resume a run with a gap)."""
+    t = refdem_time(path)
+    if time_name(t) not in done:
+        raise HarnessError(f"{case}: its refdem restart (t = {t:g} s) is not reduced yet; "
+                           "save again once the run has written a snapshot")
+    return t
 
 
 def _copy_folder(src: Path, dst: Path) -> None:

@@ -55,6 +55,32 @@ STATE_FILE = "state.json"
 RESTART_PREFIX = "restart-"
 
 
+# the reference CFD-DEM's restart (dpmval.execution.refdem_bed writes it at every write
+# time, after the snapshot): the exact state of its particles, contacts and gas, one file.
+# A state saved from a refdem case holds it as restart-refdem.tar.xz and says
+# "backend": "refdem" in its state.json (a state without the key is DPMFoam's)
+REFDEM_DIR = "refdem"
+REFDEM_FILE = "state.npz"
+BACKENDS = ("openfoam", "refdem")
+
+
+def case_backend(case: Path | str) -> str:
+    """Which code a case's restart is of: ``refdem`` when it holds the reference CFD-DEM's
+    restart file, else ``openfoam`` (DPMFoam's processor time folders)."""
+    return "refdem" if (Path(case) / REFDEM_DIR / REFDEM_FILE).is_file() else "openfoam"
+
+
+def state_backend(state: dict[str, Any]) -> str:
+    """The code a saved state (its ``state.json``) continues: DPMFoam unless it says."""
+    return str(state.get("backend", "openfoam"))
+
+
+def refdem_time(path: Path | str | Any) -> float:
+    """The simulated time of a refdem restart file (a path or an open binary file)."""
+    with np.load(path) as z:
+        return float(z["t"])
+
+
 def restart_archives(state_dir: Path) -> list[Path]:
     """A saved state's restart archives (none: not a resumable state)."""
     return sorted(Path(state_dir).glob(f"{RESTART_PREFIX}*.tar.xz"))
@@ -251,9 +277,11 @@ def describe(state_dir: Path | str) -> str:
     """One paragraph on a saved state: time, wall, size, settings that differ from stock."""
     state = read_state(Path(state_dir))
     size = sum(f.stat().st_size for f in Path(state_dir).rglob("*") if f.is_file())
+    code = ("refdem" if state_backend(state) == "refdem"
+            else f"{state['n_ranks']} ranks")
     return (f"{state_dir}: t = {state['restart_time_s']:g} s "
             f"({'exact' if state['exact'] else 'approximate'} restart, "
-            f"{state['n_ranks']} ranks), wall {state['wall_s'] / 3600:.2f} h, "
+            f"{code}), wall {state['wall_s'] / 3600:.2f} h, "
             f"{size / 1e6:.1f} MB, saved {state['saved_at']} at commit "
             f"{state['dpmval_commit'][:10]}, OpenFOAM {state['openfoam']}")
 

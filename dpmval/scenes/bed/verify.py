@@ -39,7 +39,16 @@ from dpmval.manifest import (
 )
 from dpmval.outdir import appended_text
 from dpmval.scenes.bed.reduce import REDUCED, read_pressure, read_series, time_name
-from dpmval.scenes.bed.state import RESTART_PREFIX, STATE_FILE, read_state, restart_archives
+from dpmval.scenes.bed.state import (
+    REFDEM_DIR,
+    REFDEM_FILE,
+    RESTART_PREFIX,
+    STATE_FILE,
+    read_state,
+    refdem_time,
+    restart_archives,
+    state_backend,
+)
 
 Problems = list[tuple[str, str]]  # (file relative to the state, what is wrong with it)
 
@@ -104,14 +113,17 @@ def restorable_problems(state_dir: Path) -> Problems:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         return [(STATE_FILE, f"unreadable ({type(exc).__name__}: {exc})")]
     found: Problems = []
-    bases = [f"processor{i}" for i in range(n_ranks)] if n_ranks > 1 else ["case"]
+    refdem = state_backend(state) == "refdem"
+    bases = ([REFDEM_DIR] if refdem else [f"processor{i}" for i in range(n_ranks)]
+             if n_ranks > 1 else ["case"])
     names = {a.name for a in restart_archives(state_dir)}
     for base in bases:
         name = f"{RESTART_PREFIX}{base}.tar.xz"
         if name not in names:
             found.append((name, f"missing (a {n_ranks}-rank state has one per processor)"))
             continue
-        what = _archive_problem(state_dir / name, base, t)
+        what = (_refdem_archive_problem(state_dir / name, t) if refdem
+                else _archive_problem(state_dir / name, base, t))
         if what:
             found.append((name, what))
     found += _store_problems(state_dir, t)
@@ -134,6 +146,37 @@ def _archive_problem(path: Path, base: str, t: float) -> str | None:
     except (tarfile.TarError, EOFError, OSError, lzma.LZMAError) as exc:
         return f"does not read to its end ({type(exc).__name__}: {exc})"
     return None if holds else f"holds no {folder} (the restart time {t:g} s)"
+
+
+def _refdem_archive_problem(path: Path, t: float) -> str | None:
+    """Why a refdem restart archive would not restore: it must read to its end and hold
+    ``refdem/state.npz`` of the restart time, every array loading (zip checks each one's
+    CRC); None if it is fine."""
+    want = f"{REFDEM_DIR}/{REFDEM_FILE}"
+    try:
+        with tarfile.open(path, "r:xz") as tar:
+            found = None
+            for member in tar:
+                data = tar.extractfile(member) if member.isfile() else None
+                if data is None:
+                    continue
+                blob = data.read()
+                if member.name == want:
+                    found = blob
+    except (tarfile.TarError, EOFError, OSError, lzma.LZMAError) as exc:
+        return f"does not read to its end ({type(exc).__name__}: {exc})"
+    if found is None:
+        return f"holds no {want}"
+    try:
+        with np.load(io.BytesIO(found)) as z:
+            for key in z.files:
+                z[key]
+        at = refdem_time(io.BytesIO(found))
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        return f"its {want} does not load ({type(exc).__name__}: {exc})"
+    if abs(at - t) > 1e-9 * max(1.0, abs(t)):
+        return f"its {want} is at t = {at:g} s, not the restart time {t:g} s"
+    return None
 
 
 def _store_problems(state_dir: Path, t: float) -> Problems:
