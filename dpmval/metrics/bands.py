@@ -54,5 +54,5 @@ def band_rule(n: int, level: float = LEVEL) -> str:
     """How a band of ``n`` realisations was made, for a baseline row's ``band_source``."""
     if n < 2:
         return "one realisation"
-    return (f"{level:.0%} prediction interval for one more realisation from {n} "
+    return (f"{level * 100:g} % prediction interval for one more realisation from {n} "
             "realisations (mean ± t·s·√(1 + 1/n), with their range)")
