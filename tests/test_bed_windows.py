@@ -255,3 +255,31 @@ def test_velocity_switch_marks_the_stretch_run_at_the_other_velocity():
     assert rf.velocity_switch({"changes": [dt, u]}) == (4.63, 2.0)
     assert rf.velocity_switch({"changes": [dt]}) is None
     assert rf.velocity_switch({"changes": []}) is None
+
+
+def test_the_window_table_sets_trailing_windows_beside_the_rule_s():
+    """What the window does (the report's table): on the shipped 2.0 Umf state (switched
+    at 1.59 s, the rule's window 2.79-4.63 s) the last 1, 2 and 3 s fit after the switch
+    and 5 s does not; the last 1 s lies inside the stationary window, 2 and 3 s reach back
+    into the transient; every row's ⟨h_p⟩ is the series' own mean over its window."""
+    from dpmval.metrics.stationarity import trailing_windows
+
+    assert trailing_windows(1.59, 4.63) == [(3.63, 4.63), (2.63, 4.63),
+                                            pytest.approx((1.63, 4.63))]
+    assert trailing_windows(0.0, 0.5) == []
+    refs = ref_load.load_references()
+    run = refs["runs"][2.0]
+    rows = run["windows"]
+    assert [w["label"] for w in rows] == ["the one rule (MSER-5)", "last 1 s", "last 2 s",
+                                          "last 3 s"]
+    assert [w["inside"] for w in rows] == [True, True, False, False]
+    assert rows[0]["stats"]["mean_bed_height_m"] == run["stats"]["mean_bed_height_m"]
+    t, h = run["series"]["time"], run["series"]["mean_height_m"]
+    for w in rows:
+        sel = (t > w["start"] + 1e-9) & (t <= w["end"] + 1e-9)
+        assert w["stats"]["mean_bed_height_m"] == pytest.approx(h[sel].mean(), rel=2e-3)
+    table = ref_tables.window_table(refs)
+    two = [r for r in table.rows if r[0]["text"] == "2.0"]
+    assert len(two) == 4 and two[2][3]["text"] == "no: reaches back into the transient"
+    assert "±" in two[1][4]["text"] and "paper's protocol" in table.note
+    assert any(t.id == "table-bed-ref-windows" for t in ref_tables.reference_tables(refs))

@@ -111,6 +111,18 @@ def last_switch(changes: Sequence[dict[str, Any]] | None) -> float | None:
     return max(times) if times else None
 
 
+# trailing windows set beside the one rule's: what the window's length and start do to a
+# statistic; 5 s is the paper's protocol (the last 5 s of 20 s, Sect. 5.2)
+TRAILING_S = (1.0, 2.0, 3.0, 5.0)
+
+
+def trailing_windows(search_start: float, t_last: float,
+                     lengths: Sequence[float] = TRAILING_S) -> list[tuple[float, float]]:
+    """``(t_last - L, t_last)`` for every length ``L`` that fits after ``search_start``
+    (a run's last switch, or 0: a window across a switch mixes two computations)."""
+    return [(t_last - L, t_last) for L in lengths if t_last - L >= search_start - 1e-9]
+
+
 @dataclass(frozen=True)
 class StationaryWindow:
     """The window :func:`stationary_window` decided, and why."""

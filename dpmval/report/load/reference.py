@@ -29,6 +29,7 @@ from dpmval.scenes.bed.collect import (
     run_window,
     statistics_with_se,
     window_span,
+    window_study,
 )
 from dpmval.scenes.bed.compare import compare_beds
 from dpmval.scenes.bed.coupling import read_budget
@@ -127,6 +128,7 @@ def load_state(sdir: Path) -> dict[str, Any] | None:
             "verdicts": [v.as_dict() for v in verdicts(stats, u, rule.decided,
                                                        rule.status)],
             "budget": reference_budget(sdir, params, w0, w1),
+            "windows": window_study(series, rule),
             "t_last": t_last, "series": series, "arrays": arrays,
             "particles_lost": result.get("particles_lost"),
             "mass_error_rel": result.get("mass_error_rel"),

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from dpmval.metrics.tables45 import COLUMNS, VELOCITIES, u_label
+from dpmval.metrics.tables45 import BY_KEY, COLUMNS, VELOCITIES, u_label
 from dpmval.report.fmt import (
     pct,
     sig,
@@ -109,6 +109,36 @@ def paper_layout_table(refs: dict[str, Any], table: str) -> Table:
     return t
 
 
+WINDOW_COLUMNS = ("mean_bed_height_m", "rms_bed_height_m", "expansion_frequency_Hz",
+                  "E_tot_J", "E_gran_pct")
+
+
+def window_table(refs: dict[str, Any]) -> Table:
+    """What the window does: each velocity's columns over its window by the one rule and
+    over its last 1, 2, 3, 5 s (those after its last switch), each with its SE."""
+    cols = [BY_KEY[k] for k in WINDOW_COLUMNS]
+    t = Table("table-bed-ref-windows", "What the window does: Tables 4–5 columns over the "
+              "one rule's window and over the run's last 1, 2, 3 and 5 s",
+              ["U/Umf", "window", "s", "inside the stationary window"]
+              + [HEADS[c.key] for c in cols])
+    for u in VELOCITIES:
+        run = (refs.get("runs") or {}).get(u)
+        for w in (run or {}).get("windows") or []:
+            inside = ("the rule's own" if w["rule"] else "yes" if w["inside"]
+                      else "no: reaches back into the transient")
+            t.add([cell(u_label(u), "num"),
+                   cell(f"{w['label']}: {w['start']:.2f}–{w['end']:.2f} s"),
+                   cell(f"{w['end'] - w['start']:.2f}", "num"), cell(inside)]
+                  + [_value(w["stats"], c.key, c.se_key) for c in cols],
+                  cls="run" if w["rule"] else "")
+    t.note = ("A column that moves by more than its SE between windows is the window's, "
+              "not the bed's: the one rule's window (after the last switch, from MSER-5's "
+              "cut, no trend) is the one the verdicts use; 5 s is the paper's protocol (the "
+              "last 5 s of 20 s). SE: batch means of 0.5 s; the frequency's from the "
+              "frequency study (docs/bed.md).")
+    return t
+
+
 def reference_tables(refs: dict[str, Any]) -> list[Table]:
     """Tables 4 and 5 in the paper's layout, then the 2.0 Umf run's momentum budget."""
     runs = refs.get("runs") or {}
@@ -125,7 +155,9 @@ def reference_tables(refs: dict[str, Any]) -> list[Table]:
     t5.note = "TFM has no rotational energy (–). " + " ".join(
         _pressure_note(runs[u]["stats"], u) for u in VELOCITIES if runs.get(u))
     budget = (runs.get(2.0) or {}).get("budget")
-    return [t4, t5] + ([budget_table(budget)] if budget and budget["batches"] else [])
+    windows_t = window_table(refs)
+    return [t4, t5] + ([windows_t] if windows_t.rows else []) + \
+        ([budget_table(budget)] if budget and budget["batches"] else [])
 
 
 def _pressure_note(st: dict[str, Any], u: float) -> str:

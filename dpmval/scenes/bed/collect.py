@@ -11,7 +11,7 @@ import numpy as np
 from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
 from dpmval.metrics.ergun import bed_weight_dp_from_particles
-from dpmval.metrics.stationarity import StationaryWindow, stationary_window
+from dpmval.metrics.stationarity import StationaryWindow, stationary_window, trailing_windows
 from dpmval.scenes.bed.reduce import (
     SERIES_COLUMNS,
     grid_of,
@@ -198,6 +198,26 @@ def _table_se(series: dict[str, np.ndarray], t_start: float, t_end: float
         t, {k: series[f"{k}_J"] for k in ("E_pot", "E_conv", "E_gran", "E_rot", "E_tot")},
         t_start, t_end))
     return out
+
+
+def window_study(series: dict[str, np.ndarray], rule: StationaryWindow
+                 ) -> list[dict[str, Any]]:
+    """Tables 4-5 with their SEs over the one rule's window and over the last 1, 2, 3
+    and 5 s that fit after the run's last switch (:func:`~dpmval.metrics.stationarity.
+    trailing_windows`): what the window does to each column. Each row says whether its
+    window lies inside the stationary one (it starts at or after the MSER-5 cut) or
+    reaches back into what the rule calls transient."""
+    t = series["time"]
+    if not len(t) or not rule.n:
+        return []
+    t_last = float(t[-1])
+    rows = [{"label": "the one rule (MSER-5)", "start": rule.start, "end": rule.end,
+             "inside": True, "rule": True, "stats": _table_se(series, rule.start, rule.end)}]
+    for t0, t1 in trailing_windows(rule.search_start, t_last):
+        rows.append({"label": f"last {t1 - t0:g} s", "start": t0, "end": t1,
+                     "inside": t0 >= rule.start - 1e-9, "rule": False,
+                     "stats": _table_se(series, t0, t1)})
+    return rows
 
 
 def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: float,
