@@ -112,7 +112,7 @@ def last_switch(changes: Sequence[dict[str, Any]] | None) -> float | None:
 
 
 # trailing windows set beside the one rule's: what the window's length and start do to a
-# statistic; 5 s is the paper's protocol (the last 5 s of 20 s, Sect. 5.2)
+# statistic; 5 s is the paper's protocol (a 5 s average of 10-20 s simulated, Sect. 4.2)
 TRAILING_S = (1.0, 2.0, 3.0, 5.0)
 
 

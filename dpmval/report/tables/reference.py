@@ -133,9 +133,9 @@ def window_table(refs: dict[str, Any]) -> Table:
                   cls="run" if w["rule"] else "")
     t.note = ("A column that moves by more than its SE between windows is the window's, "
               "not the bed's: the one rule's window (after the last switch, from MSER-5's "
-              "cut, no trend) is the one the verdicts use; 5 s is the paper's protocol (the "
-              "last 5 s of 20 s). SE: batch means of 0.5 s; the frequency's from the "
-              "frequency study (docs/bed.md).")
+              "cut, no trend) is the one the verdicts use; 5 s is the paper's protocol (a "
+              "5 s average of 10–20 s simulated, Sect. 4.2). SE: batch means of 0.5 s; "
+              "the frequency's from the frequency study (docs/bed.md).")
     return t
 
 
