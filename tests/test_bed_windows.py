@@ -283,3 +283,46 @@ def test_the_window_table_sets_trailing_windows_beside_the_rule_s():
     assert len(two) == 4 and two[2][3]["text"] == "no: reaches back into the transient"
     assert "±" in two[1][4]["text"] and "paper's protocol" in table.note
     assert any(t.id == "table-bed-ref-windows" for t in ref_tables.reference_tables(refs))
+
+
+def test_the_protocol_table_holds_refdem_s_runs_beside_dpmfoam_s(tmp_path, monkeypatch):
+    """The paper's protocol on refdem (issue 30 item 5): with no refdem state every
+    velocity is "not run yet"; a refdem state (here the shipped 2.0 Umf store marked as
+    refdem's) is found for its velocity without displacing DPMFoam's reference run, says
+    how far it got, and once it reaches the protocol's end (shortened to 4 s with a 2 s
+    window for the test) is averaged over its last window, its comparison with DPMFoam's
+    n/a while DPMFoam's window is not decided (the numbers kept)."""
+    from dpmval.metrics import bed as bm
+
+    refs = ref_load.load_references()
+    none = ref_load.load_protocol(refs, [tmp_path])
+    assert {r["status"] for r in none["rows"].values()} == {"not run yet"}
+    assert ref_tables.protocol_table({**refs, "protocol": none}).rows[0][1]["text"] == \
+        "refdem (not run yet)"
+    fixture = _fixture_state(tmp_path, 2.0)
+    meta = json.loads((fixture / "state.json").read_text(encoding="utf-8"))
+    meta["backend"] = "refdem"
+    (fixture / "state.json").write_text(json.dumps(meta), encoding="utf-8")
+    write_state_manifest(fixture)
+    monkeypatch.setenv(STATE_ENV, str(tmp_path))
+    refs = ref_load.load_references()
+    assert refs["runs"][2.0]["dir"] == ref_load.reference_dir()  # DPMFoam's, not refdem's
+    row = ref_load.load_protocol(refs)["rows"][2.0]
+    assert row["run"]["dir"] == fixture and row["status"] == "at 4.63 s of 20 s"
+    assert row["stats"] is None and not row["complete"]  # 5 s do not fit after 1.59 s
+    assert {c["status"] for c in row["columns"]} == {"n/a"}
+    monkeypatch.setattr(bm, "PROTOCOL_END_S", 4.0)
+    monkeypatch.setattr(bm, "PROTOCOL_WINDOW_S", 2.0)
+    proto = ref_load.load_protocol(refs)
+    row = proto["rows"][2.0]
+    assert row["complete"] and row["status"] == "last 2 s: 2.63–4.63 s"
+    last2 = next(w for w in refs["runs"][2.0]["windows"] if w["label"] == "last 2 s")
+    assert row["stats"]["mean_bed_height_m"] == last2["stats"]["mean_bed_height_m"]
+    h = next(c for c in row["columns"] if c["key"] == "mean_bed_height_m")
+    assert h["status"] == "n/a" and h["detail"] == "DPMFoam's window is not decided"
+    assert h["b"] == refs["runs"][2.0]["stats"]["mean_bed_height_m"]
+    table = ref_tables.protocol_table({**refs, "protocol": proto})
+    two = [r for r in table.rows if r[0]["text"] == "2.0"]
+    assert two[0][1]["text"] == "refdem (last 2 s: 2.63–4.63 s)" and "±" in two[0][2]["text"]
+    assert two[1][1]["text"].startswith("DPMFoam: window 2.79–4.63 s")
+    assert two[2][2]["text"] == "n/a" and "2 combined SE" in table.note

@@ -241,6 +241,9 @@ BATCH_S = 0.5
 # a window's statistics are decided once it holds this much bubbling (the paper averages
 # 5 s, 15-20 s): Tables 4-5 and the fluidized Δp alike, 6 batches (tolerances.csv says why)
 MIN_WINDOW_S = paper.tolerance("bed_min_window_s")
+# the paper's protocol: 20 s simulated (Table 3), statistics over the last 5 s (Sect. 4.2)
+PROTOCOL_END_S = float(paper.bed_parameters()["simulated_time"])
+PROTOCOL_WINDOW_S = paper.setup("bed_protocol_window")
 def batches(t: np.ndarray, t_start: float, t_end: float, batch_s: float) -> list[np.ndarray]:
     """Index arrays of the samples in each whole batch of ``batch_s`` from ``t_start``."""
     t = np.asarray(t, float)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from dpmval.metrics.bed import MIN_WINDOW_S
+from dpmval.metrics.bed import MIN_WINDOW_S, PROTOCOL_WINDOW_S
 from dpmval.metrics.ergun import mser_truncation
 
 N_BATCHES = 10
@@ -112,8 +112,8 @@ def last_switch(changes: Sequence[dict[str, Any]] | None) -> float | None:
 
 
 # trailing windows set beside the one rule's: what the window's length and start do to a
-# statistic; 5 s is the paper's protocol (a 5 s average of 10-20 s simulated, Sect. 4.2)
-TRAILING_S = (1.0, 2.0, 3.0, 5.0)
+# statistic; the last is the paper's protocol (a 5 s average of 10-20 s simulated, Sect. 4.2)
+TRAILING_S = (1.0, 2.0, 3.0, PROTOCOL_WINDOW_S)
 
 
 def trailing_windows(search_start: float, t_last: float,

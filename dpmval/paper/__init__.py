@@ -68,7 +68,8 @@ def _values(name: str) -> dict[str, str]:
 
 
 def setup(name: str) -> float:
-    """A number of the inferred collision set-up (``inferred_setup.csv``)."""
+    """A number of the inferred set-up (``inferred_setup.csv``: the collisions', the bed's
+    statistics window)."""
     return float(_values("inferred_setup.csv")[name])
 
 

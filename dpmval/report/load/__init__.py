@@ -23,7 +23,7 @@ from dpmval.report.load.ergun import load_ergun
 from dpmval.report.load.oblique import load_oblique
 from dpmval.report.load.paper import load_paper
 from dpmval.report.load.quick_bed import load_quick_bed
-from dpmval.report.load.reference import load_codes, load_references
+from dpmval.report.load.reference import load_codes, load_protocol, load_references
 from dpmval.report.model import Results, SectionData
 from dpmval.scenes.bed.outputs import TABLE4, TABLE5
 
@@ -67,6 +67,13 @@ def load_all(results: Path) -> Results:
         except Exception as exc:  # noqa: BLE001 - the check then says it could not load
             log.exception("loading the refdem bed run failed")
             references["codes"] = {"error": f"{type(exc).__name__}: {exc}"}
+        try:   # refdem's saved runs at the paper's protocol (20 s, the last 5 s)
+            references["protocol"] = load_protocol(references)
+        except CorruptData:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the table then says it could not load
+            log.exception("loading refdem's protocol runs failed")
+            references["protocol"] = {"error": f"{type(exc).__name__}: {exc}"}
     try:
         quick = load_quick_bed(results)
     except CorruptData:

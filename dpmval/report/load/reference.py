@@ -19,7 +19,9 @@ from typing import Any
 from dpmval import paper as paper_data
 from dpmval.metrics import bed as bm
 from dpmval.metrics.coupling import budget_split
+from dpmval.metrics.stationarity import trailing_windows
 from dpmval.metrics.tables45 import TREND_KEYS, VELOCITIES, trend_check, verdicts
+from dpmval.metrics.two_runs import compare_tables45
 from dpmval.report.checks import MIN_WINDOW_S
 from dpmval.scenes.bed.collect import (
     STARTUP_S,
@@ -28,6 +30,7 @@ from dpmval.scenes.bed.collect import (
     gas_weight_n,
     run_window,
     statistics_with_se,
+    table_se,
     window_span,
     window_study,
 )
@@ -55,13 +58,13 @@ def reference_dir(root: Path | None = None) -> Path:
     return (root or reference_root()) / REFERENCE_BED
 
 
-def _velocity_of(state: dict[str, Any]) -> float | None:
-    """The paper velocity a saved state ran at, if it is DPMFoam's run of the paper's bed
-    at one (a refdem state is the code-to-code row's, never a velocity's reference)."""
+def _velocity_of(state: dict[str, Any], backend: str = "openfoam") -> float | None:
+    """The paper velocity a saved state ran at, if it is ``backend``'s run of the paper's
+    bed at one (a refdem state is the protocol table's, never a velocity's reference)."""
     params = state.get("parameters") or {}
     u = params.get("u_over_umf")
     if state.get("scene") != "bed" or not isinstance(u, int | float) \
-            or state_backend(state) != "openfoam":
+            or state_backend(state) != backend:
         return None
     try:
         if paper_setup(params) == "no":
@@ -71,8 +74,10 @@ def _velocity_of(state: dict[str, Any]) -> float | None:
     return next((v for v in VELOCITIES if math.isclose(float(u), v)), None)
 
 
-def find_states(roots: list[Path] | None = None) -> dict[float, Path]:
-    """Velocity -> the saved state the report reads (module docstring)."""
+def find_states(roots: list[Path] | None = None, backend: str = "openfoam"
+                ) -> dict[float, Path]:
+    """Velocity -> the saved state of ``backend``'s runs the report reads (module
+    docstring)."""
     out: dict[float, Path] = {}
     for root in roots if roots is not None else state_roots():
         best: dict[float, tuple[float, Path]] = {}
@@ -82,7 +87,7 @@ def find_states(roots: list[Path] | None = None) -> dict[float, Path]:
                 t = float(state["restart_time_s"])
             except (OSError, ValueError, KeyError, TypeError):
                 continue
-            u = _velocity_of(state)
+            u = _velocity_of(state, backend)
             if u is None or not (sf.parent / "reduced" / "series.csv").is_file():
                 continue
             if u not in best or t > best[u][0]:
@@ -181,6 +186,46 @@ def reference_budget(sdir: Path, params: dict[str, Any], t_start: float = STARTU
 
 
 CODES_U_OVER_UMF = 2.0   # issue 30 item 3: refdem's 2.0 Umf bed against the reference run
+
+
+def load_protocol(refs: dict[str, Any] | None, roots: list[Path] | None = None
+                  ) -> dict[str, Any]:
+    """The paper's protocol on refdem (issue 30 item 5): per velocity, refdem's saved run
+    (``dpmval bed --backend refdem ... --set end_time=20``, saved with ``bed-state save``)
+    over its last 5 s once it has reached 20 s, against DPMFoam's run over its stationary
+    window, every Tables 4-5 column within 2 combined SE
+    (:func:`dpmval.metrics.two_runs.compare_tables45`). Until it has, its status says how
+    far it got and its comparison is n/a (the numbers kept)."""
+    found = find_states(roots, backend="refdem")
+    dpm_runs = (refs or {}).get("runs") or {}
+    out: dict[float, dict[str, Any]] = {}
+    for u in VELOCITIES:
+        run = load_state(found[u]) if u in found else None
+        dpm = dpm_runs.get(u)
+        row: dict[str, Any] = {"u": u, "run": run, "dpmfoam": dpm, "stats": None,
+                               "complete": False}
+        if run is None:
+            row["status"] = "not run yet"
+        else:
+            t_last = float(run["t_last"])
+            rule = run["window"]  # the one rule's, as load_state decided it
+            windows = trailing_windows(rule["search_start"], t_last, (bm.PROTOCOL_WINDOW_S,))
+            row["complete"] = t_last >= bm.PROTOCOL_END_S - 1e-9 and bool(windows)
+            if windows:
+                t0, t1 = windows[0]
+                row["stats"] = table_se(run["series"], t0, t1)
+                row["window"] = (t0, t1)
+                row["inside"] = bool(rule["n"]) and t0 >= rule["start"] - 1e-9
+            row["status"] = (f"last {bm.PROTOCOL_WINDOW_S:g} s: {t0:.2f}–{t1:.2f} s"
+                             if row["complete"] else
+                             f"at {t_last:.2f} s of {bm.PROTOCOL_END_S:g} s")
+        why = ("refdem's run has not reached the protocol's end" if not row["complete"]
+               else "DPMFoam's window is not decided")
+        row["columns"] = [c.as_dict() for c in compare_tables45(
+            row["stats"], dpm["stats"] if dpm else None,
+            (row["complete"], bool(dpm and dpm["decided"])), why)]
+        out[u] = row
+    return {"rows": out, "end_s": bm.PROTOCOL_END_S, "window_s": bm.PROTOCOL_WINDOW_S}
 
 
 def find_refdem_bed(bed_dir: Path, u_over_umf: float = CODES_U_OVER_UMF) -> Path | None:

@@ -139,6 +139,51 @@ def window_table(refs: dict[str, Any]) -> Table:
     return t
 
 
+def _code_cell(c: dict[str, Any]) -> dict[str, Any]:
+    """refdem − DPMFoam of one column, in combined SE, and its verdict (n/a: why)."""
+    if c["status"] == "n/a":
+        return cell("n/a", "num", c["detail"])
+    text = f"{sig(c['diff'], 2)} ({abs(c['z']):.1f} SE) {c['status']}" if _fin(c["z"]) \
+        else c["status"]
+    return cell(text, {"pass": "num good", "fail": "num bad"}.get(c["status"], "num"),
+                c["detail"])
+
+
+def protocol_table(refs: dict[str, Any]) -> Table:
+    """The paper's protocol on refdem (issue 30 item 5): per velocity refdem's last 5 s of
+    20 s beside DPMFoam's run over its stationary window, every column within 2 combined
+    SE (:func:`dpmval.report.load.reference.load_protocol`)."""
+    proto = refs.get("protocol") or {}
+    cols = list(COLUMNS)
+    t = Table("table-bed-protocol", f"The paper's protocol on refdem: {proto.get('end_s', 20):g} s "
+              f"simulated, statistics over the last {proto.get('window_s', 5):g} s, beside "
+              "DPMFoam's runs over their stationary windows",
+              ["U/Umf", "source"] + [HEADS[c.key] for c in cols])
+    if "error" in proto:
+        t.note = f"refdem's protocol runs could not be loaded: {proto['error']}."
+        return t
+    for u in VELOCITIES:
+        row = (proto.get("rows") or {}).get(u)
+        if row is None:
+            continue
+        dpm = row["dpmfoam"]
+        t.add([cell(u_label(u), "num"), cell(f"refdem ({row['status']})")]
+              + [_value(row["stats"] or {}, c.key, c.se_key) for c in cols], cls="run")
+        t.add([cell(u_label(u), "num"), cell("DPMFoam: " + (dpm["window"]["status"] if dpm
+                                                             else "not run yet"))]
+              + [_value(dpm["stats"] if dpm else {}, c.key, c.se_key) for c in cols])
+        t.add([cell(u_label(u), "num"), cell("  refdem − DPMFoam (combined SE) verdict")]
+              + [_code_cell(c) for c in row["columns"]])
+    t.note = ("refdem runs the paper's protocol where DPMFoam cannot here (20 s take ~5 h "
+              "of a 2-core machine on refdem, 42–61 h on DPMFoam at its 7 500–11 000 s of "
+              "wall per simulated second): dpmval bed --backend "
+              "refdem --profile paper --u-umf U --set end_time=20 with the reference runs' "
+              "settings, saved with dpmval bed-state save (docs/refdem-cfd.md). A column "
+              "passes when the two codes differ by at most 2 combined SE (bed_codes_se); it "
+              "is n/a until refdem's run reaches 20 s and DPMFoam's window holds 3 s.")
+    return t
+
+
 def reference_tables(refs: dict[str, Any]) -> list[Table]:
     """Tables 4 and 5 in the paper's layout, then the 2.0 Umf run's momentum budget."""
     runs = refs.get("runs") or {}
@@ -157,7 +202,8 @@ def reference_tables(refs: dict[str, Any]) -> list[Table]:
     budget = (runs.get(2.0) or {}).get("budget")
     windows_t = window_table(refs)
     return [t4, t5] + ([windows_t] if windows_t.rows else []) + \
-        ([budget_table(budget)] if budget and budget["batches"] else [])
+        ([budget_table(budget)] if budget and budget["batches"] else []) + \
+        ([protocol_table(refs)] if refs.get("protocol") else [])
 
 
 def _pressure_note(st: dict[str, Any], u: float) -> str:

@@ -125,7 +125,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any],
     result.update({f"{k}_J": v for k, v in means.items()})
     result.update(bm.energy_percentages(means))
     if len(t):  # the standard errors of Tables 4-5 (the same window, batch means)
-        se = _table_se(series, w0, w1)
+        se = table_se(series, w0, w1)
         result.update({k: v for k, v in se.items() if k.endswith(("_se_m", "_se_Hz",
                                                                   "_se_J", "_se_pct"))})
 
@@ -188,7 +188,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any],
     return result, arrays
 
 
-def _table_se(series: dict[str, np.ndarray], t_start: float, t_end: float
+def table_se(series: dict[str, np.ndarray], t_start: float, t_end: float
               ) -> dict[str, Any]:
     """Tables 4-5 over [t_start, t_end] of a reduced series, each with its SE."""
     t = series["time"]
@@ -212,11 +212,11 @@ def window_study(series: dict[str, np.ndarray], rule: StationaryWindow
         return []
     t_last = float(t[-1])
     rows = [{"label": "the one rule (MSER-5)", "start": rule.start, "end": rule.end,
-             "inside": True, "rule": True, "stats": _table_se(series, rule.start, rule.end)}]
+             "inside": True, "rule": True, "stats": table_se(series, rule.start, rule.end)}]
     for t0, t1 in trailing_windows(rule.search_start, t_last):
         rows.append({"label": f"last {t1 - t0:g} s", "start": t0, "end": t1,
                      "inside": t0 >= rule.start - 1e-9, "rule": False,
-                     "stats": _table_se(series, t0, t1)})
+                     "stats": table_se(series, t0, t1)})
     return rows
 
 
@@ -234,7 +234,7 @@ def statistics_with_se(case_dir: Path | str, params: dict[str, Any], t_start: fl
     out: dict[str, Any] = {"window_start_s": t_start, "window_end_s": t_end,
                            "window_s": t_end - t_start,
                            "n_samples": int(bm.window(t, t_start, t_end).sum())}
-    out.update(_table_se(series, t_start, t_end))
+    out.update(table_se(series, t_start, t_end))
     area = params["width"] * params["depth"]
     weight = bed_weight_pa(params)
     out["bed_weight_pressure_Pa"] = weight
