@@ -155,8 +155,6 @@ def _extended(row: Row, new: list[float], who: list[str]) -> Row:
     if row.samples:
         samples = (*row.samples, *new)
         low, high = prediction_band(samples)
-        if (low, high) == (row.low, row.high) and samples == row.samples:
-            return row
         who_before = row.band_source.removeprefix(band_rule(len(row.samples)) + ": ")
         return replace(row, low=low, high=high, samples=samples,
                        band_source=f"{band_rule(len(samples))}: {who_before}, "
