@@ -163,8 +163,13 @@ def test_a_saved_refdem_state_resumes_on_a_fresh_machine_exactly(tmp_path: Path,
     shutil.copytree(reference_root() / "bed-u2umf", foam)
     capsys.readouterr()
     assert main(["bed-state", "save", str(part), "--to", str(foam)]) == 2
-    assert "refdem run's state (it holds a openfoam run's" in capsys.readouterr().err
+    assert "refdem run's state (it holds a DPMFoam run's" in capsys.readouterr().err
     shutil.rmtree(foam)
+    # nor does a refdem run resume from a DPMFoam state named with --state (one line, 2)
+    assert _refdem_bed(tmp_path / "other", 8e-5, "--resume", "--state",
+                       str(reference_root() / "bed-u2umf")) == 2
+    assert "a state of a refdem run (this one is of a DPMFoam run)" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists()
     # a fresh machine: the case and its cache gone
     shutil.rmtree(tmp_path / "part")
     monkeypatch.setenv("DPMVAL_CACHE", str(tmp_path / "cache-b"))

@@ -33,6 +33,7 @@ from dpmval.manifest import MANIFEST, read_manifest
 from dpmval.scenes.bed.reduce import REDUCED, numeric_name
 from dpmval.scenes.bed.scene import inlet_velocity
 from dpmval.scenes.bed.state import (
+    CODE_NAMES,
     RESTORED_FILE,
     STATE_FILE,
     is_state,
@@ -114,8 +115,9 @@ def choose_state(roots: list[Path], params: dict[str, Any], allow: Collection[st
                                  f"restart archives ({STATE_FILE}, restart-*.tar.xz)")
         saved = read_state(explicit)
         if state_backend(saved) != backend:
-            raise ParameterError("--state", str(explicit), f"a state of a {backend} run "
-                                 f"(this one is of a {state_backend(saved)} run)")
+            raise ParameterError("--state", str(explicit), f"a state of a "
+                                 f"{CODE_NAMES[backend]} run (this one is of a "
+                                 f"{CODE_NAMES[state_backend(saved)]} run)")
         t = float(saved["restart_time_s"])
         if t > params["end_time"] + 1e-9:
             raise ParameterError("--state", str(explicit), f"a state saved before end_time "

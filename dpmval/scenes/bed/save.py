@@ -31,6 +31,7 @@ from dpmval.scenes.bed.fold import write_skeleton
 from dpmval.scenes.bed.reduce import raw_roots, read_series, time_name, written_times
 from dpmval.scenes.bed.scene import run_label
 from dpmval.scenes.bed.state import (
+    CODE_NAMES,
     KEPT_FILES,
     RECORD_PREFIX,
     REFDEM_DIR,
@@ -180,9 +181,9 @@ def previous_state(dest: Path, case: Path, params: dict[str, Any],
                       "then save again; nothing was written")
     old = read_state(dest)
     if state_backend(old) != backend:
-        raise ParameterError("--to", str(dest), f"a folder for this {backend} run's state "
-                             f"(it holds a {state_backend(old)} run's: the two codes' "
-                             "states are kept apart)")
+        raise ParameterError("--to", str(dest), f"a folder for this {CODE_NAMES[backend]} "
+                             f"run's state (it holds a {CODE_NAMES[state_backend(old)]} "
+                             "run's: the two codes' states are kept apart)")
     old_params = old.get("parameters", {})
     label, old_label = run_label(params), run_label(old_params)
     diff = mismatches(old_params, settings_at(case, float(old["restart_time_s"])))

@@ -62,6 +62,7 @@ RESTART_PREFIX = "restart-"
 REFDEM_DIR = "refdem"
 REFDEM_FILE = "state.npz"
 BACKENDS = ("openfoam", "refdem")
+CODE_NAMES = {"openfoam": "DPMFoam", "refdem": "refdem"}  # what a message calls each
 
 
 def case_backend(case: Path | str) -> str:
