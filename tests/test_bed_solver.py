@@ -143,3 +143,34 @@ def test_two_ranks_with_field_average_conserve_the_solid_volume(tmp_path):
     case = out / "u2umf" / "case"
     assert sorted(p.name for p in case.glob("processor*")) == ["processor0", "processor1"]
     assert _raw_times(case) == ["0.003"]
+
+
+def test_a_run_stops_once_its_stationary_window_holds_stop_window_s(tmp_path):
+    """``stop_window_s``: the run ends at the first segment's end at which its window by
+    the one rule is stationary and that long, says so in its result, and a resumed run
+    asking for more goes on from there (the stop then forgotten). A fixed bed, whose
+    ⟨h_p⟩ cannot move: stationary as soon as MSER-5 has its 40 samples (0.04 s)."""
+    from dpmval.scenes.bed.collect import read_stopped, run_window
+
+    out = tmp_path / "fixed"
+    args = ["bed", "--profile", "smoke", "--out", str(out), *SMALL, "--set", "fixed_bed=true",
+            "--set", "end_time=0.2", "--set", "segment_time=0.01"]
+    assert main([*args, "--set", "stop_window_s=0.03"]) == 0
+    case = out / "u2umf" / "case"
+    series = read_series(case)
+    assert series["time"][-1] == pytest.approx(0.04)  # not 0.2: the first segment end that fits
+    rule = run_window(case)
+    assert rule.verdict == "stationary" and rule.length >= 0.03 and rule.n >= 40
+    stopped = read_stopped(case)
+    assert stopped["at_s"] == pytest.approx(0.04) and "holds 0.04 s" in stopped["reason"]
+    result = json.loads((out / "u2umf" / "result.json").read_text(encoding="utf-8"))
+    assert result["simulated_s"] == pytest.approx(0.04)
+    assert result["stopped_early"].startswith("its stationary window 0.00–0.04 s")
+    # resumed asking for a longer window: it goes on, to the next segment end that fits
+    assert main([*args, "--set", "stop_window_s=0.055", "--resume"]) == 0
+    assert read_series(case)["time"][-1] == pytest.approx(0.06)
+    assert read_stopped(case)["stop_window_s"] == 0.055
+    # and without a stop it runs to end_time... asked shorter here: 0.07 s
+    assert main([*args[:-4], "--set", "end_time=0.07", "--set", "segment_time=0.01",
+                 "--resume"]) == 0
+    assert read_series(case)["time"][-1] == pytest.approx(0.07) and read_stopped(case) is None

@@ -7,6 +7,7 @@ import csv
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dpmval.execution.key import rendered_key
 from dpmval.execution.refdem_bed import STATE_DIR, STATE_FILE, run_bed_case
@@ -185,3 +186,18 @@ def test_a_saved_refdem_state_resumes_on_a_fresh_machine_exactly(tmp_path: Path,
     sw, sp = read_series(whole), read_series(part)
     for col in ("time", "mean_height_m", "E_kin_J", "E_tot_J"):
         assert np.array_equal(sw[col], sp[col]), col
+
+
+def test_a_refdem_run_stops_on_the_same_rule(tmp_path: Path) -> None:
+    """``stop_window_s`` on refdem: checked where DPMFoam's segments would end, the run
+    stops at the first at which its window is stationary and that long (a fixed bed: as
+    soon as MSER-5 has its 40 samples: 40 writes of 4e-5 s)."""
+    from dpmval.scenes.bed.collect import read_stopped
+
+    params = _params(fixed_bed=True, end_time=4e-3, segment_time=4e-4, stop_window_s=1.2e-3)
+    case = BedScene().render(params, tmp_path / "case")
+    run_bed_case(case, params, progress=False)
+    assert read_series(case)["time"][-1] == pytest.approx(1.6e-3)
+    with np.load(case / STATE_DIR / STATE_FILE) as z:
+        assert int(z["steps"]) == round(1.6e-3 / params["dt"])  # not end_time's
+    assert read_stopped(case)["at_s"] == pytest.approx(1.6e-3)

@@ -41,6 +41,7 @@ from dpmval.refdem.contact import pair_material, wall_material
 from dpmval.refdem.sources import module_sources, sources_digest
 from dpmval.scenes.bed.backends import BedBackend, register
 from dpmval.scenes.bed.budget import budget_of
+from dpmval.scenes.bed.collect import stop_reason
 from dpmval.scenes.bed.reduce import BedReducer, PollHook, time_name
 from dpmval.scenes.bed.scene import inlet_velocity, read_positions_text
 from dpmval.scenes.bed.state import REFDEM_DIR, REFDEM_FILE
@@ -233,11 +234,14 @@ def run_bed_case(case_dir: Path | str, params: dict[str, Any], *, resume: bool =
     dt = params["dt"]
     n_end = int(round(params["end_time"] / dt))
     every = max(1, int(round(params["write_interval"] / dt)))
+    # the stop rule is checked where DPMFoam's segments end (scene.segment_end)
+    check = every * max(1, round(params["segment_time"] / params["write_interval"]))
     start = time.monotonic()
     last_log = start
     rho = params["gas_density"]
     try:
-        while system.steps < n_end:
+        while system.steps < n_end and not (system.steps % check == 0
+                                            and stop_reason(case, params, system.t)):
             system.step()
             st = system.state
             probes.add(system.t, float(system.gas.p_boundary(st, (2, 0)).mean()),

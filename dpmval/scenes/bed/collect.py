@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import logging
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -12,7 +14,9 @@ from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
 from dpmval.metrics.ergun import bed_weight_dp_from_particles
 from dpmval.metrics.stationarity import StationaryWindow, stationary_window, trailing_windows
+from dpmval.outdir import write_atomic
 from dpmval.scenes.bed.reduce import (
+    REDUCED,
     SERIES_COLUMNS,
     grid_of,
     numeric_name,
@@ -23,6 +27,8 @@ from dpmval.scenes.bed.reduce import (
     snapshot_files,
 )
 from dpmval.scenes.bed.state import momentum_series, read_changes
+
+log = logging.getLogger(__name__)
 
 # the paper bed's start-up at 2.0 Umf: the packed bed lifts as a plug, collapses (0.61 s)
 # and bubbles from ~0.6 s on (docs/bed.md); fluidized-state statistics start after it
@@ -36,6 +42,41 @@ def run_window(case_dir: Path | str, series: dict[str, np.ndarray] | None = None
     stationary_window`): after its last recorded switch, from MSER-5's cut on ⟨h_p⟩."""
     series = series if series is not None else read_series(case_dir)
     return stationary_window(series["time"], series["mean_height_m"], read_changes(case_dir))
+
+
+STOPPED_FILE = "stopped.json"  # in the reduced store: where and why a run stopped early
+
+
+def stop_reason(case_dir: Path | str, params: dict[str, Any], t: float) -> str:
+    """Why a run at ``t`` should stop before its ``end_time`` ("" : it goes on): its
+    stationary window by the one rule (:func:`run_window`) holds ``stop_window_s``. The
+    first time, the reason is kept in ``reduced/stopped.json`` (the result says it), so
+    that a resumed run asking for the same stops at once and one asking for more goes on.
+
+    Why stop there: a bed's statistics are decided once that window holds 3 s
+    (``bed_min_window_s``); what is simulated after it only narrows their SEs, at
+    8 000-11 000 s of wall per simulated second for the paper's bed on DPMFoam."""
+    want = float(params.get("stop_window_s") or 0.0)
+    path = Path(case_dir) / REDUCED / STOPPED_FILE
+    rule = run_window(case_dir) if want > 0 and (Path(case_dir) / REDUCED /
+                                                 "series.csv").is_file() else None
+    if rule is None or rule.verdict != "stationary" or rule.length < want - 1e-9:
+        path.unlink(missing_ok=True)  # a stop asked for before: this run goes on
+        return ""
+    reason = (f"its stationary window {rule.start:.2f}–{rule.end:.2f} s holds "
+              f"{rule.length:.2f} s ≥ stop_window_s {want:g} s ({rule.reason})")
+    write_atomic(path, json.dumps({"at_s": t, "stop_window_s": want, "reason": reason,
+                                   "window": [rule.start, rule.end]}) + "\n")
+    log.info("bed: %s stops at t = %g s: %s", case_dir, t, reason)
+    return reason
+
+
+def read_stopped(case_dir: Path | str) -> dict[str, Any] | None:
+    """Where and why a run stopped before its end_time (None: it did not)."""
+    path = Path(case_dir) / REDUCED / STOPPED_FILE
+    if not path.is_file():
+        return None
+    return cast(dict[str, Any], json.loads(path.read_text(encoding="utf-8")))
 
 
 def window_span(rule: StationaryWindow, t_last: float) -> tuple[float, float]:
@@ -117,6 +158,7 @@ def collect_bed(case_dir: Path | str, params: dict[str, Any],
         "window_status": rule.status, "window_reason": rule.reason,
         "last_switch_s": rule.switch_at,
         "n_particles_end": int(series["n_particles"][-1]) if len(t) else 0,
+        "stopped_early": (read_stopped(case) or {}).get("reason", ""),
     }
     result.update(bm.mass_balance(n0, series["n_particles"], series["mass_kg"], n0 * m_p))
     result.update(bm.height_statistics(t, series["mean_height_m"], w0, w1))

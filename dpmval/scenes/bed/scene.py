@@ -23,7 +23,7 @@ from dpmval.params import Param, ParamSpec
 from dpmval.physics import alpha_from_restitution
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene, foam_value
 from dpmval.scenes.bed import backends as bed_backends
-from dpmval.scenes.bed.collect import collect_bed
+from dpmval.scenes.bed.collect import collect_bed, stop_reason
 from dpmval.scenes.bed.reduce import BedReducer, PollHook, ReducerThread
 
 UMF_PAPER = 1.25  # m/s, Goldschmidt's minimum fluidization velocity
@@ -115,6 +115,10 @@ BED_SPEC = ParamSpec((
        "0.05 s is ~360 MB for the paper bed", low=0),
     _p("segment_time", 0.5, "s", "run the solver in segments of this length (rounded "
        "to write times); each segment's log is gzipped when it ends", low=0, low_open=True),
+    _p("stop_window_s", 0.0, "s", "stop the run once its stationary window (the one rule: "
+       "after its last switch, from MSER-5's cut on <h_p>, no trend) holds this long, "
+       "checked at each segment's end (0: run to end_time; the paper's statistics are "
+       "decided at 3 s)", low=0),
     _p("keep_raw", False, "", "keep every raw time folder (default: reduce each snapshot "
        "and delete it, keeping only the newest for restarts)", kind=bool),
     _p("np", 1, "", "MPI ranks", kind=int, low=1, high=4096),
@@ -228,7 +232,9 @@ class BedScene(Scene):
 
         With ``resume`` an interrupted case restarts from its newest reduced snapshot
         (raw folders after it may be half written and are dropped first). ``on_poll`` is
-        called after each poll of the reducer (the caller's live page, say).
+        called after each poll of the reducer (the caller's live page, say). With
+        ``stop_window_s`` the run ends at the first segment's end at which its stationary
+        window holds that long (:func:`~dpmval.scenes.bed.collect.stop_reason`).
         """
         if backend != "openfoam":  # the reference CFD-DEM: a registered runner, same store
             bed_backends.run(backend, case_dir, params, resume=resume, on_poll=on_poll,
@@ -244,7 +250,7 @@ class BedScene(Scene):
         end = params["end_time"]
         restart = latest_reduced_time(reducer) if started else 0.0
         try:
-            while True:
+            while not stop_reason(case_dir, params, restart):
                 stash_logs(case_dir)
                 seg_end = segment_end(params, restart)
                 set_end_time(case_dir, seg_end)

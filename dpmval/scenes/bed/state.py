@@ -94,7 +94,8 @@ CHANGES_FILE = "settings_changes.json"
 # settings that change what is written or averaged, not the dynamics: a state saved with
 # one value resumes a run asking for another
 NEUTRAL_PARAMS = frozenset({"end_time", "average_start", "segment_time", "purge_write",
-                            "keep_raw", "particle_store_interval", "field_average"})
+                            "keep_raw", "particle_store_interval", "field_average",
+                            "stop_window_s"})
 RESTORED_FILE = "restored_from.json"  # in a case built by restore_state
 
 
