@@ -166,6 +166,11 @@ def test_a_run_stops_once_its_stationary_window_holds_stop_window_s(tmp_path):
     result = json.loads((out / "u2umf" / "result.json").read_text(encoding="utf-8"))
     assert result["simulated_s"] == pytest.approx(0.04)
     assert result["stopped_early"].startswith("its stationary window 0.00–0.04 s")
+    from dpmval.live.state import live_state
+
+    live = live_state(case).data  # the live page: finished, and why
+    assert live["status"] == "finished" and live["status_reason"].startswith("stopped at t")
+    assert live["expected_end_s"] == pytest.approx(0.04) and live["eta_s"] == 0.0
     # resumed asking for a longer window: it goes on, to the next segment end that fits
     assert main([*args, "--set", "stop_window_s=0.055", "--resume"]) == 0
     assert read_series(case)["time"][-1] == pytest.approx(0.06)

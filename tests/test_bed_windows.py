@@ -326,3 +326,21 @@ def test_the_protocol_table_holds_refdem_s_runs_beside_dpmfoam_s(tmp_path, monke
     assert two[0][1]["text"] == "refdem (last 2 s: 2.63–4.63 s)" and "±" in two[0][2]["text"]
     assert two[1][1]["text"].startswith("DPMFoam: window 2.79–4.63 s")
     assert two[2][2]["text"] == "n/a" and "2 combined SE" in table.note
+
+
+def test_projected_end_of_a_run_given_stop_window_s():
+    """Where the live page expects a run to end: end_time without a stop; with one, where
+    the window from MSER-5's cut would hold it (never past end_time); end_time as a bound
+    while the window is transient (its cut moves as the run grows)."""
+    t = np.arange(1, 401) * 0.01
+    rng = np.random.default_rng(1)
+    steady = st.stationary_window(t, 0.1 + 0.002 * rng.standard_normal(len(t)))
+    assert steady.verdict == "stationary"
+    assert st.projected_end(steady, 0.0, 12.0) == (12.0, "end_time")
+    end, why = st.projected_end(steady, 3.0, 12.0)
+    assert end == pytest.approx(steady.start + 3.0) and "if MSER-5's cut stays" in why
+    assert st.projected_end(steady, 20.0, 12.0)[0] == 12.0
+    rising = st.stationary_window(t, 0.05 + 0.02 * t)
+    assert rising.verdict != "stationary"
+    end, why = st.projected_end(rising, 3.0, 12.0)
+    assert end == 12.0 and "no stop projected" in why

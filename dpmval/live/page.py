@@ -110,6 +110,8 @@ def _now_table(d: dict[str, Any]) -> str:
         _row("wall_per_step_s", "wall time per step", d["wall_per_step_s"],
              f"{fmt(d['wall_per_step_s'], 3)} s (dt = {fmt(d['dt_s'])} s)"
              if math.isfinite(d["wall_per_step_s"]) else "–"),
+        _row("expected_end_s", "expected end", d["expected_end_s"],
+             f"t = {fmt(d['expected_end_s'])} s: {d['expected_end_note']}"),
         _row("eta_s", "time left (ETA)", d["eta_s"],
              "done" if d["status"] == "finished" else
              (duration(d["eta_s"]) + (f" → {d['eta_utc']}" if d["eta_utc"] else "")

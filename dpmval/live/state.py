@@ -30,8 +30,8 @@ from dpmval.foam.runner import duration
 from dpmval.live.pressure import PressureTail
 from dpmval.live.stats import window_stats
 from dpmval.metrics import bed as bm
-from dpmval.metrics.stationarity import stationary_window
-from dpmval.scenes.bed.collect import bed_weight_pa
+from dpmval.metrics.stationarity import projected_end, stationary_window
+from dpmval.scenes.bed.collect import bed_weight_pa, read_stopped
 from dpmval.scenes.bed.outputs import paper_setup, paper_values
 from dpmval.scenes.bed.reduce import (
     REDUCED,
@@ -258,11 +258,19 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
             rate = (end[0] - run["since"]) / (end[1] - run["restart_s"])
     if not math.isfinite(rate) and math.isfinite(wall_total) and t_last > 0:
         rate = wall_total / t_last
-    remaining = max(params["end_time"] - max(t_solver, t_last), 0.0)
-    eta = rate * remaining if status != "finished" else 0.0
     n0 = params["n_particles"]
     # the one window rule (metrics.stationarity): after the last switch, from MSER-5's cut
     rule = stationary_window(t, series["mean_height_m"], read_changes(case))
+    # where it ends: end_time, or where stop_window_s is expected to stop it
+    stopped = read_stopped(case)
+    if stopped is not None:
+        status, why = "finished", f"stopped at t = {stopped['at_s']:g} s: {stopped['reason']}"
+        end_s, end_note = float(stopped["at_s"]), "stopped (stop_window_s)"
+    else:
+        end_s, end_note = projected_end(rule, float(params.get("stop_window_s") or 0.0),
+                                        params["end_time"])
+    remaining = max(end_s - max(t_solver, t_last), 0.0)
+    eta = rate * remaining if status != "finished" else 0.0
     w0, w1 = (rule.start, rule.end) if rule.n else (0.0, t_last)
     note = "" if rule.decided else rule.status
 
@@ -284,6 +292,7 @@ def live_state(case: Path | str, params: dict[str, Any] | None = None,
         "wall_per_step_s": rate * params["dt"],
         "wall_s_json": wall_total,
         "remaining_simulated_s": remaining, "eta_s": eta,
+        "expected_end_s": end_s, "expected_end_note": end_note,
         "eta_utc": _iso(now + eta) if status == "running" and math.isfinite(eta) else None,
         "last_snapshot_age_s": _age(now, newest),
         "window": [w0, w1], "window_note": note, "window_rule": rule.as_dict(),

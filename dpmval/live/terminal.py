@@ -45,6 +45,7 @@ def table(state: LiveState) -> str:
         ["wall per simulated s", duration(d["wall_per_simulated_s"]) + since_text(d)],
         ["wall per step", f"{fmt(d['wall_per_step_s'], 3)} s"
          if math.isfinite(d["wall_per_step_s"]) else "–"],
+        ["expected end", f"t = {fmt(d['expected_end_s'])} s: {d['expected_end_note']}"],
         ["time left (ETA)", duration(d["eta_s"]) + (f" -> {d['eta_utc']}"
                                                     if d["eta_utc"] else "")],
         ["last snapshot", ago(d["last_snapshot_age_s"])],

@@ -199,3 +199,20 @@ def stationary_window(t: np.ndarray, h: np.ndarray,
         reason = f"{cut}; after it {trend_reason}"
     return StationaryWindow(first, switch, float(tw[0]), last, len(hw), int(drop),
                             bool(at_bound), slope, tstat, verdict, reason, min_window_s)
+
+
+def projected_end(rule: StationaryWindow, stop_window_s: float, end_time: float
+                  ) -> tuple[float, str]:
+    """Where a run given ``stop_window_s`` (the bed's parameter) is expected to end, and
+    why: where its window by the rule would hold that long if MSER-5's cut stays, never
+    past ``end_time``; ``end_time`` itself, as a bound, while the window is not stationary
+    (a transient's cut moves as the run grows, so no stop can be projected from it)."""
+    if stop_window_s <= 0:
+        return end_time, "end_time"
+    if not rule.n or rule.verdict != "stationary":
+        return end_time, f"end_time at most (window {rule.verdict}: no stop projected)"
+    t = rule.start + stop_window_s
+    if t >= end_time:
+        return end_time, f"end_time (before the window from {rule.start:.2f} s holds " \
+            f"{stop_window_s:g} s)"
+    return t, f"window from {rule.start:.2f} s + {stop_window_s:g} s, if MSER-5's cut stays"
