@@ -13,7 +13,12 @@ import numpy as np
 from dpmval.foam.readers import _parse_header, _read_list, read_vol_field
 from dpmval.metrics import bed as bm
 from dpmval.metrics.ergun import bed_weight_dp_from_particles
-from dpmval.metrics.stationarity import StationaryWindow, stationary_window, trailing_windows
+from dpmval.metrics.stationarity import (
+    StationaryWindow,
+    projected_end,
+    stationary_window,
+    trailing_windows,
+)
 from dpmval.outdir import write_atomic
 from dpmval.scenes.bed.reduce import (
     REDUCED,
@@ -69,6 +74,16 @@ def stop_reason(case_dir: Path | str, params: dict[str, Any], t: float) -> str:
                                    "window": [rule.start, rule.end]}) + "\n")
     log.info("bed: %s stops at t = %g s: %s", case_dir, t, reason)
     return reason
+
+
+def expected_end(case_dir: Path | str, params: dict[str, Any]) -> float:
+    """Where the run is expected to end (its progress log's ETA is to it): ``end_time``,
+    or with ``stop_window_s`` where the window would hold it if MSER-5's cut stays
+    (:func:`~dpmval.metrics.stationarity.projected_end`)."""
+    want = float(params.get("stop_window_s") or 0.0)
+    if want <= 0 or not (Path(case_dir) / REDUCED / "series.csv").is_file():
+        return float(params["end_time"])
+    return projected_end(run_window(case_dir), want, params["end_time"])[0]
 
 
 def read_stopped(case_dir: Path | str) -> dict[str, Any] | None:

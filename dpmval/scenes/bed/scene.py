@@ -23,7 +23,7 @@ from dpmval.params import Param, ParamSpec
 from dpmval.physics import alpha_from_restitution
 from dpmval.scenes.base import TEMPLATE_ROOT, Scene, foam_value
 from dpmval.scenes.bed import backends as bed_backends
-from dpmval.scenes.bed.collect import collect_bed, stop_reason
+from dpmval.scenes.bed.collect import collect_bed, expected_end, stop_reason
 from dpmval.scenes.bed.reduce import BedReducer, PollHook, ReducerThread
 
 UMF_PAPER = 1.25  # m/s, Goldschmidt's minimum fluidization velocity
@@ -258,7 +258,8 @@ class BedScene(Scene):
                     try:
                         run_solver(case_dir, "DPMFoam", np=np, timeout=timeout,
                                    progress=progress, resume=started,
-                                   on_time=reducer.on_time, run_end=end)
+                                   on_time=reducer.on_time,
+                                   run_end=expected_end(case_dir, params))
                     except KeyboardInterrupt:  # SIGINT/SIGTERM: keep what is complete
                         reducer.poll()
                         raise
