@@ -19,6 +19,7 @@ from dpmval.cli import main
 from dpmval.commands import bed_compare
 from dpmval.metrics.tables45 import COLUMNS
 from dpmval.metrics.two_runs import TOL_CODES_SE, compare_column, compare_tables45, overall
+from dpmval.scenes.bed.collect import run_window
 from dpmval.scenes.bed.state import reference_root
 
 H, HSE = "mean_bed_height_m", "mean_bed_height_se_m"
@@ -58,7 +59,12 @@ def test_the_command_on_the_shipped_states(tmp_path: Path,
     assert main(["bed-compare", str(a), str(b), "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert "differs in: u_over_umf 2.0 -> 1.5" in text
-    assert text.count("n/a (A and B: window not decided)") == len(COLUMNS)
+    # which windows are decided follows the shipped states as the runs grow (the 2.0 Umf
+    # state's is not: 1.84 s); an undecided side makes every column n/a and says which
+    open_ = [side for side, d in (("A", a), ("B", b)) if not run_window(d).decided]
+    assert open_[:1] == ["A"]
+    why = f"n/a ({' and '.join(open_)}: window not decided)"
+    assert text.count(why) == len(COLUMNS)
     assert "< 3 s" in text and text.rstrip().endswith("overall: n/a")
     res = json.loads(out.read_text(encoding="utf-8"))
     assert res["status"] == "n/a" and len(res["columns"]) == len(COLUMNS)
