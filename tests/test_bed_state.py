@@ -155,14 +155,30 @@ def test_saved_state_resumes_on_a_fresh_machine_exactly(small_run, monkeypatch):
     assert "Time = 0.00805" in log and "Time = 0.00795" not in log
     s_whole, s_part = read_series(run.whole), read_series(case)
     np.testing.assert_array_equal(s_part["time"], s_whole["time"])
-    # an exact restart (binary fields, collision records) is the same computation
+    # an exact restart (binary fields, collision records) is the same computation: the
+    # first snapshot after it (40 steps on) to 1e-12 (an approximate restart, the
+    # tangential springs from zero, changes the contact forces from its first step);
+    # later snapshots within DPMFoam's own run-to-run noise. Measured: once in a CI run
+    # (24 Dec 2026, under load) the continuation left the uninterrupted run by 1.2e-8 at
+    # 12 ms and 2.2e-7 at 16 ms, every row to 10 ms within 1e-9, while in 6 other runs,
+    # loaded or not, the two agreed to every digit: v1912's trajectory depends on where
+    # the heap puts its objects (docs/bed.md, the memory allocator), and a granular bed
+    # amplifies any difference (an e-fold per ~1.4 ms here). 1e-5: the 2-rank tolerance
+    # of tests/test_slurm.py.
+    first = s_whole["time"] <= 0.010 + 1e-9
+    assert first.sum() == 5  # 2..8 ms: the state's own rows, then 10 ms, the first after it
     for col in ("mean_height_m", "E_kin_J", "E_rot_J", "E_tot_J"):
-        np.testing.assert_allclose(s_part[col], s_whole[col], rtol=1e-9, atol=1e-15,
+        np.testing.assert_allclose(s_part[col][first], s_whole[col][first], rtol=1e-12,
+                                   atol=1e-15, err_msg=col)
+        np.testing.assert_allclose(s_part[col], s_whole[col], rtol=1e-5, atol=1e-15,
                                    err_msg=col)
     p_whole, p_part = read_pressure(run.whole), read_pressure(case)
     late = p_whole["time"] > 0.008 + 1e-9
+    soon = p_whole["time"][late] <= 0.010 + 1e-9
+    np.testing.assert_allclose(p_part["p_bottom"][p_part["time"] > 0.008 + 1e-9][soon],
+                               p_whole["p_bottom"][late][soon], rtol=1e-12)
     np.testing.assert_allclose(p_part["p_bottom"][p_part["time"] > 0.008 + 1e-9],
-                               p_whole["p_bottom"][late], rtol=1e-9)
+                               p_whole["p_bottom"][late], rtol=1e-5)
 
 
 def test_resume_refuses_a_state_of_other_settings(tmp_path, monkeypatch):
