@@ -19,7 +19,6 @@ from typing import Any
 from dpmval import paper as paper_data
 from dpmval.metrics import bed as bm
 from dpmval.metrics.coupling import budget_split
-from dpmval.metrics.stationarity import trailing_windows
 from dpmval.metrics.tables45 import TREND_KEYS, VELOCITIES, trend_check, verdicts
 from dpmval.metrics.two_runs import compare_tables45
 from dpmval.report.checks import MIN_WINDOW_S
@@ -30,7 +29,6 @@ from dpmval.scenes.bed.collect import (
     gas_weight_n,
     run_window,
     statistics_with_se,
-    table_se,
     window_span,
     window_study,
 )
@@ -208,14 +206,13 @@ def load_protocol(refs: dict[str, Any] | None, roots: list[Path] | None = None
             row["status"] = "not run yet"
         else:
             t_last = float(run["t_last"])
-            rule = run["window"]  # the one rule's, as load_state decided it
-            windows = trailing_windows(rule["search_start"], t_last, (bm.PROTOCOL_WINDOW_S,))
-            row["complete"] = t_last >= bm.PROTOCOL_END_S - 1e-9 and bool(windows)
-            if windows:
-                t0, t1 = windows[0]
-                row["stats"] = table_se(run["series"], t0, t1)
-                row["window"] = (t0, t1)
-                row["inside"] = bool(rule["n"]) and t0 >= rule["start"] - 1e-9
+            # the protocol's window is one of the trailing windows load_state computed
+            w = next((w for w in run["windows"] if not w["rule"] and math.isclose(
+                w["end"] - w["start"], bm.PROTOCOL_WINDOW_S, abs_tol=1e-9)), None)
+            row["complete"] = t_last >= bm.PROTOCOL_END_S - 1e-9 and w is not None
+            if w is not None:
+                t0, t1 = w["start"], w["end"]
+                row["stats"], row["window"], row["inside"] = w["stats"], (t0, t1), w["inside"]
             row["status"] = (f"last {bm.PROTOCOL_WINDOW_S:g} s: {t0:.2f}–{t1:.2f} s"
                              if row["complete"] else
                              f"at {t_last:.2f} s of {bm.PROTOCOL_END_S:g} s")

@@ -52,6 +52,16 @@ def run_window(case_dir: Path | str, series: dict[str, np.ndarray] | None = None
 STOPPED_FILE = "stopped.json"  # in the reduced store: where and why a run stopped early
 
 
+def _stop_rule(case_dir: Path | str, params: dict[str, Any]
+               ) -> tuple[float, StationaryWindow | None]:
+    """``stop_window_s`` and the run's window by the one rule (None: no stop asked for,
+    or nothing reduced yet)."""
+    want = float(params.get("stop_window_s") or 0.0)
+    if want <= 0 or not (Path(case_dir) / REDUCED / "series.csv").is_file():
+        return want, None
+    return want, run_window(case_dir)
+
+
 def stop_reason(case_dir: Path | str, params: dict[str, Any], t: float) -> str:
     """Why a run at ``t`` should stop before its ``end_time`` ("" : it goes on): its
     stationary window by the one rule (:func:`run_window`) holds ``stop_window_s``. The
@@ -61,10 +71,8 @@ def stop_reason(case_dir: Path | str, params: dict[str, Any], t: float) -> str:
     Why stop there: a bed's statistics are decided once that window holds 3 s
     (``bed_min_window_s``); what is simulated after it only narrows their SEs, at
     8 000-11 000 s of wall per simulated second for the paper's bed on DPMFoam."""
-    want = float(params.get("stop_window_s") or 0.0)
+    want, rule = _stop_rule(case_dir, params)
     path = Path(case_dir) / REDUCED / STOPPED_FILE
-    rule = run_window(case_dir) if want > 0 and (Path(case_dir) / REDUCED /
-                                                 "series.csv").is_file() else None
     if rule is None or rule.verdict != "stationary" or rule.length < want - 1e-9:
         path.unlink(missing_ok=True)  # a stop asked for before: this run goes on
         return ""
@@ -80,10 +88,10 @@ def expected_end(case_dir: Path | str, params: dict[str, Any]) -> float:
     """Where the run is expected to end (its progress log's ETA is to it): ``end_time``,
     or with ``stop_window_s`` where the window would hold it if MSER-5's cut stays
     (:func:`~dpmval.metrics.stationarity.projected_end`)."""
-    want = float(params.get("stop_window_s") or 0.0)
-    if want <= 0 or not (Path(case_dir) / REDUCED / "series.csv").is_file():
+    want, rule = _stop_rule(case_dir, params)
+    if rule is None:
         return float(params["end_time"])
-    return projected_end(run_window(case_dir), want, params["end_time"])[0]
+    return projected_end(rule, want, params["end_time"])[0]
 
 
 def read_stopped(case_dir: Path | str) -> dict[str, Any] | None:

@@ -61,7 +61,6 @@ RESTART_PREFIX = "restart-"
 # "backend": "refdem" in its state.json (a state without the key is DPMFoam's)
 REFDEM_DIR = "refdem"
 REFDEM_FILE = "state.npz"
-BACKENDS = ("openfoam", "refdem")
 CODE_NAMES = {"openfoam": "DPMFoam", "refdem": "refdem"}  # what a message calls each
 
 

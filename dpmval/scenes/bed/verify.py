@@ -45,7 +45,6 @@ from dpmval.scenes.bed.state import (
     RESTART_PREFIX,
     STATE_FILE,
     read_state,
-    refdem_time,
     restart_archives,
     state_backend,
 )
@@ -171,7 +170,7 @@ def _refdem_archive_problem(path: Path, t: float) -> str | None:
         with np.load(io.BytesIO(found)) as z:
             for key in z.files:
                 z[key]
-        at = refdem_time(io.BytesIO(found))
+            at = float(z["t"])
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         return f"its {want} does not load ({type(exc).__name__}: {exc})"
     if abs(at - t) > 1e-9 * max(1.0, abs(t)):
